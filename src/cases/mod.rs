@@ -1,0 +1,3 @@
+//! Test cases: initial particles, parameters and analytic references.
+
+pub mod oscillating_drop;

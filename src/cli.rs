@@ -1,0 +1,77 @@
+//! Command-line interface: raw arguments become a validated configuration here, once.
+
+use crate::io::config::{BUILTIN_CASES, load_case, parse_override};
+use crate::run::{RunOptions, VERSION, run_drop};
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+#[derive(Parser, Debug)]
+#[command(name = "deltasph", version = VERSION, about = "δ-SPH solver with an exact energy budget")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run a case (a built-in name or a TOML case file) and write energy.csv, probes.csv and
+    /// summary.json into the output directory.
+    Run {
+        /// Built-in case name (see `deltasph cases`) or path to a TOML case file.
+        #[arg(default_value = "oscillating_drop")]
+        case: String,
+        /// Output directory (default: results/<case>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a configuration key, e.g. --set resolution=40 (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Worker threads (0 = all cores); same as --set threads=N.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Print the fully resolved configuration as TOML and exit.
+        #[arg(long)]
+        print_config: bool,
+        /// No progress output.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// List the built-in cases.
+    Cases,
+}
+
+/// Run the CLI; returns the process exit code.
+pub fn main_with(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Cases => {
+            for (name, desc) in BUILTIN_CASES {
+                println!("{name:<20} {desc}");
+            }
+            Ok(())
+        }
+        Command::Run {
+            case,
+            out,
+            set,
+            threads,
+            print_config,
+            quiet,
+        } => {
+            let mut overrides = set
+                .iter()
+                .map(|s| parse_override(s))
+                .collect::<Result<Vec<_>, _>>()?;
+            if let Some(t) = threads {
+                overrides.push(("threads".into(), toml::Value::Integer(t as i64)));
+            }
+            let cfg = load_case(&case, &overrides)?;
+            if print_config {
+                print!("{}", cfg.to_toml());
+                return Ok(());
+            }
+            let out = out.unwrap_or_else(|| PathBuf::from("results").join(&cfg.case));
+            run_drop(&cfg, &RunOptions { out, quiet })?;
+            Ok(())
+        }
+    }
+}

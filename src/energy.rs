@@ -1,0 +1,125 @@
+//! The energy budget of PHYSICS.md §5 (the paper's eq 7–18).
+//!
+//! ```text
+//! E_k = Σ m|u|²/2,  E_p = −Σ m φ,  E_C = Σ m c0² [ln(ρ/ρ0) + ρ0/ρ − 1],  E_m = E_k + E_p
+//! d/dt (E_k + E_p + E_C) = P_δ + P_ν + P_s + P̂_s                             (eq 15)
+//! Q_x = −∫ P_x dt,  E_tot = E_k + E_p + E_C + Q_δ + Q_ν + Q_s + Q̂_s = const   (eq 11, 18)
+//! ```
+//! The powers are summed by the stage pass from the same arrays as the rates
+//! ([`crate::scheme::StageOut`]); the heats are integrated by the time integrator with its own
+//! stage weights ([`Heat`]), so E_tot − E_tot0 measures the time-integration error only.
+
+use crate::math::Real;
+use crate::particles::Particles;
+use crate::scheme::Physics;
+
+/// Powers of the budget at one state (eq 15–17, 9, 13). The wall powers are zero until a
+/// boundary module fills them.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Powers {
+    pub p_delta: Real,
+    pub p_nu: Real,
+    pub p_s: Real,
+    pub p_s_hat: Real,
+}
+
+impl Powers {
+    /// a·self + b·other, component-wise.
+    pub fn combine(self, a: Real, other: Powers, b: Real) -> Powers {
+        Powers {
+            p_delta: a * self.p_delta + b * other.p_delta,
+            p_nu: a * self.p_nu + b * other.p_nu,
+            p_s: a * self.p_s + b * other.p_s,
+            p_s_hat: a * self.p_s_hat + b * other.p_s_hat,
+        }
+    }
+}
+
+/// Heat increments of one time step: Q_x += −∫ P_x dt by the integrator's quadrature.
+pub type Heat = Powers;
+
+/// The state energies.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Energies {
+    pub e_k: Real,
+    pub e_p: Real,
+    pub e_c: Real,
+}
+
+impl Energies {
+    pub fn e_m(&self) -> Real {
+        self.e_k + self.e_p
+    }
+}
+
+/// Compressible energy of one particle per unit mass: c0²[ln(ρ/ρ0) + ρ0/ρ − 1] (eq 14 with the
+/// constant −1 so that it vanishes at ρ = ρ0), written as c0²[ln(1+x) − x/(1+x)], x = ρ/ρ0 − 1,
+/// to avoid the cancellation of O(1) terms near ρ0.
+#[inline]
+pub fn compressible_energy_density(c0: Real, rho0: Real, rho: Real) -> Real {
+    let x = (rho - rho0) / rho0;
+    c0 * c0 * (x.ln_1p() - x / (1.0 + x))
+}
+
+/// E_k, E_p, E_C of a particle set (serial sums in index order).
+pub fn measure<const D: usize>(phys: &Physics<D>, p: &Particles<D>) -> Energies {
+    let mut e = Energies::default();
+    for i in 0..p.len() {
+        let m = p.mass[i];
+        e.e_k += 0.5 * m * p.vel[i].norm2();
+        e.e_p -= m * phys.body.potential(p.pos[i]);
+        e.e_c += m * compressible_energy_density(phys.c0, phys.rho0, p.rho[i]);
+    }
+    e
+}
+
+/// The running budget: heats integrated in time and the energies of the current state.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EnergyLedger {
+    pub q_delta: Real,
+    pub q_nu: Real,
+    pub q_s: Real,
+    pub q_s_hat: Real,
+    /// Energies of the current state.
+    pub energies: Energies,
+    /// Powers at the current state (the last evaluation at it).
+    pub powers: Powers,
+}
+
+impl EnergyLedger {
+    /// Add one step's heat increments.
+    pub fn advance(&mut self, heat: Heat) {
+        self.q_delta += heat.p_delta;
+        self.q_nu += heat.p_nu;
+        self.q_s += heat.p_s;
+        self.q_s_hat += heat.p_s_hat;
+    }
+
+    pub fn e_tot(&self) -> Real {
+        let e = &self.energies;
+        e.e_k + e.e_p + e.e_c + self.q_delta + self.q_nu + self.q_s + self.q_s_hat
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn compressible_energy_matches_eq14() {
+        let (c0, rho0): (f64, f64) = (15.0, 1.0);
+        for rho in [0.6, 0.97, 1.0, 1.003, 1.4] {
+            let direct = c0 * c0 * ((rho / rho0).ln() + rho0 / rho - 1.0);
+            let e = compressible_energy_density(c0, rho0, rho);
+            assert!((e - direct).abs() < 1e-12 * c0 * c0, "rho={rho}");
+            assert!(e >= 0.0);
+        }
+        assert_eq!(compressible_energy_density(c0, rho0, rho0), 0.0);
+        // dE_C/dρ = p/ρ² = c0²(ρ−ρ0)/ρ²
+        let rho = 1.01;
+        let fd = (compressible_energy_density(c0, rho0, rho + 1e-6)
+            - compressible_energy_density(c0, rho0, rho - 1e-6))
+            / 2e-6;
+        assert!((fd - c0 * c0 * (rho - rho0) / (rho * rho)).abs() < 1e-6);
+    }
+}

@@ -1,0 +1,182 @@
+//! Time integrators (PHYSICS.md §4): RK4 with frozen diffusion (default) and the symplectic
+//! scheme of Monaghan (2005) with the density in the drift group.
+//!
+//! A step is split in two so the driver can use the evaluation at yⁿ (which every integrator
+//! starts with) for the time step and for the powers reported at yⁿ:
+//! - [`Integrator::begin`] evaluates the rates at yⁿ (and freezes 𝒟 for RK4);
+//! - [`Integrator::complete`] finishes the step with the chosen Δt and returns the heat
+//!   increments of the step, integrated with the integrator's own quadrature.
+
+mod rk4;
+mod symplectic;
+
+use crate::energy::{Heat, Powers};
+use crate::math::{Real, Vector};
+use crate::neighbors::{GridError, NeighborList};
+use crate::particles::Particles;
+use crate::scheme::{Physics, StageOut, StageSummary, State};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum IntegratorKind {
+    Rk4,
+    Symplectic,
+}
+
+/// The result of the evaluation at the start of a step.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Evaluation {
+    pub summary: StageSummary,
+    /// Pairs evaluated (all passes of the evaluation).
+    pub pairs: u64,
+}
+
+impl Evaluation {
+    pub fn powers(&self) -> Powers {
+        Powers {
+            p_delta: self.summary.p_delta,
+            p_nu: self.summary.p_nu,
+            p_s: 0.0,
+            p_s_hat: 0.0,
+        }
+    }
+}
+
+/// What a completed step reports.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StepReport {
+    pub heat: Heat,
+    /// Pairs evaluated in the passes of `complete`.
+    pub pairs: u64,
+    /// Neighbour lists rebuilt inside the step because the skin was exceeded.
+    pub list_rebuilds: u32,
+}
+
+/// Neighbour-list context shared by the integrators.
+pub struct Neighbors<'a, const D: usize> {
+    pub list: &'a mut NeighborList<D>,
+    pub skin: Real,
+}
+
+impl<const D: usize> Neighbors<'_, D> {
+    /// Make sure the list covers `pos` (rebuild it there if a particle moved more than skin/2).
+    pub fn ensure(&mut self, phys: &Physics<D>, pos: &[Vector<D>]) -> Result<u32, GridError> {
+        if self.list.covers(pos) {
+            Ok(0)
+        } else {
+            self.list.rebuild(pos, phys.kernel.support(), self.skin)?;
+            Ok(1)
+        }
+    }
+}
+
+/// Scratch arrays shared by both integrators (allocated once, reused every step).
+#[derive(Clone, Debug, Default)]
+struct Scratch<const D: usize> {
+    out: Vec<StageOut<D>>,
+    grad: Vec<Vector<D>>,
+    frozen: Vec<Real>,
+    pos: Vec<Vector<D>>,
+    vel: Vec<Vector<D>>,
+    rho: Vec<Real>,
+    acc_pos: Vec<Vector<D>>,
+    acc_vel: Vec<Vector<D>>,
+    acc_rho: Vec<Real>,
+    first: Evaluation,
+}
+
+impl<const D: usize> Scratch<D> {
+    fn resize(&mut self, n: usize) {
+        self.out.resize(n, StageOut::default());
+        self.grad.resize(n, Vector::ZERO);
+        self.frozen.resize(n, 0.0);
+        self.pos.resize(n, Vector::ZERO);
+        self.vel.resize(n, Vector::ZERO);
+        self.rho.resize(n, 0.0);
+        self.acc_pos.resize(n, Vector::ZERO);
+        self.acc_vel.resize(n, Vector::ZERO);
+        self.acc_rho.resize(n, 0.0);
+    }
+}
+
+/// A time integrator with its scratch memory.
+#[derive(Clone, Debug)]
+pub struct Integrator<const D: usize> {
+    kind: IntegratorKind,
+    s: Scratch<D>,
+}
+
+pub(crate) fn particle_state<const D: usize>(p: &Particles<D>) -> State<'_, D> {
+    State {
+        pos: &p.pos,
+        vel: &p.vel,
+        rho: &p.rho,
+        mass: &p.mass,
+    }
+}
+
+impl<const D: usize> Integrator<D> {
+    pub fn new(kind: IntegratorKind) -> Self {
+        Self {
+            kind,
+            s: Scratch::default(),
+        }
+    }
+
+    pub fn kind(&self) -> IntegratorKind {
+        self.kind
+    }
+
+    /// Evaluate the rates at yⁿ (the list must cover `p.pos`). For RK4 this also freezes 𝒟ⁿ.
+    pub fn begin(
+        &mut self,
+        phys: &Physics<D>,
+        list: &NeighborList<D>,
+        p: &Particles<D>,
+    ) -> Evaluation {
+        self.s.resize(p.len());
+        let st = particle_state(p);
+        let mut pairs = 0;
+        let diffusion = if phys.has_diffusion() {
+            pairs += phys.renormalized_gradient(list, st, &mut self.s.grad);
+            crate::scheme::Diffusion::Compute(&self.s.grad)
+        } else {
+            crate::scheme::Diffusion::Off
+        };
+        phys.stage(list, st, diffusion, &mut self.s.out);
+        let summary = phys.summarize(st, &self.s.out);
+        pairs += summary.pairs;
+        let ev = Evaluation { summary, pairs };
+        self.s.first = ev;
+        ev
+    }
+
+    /// Per-particle outputs of the last evaluation at yⁿ ([`Integrator::begin`]).
+    pub fn stage_outputs(&self) -> &[StageOut<D>] {
+        &self.s.out
+    }
+
+    /// Advance `p` by `dt` after [`Integrator::begin`] was called on the same state.
+    pub fn complete(
+        &mut self,
+        phys: &Physics<D>,
+        nb: &mut Neighbors<'_, D>,
+        p: &mut Particles<D>,
+        dt: Real,
+    ) -> Result<StepReport, GridError> {
+        match self.kind {
+            IntegratorKind::Rk4 => rk4::complete(&mut self.s, phys, nb, p, dt),
+            IntegratorKind::Symplectic => symplectic::complete(&mut self.s, phys, nb, p, dt),
+        }
+    }
+
+    /// Heap bytes of the scratch arrays.
+    pub fn heap_bytes(&self) -> usize {
+        let s = &self.s;
+        let v = std::mem::size_of::<Vector<D>>();
+        s.out.capacity() * std::mem::size_of::<StageOut<D>>()
+            + (s.grad.capacity() + s.pos.capacity() + s.vel.capacity()) * v
+            + (s.acc_pos.capacity() + s.acc_vel.capacity()) * v
+            + (s.frozen.capacity() + s.rho.capacity() + s.acc_rho.capacity()) * 8
+    }
+}

@@ -1,0 +1,112 @@
+//! Symplectic scheme (Monaghan 2005) with the density in the drift group (PHYSICS.md §4):
+//! ```text
+//! 1. r½ = rⁿ + ½Δt uⁿ;   ρ½ = ρⁿ + ½Δt R(rⁿ, uⁿ, ρⁿ)
+//! 2. uⁿ⁺¹ = uⁿ + Δt F(r½, ρ½)        (viscous part evaluated at u* = uⁿ + ½Δt Fⁿ)
+//! 3. ū = ½(uⁿ + uⁿ⁺¹);  ε = −Δt R(r½, ū, ρ½)/ρ½;  ρⁿ⁺¹ = ρⁿ (2 − ε)/(2 + ε)
+//! 4. rⁿ⁺¹ = r½ + ½Δt uⁿ⁺¹
+//! ```
+//! Heat quadrature: the step changes E_k by Σ m ū·(uⁿ⁺¹ − uⁿ) = Δt Σ m ū·F½ exactly and E_C
+//! (to second order) by Δt Σ m (p/ρ²)½ R(r½, ū, ρ½), so the consistent quadrature of the powers
+//! is the midpoint rule at (r½, ū, ρ½): ΔQ_δ = −Δt P_δ(r½, ū, ρ½) from the pass of step 3, and
+//! ΔQ_ν = −Δt Σ m ū·a_visc(u*) from the accelerations of step 2. With it E_tot is conserved to
+//! second order in Δt.
+
+use super::{Neighbors, Scratch, StepReport};
+use crate::energy::Powers;
+use crate::math::Real;
+use crate::neighbors::GridError;
+use crate::particles::Particles;
+use crate::scheme::{Diffusion, Physics, State};
+use rayon::prelude::*;
+
+pub(super) fn complete<const D: usize>(
+    s: &mut Scratch<D>,
+    phys: &Physics<D>,
+    nb: &mut Neighbors<'_, D>,
+    p: &mut Particles<D>,
+    dt: Real,
+) -> Result<StepReport, GridError> {
+    let mut report = StepReport::default();
+    let half = 0.5 * dt;
+    // 1. half drift of r and ρ with the rates at n (from `begin`); u* for the viscous term
+    {
+        let Scratch {
+            out, pos, vel, rho, ..
+        } = s;
+        pos.par_iter_mut()
+            .zip(vel.par_iter_mut())
+            .zip(rho.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, ((x, v), r))| {
+                *x = p.pos[i] + p.vel[i] * half;
+                *v = p.vel[i] + out[i].acc * half;
+                *r = p.rho[i] + out[i].drho * half;
+            });
+    }
+    report.list_rebuilds += nb.ensure(phys, &s.pos)?;
+    // 2. kick: F(r½, ρ½)
+    {
+        let st = State {
+            pos: &s.pos,
+            vel: &s.vel,
+            rho: &s.rho,
+            mass: &p.mass,
+        };
+        phys.stage(nb.list, st, Diffusion::Off, &mut s.out);
+        report.pairs += s.out.iter().map(|o| o.pairs as u64).sum::<u64>();
+    }
+    // uⁿ⁺¹ into acc_vel, ū into vel; P_ν = Σ m ū·a_visc(u*)
+    let mut p_nu = 0.0;
+    {
+        let Scratch {
+            out, vel, acc_vel, ..
+        } = s;
+        acc_vel
+            .par_iter_mut()
+            .zip(vel.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, (u1, ubar))| {
+                *u1 = p.vel[i] + out[i].acc * dt;
+                *ubar = (p.vel[i] + *u1) * 0.5;
+            });
+        if phys.mu > 0.0 {
+            for i in 0..p.len() {
+                p_nu += p.mass[i] * vel[i].dot(out[i].acc_visc);
+            }
+        }
+    }
+    // 3. density update with R(r½, ū, ρ½) (𝒟 recomputed at the half state)
+    let st = State {
+        pos: &s.pos,
+        vel: &s.vel,
+        rho: &s.rho,
+        mass: &p.mass,
+    };
+    let diffusion = if phys.has_diffusion() {
+        report.pairs += phys.renormalized_gradient(nb.list, st, &mut s.grad);
+        Diffusion::Compute(&s.grad)
+    } else {
+        Diffusion::Off
+    };
+    phys.stage(nb.list, st, diffusion, &mut s.out);
+    let sum = phys.summarize(st, &s.out);
+    report.pairs += sum.pairs;
+    // 3–4. ρⁿ⁺¹ and rⁿ⁺¹, uⁿ⁺¹
+    p.pos
+        .par_iter_mut()
+        .zip(p.vel.par_iter_mut())
+        .zip(p.rho.par_iter_mut())
+        .enumerate()
+        .for_each(|(i, ((x, v), r))| {
+            let eps = -dt * s.out[i].drho / s.rho[i];
+            *r *= (2.0 - eps) / (2.0 + eps);
+            *v = s.acc_vel[i];
+            *x = s.pos[i] + *v * half;
+        });
+    report.heat = Powers {
+        p_delta: -dt * sum.p_delta,
+        p_nu: -dt * p_nu,
+        ..Default::default()
+    };
+    Ok(report)
+}
