@@ -203,17 +203,17 @@ impl DropConfig {
                 describe_source(file)
             };
             let inner = e.into_inner().to_string();
-            if key == "." || key.is_empty() {
-                // unknown field or a structural problem
+            let inner = inner.lines().next().unwrap_or("").trim();
+            if inner.starts_with("unknown field") {
                 ConfigError(format!(
-                    "{src}: {} (known keys: {})",
-                    inner.trim(),
+                    "{src}: unknown key `{key}` for case oscillating_drop (known keys: {})",
                     known_keys()
                 ))
+            } else if key == "." || key.is_empty() {
+                ConfigError(format!("{src}: {inner} (known keys: {})", known_keys()))
             } else {
                 ConfigError(format!(
-                    "{src}: key `{key}`: {} (allowed: {})",
-                    inner.trim(),
+                    "{src}: key `{key}`: {inner} (allowed: {})",
                     allowed(&key)
                 ))
             }
@@ -231,17 +231,26 @@ impl DropConfig {
         let table: toml::Table = toml::from_str(&text)
             .map_err(|e| ConfigError(format!("{}: {}", path.display(), e.to_string().trim())))?;
         // name the line of an unknown key or a bad value
+        let prefix = format!("{}:", path.display());
         match Self::from_table(table.clone(), overrides, Some(path)) {
             Ok(c) => Ok(c),
             Err(e) => {
-                let line = table
-                    .keys()
-                    .find(|k| e.0.contains(&format!("`{k}`")))
-                    .and_then(|k| {
-                        text.lines()
-                            .position(|l| l.trim_start().starts_with(k.as_str()))
-                            .map(|n| n + 1)
-                    });
+                let e = if e.0.starts_with(&prefix) || e.0.starts_with("--set") {
+                    e
+                } else {
+                    ConfigError(format!("{prefix} {}", e.0))
+                };
+                // the first `key` the message names, and the line that sets it
+                let key = e.0.split('`').nth(1).unwrap_or("").to_string();
+                let line = text
+                    .lines()
+                    .position(|l| {
+                        l.trim_start()
+                            .strip_prefix(key.as_str())
+                            .is_some_and(|r| r.trim_start().starts_with('='))
+                    })
+                    .map(|n| n + 1)
+                    .filter(|_| !key.is_empty() && table.contains_key(&key));
                 match line {
                     Some(n) => Err(ConfigError(format!(
                         "{} (line {n})",

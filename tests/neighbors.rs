@@ -1,0 +1,109 @@
+//! Neighbour search against the O(N²) brute force.
+
+use deltasph::Vector;
+use deltasph::neighbors::{CellGrid, NeighborList, brute_force_pairs};
+
+/// Deterministic pseudo-random numbers (splitmix64), so the tests need no RNG crate.
+fn rng(seed: &mut u64) -> f64 {
+    *seed = seed.wrapping_add(0x9E3779B97F4A7C15);
+    let mut z = *seed;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+    ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+}
+
+fn sorted_lists<const D: usize>(nl: &NeighborList<D>) -> Vec<Vec<u32>> {
+    (0..nl.len())
+        .map(|i| {
+            let mut v = nl.of(i).to_vec();
+            v.sort_unstable();
+            v
+        })
+        .collect()
+}
+
+#[test]
+fn random_cloud_2d_matches_brute_force() {
+    let mut s = 1;
+    let radius = 0.1;
+    let mut pos: Vec<Vector<2>> = (0..1500)
+        .map(|_| Vector([rng(&mut s) * 1.3 - 0.2, rng(&mut s) * 0.7]))
+        .collect();
+    // particles exactly on cell faces (multiples of the radius) and at the domain edges
+    for k in 0..40 {
+        pos.push(Vector([k as f64 * radius * 0.25, 0.3]));
+        pos.push(Vector([0.5, k as f64 * radius * 0.5 - 0.05]));
+    }
+    pos.push(Vector([-0.2, 0.0]));
+    pos.push(Vector([1.1, 0.7]));
+    pos.push(Vector([1.1, 0.0]));
+    // an exact duplicate and a pair exactly at the radius (excluded: the test is r < radius)
+    pos.push(pos[3]);
+    pos.push(Vector([0.3, 0.3 + radius]));
+    let nl = NeighborList::build(&pos, radius, 0.0).unwrap();
+    assert_eq!(sorted_lists(&nl), brute_force_pairs(&pos, radius));
+    assert!(nl.pairs() > 0);
+}
+
+#[test]
+fn random_cloud_3d_with_skin_matches_brute_force() {
+    let mut s = 7;
+    let pos: Vec<Vector<3>> = (0..800)
+        .map(|_| Vector([rng(&mut s), rng(&mut s) * 0.5, rng(&mut s) * 2.0]))
+        .collect();
+    let nl = NeighborList::build(&pos, 0.12, 0.03).unwrap();
+    assert_eq!(sorted_lists(&nl), brute_force_pairs(&pos, 0.15));
+}
+
+#[test]
+fn lattice_on_cell_faces() {
+    // a lattice whose spacing divides the cell size: many particles exactly on faces
+    let dx = 0.05;
+    let mut pos = Vec::new();
+    for i in 0..30 {
+        for j in 0..30 {
+            pos.push(Vector([i as f64 * dx, j as f64 * dx]));
+        }
+    }
+    for radius in [0.1, 0.1000001, 0.2] {
+        let nl = NeighborList::build(&pos, radius, 0.0).unwrap();
+        assert_eq!(
+            sorted_lists(&nl),
+            brute_force_pairs(&pos, radius),
+            "radius {radius}"
+        );
+    }
+}
+
+#[test]
+fn skin_check_detects_motion() {
+    let pos: Vec<Vector<2>> = (0..10).map(|i| Vector([i as f64 * 0.1, 0.0])).collect();
+    let nl = NeighborList::build(&pos, 0.2, 0.04).unwrap();
+    assert!(nl.covers(&pos));
+    let mut moved = pos.clone();
+    moved[4][0] += 0.019;
+    assert!(nl.covers(&moved));
+    moved[4][0] += 0.002;
+    assert!(!nl.covers(&moved));
+}
+
+#[test]
+fn sort_order_is_a_permutation_grouped_by_cell() {
+    let mut s = 3;
+    let pos: Vec<Vector<2>> = (0..500)
+        .map(|_| Vector([rng(&mut s), rng(&mut s)]))
+        .collect();
+    let g = CellGrid::new(&pos, 0.1).unwrap();
+    let mut o = g.order().to_vec();
+    o.sort_unstable();
+    assert_eq!(o, (0..500u32).collect::<Vec<_>>());
+}
+
+#[test]
+fn escaped_particle_is_an_error_not_a_huge_grid() {
+    let mut pos: Vec<Vector<2>> = (0..100).map(|i| Vector([i as f64 * 0.01, 0.0])).collect();
+    pos.push(Vector([1e12, 1e12]));
+    assert!(CellGrid::new(&pos, 0.02).is_err());
+    pos.push(Vector([f64::NAN, 0.0]));
+    assert!(CellGrid::new(&pos, 0.02).is_err());
+}
