@@ -1,6 +1,7 @@
 //! Command-line interface: raw arguments become a validated configuration here, once.
 
 use crate::io::config::{BUILTIN_CASES, load_case, parse_override};
+use crate::plot::plot_run;
 use crate::run::{RunOptions, VERSION, run_drop};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -38,6 +39,11 @@ pub enum Command {
     },
     /// List the built-in cases.
     Cases,
+    /// Draw the figures of a run directory (energy budget, probes) into DIR/figures.
+    Plot {
+        /// A directory written by `deltasph run`.
+        dir: PathBuf,
+    },
 }
 
 /// Run the CLI; returns the process exit code.
@@ -70,7 +76,27 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
                 return Ok(());
             }
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(&cfg.case));
-            run_drop(&cfg, &RunOptions { out, quiet })?;
+            let opts = RunOptions {
+                out: out.clone(),
+                quiet,
+            };
+            let result = run_drop(&cfg, &opts);
+            // figures of whatever was computed, also for a diverged run
+            match plot_run(&out) {
+                Ok(files) if !quiet => {
+                    for f in files {
+                        eprintln!("wrote {}", f.display());
+                    }
+                }
+                Ok(_) => {}
+                Err(e) => eprintln!("warning: no figures: {e:#}"),
+            }
+            result.map(|_| ())
+        }
+        Command::Plot { dir } => {
+            for f in plot_run(&dir)? {
+                println!("wrote {}", f.display());
+            }
             Ok(())
         }
     }

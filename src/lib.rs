@@ -13,6 +13,7 @@ pub mod kernel;
 pub mod math;
 pub mod neighbors;
 pub mod particles;
+pub mod plot;
 pub mod run;
 pub mod scheme;
 pub mod sim;

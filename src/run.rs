@@ -219,7 +219,7 @@ fn run_drop_inner(
                 return Ok(());
             }
             sim.step(Some(t_end))?;
-            if !quiet && last_log.elapsed().as_secs_f64() > 2.0 {
+            if !quiet && last_log.elapsed().as_secs_f64() > 5.0 {
                 last_log = Instant::now();
                 let wall = start.elapsed().as_secs_f64();
                 let frac = sim.t / t_end;

@@ -1,0 +1,262 @@
+//! Figures from the CSV outputs (plotters, bitmap backend, embedded DejaVu Sans font: no system
+//! fonts or C libraries needed).
+
+use crate::io::read_csv;
+use anyhow::{Context, bail};
+use plotters::prelude::*;
+use plotters::style::FontStyle;
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+static REGISTER: Once = Once::new();
+
+fn register_font() {
+    REGISTER.call_once(|| {
+        // the font is compiled in; registration can only fail on a corrupt build
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// One curve of a chart.
+#[derive(Clone, Debug)]
+pub struct Series {
+    pub label: String,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub dashed: bool,
+    pub color: RGBColor,
+}
+
+impl Series {
+    pub fn new(label: &str, x: Vec<f64>, y: Vec<f64>, color: RGBColor) -> Self {
+        Self {
+            label: label.into(),
+            x,
+            y,
+            dashed: false,
+            color,
+        }
+    }
+
+    pub fn dashed(mut self) -> Self {
+        self.dashed = true;
+        self
+    }
+}
+
+/// A palette that reads well in print.
+pub const COLORS: [RGBColor; 6] = [
+    RGBColor(0, 90, 181),
+    RGBColor(220, 50, 32),
+    RGBColor(0, 140, 70),
+    RGBColor(120, 60, 160),
+    RGBColor(230, 140, 0),
+    RGBColor(60, 60, 60),
+];
+
+/// A line chart with labelled axes and a legend, written to `path` (PNG).
+pub fn line_chart(
+    path: &Path,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    series: &[Series],
+) -> anyhow::Result<()> {
+    register_font();
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for s in series {
+        for (&x, &y) in s.x.iter().zip(&s.y) {
+            if x.is_finite() && y.is_finite() {
+                x0 = x0.min(x);
+                x1 = x1.max(x);
+                y0 = y0.min(y);
+                y1 = y1.max(y);
+            }
+        }
+    }
+    if x0 > x1 {
+        bail!("nothing to plot in {}", path.display());
+    }
+    if x1 == x0 {
+        x1 = x0 + 1.0;
+    }
+    let pad = if y1 > y0 {
+        0.06 * (y1 - y0)
+    } else {
+        0.5 * y0.abs().max(1e-12)
+    };
+    let (y0, y1) = (y0 - pad, y1 + pad);
+    let root = BitMapBackend::new(path, (1000, 640)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(18)
+        .x_label_area_size(52)
+        .y_label_area_size(100)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart
+        .configure_mesh()
+        .x_desc(xlabel)
+        .y_desc(ylabel)
+        .label_style(("sans-serif", 16))
+        .axis_desc_style(("sans-serif", 19))
+        .y_label_formatter(&|v| {
+            if *v != 0.0 && (v.abs() < 1e-2 || v.abs() >= 1e4) {
+                format!("{v:.2e}")
+            } else {
+                format!("{v:.3}")
+            }
+        })
+        .draw()?;
+    for s in series {
+        let pts: Vec<(f64, f64)> =
+            s.x.iter()
+                .zip(&s.y)
+                .filter(|(x, y)| x.is_finite() && y.is_finite())
+                .map(|(&x, &y)| (x, y))
+                .collect();
+        let style = ShapeStyle::from(&s.color).stroke_width(2);
+        let color = s.color;
+        if s.dashed {
+            chart
+                .draw_series(DashedLineSeries::new(pts, 10, 6, style))?
+                .label(s.label.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 8, y)], color.stroke_width(2))
+                });
+        } else {
+            chart
+                .draw_series(LineSeries::new(pts, style))?
+                .label(s.label.clone())
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                });
+        }
+    }
+    chart
+        .configure_series_labels()
+        .label_font(("sans-serif", 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()?;
+    root.present()
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+/// A CSV table with named columns.
+pub struct Table {
+    header: Vec<String>,
+    rows: Vec<Vec<f64>>,
+    path: PathBuf,
+}
+
+impl Table {
+    pub fn read(path: &Path) -> anyhow::Result<Self> {
+        let (header, rows) =
+            read_csv(path).with_context(|| format!("cannot read {}", path.display()))?;
+        Ok(Self {
+            header,
+            rows,
+            path: path.to_path_buf(),
+        })
+    }
+
+    pub fn col(&self, name: &str) -> anyhow::Result<Vec<f64>> {
+        let k = self
+            .header
+            .iter()
+            .position(|h| h == name)
+            .with_context(|| format!("{} has no column `{name}`", self.path.display()))?;
+        Ok(self.rows.iter().map(|r| r[k]).collect())
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+}
+
+/// The figures of one run directory: energy components (normalised as the paper) and, for the
+/// drop, the semi-axis against the analytic solution. Returns the files written.
+pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let energy = Table::read(&dir.join("energy.csv"))?;
+    if energy.is_empty() {
+        bail!("{} has no rows", dir.join("energy.csv").display());
+    }
+    let figs = dir.join("figures");
+    std::fs::create_dir_all(&figs).with_context(|| format!("cannot create {}", figs.display()))?;
+    let period = std::fs::read_to_string(dir.join("summary.json"))
+        .ok()
+        .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
+        .and_then(|v| v["period"].as_f64())
+        .filter(|p| *p > 0.0);
+    let (tscale, tlabel) = match period {
+        Some(p) => (1.0 / p, "t / T"),
+        None => (1.0, "t"),
+    };
+    let t: Vec<f64> = energy.col("t")?.iter().map(|x| x * tscale).collect();
+    let e_m = energy.col("E_m")?;
+    let e_c = energy.col("E_c")?;
+    let q_d = energy.col("Q_delta")?;
+    let q_n = energy.col("Q_nu")?;
+    let e_tot = energy.col("E_tot")?;
+    let (e_m0, e_c0, e_tot0) = (e_m[0], e_c[0], e_tot[0]);
+    let norm = |v: &[f64], off: f64| v.iter().map(|x| (x - off) / e_m0).collect::<Vec<_>>();
+    let mut written = Vec::new();
+    let p = figs.join("energy.png");
+    line_chart(
+        &p,
+        "Energy budget",
+        tlabel,
+        "energy / E_M0",
+        &[
+            Series::new("E_M/E_M0 − 1", t.clone(), norm(&e_m, e_m0), COLORS[0]),
+            Series::new("(E_C − E_C0)/E_M0", t.clone(), norm(&e_c, e_c0), COLORS[1]),
+            Series::new("Q_δ/E_M0", t.clone(), norm(&q_d, 0.0), COLORS[2]),
+            Series::new("Q_ν/E_M0", t.clone(), norm(&q_n, 0.0), COLORS[4]),
+            Series::new(
+                "(E_tot − E_tot0)/E_M0",
+                t.clone(),
+                norm(&e_tot, e_tot0),
+                COLORS[5],
+            ),
+        ],
+    )?;
+    written.push(p);
+    let p = figs.join("energy_total.png");
+    line_chart(
+        &p,
+        "Total energy (time-integration error)",
+        tlabel,
+        "(E_tot − E_tot0) / E_M0",
+        &[Series::new(
+            "(E_tot − E_tot0)/E_M0",
+            t.clone(),
+            norm(&e_tot, e_tot0),
+            COLORS[5],
+        )],
+    )?;
+    written.push(p);
+    let probes = dir.join("probes.csv");
+    if probes.exists() {
+        let pr = Table::read(&probes)?;
+        if let (Ok(a), Ok(ae)) = (pr.col("a"), pr.col("a_exact")) {
+            let tp: Vec<f64> = pr.col("t")?.iter().map(|x| x * tscale).collect();
+            let p = figs.join("semi_axis.png");
+            line_chart(
+                &p,
+                "Semi-axis a(t)",
+                tlabel,
+                "a",
+                &[
+                    Series::new("SPH (second moment)", tp.clone(), a, COLORS[0]),
+                    Series::new("analytic", tp, ae, BLACK).dashed(),
+                ],
+            )?;
+            written.push(p);
+        }
+    }
+    Ok(written)
+}
