@@ -2,6 +2,7 @@
 
 use crate::io::config::{BUILTIN_CASES, load_case, parse_override};
 use crate::plot::plot_run;
+use crate::reproduce::{ReproduceOptions, reproduce_drop};
 use crate::run::{RunOptions, VERSION, run_drop};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -39,6 +40,23 @@ pub enum Command {
     },
     /// List the built-in cases.
     Cases,
+    /// Reproduce the paper's studies: `drop` (Sec. V, figures 1–10 and RK4 vs symplectic).
+    Reproduce {
+        /// Which study: `drop`.
+        study: String,
+        /// Resolutions / 4 and durations / 3: minutes instead of hours.
+        #[arg(long)]
+        quick: bool,
+        /// Output directory (default: results/reproduce_<study>[_quick]).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Only this figure's study (1–11).
+        #[arg(long)]
+        figure: Option<u32>,
+        /// Worker threads (0 = all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+    },
     /// Draw the figures of a run directory (energy budget, probes) into DIR/figures.
     Plot {
         /// A directory written by `deltasph run`.
@@ -79,6 +97,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             let opts = RunOptions {
                 out: out.clone(),
                 quiet,
+                particles_csv: false,
             };
             let result = run_drop(&cfg, &opts);
             // figures of whatever was computed, also for a diverged run
@@ -92,6 +111,33 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
                 Err(e) => eprintln!("warning: no figures: {e:#}"),
             }
             result.map(|_| ())
+        }
+        Command::Reproduce {
+            study,
+            quick,
+            out,
+            figure,
+            threads,
+        } => {
+            if study != "drop" {
+                anyhow::bail!("unknown study `{study}` (allowed: drop)");
+            }
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from("results").join(format!(
+                    "reproduce_{study}{}",
+                    if quick { "_quick" } else { "" }
+                ))
+            });
+            let opts = ReproduceOptions {
+                out,
+                quick,
+                figure,
+                threads,
+            };
+            for f in reproduce_drop(&opts)? {
+                println!("wrote {}", f.display());
+            }
+            Ok(())
         }
         Command::Plot { dir } => {
             for f in plot_run(&dir)? {

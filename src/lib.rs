@@ -14,6 +14,7 @@ pub mod math;
 pub mod neighbors;
 pub mod particles;
 pub mod plot;
+pub mod reproduce;
 pub mod run;
 pub mod scheme;
 pub mod sim;

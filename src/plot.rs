@@ -87,6 +87,9 @@ pub fn line_chart(
         0.5 * y0.abs().max(1e-12)
     };
     let (y0, y1) = (y0 - pad, y1 + pad);
+    // one number format for the whole axis: scientific when the range is tiny or huge
+    let big = y0.abs().max(y1.abs());
+    let sci = big < 2e-2 || big >= 1e4;
     let root = BitMapBackend::new(path, (1000, 640)).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
@@ -102,7 +105,7 @@ pub fn line_chart(
         .label_style(("sans-serif", 16))
         .axis_desc_style(("sans-serif", 19))
         .y_label_formatter(&|v| {
-            if *v != 0.0 && (v.abs() < 1e-2 || v.abs() >= 1e4) {
+            if sci {
                 format!("{v:.2e}")
             } else {
                 format!("{v:.3}")
@@ -259,4 +262,77 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         }
     }
     Ok(written)
+}
+
+/// One panel of a particle plot: positions and the analytic free surface (ellipse a, b).
+pub struct ParticlePanel {
+    pub title: String,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub ellipse: (f64, f64),
+}
+
+/// Panels of particle positions side by side, equal axis scales, the analytic ellipse dashed.
+pub fn particle_panels(path: &Path, title: &str, panels: &[ParticlePanel]) -> anyhow::Result<()> {
+    register_font();
+    let ext = panels
+        .iter()
+        .flat_map(|p| p.x.iter().chain(p.y.iter()).map(|v| v.abs()))
+        .chain(panels.iter().map(|p| p.ellipse.0.max(p.ellipse.1)))
+        .fold(0.0f64, f64::max)
+        * 1.08;
+    let n = panels.len().max(1) as u32;
+    let side = 620u32;
+    let root = BitMapBackend::new(path, (side * n, side + 40)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 24))?;
+    let areas = root.split_evenly((1, n as usize));
+    for (area, p) in areas.iter().zip(panels) {
+        let mut chart = ChartBuilder::on(area)
+            .caption(&p.title, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(-ext..ext, -ext..ext)?;
+        chart
+            .configure_mesh()
+            .x_desc("x / R")
+            .y_desc("y / R")
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
+            .disable_mesh()
+            .draw()?;
+        let dot = ShapeStyle::from(&COLORS[0]).filled();
+        chart.draw_series(
+            p.x.iter()
+                .zip(&p.y)
+                .map(|(&x, &y)| Circle::new((x, y), 1, dot)),
+        )?;
+        let (a, b) = p.ellipse;
+        let pts: Vec<(f64, f64)> = (0..=400)
+            .map(|k| {
+                let th = k as f64 / 400.0 * std::f64::consts::TAU;
+                (a * th.cos(), b * th.sin())
+            })
+            .collect();
+        chart
+            .draw_series(DashedLineSeries::new(
+                pts,
+                8,
+                5,
+                ShapeStyle::from(&COLORS[1]).stroke_width(2),
+            ))?
+            .label("analytic free surface")
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], COLORS[1].stroke_width(2)));
+        chart
+            .configure_series_labels()
+            .label_font(("sans-serif", 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()?;
+    }
+    root.present()
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
 }

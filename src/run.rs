@@ -124,6 +124,8 @@ pub struct Summary {
 pub struct RunOptions {
     pub out: PathBuf,
     pub quiet: bool,
+    /// Also write `particles_initial.csv` and `particles_final.csv` (x, y, u, v, ρ, p, m, id).
+    pub particles_csv: bool,
 }
 
 /// Run a drop configuration, writing its outputs into `opts.out`. A diverged run still writes
@@ -146,15 +148,16 @@ pub fn run_drop(cfg: &DropConfig, opts: &RunOptions) -> anyhow::Result<Summary> 
         .num_threads(threads)
         .build()
         .context("cannot start the thread pool")?;
-    pool.install(|| run_drop_inner(cfg, out, threads, opts.quiet))
+    pool.install(|| run_drop_inner(cfg, out, threads, opts))
 }
 
 fn run_drop_inner(
     cfg: &DropConfig,
     out: &Path,
     threads: usize,
-    quiet: bool,
+    opts: &RunOptions,
 ) -> anyhow::Result<Summary> {
+    let quiet = opts.quiet;
     let (period, t_end) = drop_times(cfg);
     let mut energy = CsvWriter::create(&out.join("energy.csv"), ENERGY_HEADER)
         .with_context(|| format!("cannot write {}", out.join("energy.csv").display()))?;
@@ -162,6 +165,9 @@ fn run_drop_inner(
         .with_context(|| format!("cannot write {}", out.join("probes.csv").display()))?;
     let start = Instant::now();
     let mut sim = drop_simulation(cfg).map_err(|e| anyhow::anyhow!("{e}"))?;
+    if opts.particles_csv {
+        write_particles(&out.join("particles_initial.csv"), &sim)?;
+    }
     let e_m0 = sim.ledger.energies.e_m();
     let e_c0 = sim.ledger.energies.e_c;
     let mut e_tot0 = None;
@@ -266,6 +272,9 @@ fn run_drop_inner(
         a_error_max: a_err_max,
         heap_bytes_per_particle: sim.heap_bytes() as f64 / sim.particles.len() as f64,
     };
+    if opts.particles_csv {
+        write_particles(&out.join("particles_final.csv"), &sim)?;
+    }
     let json = serde_json::to_string_pretty(&summary)?;
     write_atomic(&out.join("summary.json"), json.as_bytes())
         .with_context(|| format!("cannot write {}", out.join("summary.json").display()))?;
@@ -286,6 +295,27 @@ fn run_drop_inner(
         Ok(()) => Ok(summary),
         Err(e) => Err(anyhow::anyhow!("{e}")),
     }
+}
+
+/// The particle state as CSV: x, y, u, v, rho, p, m, id.
+pub fn write_particles(path: &Path, sim: &Simulation<2>) -> anyhow::Result<()> {
+    let mut w = CsvWriter::create(path, &["x", "y", "u", "v", "rho", "p", "m", "id"])
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    let p = &sim.particles;
+    for i in 0..p.len() {
+        w.row(&[
+            p.pos[i][0],
+            p.pos[i][1],
+            p.vel[i][0],
+            p.vel[i][1],
+            p.rho[i],
+            sim.phys.pressure(p.rho[i]),
+            p.mass[i],
+            p.id[i] as f64,
+        ])
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
 }
 
 enum LoopErr {

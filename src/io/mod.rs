@@ -1,6 +1,7 @@
 //! Input and output: configuration, CSV tables, the run summary.
 
 pub mod config;
+pub mod vtk;
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
