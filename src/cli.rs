@@ -1,9 +1,9 @@
 //! Command-line interface: raw arguments become a validated configuration here, once.
 
-use crate::io::config::{BUILTIN_CASES, load_case, parse_override};
+use crate::io::config::{BUILTIN_CASES, load, parse_override};
 use crate::plot::plot_run;
 use crate::reproduce::{ReproduceOptions, reproduce_drop};
-use crate::run::{RunOptions, VERSION, run_drop};
+use crate::run::{RunOptions, VERSION, run_case};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -88,18 +88,18 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             if let Some(t) = threads {
                 overrides.push(("threads".into(), toml::Value::Integer(t as i64)));
             }
-            let cfg = load_case(&case, &overrides)?;
+            let cfg = load(&case, &overrides)?;
             if print_config {
                 print!("{}", cfg.to_toml());
                 return Ok(());
             }
-            let out = out.unwrap_or_else(|| PathBuf::from("results").join(&cfg.case));
+            let out = out.unwrap_or_else(|| PathBuf::from("results").join(cfg.name()));
             let opts = RunOptions {
                 out: out.clone(),
                 quiet,
                 particles_csv: false,
             };
-            let result = run_drop(&cfg, &opts);
+            let result = run_case(&cfg, &opts);
             // figures of whatever was computed, also for a diverged run
             match plot_run(&out) {
                 Ok(files) if !quiet => {

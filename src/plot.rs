@@ -190,15 +190,23 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     }
     let figs = dir.join("figures");
     std::fs::create_dir_all(&figs).with_context(|| format!("cannot create {}", figs.display()))?;
-    let period = std::fs::read_to_string(dir.join("summary.json"))
+    let summary = std::fs::read_to_string(dir.join("summary.json"))
         .ok()
-        .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
-        .and_then(|v| v["period"].as_f64())
-        .filter(|p| *p > 0.0);
-    let (tscale, tlabel) = match period {
-        Some(p) => (1.0 / p, "t / T"),
-        None => (1.0, "t"),
+        .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok());
+    let unit = summary
+        .as_ref()
+        .and_then(|v| {
+            Some((
+                v["time_unit"].as_f64()?,
+                v["time_unit_name"].as_str()?.to_string(),
+            ))
+        })
+        .filter(|(u, _)| *u > 0.0);
+    let (tscale, tlabel) = match unit {
+        Some((u, name)) => (1.0 / u, format!("t / ({name})")),
+        None => (1.0, "t".to_string()),
     };
+    let tlabel = tlabel.as_str();
     let t: Vec<f64> = energy.col("t")?.iter().map(|x| x * tscale).collect();
     let e_m = energy.col("E_m")?;
     let e_c = energy.col("E_c")?;
@@ -244,6 +252,34 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     written.push(p);
     let probes = dir.join("probes.csv");
     if probes.exists() {
+        let pr = Table::read(&probes)?;
+        if let (Ok(e), Ok(ee)) = (pr.col("E_m"), pr.col("E_m_exact")) {
+            let tp: Vec<f64> = pr.col("t")?.iter().map(|x| x * tscale).collect();
+            let e0 = e[0];
+            let p = figs.join("mechanical_energy.png");
+            line_chart(
+                &p,
+                "Mechanical energy",
+                tlabel,
+                "E_M / E_M0",
+                &[
+                    Series::new(
+                        "SPH",
+                        tp.clone(),
+                        e.iter().map(|x| x / e0).collect(),
+                        COLORS[0],
+                    ),
+                    Series::new(
+                        "incompressible (pressure impulse)",
+                        tp,
+                        ee.iter().map(|x| x / e0).collect(),
+                        BLACK,
+                    )
+                    .dashed(),
+                ],
+            )?;
+            written.push(p);
+        }
         let pr = Table::read(&probes)?;
         if let (Ok(a), Ok(ae)) = (pr.col("a"), pr.col("a_exact")) {
             let tp: Vec<f64> = pr.col("t")?.iter().map(|x| x * tscale).collect();
@@ -323,7 +359,9 @@ pub fn particle_panels(path: &Path, title: &str, panels: &[ParticlePanel]) -> an
                 ShapeStyle::from(&COLORS[1]).stroke_width(2),
             ))?
             .label("analytic free surface")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], COLORS[1].stroke_width(2)));
+            .legend(|(x, y)| {
+                PathElement::new(vec![(x, y), (x + 16, y)], COLORS[1].stroke_width(2))
+            });
         chart
             .configure_series_labels()
             .label_font(("sans-serif", 14))

@@ -9,10 +9,10 @@
 //! period, so that the full study fits in about 12 hours on 2 cores. `--quick` divides every
 //! resolution by 4 and every duration by 3 (CFL = 0.1: by 2, to end on a whole half-period).
 
-use crate::io::config::{load_case, parse_override, DropConfig};
-use crate::plot::{line_chart, particle_panels, ParticlePanel, Series, Table, COLORS};
-use crate::run::{drop_physics, drop_times, run_drop, RunOptions, Summary};
-use anyhow::{bail, Context};
+use crate::io::config::{DropConfig, load_case, parse_override};
+use crate::plot::{COLORS, ParticlePanel, Series, Table, line_chart, particle_panels};
+use crate::run::{RunOptions, Summary, drop_physics, drop_times, run_drop};
+use anyhow::{Context, bail};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -57,7 +57,11 @@ impl Plan {
         match parts[0] {
             // δ-SPH, A0/B = 1, the resolution study (12 periods)
             "delta" => {
-                sets.extend([r(idx(parts[1])), "scheme=delta".into(), self.periods(12.0, 4.0)]);
+                sets.extend([
+                    r(idx(parts[1])),
+                    "scheme=delta".into(),
+                    self.periods(12.0, 4.0),
+                ]);
                 particles_csv = parts[1] == "mid";
             }
             // δ-SPH at the finest resolution, A0/B ∈ {0.5, 1.5, 2} (3 periods)
@@ -171,7 +175,9 @@ pub fn reproduce_drop(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
     let plan = Plan::new(opts.quick);
     let figs: Vec<u32> = match opts.figure {
         Some(f) if FIGURES.contains(&f) => vec![f],
-        Some(f) => bail!("no figure {f} in the drop study (allowed: 1 to 11; 11 is RK4 vs symplectic)"),
+        Some(f) => {
+            bail!("no figure {f} in the drop study (allowed: 1 to 11; 11 is RK4 vs symplectic)")
+        }
         None => FIGURES.collect(),
     };
     let mut names: Vec<&str> = Vec::new();
@@ -287,7 +293,9 @@ fn series(dir: &Path, q: Quantity) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
         &std::fs::read_to_string(dir.join("summary.json"))
             .with_context(|| format!("cannot read {}", dir.join("summary.json").display()))?,
     )?;
-    let period = summary["period"].as_f64().context("summary.json without period")?;
+    let period = summary["time_unit"]
+        .as_f64()
+        .context("summary.json without time_unit")?;
     let (col, probe) = q.column();
     let energy = Table::read(&dir.join("energy.csv"))?;
     let e_m = energy.col("E_m")?;
@@ -490,7 +498,8 @@ fn draw(
     let png = out.join(format!("{file}.png"));
     line_chart(&png, &title, "t / T", ylabel, &series_list)?;
     let csv_path = out.join(format!("{file}.csv"));
-    std::fs::write(&csv_path, csv).with_context(|| format!("cannot write {}", csv_path.display()))?;
+    std::fs::write(&csv_path, csv)
+        .with_context(|| format!("cannot write {}", csv_path.display()))?;
     Ok(vec![png, csv_path])
 }
 
@@ -509,7 +518,11 @@ fn draw_particles(
     let (x0, y0) = load("particles_initial.csv")?;
     let (x1, y1) = load("particles_final.csv")?;
     let probes = Table::read(&dir.join("probes.csv"))?;
-    let (ae, be, a) = (probes.col("a_exact")?, probes.col("b_exact")?, probes.col("a")?);
+    let (ae, be, a) = (
+        probes.col("a_exact")?,
+        probes.col("b_exact")?,
+        probes.col("a")?,
+    );
     let (t_end, a_end, b_end) = (
         *probes.col("t")?.last().unwrap(),
         *ae.last().unwrap(),
@@ -548,7 +561,8 @@ fn draw_particles(
     // the analytic free surface at the final instant: semi-axes in the x, y columns
     writeln!(csv, "analytic_semi_axes_final,{a_end:e},{b_end:e}")?;
     let csv_path = out.join("fig01_particles.csv");
-    std::fs::write(&csv_path, csv).with_context(|| format!("cannot write {}", csv_path.display()))?;
+    std::fs::write(&csv_path, csv)
+        .with_context(|| format!("cannot write {}", csv_path.display()))?;
     writeln!(
         report,
         "| fig01_particles | a (second moment) vs analytic at t = {t_end:.3} | {:.4e} | analytic {a_end:.4e} | |",

@@ -1,3 +1,4 @@
 //! Test cases: initial particles, parameters and analytic references.
 
 pub mod oscillating_drop;
+pub mod patch_impact;

@@ -1,8 +1,8 @@
 //! Case configuration: built-in names or TOML files, `--set key=value` overrides, validation.
 //!
-//! Raw input becomes a validated [`DropConfig`] once, here, at the edge: unknown keys, wrong types
+//! Raw input becomes a validated [`CaseConfig`] once, here, at the edge: unknown keys, wrong types
 //! and out-of-range values are rejected with the source (file or `--set`), the key and what is
-//! allowed. [`DropConfig::validated`] fills every default so `--print-config` shows exactly what
+//! allowed. [`CaseSettings::validated`] fills every default so `--print-config` shows exactly what
 //! runs.
 
 use crate::integrate::IntegratorKind;
@@ -37,23 +37,19 @@ pub enum SchemeKind {
 }
 
 /// The built-in cases: name and one-line description.
-pub const BUILTIN_CASES: &[(&str, &str)] = &[(
-    "oscillating_drop",
-    "2D drop under a central force -B²r oscillating as an ellipse (paper Sec. V), analytic a(t)",
-)];
+pub const BUILTIN_CASES: &[(&str, &str)] = &[
+    (
+        "oscillating_drop",
+        "2D drop under a central force -B²r oscillating as an ellipse (paper Sec. V), analytic a(t)",
+    ),
+    (
+        "patch_impact",
+        "2D impact of two fluid patches at ±U (paper Sec. VI), analytic incompressible energy loss",
+    ),
+];
 
-/// Every key of the drop case with the values it allows (used in all error messages).
-const DROP_KEYS: &[(&str, &str)] = &[
-    ("case", "\"oscillating_drop\""),
-    ("R", "a number > 0 (drop radius)"),
-    ("B", "a number > 0 (central force −B²r)"),
-    ("A0", "a number > 0 (initial strain rate)"),
-    ("rho0", "a number > 0"),
-    ("c0_factor", "a number > 0 (c0 = c0_factor·A0·R)"),
-    ("resolution", "an integer in [2, 4000] (R/Δx)"),
-    ("h_over_dx", "a number in [1, 4]"),
-    ("periods", "a number > 0 (not together with t_end)"),
-    ("t_end", "a number > 0 (not together with periods)"),
+/// The numerics keys every case shares, with the values they allow.
+const NUMERICS_KEYS: &[(&str, &str)] = &[
     ("scheme", "one of \"standard\", \"delta\", \"alpha\""),
     ("delta", "a number >= 0"),
     ("alpha", "a number >= 0"),
@@ -70,7 +66,244 @@ const DROP_KEYS: &[(&str, &str)] = &[
         "skin_over_h",
         "a number in [0, 2] (neighbour-list skin / h)",
     ),
+    ("h_over_dx", "a number in [1, 4]"),
+    ("rho0", "a number > 0"),
 ];
+
+/// Every key of the drop case with the values it allows (used in all error messages).
+const DROP_KEYS: &[(&str, &str)] = &[
+    ("case", "\"oscillating_drop\""),
+    ("R", "a number > 0 (drop radius)"),
+    ("B", "a number > 0 (central force −B²r)"),
+    ("A0", "a number > 0 (initial strain rate)"),
+    ("c0_factor", "a number > 0 (c0 = c0_factor·A0·R)"),
+    ("resolution", "an integer in [2, 4000] (R/Δx)"),
+    ("periods", "a number > 0 (not together with t_end)"),
+    ("t_end", "a number > 0 (not together with periods)"),
+];
+
+/// Every key of the impact case with the values it allows.
+const IMPACT_KEYS: &[(&str, &str)] = &[
+    ("case", "\"patch_impact\""),
+    ("L", "a number > 0 (patch length along the impact)"),
+    ("H", "a number > 0 (patch height)"),
+    ("U", "a number > 0 (speed of each patch)"),
+    ("mach", "a number in (0, 0.3] (U/c0)"),
+    ("resolution", "an integer in [2, 4000] (L/Δx)"),
+    ("t_end", "a number > 0 (physical time; default 3 L/U)"),
+];
+
+/// A case configuration type: its name, its keys, its validation.
+pub trait CaseSettings: Sized + Serialize + serde::de::DeserializeOwned {
+    const NAME: &'static str;
+    const KEYS: &'static [(&'static str, &'static str)];
+    /// Check every range and fill the defaults that depend on other keys.
+    fn validated(self) -> Result<Self, ConfigError>;
+}
+
+fn allowed<T: CaseSettings>(key: &str) -> &'static str {
+    T::KEYS
+        .iter()
+        .chain(NUMERICS_KEYS)
+        .find(|(k, _)| *k == key)
+        .map(|(_, a)| *a)
+        .unwrap_or("")
+}
+
+fn known_keys<T: CaseSettings>() -> String {
+    T::KEYS
+        .iter()
+        .chain(NUMERICS_KEYS)
+        .map(|(k, _)| *k)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Parse one `--set key=value`: the value is read as a TOML value (number, boolean, string, …),
+/// and as a bare string when it is not one (`scheme=delta`).
+pub fn parse_override(s: &str) -> Result<(String, toml::Value), ConfigError> {
+    let Some((k, v)) = s.split_once('=') else {
+        return err(format!("--set {s}: expected key=value"));
+    };
+    let (k, v) = (k.trim(), v.trim());
+    if k.is_empty() {
+        return err(format!("--set {s}: empty key"));
+    }
+    let value = match toml::from_str::<toml::Table>(&format!("v = {v}")) {
+        Ok(mut t) => t.remove("v").expect("parsed key"),
+        Err(_) => toml::Value::String(v.to_string()),
+    };
+    Ok((k.to_string(), value))
+}
+
+/// Where a configuration table came from (for messages).
+fn describe_source(file: Option<&Path>) -> String {
+    match file {
+        Some(p) => format!("{}", p.display()),
+        None => "the built-in case".into(),
+    }
+}
+
+/// Deserialize a case from a table with `overrides` applied; `file` names the source in errors.
+pub fn from_table<T: CaseSettings>(
+    mut table: toml::Table,
+    overrides: &[(String, toml::Value)],
+    file: Option<&Path>,
+) -> Result<T, ConfigError> {
+    for (k, v) in overrides {
+        if !T::KEYS.iter().chain(NUMERICS_KEYS).any(|(key, _)| key == k) {
+            return err(format!(
+                "--set {k}: unknown key for case {} (known keys: {})",
+                T::NAME,
+                known_keys::<T>()
+            ));
+        }
+        table.insert(k.clone(), v.clone());
+    }
+    let from_set: Vec<&str> = overrides.iter().map(|(k, _)| k.as_str()).collect();
+    let de = toml::Value::Table(table);
+    let cfg: T = serde_path_to_error::deserialize(de).map_err(|e| {
+        let key = e.path().to_string();
+        let src = if from_set.contains(&key.as_str()) {
+            "--set".to_string()
+        } else {
+            describe_source(file)
+        };
+        let inner = e.into_inner().to_string();
+        let inner = inner.lines().next().unwrap_or("").trim();
+        if inner.starts_with("unknown field") {
+            ConfigError(format!(
+                "{src}: unknown key `{key}` for case {} (known keys: {})",
+                T::NAME,
+                known_keys::<T>()
+            ))
+        } else if key == "." || key.is_empty() {
+            ConfigError(format!(
+                "{src}: {inner} (known keys: {})",
+                known_keys::<T>()
+            ))
+        } else {
+            ConfigError(format!(
+                "{src}: key `{key}`: {inner} (allowed: {})",
+                allowed::<T>(&key)
+            ))
+        }
+    })?;
+    cfg.validated()
+}
+
+/// Name the line of the key an error message names (`file:line:` and "(line N)").
+fn locate(e: ConfigError, path: &Path, text: &str, table: &toml::Table) -> ConfigError {
+    let prefix = format!("{}:", path.display());
+    let e = if e.0.starts_with(&prefix) || e.0.starts_with("--set") {
+        e
+    } else {
+        ConfigError(format!("{prefix} {}", e.0))
+    };
+    let key = e.0.split('`').nth(1).unwrap_or("").to_string();
+    let line = text
+        .lines()
+        .position(|l| {
+            l.trim_start()
+                .strip_prefix(key.as_str())
+                .is_some_and(|r| r.trim_start().starts_with('='))
+        })
+        .map(|n| n + 1)
+        .filter(|_| !key.is_empty() && table.contains_key(&key));
+    match line {
+        Some(n) => ConfigError(format!(
+            "{} (line {n})",
+            e.0.replacen(&prefix, &format!("{}:{n}:", path.display()), 1)
+        )),
+        None => e,
+    }
+}
+
+/// Range checks shared by the cases.
+fn positive<T: CaseSettings>(key: &str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        err(format!(
+            "invalid value for `{key}`: {v} (allowed: {})",
+            allowed::<T>(key)
+        ))
+    }
+}
+
+fn nonneg<T: CaseSettings>(key: &str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        err(format!(
+            "invalid value for `{key}`: {v} (allowed: {})",
+            allowed::<T>(key)
+        ))
+    }
+}
+
+fn within<T: CaseSettings>(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(())
+    } else {
+        err(format!(
+            "invalid value for `{key}`: {v} (allowed: {})",
+            allowed::<T>(key)
+        ))
+    }
+}
+
+/// The numerics of a run (the keys of [`NUMERICS_KEYS`]), shared by every case.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Numerics {
+    pub scheme: SchemeKind,
+    pub delta: f64,
+    pub alpha: f64,
+    pub mu: f64,
+    pub integrator: IntegratorKind,
+    pub cfl: f64,
+    pub dt: Option<f64>,
+    pub threads: usize,
+    pub energy_every: u64,
+    pub skin_over_h: f64,
+    pub h_over_dx: f64,
+    pub rho0: f64,
+}
+
+/// Check the numerics keys of a case; returns the resolved CFL (default per integrator).
+#[allow(clippy::too_many_arguments)]
+fn validate_numerics<T: CaseSettings>(
+    n: &Numerics,
+    cfl: Option<f64>,
+    default_cfl_rk4: f64,
+) -> Result<f64, ConfigError> {
+    positive::<T>("rho0", n.rho0)?;
+    within::<T>("h_over_dx", n.h_over_dx, 1.0, 4.0)?;
+    nonneg::<T>("delta", n.delta)?;
+    nonneg::<T>("alpha", n.alpha)?;
+    nonneg::<T>("mu", n.mu)?;
+    within::<T>("skin_over_h", n.skin_over_h, 0.0, 2.0)?;
+    if n.energy_every < 1 {
+        return err(format!(
+            "invalid value for `energy_every`: 0 (allowed: {})",
+            allowed::<T>("energy_every")
+        ));
+    }
+    if let Some(dt) = n.dt {
+        positive::<T>("dt", dt)?;
+    }
+    let cfl = cfl.unwrap_or(match n.integrator {
+        IntegratorKind::Rk4 => default_cfl_rk4,
+        IntegratorKind::Symplectic => default_cfl_rk4.min(1.5),
+    });
+    if !(cfl.is_finite() && cfl > 0.0 && cfl <= 10.0) {
+        return err(format!(
+            "invalid value for `cfl`: {cfl} (allowed: {})",
+            allowed::<T>("cfl")
+        ));
+    }
+    Ok(cfl)
+}
 
 /// The oscillating-drop case (PHYSICS.md §6) with the numerics of the run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -133,95 +366,224 @@ impl Default for DropConfig {
     }
 }
 
-fn allowed(key: &str) -> &'static str {
-    DROP_KEYS
-        .iter()
-        .find(|(k, _)| *k == key)
-        .map(|(_, a)| *a)
-        .unwrap_or("")
-}
+impl CaseSettings for DropConfig {
+    const NAME: &'static str = "oscillating_drop";
+    const KEYS: &'static [(&'static str, &'static str)] = DROP_KEYS;
 
-fn known_keys() -> String {
-    DROP_KEYS
-        .iter()
-        .map(|(k, _)| *k)
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
-/// Parse one `--set key=value`: the value is read as a TOML value (number, boolean, string, …),
-/// and as a bare string when it is not one (`scheme=delta`).
-pub fn parse_override(s: &str) -> Result<(String, toml::Value), ConfigError> {
-    let Some((k, v)) = s.split_once('=') else {
-        return err(format!(
-            "--set {s}: expected key=value (known keys: {})",
-            known_keys()
-        ));
-    };
-    let (k, v) = (k.trim(), v.trim());
-    if k.is_empty() {
-        return err(format!("--set {s}: empty key"));
-    }
-    let value = match toml::from_str::<toml::Table>(&format!("v = {v}")) {
-        Ok(mut t) => t.remove("v").expect("parsed key"),
-        Err(_) => toml::Value::String(v.to_string()),
-    };
-    Ok((k.to_string(), value))
-}
-
-/// Where a configuration table came from (for messages).
-fn describe_source(file: Option<&Path>) -> String {
-    match file {
-        Some(p) => format!("{}", p.display()),
-        None => "the built-in case".into(),
+    fn validated(mut self) -> Result<Self, ConfigError> {
+        type T = DropConfig;
+        if self.case != Self::NAME {
+            return err(format!(
+                "invalid value for `case`: \"{}\" (allowed: {})",
+                self.case,
+                allowed::<T>("case")
+            ));
+        }
+        positive::<T>("R", self.r)?;
+        positive::<T>("B", self.b)?;
+        positive::<T>("A0", self.a0)?;
+        positive::<T>("c0_factor", self.c0_factor)?;
+        within::<T>("resolution", self.resolution as f64, 2.0, 4000.0)?;
+        match (self.periods, self.t_end) {
+            (Some(_), Some(_)) => {
+                return err("`periods` and `t_end` both given: choose one (allowed: \
+                     periods = a number > 0, or t_end = a number > 0)");
+            }
+            (Some(p), None) => positive::<T>("periods", p)?,
+            (None, Some(t)) => positive::<T>("t_end", t)?,
+            (None, None) => self.periods = Some(12.0),
+        }
+        self.cfl = Some(validate_numerics::<T>(&self.numerics(), self.cfl, 2.0)?);
+        Ok(self)
     }
 }
 
 impl DropConfig {
-    /// Deserialize from a table with `overrides` applied; `file` names the source in errors.
-    pub fn from_table(
-        mut table: toml::Table,
+    pub fn c0(&self) -> f64 {
+        self.c0_factor * self.a0 * self.r
+    }
+
+    pub fn numerics(&self) -> Numerics {
+        Numerics {
+            scheme: self.scheme,
+            delta: self.delta,
+            alpha: self.alpha,
+            mu: self.mu,
+            integrator: self.integrator,
+            cfl: self.cfl.unwrap_or(2.0),
+            dt: self.dt,
+            threads: self.threads,
+            energy_every: self.energy_every,
+            skin_over_h: self.skin_over_h,
+            h_over_dx: self.h_over_dx,
+            rho0: self.rho0,
+        }
+    }
+}
+
+/// The impact of two fluid patches (PHYSICS.md §7) with the numerics of the run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImpactConfig {
+    pub case: String,
+    #[serde(rename = "L")]
+    pub l: f64,
+    #[serde(rename = "H")]
+    pub h: f64,
+    #[serde(rename = "U")]
+    pub u: f64,
+    pub mach: f64,
+    pub rho0: f64,
+    pub resolution: u32,
+    pub h_over_dx: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub t_end: Option<f64>,
+    pub scheme: SchemeKind,
+    pub delta: f64,
+    pub alpha: f64,
+    pub mu: f64,
+    pub integrator: IntegratorKind,
+    /// Default 0.5: CFL = 2 diverges on this case (PHYSICS.md §7).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cfl: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
+    pub threads: usize,
+    pub energy_every: u64,
+    pub skin_over_h: f64,
+}
+
+impl Default for ImpactConfig {
+    fn default() -> Self {
+        Self {
+            case: "patch_impact".into(),
+            l: 1.0,
+            h: 1.0,
+            u: 1.0,
+            mach: 0.01,
+            rho0: 1.0,
+            resolution: 50,
+            h_over_dx: 2.0,
+            t_end: None,
+            scheme: SchemeKind::Delta,
+            delta: 0.1,
+            alpha: 0.01,
+            mu: 0.0,
+            integrator: IntegratorKind::Rk4,
+            cfl: None,
+            dt: None,
+            threads: 0,
+            energy_every: 10,
+            skin_over_h: 0.3,
+        }
+    }
+}
+
+impl CaseSettings for ImpactConfig {
+    const NAME: &'static str = "patch_impact";
+    const KEYS: &'static [(&'static str, &'static str)] = IMPACT_KEYS;
+
+    fn validated(mut self) -> Result<Self, ConfigError> {
+        type T = ImpactConfig;
+        if self.case != Self::NAME {
+            return err(format!(
+                "invalid value for `case`: \"{}\" (allowed: {})",
+                self.case,
+                allowed::<T>("case")
+            ));
+        }
+        positive::<T>("L", self.l)?;
+        positive::<T>("H", self.h)?;
+        positive::<T>("U", self.u)?;
+        if !(self.mach > 0.0 && self.mach <= 0.3) {
+            return err(format!(
+                "invalid value for `mach`: {} (allowed: {})",
+                self.mach,
+                allowed::<T>("mach")
+            ));
+        }
+        within::<T>("resolution", self.resolution as f64, 2.0, 4000.0)?;
+        let t_end = self.t_end.unwrap_or(3.0 * self.l / self.u);
+        positive::<T>("t_end", t_end)?;
+        self.t_end = Some(t_end);
+        self.cfl = Some(validate_numerics::<T>(&self.numerics(), self.cfl, 0.5)?);
+        Ok(self)
+    }
+}
+
+impl ImpactConfig {
+    pub fn c0(&self) -> f64 {
+        self.u / self.mach
+    }
+
+    pub fn numerics(&self) -> Numerics {
+        Numerics {
+            scheme: self.scheme,
+            delta: self.delta,
+            alpha: self.alpha,
+            mu: self.mu,
+            integrator: self.integrator,
+            cfl: self.cfl.unwrap_or(0.5),
+            dt: self.dt,
+            threads: self.threads,
+            energy_every: self.energy_every,
+            skin_over_h: self.skin_over_h,
+            h_over_dx: self.h_over_dx,
+            rho0: self.rho0,
+        }
+    }
+}
+
+/// A validated configuration of any built-in case.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum CaseConfig {
+    Drop(DropConfig),
+    Impact(ImpactConfig),
+}
+
+impl CaseConfig {
+    pub fn name(&self) -> &str {
+        match self {
+            CaseConfig::Drop(_) => DropConfig::NAME,
+            CaseConfig::Impact(_) => ImpactConfig::NAME,
+        }
+    }
+
+    pub fn numerics(&self) -> Numerics {
+        match self {
+            CaseConfig::Drop(c) => c.numerics(),
+            CaseConfig::Impact(c) => c.numerics(),
+        }
+    }
+
+    /// The resolved configuration as TOML (runnable again).
+    pub fn to_toml(&self) -> String {
+        match self {
+            CaseConfig::Drop(c) => toml::to_string(c),
+            CaseConfig::Impact(c) => toml::to_string(c),
+        }
+        .expect("a config always serializes")
+    }
+
+    fn from_named(
+        name: &str,
+        table: toml::Table,
         overrides: &[(String, toml::Value)],
         file: Option<&Path>,
     ) -> Result<Self, ConfigError> {
-        for (k, v) in overrides {
-            if !DROP_KEYS.iter().any(|(key, _)| key == k) {
-                return err(format!(
-                    "--set {k}: unknown key for case oscillating_drop (known keys: {})",
-                    known_keys()
-                ));
-            }
-            table.insert(k.clone(), v.clone());
+        match name {
+            DropConfig::NAME => from_table(table, overrides, file).map(CaseConfig::Drop),
+            ImpactConfig::NAME => from_table(table, overrides, file).map(CaseConfig::Impact),
+            other => err(format!(
+                "{}: invalid value for `case`: \"{other}\" (allowed: {})",
+                describe_source(file),
+                case_names()
+            )),
         }
-        let from_set: Vec<&str> = overrides.iter().map(|(k, _)| k.as_str()).collect();
-        let de = toml::Value::Table(table);
-        let cfg: DropConfig = serde_path_to_error::deserialize(de).map_err(|e| {
-            let key = e.path().to_string();
-            let src = if from_set.contains(&key.as_str()) {
-                "--set".to_string()
-            } else {
-                describe_source(file)
-            };
-            let inner = e.into_inner().to_string();
-            let inner = inner.lines().next().unwrap_or("").trim();
-            if inner.starts_with("unknown field") {
-                ConfigError(format!(
-                    "{src}: unknown key `{key}` for case oscillating_drop (known keys: {})",
-                    known_keys()
-                ))
-            } else if key == "." || key.is_empty() {
-                ConfigError(format!("{src}: {inner} (known keys: {})", known_keys()))
-            } else {
-                ConfigError(format!(
-                    "{src}: key `{key}`: {inner} (allowed: {})",
-                    allowed(&key)
-                ))
-            }
-        })?;
-        cfg.validated()
     }
 
-    /// Read a TOML case file.
+    /// Read a TOML case file (its `case` key names the case).
     pub fn from_file(
         path: &Path,
         overrides: &[(String, toml::Value)],
@@ -230,153 +592,77 @@ impl DropConfig {
             .map_err(|e| ConfigError(format!("cannot read case file {}: {e}", path.display())))?;
         let table: toml::Table = toml::from_str(&text)
             .map_err(|e| ConfigError(format!("{}: {}", path.display(), e.to_string().trim())))?;
-        // name the line of an unknown key or a bad value
-        let prefix = format!("{}:", path.display());
-        match Self::from_table(table.clone(), overrides, Some(path)) {
-            Ok(c) => Ok(c),
-            Err(e) => {
-                let e = if e.0.starts_with(&prefix) || e.0.starts_with("--set") {
-                    e
-                } else {
-                    ConfigError(format!("{prefix} {}", e.0))
-                };
-                // the first `key` the message names, and the line that sets it
-                let key = e.0.split('`').nth(1).unwrap_or("").to_string();
-                let line = text
-                    .lines()
-                    .position(|l| {
-                        l.trim_start()
-                            .strip_prefix(key.as_str())
-                            .is_some_and(|r| r.trim_start().starts_with('='))
-                    })
-                    .map(|n| n + 1)
-                    .filter(|_| !key.is_empty() && table.contains_key(&key));
-                match line {
-                    Some(n) => Err(ConfigError(format!(
-                        "{} (line {n})",
-                        e.0.replacen(
-                            &format!("{}:", path.display()),
-                            &format!("{}:{n}:", path.display()),
-                            1
-                        )
-                    ))),
-                    None => Err(e),
-                }
+        let name = match table.get("case") {
+            Some(toml::Value::String(s)) => s.clone(),
+            Some(_) => {
+                return Err(locate(
+                    ConfigError(format!(
+                        "`case` must be a string (allowed: {})",
+                        case_names()
+                    )),
+                    path,
+                    &text,
+                    &table,
+                ));
             }
-        }
-    }
-
-    /// Check every range and fill the defaults that depend on other keys.
-    pub fn validated(mut self) -> Result<Self, ConfigError> {
-        fn positive(key: &str, v: f64) -> Result<(), ConfigError> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                err(format!(
-                    "invalid value for `{key}`: {v} (allowed: {})",
-                    allowed(key)
-                ))
+            None => {
+                return err(format!(
+                    "{}: missing key `case` (allowed: {})",
+                    path.display(),
+                    case_names()
+                ));
             }
-        }
-        fn nonneg(key: &str, v: f64) -> Result<(), ConfigError> {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                err(format!(
-                    "invalid value for `{key}`: {v} (allowed: {})",
-                    allowed(key)
-                ))
-            }
-        }
-        fn within(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
-            if v.is_finite() && v >= lo && v <= hi {
-                Ok(())
-            } else {
-                err(format!(
-                    "invalid value for `{key}`: {v} (allowed: {})",
-                    allowed(key)
-                ))
-            }
-        }
-        if self.case != "oscillating_drop" {
-            return err(format!(
-                "invalid value for `case`: \"{}\" (allowed: {})",
-                self.case,
-                allowed("case")
-            ));
-        }
-        positive("R", self.r)?;
-        positive("B", self.b)?;
-        positive("A0", self.a0)?;
-        positive("rho0", self.rho0)?;
-        positive("c0_factor", self.c0_factor)?;
-        within("resolution", self.resolution as f64, 2.0, 4000.0)?;
-        within("h_over_dx", self.h_over_dx, 1.0, 4.0)?;
-        nonneg("delta", self.delta)?;
-        nonneg("alpha", self.alpha)?;
-        nonneg("mu", self.mu)?;
-        within("skin_over_h", self.skin_over_h, 0.0, 2.0)?;
-        if self.energy_every < 1 {
-            return err(format!(
-                "invalid value for `energy_every`: 0 (allowed: {})",
-                allowed("energy_every")
-            ));
-        }
-        match (self.periods, self.t_end) {
-            (Some(_), Some(_)) => {
-                return err("`periods` and `t_end` both given: choose one (allowed: \
-                     periods = a number > 0, or t_end = a number > 0)");
-            }
-            (Some(p), None) => positive("periods", p)?,
-            (None, Some(t)) => positive("t_end", t)?,
-            (None, None) => self.periods = Some(12.0),
-        }
-        if let Some(dt) = self.dt {
-            positive("dt", dt)?;
-        }
-        let cfl = self.cfl.unwrap_or(match self.integrator {
-            IntegratorKind::Rk4 => 2.0,
-            IntegratorKind::Symplectic => 1.5,
-        });
-        if !(cfl.is_finite() && cfl > 0.0 && cfl <= 10.0) {
-            return err(format!(
-                "invalid value for `cfl`: {cfl} (allowed: {})",
-                allowed("cfl")
-            ));
-        }
-        self.cfl = Some(cfl);
-        Ok(self)
-    }
-
-    /// The resolved configuration as TOML (runnable again).
-    pub fn to_toml(&self) -> String {
-        toml::to_string(self).expect("a config always serializes")
-    }
-
-    pub fn c0(&self) -> f64 {
-        self.c0_factor * self.a0 * self.r
+        };
+        Self::from_named(&name, table.clone(), overrides, Some(path))
+            .map_err(|e| locate(e, path, &text, &table))
     }
 }
 
+fn case_names() -> String {
+    BUILTIN_CASES
+        .iter()
+        .map(|(n, _)| format!("\"{n}\""))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// Resolve a case argument: a built-in name or a path to a TOML file.
+pub fn load(case: &str, overrides: &[(String, toml::Value)]) -> Result<CaseConfig, ConfigError> {
+    if BUILTIN_CASES.iter().any(|(n, _)| *n == case) {
+        let mut t = toml::Table::new();
+        t.insert("case".into(), toml::Value::String(case.into()));
+        return CaseConfig::from_named(case, t, overrides, None);
+    }
+    let path = Path::new(case);
+    if path.extension().is_some_and(|e| e == "toml") || path.exists() {
+        return CaseConfig::from_file(path, overrides);
+    }
+    err(format!(
+        "unknown case `{case}`: not a built-in case ({}) and not a TOML file",
+        case_names()
+    ))
+}
+
+/// [`load`] for a drop configuration (an error for any other case).
 pub fn load_case(
     case: &str,
     overrides: &[(String, toml::Value)],
 ) -> Result<DropConfig, ConfigError> {
-    if BUILTIN_CASES.iter().any(|(n, _)| *n == case) {
-        let mut t = toml::Table::new();
-        t.insert("case".into(), toml::Value::String(case.into()));
-        return DropConfig::from_table(t, overrides, None);
+    match load(case, overrides)? {
+        CaseConfig::Drop(c) => Ok(c),
+        other => err(format!("case {} is not the oscillating drop", other.name())),
     }
-    let path = Path::new(case);
-    if path.extension().is_some_and(|e| e == "toml") || path.exists() {
-        return DropConfig::from_file(path, overrides);
+}
+
+/// [`load`] for an impact configuration (an error for any other case).
+pub fn load_impact(
+    case: &str,
+    overrides: &[(String, toml::Value)],
+) -> Result<ImpactConfig, ConfigError> {
+    match load(case, overrides)? {
+        CaseConfig::Impact(c) => Ok(c),
+        other => err(format!("case {} is not the patch impact", other.name())),
     }
-    let names: Vec<&str> = BUILTIN_CASES.iter().map(|(n, _)| *n).collect();
-    err(format!(
-        "unknown case `{case}`: not a built-in case ({}) and not a TOML file",
-        names.join(", ")
-    ))
 }
 
 #[cfg(test)]

@@ -1,0 +1,133 @@
+//! Impact of two rectangular fluid patches (paper Sec. VI; PHYSICS.md §7).
+//!
+//! Two identical inviscid patches of length L (along the impact, x) and height H, moving at ±U,
+//! touching at x = 0 with one Δx between the facing rows at t = 0; p = 0, ρ = ρ0, no gravity.
+//!
+//! Incompressible pressure-impulse theory gives the mechanical energy lost at impact:
+//! ```text
+//! ΔE/E0 = (8H/(π³L)) Σ_{n odd} tanh(nπL/H)/n³
+//! ```
+//! after which E_m = E_m0 (1 − ΔE/E0) stays constant.
+
+use crate::math::{Real, Vector};
+use crate::particles::Particles;
+use std::f64::consts::PI;
+
+/// ΔE/E0 of the incompressible impact for the aspect ratio L/H (the series summed until its
+/// terms are below 1e-16 of the sum).
+pub fn energy_loss_ratio(l_over_h: Real) -> Real {
+    assert!(l_over_h > 0.0);
+    let mut sum = 0.0;
+    let mut n = 1u64;
+    loop {
+        let nf = n as Real;
+        let term = (nf * PI * l_over_h).tanh() / (nf * nf * nf);
+        sum += term;
+        if term < 1e-17 * sum {
+            break;
+        }
+        n += 2;
+    }
+    8.0 / (PI * PI * PI * l_over_h) * sum
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImpactGeometry {
+    pub l: Real,
+    pub h: Real,
+    pub u: Real,
+    pub rho0: Real,
+    /// L/Δx.
+    pub resolution: u32,
+}
+
+impl ImpactGeometry {
+    pub fn dx(&self) -> Real {
+        self.l / self.resolution as Real
+    }
+
+    /// Rows along y: H/Δx rounded to the nearest integer (at least 1).
+    pub fn rows(&self) -> usize {
+        ((self.h / self.dx()).round() as usize).max(1)
+    }
+
+    /// The initial particles: the left patch x ∈ (−L, 0) at +U, the right one x ∈ (0, L) at −U,
+    /// centres at ±(i + ½)Δx, y = (j + ½)Δx − H/2.
+    pub fn particles(&self) -> Particles<2> {
+        let dx = self.dx();
+        let nx = self.resolution as usize;
+        let ny = self.rows();
+        let y0 = -0.5 * ny as Real * dx;
+        let m = self.rho0 * dx * dx;
+        let mut p = Particles::default();
+        for side in [-1.0, 1.0] {
+            for i in 0..nx {
+                for j in 0..ny {
+                    let x = side * (i as Real + 0.5) * dx;
+                    let y = y0 + (j as Real + 0.5) * dx;
+                    p.push(Vector([x, y]), Vector([-side * self.u, 0.0]), self.rho0, m);
+                }
+            }
+        }
+        p
+    }
+
+    /// A box the fluid must stay in (particles beyond it mean the run diverged).
+    pub fn domain_bound(&self, t_end: Real, h: Real) -> (Vector<2>, Vector<2>) {
+        let w = self.l.max(self.h) + 2.0 * self.u * t_end + 10.0 * h;
+        (Vector([-w, -w]), Vector([w, w]))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn loss_matches_the_table() {
+        // PHYSICS.md §7
+        for (lh, v) in [
+            (0.25, 0.729585),
+            (0.5, 0.500000),
+            (1.0, 0.270415),
+            (2.0, 0.135688),
+            (4.0, 0.067844),
+        ] {
+            let got = energy_loss_ratio(lh);
+            assert!((got - v).abs() < 1e-6, "L/H = {lh}: {got}");
+        }
+        // long patches: ΔE/E0 → 8H/(π³L)·Σ 1/n³ (odd) = 8H/(π³L)·(7/8)ζ(3)
+        let zeta3 = 1.202056903159594;
+        let lh = 40.0;
+        assert!((energy_loss_ratio(lh) - 7.0 * zeta3 / (PI.powi(3) * lh)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn lattice_has_a_one_dx_gap_and_opposite_velocities() {
+        let g = ImpactGeometry {
+            l: 1.0,
+            h: 0.5,
+            u: 2.0,
+            rho0: 1.0,
+            resolution: 10,
+        };
+        let p = g.particles();
+        assert_eq!(p.len(), 2 * 10 * 5);
+        let gap = p
+            .pos
+            .iter()
+            .filter(|r| r[0] > 0.0)
+            .map(|r| r[0])
+            .fold(f64::MAX, f64::min)
+            - p.pos
+                .iter()
+                .filter(|r| r[0] < 0.0)
+                .map(|r| r[0])
+                .fold(f64::MIN, f64::max);
+        assert!((gap - g.dx()).abs() < 1e-15);
+        assert_eq!(p.momentum().norm(), 0.0);
+        for i in 0..p.len() {
+            assert_eq!(p.vel[i][0], -p.pos[i][0].signum() * 2.0);
+        }
+    }
+}
