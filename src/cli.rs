@@ -2,8 +2,8 @@
 
 use crate::io::config::{BUILTIN_CASES, load, parse_override};
 use crate::plot::plot_run;
-use crate::reproduce::{ReproduceOptions, reproduce_drop};
-use crate::run::{RunOptions, VERSION, run_case};
+use crate::reproduce::{ReproduceOptions, Study, reproduce};
+use crate::run::{INTERRUPTED, RunOptions, VERSION, resume_run, run_case};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -40,9 +40,18 @@ pub enum Command {
     },
     /// List the built-in cases.
     Cases,
-    /// Reproduce the paper's studies: `drop` (Sec. V, figures 1–10 and RK4 vs symplectic).
+    /// Continue a run from DIR/checkpoint.bin (written by `checkpoint_every` or on Ctrl-C).
+    Resume {
+        /// The output directory of the run.
+        dir: PathBuf,
+        /// No progress output.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Reproduce the paper's studies: `drop` (Sec. V, figures 1–10; 0 = RK4 vs symplectic) or
+    /// `impact` (Sec. VI, figures 11–16; 0 = the aspect-ratio study).
     Reproduce {
-        /// Which study: `drop`.
+        /// Which study: `drop` or `impact`.
         study: String,
         /// Resolutions / 4 and durations / 3: minutes instead of hours.
         #[arg(long)]
@@ -50,7 +59,7 @@ pub enum Command {
         /// Output directory (default: results/reproduce_<study>[_quick]).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Only this figure's study (1–11).
+        /// Only this figure's study (drop: 0–10, impact: 0 and 11–16).
         #[arg(long)]
         figure: Option<u32>,
         /// Worker threads (0 = all cores).
@@ -98,7 +107,9 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
                 out: out.clone(),
                 quiet,
                 particles_csv: false,
+                snapshot_times: Vec::new(),
             };
+            install_interrupt_handler();
             let result = run_case(&cfg, &opts);
             // figures of whatever was computed, also for a diverged run
             match plot_run(&out) {
@@ -119,25 +130,33 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             figure,
             threads,
         } => {
-            if study != "drop" {
-                anyhow::bail!("unknown study `{study}` (allowed: drop)");
-            }
+            let study = Study::parse(&study)?;
             let out = out.unwrap_or_else(|| {
                 PathBuf::from("results").join(format!(
-                    "reproduce_{study}{}",
+                    "reproduce_{}{}",
+                    study.name(),
                     if quick { "_quick" } else { "" }
                 ))
             });
             let opts = ReproduceOptions {
+                study,
                 out,
                 quick,
                 figure,
                 threads,
             };
-            for f in reproduce_drop(&opts)? {
+            for f in reproduce(&opts)? {
                 println!("wrote {}", f.display());
             }
             Ok(())
+        }
+        Command::Resume { dir, quiet } => {
+            install_interrupt_handler();
+            let result = resume_run(&dir, quiet);
+            if let Err(e) = plot_run(&dir) {
+                eprintln!("warning: no figures: {e:#}");
+            }
+            result.map(|_| ())
         }
         Command::Plot { dir } => {
             for f in plot_run(&dir)? {
@@ -146,4 +165,15 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// Ctrl-C: the run finishes its step, writes a checkpoint and an "interrupted" summary; a second
+/// Ctrl-C exits at once.
+fn install_interrupt_handler() {
+    let _ = ctrlc::set_handler(|| {
+        if INTERRUPTED.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupt: finishing the step, writing a checkpoint (Ctrl-C again to abort)");
+    });
 }

@@ -25,6 +25,8 @@ pub struct Series {
     pub x: Vec<f64>,
     pub y: Vec<f64>,
     pub dashed: bool,
+    /// Draw the points as markers (no line).
+    pub markers: bool,
     pub color: RGBColor,
 }
 
@@ -35,6 +37,7 @@ impl Series {
             x,
             y,
             dashed: false,
+            markers: false,
             color,
         }
     }
@@ -89,7 +92,7 @@ pub fn line_chart(
     let (y0, y1) = (y0 - pad, y1 + pad);
     // one number format for the whole axis: scientific when the range is tiny or huge
     let big = y0.abs().max(y1.abs());
-    let sci = big < 2e-2 || big >= 1e4;
+    let sci = !(2e-2..1e4).contains(&big);
     let root = BitMapBackend::new(path, (1000, 640)).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
@@ -121,7 +124,15 @@ pub fn line_chart(
                 .collect();
         let style = ShapeStyle::from(&s.color).stroke_width(2);
         let color = s.color;
-        if s.dashed {
+        if s.markers {
+            chart
+                .draw_series(
+                    pts.iter()
+                        .map(|&(x, y)| Circle::new((x, y), 6, ShapeStyle::from(&color).filled())),
+                )?
+                .label(s.label.clone())
+                .legend(move |(x, y)| Circle::new((x + 8, y), 5, color.filled()));
+        } else if s.dashed {
             chart
                 .draw_series(DashedLineSeries::new(pts, 10, 6, style))?
                 .label(s.label.clone())
@@ -370,6 +381,115 @@ pub fn particle_panels(path: &Path, title: &str, panels: &[ParticlePanel]) -> an
             .position(SeriesLabelPosition::UpperRight)
             .draw()?;
     }
+    root.present()
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+/// A diverging blue–white–red colour for v ∈ [−1, 1] (clamped).
+fn diverging(v: f64) -> RGBColor {
+    let v = v.clamp(-1.0, 1.0);
+    let lerp = |a: f64, b: f64, t: f64| (a + (b - a) * t).round() as u8;
+    if v < 0.0 {
+        let t = -v;
+        RGBColor(
+            lerp(255.0, 30.0, t),
+            lerp(255.0, 70.0, t),
+            lerp(255.0, 180.0, t),
+        )
+    } else {
+        RGBColor(
+            lerp(255.0, 190.0, v),
+            lerp(255.0, 20.0, v),
+            lerp(255.0, 20.0, v),
+        )
+    }
+}
+
+/// One panel of a field plot: positions and a scalar per particle.
+pub struct FieldPanel {
+    pub title: String,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub value: Vec<f64>,
+}
+
+/// Panels (in a grid of `cols` columns) of particles coloured by a scalar in [−vmax, vmax],
+/// with a shared colour bar, equal axis scales.
+pub fn field_panels(
+    path: &Path,
+    title: &str,
+    panels: &[FieldPanel],
+    cols: usize,
+    vmax: f64,
+    bar_label: &str,
+) -> anyhow::Result<()> {
+    register_font();
+    let rows = panels.len().div_ceil(cols.max(1));
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for p in panels {
+        for (&x, &y) in p.x.iter().zip(&p.y) {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+    }
+    if x0 > x1 {
+        bail!("nothing to plot in {}", path.display());
+    }
+    let pad = 0.05 * (x1 - x0).max(y1 - y0);
+    let (x0, x1, y0, y1) = (x0 - pad, x1 + pad, y0 - pad, y1 + pad);
+    let pw = 560u32;
+    let ph = ((pw as f64 - 60.0) * (y1 - y0) / (x1 - x0) + 80.0).clamp(200.0, 900.0) as u32;
+    let bar_w = 130u32;
+    let root = BitMapBackend::new(path, (pw * cols as u32 + bar_w, ph * rows as u32 + 50))
+        .into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 24))?;
+    let (grid, bar) = root.split_horizontally(pw * cols as u32);
+    let areas = grid.split_evenly((rows, cols));
+    for (area, p) in areas.iter().zip(panels) {
+        let mut chart = ChartBuilder::on(area)
+            .caption(&p.title, ("sans-serif", 17))
+            .margin(10)
+            .x_label_area_size(36)
+            .y_label_area_size(46)
+            .build_cartesian_2d(x0..x1, y0..y1)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("x / L")
+            .y_desc("y / L")
+            .label_style(("sans-serif", 13))
+            .draw()?;
+        chart.draw_series(p.x.iter().zip(&p.y).zip(&p.value).map(|((&x, &y), &v)| {
+            Circle::new((x, y), 2, ShapeStyle::from(&diverging(v / vmax)).filled())
+        }))?;
+    }
+    // the colour bar
+    let mut cb = ChartBuilder::on(&bar)
+        .margin_top(40)
+        .margin_bottom(60)
+        .margin_right(70)
+        .y_label_area_size(0)
+        .right_y_label_area_size(60)
+        .build_cartesian_2d(0.0..1.0, -vmax..vmax)?;
+    cb.configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_desc(bar_label)
+        .label_style(("sans-serif", 13))
+        .draw()?;
+    let n = 200;
+    cb.draw_series((0..n).map(|k| {
+        let a = -vmax + 2.0 * vmax * k as f64 / n as f64;
+        let b = -vmax + 2.0 * vmax * (k + 1) as f64 / n as f64;
+        Rectangle::new(
+            [(0.0, a), (1.0, b)],
+            diverging(0.5 * (a + b) / vmax).filled(),
+        )
+    }))?;
     root.present()
         .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())

@@ -9,9 +9,12 @@
 //! period, so that the full study fits in about 12 hours on 2 cores. `--quick` divides every
 //! resolution by 4 and every duration by 3 (CFL = 0.1: by 2, to end on a whole half-period).
 
-use crate::io::config::{DropConfig, load_case, parse_override};
-use crate::plot::{COLORS, ParticlePanel, Series, Table, line_chart, particle_panels};
-use crate::run::{RunOptions, Summary, drop_physics, drop_times, run_drop};
+use crate::cases::patch_impact::energy_loss_ratio;
+use crate::io::config::{CaseConfig, load, parse_override};
+use crate::plot::{
+    COLORS, FieldPanel, ParticlePanel, Series, Table, field_panels, line_chart, particle_panels,
+};
+use crate::run::{RunOptions, Summary, drop_physics, drop_times, impact_physics, run_case};
 use anyhow::{Context, bail};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -21,21 +24,61 @@ use std::time::Instant;
 #[derive(Clone, Debug)]
 struct RunSpec {
     name: String,
+    case: &'static str,
     sets: Vec<String>,
     particles_csv: bool,
+    snapshots: Vec<f64>,
 }
 
-/// The plan of the drop study.
+/// Which of the paper's studies.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Study {
+    /// Sec. V: the oscillating drop, figures 1–10 (+ RK4 vs symplectic).
+    Drop,
+    /// Sec. VI: the impact of two patches, figures 11–16 (+ the aspect-ratio study).
+    Impact,
+}
+
+impl Study {
+    pub fn parse(s: &str) -> anyhow::Result<Self> {
+        match s {
+            "drop" => Ok(Study::Drop),
+            "impact" => Ok(Study::Impact),
+            other => bail!("unknown study `{other}` (allowed: drop, impact)"),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Study::Drop => "drop",
+            Study::Impact => "impact",
+        }
+    }
+
+    /// The figure ids of the study (0 is our own addition).
+    pub fn figures(self) -> Vec<u32> {
+        match self {
+            Study::Drop => (0..=10).collect(),
+            Study::Impact => std::iter::once(0).chain(11..=16).collect(),
+        }
+    }
+}
+
+/// Instants (in L/U) of the impact's pressure snapshots (Fig. 11).
+const IMPACT_SNAPSHOTS: [f64; 4] = [0.02, 0.1, 0.4, 1.5];
+
+/// The plan of a study.
 struct Plan {
+    study: Study,
     quick: bool,
-    /// R/Δx of the three resolutions (50, 100, 200 or the quick /4).
+    /// The three resolutions (R/Δx or L/Δx: 50, 100, 200 or the quick /4).
     res: [u32; 3],
 }
 
 impl Plan {
-    fn new(quick: bool) -> Self {
+    fn new(study: Study, quick: bool) -> Self {
         let res = if quick { [12, 25, 50] } else { [50, 100, 200] };
-        Self { quick, res }
+        Self { study, quick, res }
     }
 
     /// The duration in periods, full and `--quick` (a third, but whole half-periods: E_C
@@ -54,6 +97,8 @@ impl Plan {
         let parts: Vec<&str> = name.split('_').collect();
         let mut sets: Vec<String> = Vec::new();
         let mut particles_csv = false;
+        let mut snapshots = Vec::new();
+        let mut case = "oscillating_drop";
         match parts[0] {
             // δ-SPH, A0/B = 1, the resolution study (12 periods)
             "delta" => {
@@ -86,36 +131,67 @@ impl Plan {
                     sets.push("integrator=symplectic".into());
                 }
             }
+            // the impact: δ-SPH, standard SPH, α-SPH (α = 0.01) to tU/L = 3, L/H = 1, Ma = 0.01
+            "idelta" | "istd" | "ialpha" => {
+                case = "patch_impact";
+                let scheme = match parts[0] {
+                    "idelta" => "delta",
+                    "istd" => "standard",
+                    _ => "alpha",
+                };
+                sets.extend([
+                    r(idx(parts[1])),
+                    format!("scheme={scheme}"),
+                    "t_end=3".into(),
+                ]);
+                if parts[1] == "mid" && scheme != "alpha" {
+                    snapshots = IMPACT_SNAPSHOTS.to_vec();
+                }
+            }
+            // our aspect-ratio study: δ-SPH at the middle resolution, L/H ∈ {0.5, 2}
+            "iaspect" => {
+                case = "patch_impact";
+                let lh: f64 = parts[1].parse().expect("aspect ratio");
+                sets.extend([r(1), "scheme=delta".into(), "t_end=3".into()]);
+                sets.push(format!("H={}", 1.0 / lh));
+            }
             _ => unreachable!("unknown run {name}"),
         }
         RunSpec {
             name: name.into(),
+            case,
             sets,
             particles_csv,
+            snapshots,
         }
     }
 }
 
 /// The runs each figure needs.
-fn runs_for(fig: u32) -> &'static [&'static str] {
-    match fig {
-        1 => &["delta_mid"],
-        2 | 3 => &["delta_hi"],
-        4 => &["elong_0.5", "delta_hi", "elong_1.5", "elong_2"],
-        5 | 6 => &["delta_lo", "delta_mid", "delta_hi"],
-        7 => &["std2_hi"],
-        8 => &["std2_lo", "std2_mid", "std2_hi"],
-        9 => &["std01_mid"],
-        10 => &["std01_lo", "std01_mid", "std01_hi"],
-        11 => &["std01_lo", "sym01_lo"],
+fn runs_for(study: Study, fig: u32) -> &'static [&'static str] {
+    match (study, fig) {
+        (Study::Drop, 0) => &["std01_lo", "sym01_lo"],
+        (Study::Drop, 1) => &["delta_mid"],
+        (Study::Drop, 2 | 3) => &["delta_hi"],
+        (Study::Drop, 4) => &["elong_0.5", "delta_hi", "elong_1.5", "elong_2"],
+        (Study::Drop, 5 | 6) => &["delta_lo", "delta_mid", "delta_hi"],
+        (Study::Drop, 7) => &["std2_hi"],
+        (Study::Drop, 8) => &["std2_lo", "std2_mid", "std2_hi"],
+        (Study::Drop, 9) => &["std01_mid"],
+        (Study::Drop, 10) => &["std01_lo", "std01_mid", "std01_hi"],
+        (Study::Impact, 0) => &["iaspect_0.5", "idelta_mid", "iaspect_2"],
+        (Study::Impact, 11) => &["idelta_mid", "istd_mid"],
+        (Study::Impact, 12 | 13) => &["idelta_lo", "idelta_mid", "idelta_hi"],
+        (Study::Impact, 14) => &["idelta_hi"],
+        (Study::Impact, 15) => &["istd_lo", "istd_mid", "istd_hi"],
+        (Study::Impact, 16) => &["ialpha_lo", "ialpha_mid", "ialpha_hi"],
         _ => &[],
     }
 }
 
-pub const FIGURES: std::ops::RangeInclusive<u32> = 1..=11;
-
 #[derive(Clone, Debug)]
 pub struct ReproduceOptions {
+    pub study: Study,
     pub out: PathBuf,
     pub quick: bool,
     pub figure: Option<u32>,
@@ -123,34 +199,43 @@ pub struct ReproduceOptions {
 }
 
 /// The configuration of a run (with an energy_every that keeps ~3000 rows).
-fn config(spec: &RunSpec, threads: usize) -> anyhow::Result<DropConfig> {
+fn config(spec: &RunSpec, threads: usize) -> anyhow::Result<CaseConfig> {
     let mut o: Vec<_> = spec
         .sets
         .iter()
         .map(|s| parse_override(s))
         .collect::<Result<_, _>>()?;
     o.push(("threads".into(), toml::Value::Integer(threads as i64)));
-    let cfg = load_case("oscillating_drop", &o)?;
+    let cfg = load(spec.case, &o)?;
     let steps = estimated_steps(&cfg);
     let every = (steps / 3000.0).ceil().max(1.0) as i64;
     o.push(("energy_every".into(), toml::Value::Integer(every)));
-    Ok(load_case("oscillating_drop", &o)?)
+    Ok(load(spec.case, &o)?)
 }
 
 /// Steps of a run, estimated from the CFL bound at the initial velocity scale.
-fn estimated_steps(cfg: &DropConfig) -> f64 {
-    let phys = drop_physics(cfg);
-    let (_, t_end) = drop_times(cfg);
-    let umax = cfg.a0 * cfg.r * 1.5;
-    let dt = cfg.cfl.unwrap_or(2.0) * phys.h() / (phys.c0 + umax);
-    t_end / dt
+fn estimated_steps(cfg: &CaseConfig) -> f64 {
+    match cfg {
+        CaseConfig::Drop(c) => {
+            let phys = drop_physics(c);
+            let (_, t_end) = drop_times(c);
+            t_end / (c.cfl.unwrap_or(2.0) * phys.h() / (phys.c0 + 1.5 * c.a0 * c.r))
+        }
+        CaseConfig::Impact(c) => {
+            let phys = impact_physics(c);
+            c.t_end.unwrap_or(3.0) / (c.cfl.unwrap_or(0.5) * phys.h() / (phys.c0 + c.u))
+        }
+    }
 }
 
-fn estimated_particles(cfg: &DropConfig) -> f64 {
-    std::f64::consts::PI * (cfg.resolution as f64).powi(2)
+fn estimated_particles(cfg: &CaseConfig) -> f64 {
+    match cfg {
+        CaseConfig::Drop(c) => std::f64::consts::PI * (c.resolution as f64).powi(2),
+        CaseConfig::Impact(c) => 2.0 * (c.resolution as f64).powi(2) * c.h / c.l,
+    }
 }
 
-fn completed(dir: &Path, cfg: &DropConfig) -> bool {
+fn completed(dir: &Path, cfg: &CaseConfig) -> bool {
     let Ok(text) = std::fs::read_to_string(dir.join("summary.json")) else {
         return false;
     };
@@ -170,19 +255,22 @@ fn completed(dir: &Path, cfg: &DropConfig) -> bool {
     v["status"] == "completed" && strip(v["parameters"].clone()) == strip(mine)
 }
 
-/// Run the drop study (all figures or one) and draw the figures.
-pub fn reproduce_drop(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
-    let plan = Plan::new(opts.quick);
+/// Run a study (all figures or one) and draw the figures.
+pub fn reproduce(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
+    let plan = Plan::new(opts.study, opts.quick);
+    let all = opts.study.figures();
     let figs: Vec<u32> = match opts.figure {
-        Some(f) if FIGURES.contains(&f) => vec![f],
-        Some(f) => {
-            bail!("no figure {f} in the drop study (allowed: 1 to 11; 11 is RK4 vs symplectic)")
-        }
-        None => FIGURES.collect(),
+        Some(f) if all.contains(&f) => vec![f],
+        Some(f) => bail!(
+            "no figure {f} in the {} study (allowed: {:?}; 0 is our own addition)",
+            opts.study.name(),
+            all
+        ),
+        None => all,
     };
     let mut names: Vec<&str> = Vec::new();
     for f in &figs {
-        for n in runs_for(*f) {
+        for n in runs_for(opts.study, *f) {
             if !names.contains(n) {
                 names.push(n);
             }
@@ -191,7 +279,7 @@ pub fn reproduce_drop(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
     let runs_dir = opts.out.join("runs");
     std::fs::create_dir_all(&runs_dir)
         .with_context(|| format!("cannot create {}", runs_dir.display()))?;
-    let specs: Vec<(RunSpec, DropConfig)> = names
+    let specs: Vec<(RunSpec, CaseConfig)> = names
         .iter()
         .map(|n| {
             let s = plan.run(n);
@@ -199,8 +287,8 @@ pub fn reproduce_drop(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
             Ok((s, c))
         })
         .collect::<anyhow::Result<_>>()?;
-    let cost = |c: &DropConfig| estimated_particles(c) * estimated_steps(c);
-    let todo: Vec<&(RunSpec, DropConfig)> = specs
+    let cost = |c: &CaseConfig| estimated_particles(c) * estimated_steps(c);
+    let todo: Vec<&(RunSpec, CaseConfig)> = specs
         .iter()
         .filter(|(s, c)| !completed(&runs_dir.join(&s.name), c))
         .collect();
@@ -208,7 +296,8 @@ pub fn reproduce_drop(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
     // a conservative first guess of the speed, replaced by the measured one
     let mut rate = 4.0e5;
     eprintln!(
-        "reproduce drop{}: {} runs ({} already done), ~{:.2e} particle-steps, first estimate {:.0} min",
+        "reproduce {}{}: {} runs ({} already done), ~{:.2e} particle-steps, first estimate {:.0} min",
+        opts.study.name(),
         if opts.quick { " --quick" } else { "" },
         specs.len(),
         specs.len() - todo.len(),
@@ -220,17 +309,12 @@ pub fn reproduce_drop(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
     for (k, (spec, cfg)) in todo.iter().enumerate() {
         let dir = runs_dir.join(&spec.name);
         eprintln!(
-            "[{}/{}] {}: R/Δx = {}, {} ({}), ~{:.0} steps; remaining ~{:.1} min",
+            "[{}/{}] {}: {} {}, ~{:.0} steps; remaining ~{:.1} min",
             k + 1,
             todo.len(),
             spec.name,
-            cfg.resolution,
+            spec.case,
             spec.sets.join(" "),
-            if cfg.integrator == crate::integrate::IntegratorKind::Rk4 {
-                "rk4"
-            } else {
-                "symplectic"
-            },
             estimated_steps(cfg),
             (total_cost - done_cost) / rate / 60.0
         );
@@ -238,8 +322,9 @@ pub fn reproduce_drop(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
             out: dir.clone(),
             quiet: true,
             particles_csv: spec.particles_csv,
+            snapshot_times: spec.snapshots.clone(),
         };
-        let s: Summary = run_drop(cfg, &ro).with_context(|| format!("run {}", spec.name))?;
+        let s: Summary = run_case(cfg, &ro).with_context(|| format!("run {}", spec.name))?;
         done_cost += cost(cfg);
         rate = done_cost / start.elapsed().as_secs_f64().max(1e-3);
         eprintln!(
@@ -251,7 +336,8 @@ pub fn reproduce_drop(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
     let mut report = String::new();
     writeln!(
         report,
-        "# Drop study{}: measured values\n\n| figure | curve | final | min | max |\n|---|---|---|---|---|",
+        "# {} study{}: measured values\n\n| figure | curve | final | min | max |\n|---|---|---|---|---|",
+        opts.study.name(),
         if opts.quick { " (--quick)" } else { "" }
     )?;
     for f in figs {
@@ -272,6 +358,10 @@ enum Quantity {
     EtotRel,
     A,
     AExact,
+    /// E_m/E_m0.
+    EmRatio,
+    /// The impact's analytic E_m/E_m0 (probes.csv).
+    EmExact,
 }
 
 impl Quantity {
@@ -283,11 +373,13 @@ impl Quantity {
             Quantity::EtotRel => ("E_tot", false),
             Quantity::A => ("a", true),
             Quantity::AExact => ("a_exact", true),
+            Quantity::EmRatio => ("E_m", false),
+            Quantity::EmExact => ("E_m_exact", true),
         }
     }
 }
 
-/// (t/T, value) of a quantity of a run.
+/// (t / time unit, value) of a quantity of a run.
 fn series(dir: &Path, q: Quantity) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
     let summary: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.join("summary.json"))
@@ -313,6 +405,7 @@ fn series(dir: &Path, q: Quantity) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
         Quantity::EcRel | Quantity::EtotRel => v.iter().map(|x| (x - v0) / e_m0).collect(),
         Quantity::QDelta => v.iter().map(|x| x / e_m0).collect(),
         Quantity::A | Quantity::AExact => v,
+        Quantity::EmRatio | Quantity::EmExact => v.iter().map(|x| x / e_m0).collect(),
     };
     Ok((t, y))
 }
@@ -343,11 +436,75 @@ fn draw(
 ) -> anyhow::Result<Vec<PathBuf>> {
     use Quantity::*;
     let [lo, mid, hi] = plan.res;
-    let rl = |r: u32| format!("R/Δx = {r}");
+    let rl = |r: u32| match plan.study {
+        Study::Drop => format!("R/Δx = {r}"),
+        Study::Impact => format!("L/Δx = {r}"),
+    };
     let q = if plan.quick { " (quick)" } else { "" };
-    let (file, title, ylabel, curves): (&str, String, &str, Vec<Curve>) = match fig {
-        1 => return draw_particles(plan, runs, out, report),
-        2 => (
+    let exact = |run: &'static str| Curve {
+        dashed: true,
+        ..curve("incompressible (pressure impulse)", run, EmExact)
+    };
+    let (file, title, ylabel, curves): (&str, String, &str, Vec<Curve>) = match (plan.study, fig) {
+        (Study::Drop, 1) => return draw_particles(plan, runs, out, report),
+        (Study::Impact, 11) => return draw_pressure(plan, runs, out, report),
+        (Study::Impact, 0) => return draw_aspect(plan, runs, out, report),
+        (Study::Impact, 12) => (
+            "fig12_impact_e_m_delta",
+            format!("Fig. 12: mechanical energy, δ-SPH{q}"),
+            "E_M / E_M0",
+            vec![
+                curve(&rl(lo), "idelta_lo", EmRatio),
+                curve(&rl(mid), "idelta_mid", EmRatio),
+                curve(&rl(hi), "idelta_hi", EmRatio),
+                exact("idelta_hi"),
+            ],
+        ),
+        (Study::Impact, 13) => (
+            "fig13_impact_q_delta",
+            format!("Fig. 13: Q_δ, δ-SPH{q}"),
+            "Q_δ / E_M0",
+            vec![
+                curve(&rl(lo), "idelta_lo", QDelta),
+                curve(&rl(mid), "idelta_mid", QDelta),
+                curve(&rl(hi), "idelta_hi", QDelta),
+            ],
+        ),
+        (Study::Impact, 14) => (
+            "fig14_impact_energy",
+            format!("Fig. 14: energy components, δ-SPH, L/Δx = {hi}{q}"),
+            "energy / E_M0",
+            vec![
+                curve("E_M/E_M0 − 1", "idelta_hi", EmRel),
+                curve("(E_C − E_C0)/E_M0", "idelta_hi", EcRel),
+                curve("Q_δ/E_M0", "idelta_hi", QDelta),
+                curve("(E_tot − E_tot0)/E_M0", "idelta_hi", EtotRel),
+            ],
+        ),
+        (Study::Impact, 15) => (
+            "fig15_impact_e_m_standard",
+            format!("Fig. 15: mechanical energy, standard SPH{q}"),
+            "E_M / E_M0",
+            vec![
+                curve(&rl(lo), "istd_lo", EmRatio),
+                curve(&rl(mid), "istd_mid", EmRatio),
+                curve(&rl(hi), "istd_hi", EmRatio),
+                exact("istd_hi"),
+            ],
+        ),
+        (Study::Impact, 16) => (
+            "fig16_impact_e_m_alpha",
+            format!("Fig. 16: mechanical energy, α-SPH (α = 0.01){q}"),
+            "E_M / E_M0",
+            vec![
+                curve(&rl(lo), "ialpha_lo", EmRatio),
+                curve(&rl(mid), "ialpha_mid", EmRatio),
+                curve(&rl(hi), "ialpha_hi", EmRatio),
+                exact("ialpha_hi"),
+            ],
+        ),
+        (Study::Impact, _) => bail!("no figure {fig} in the impact study"),
+        (_, 2) => (
             "fig02_semi_axis",
             format!("Fig. 2: semi-axis a(t), δ-SPH, R/Δx = {hi}{q}"),
             "a / R",
@@ -359,7 +516,7 @@ fn draw(
                 },
             ],
         ),
-        3 => (
+        (_, 3) => (
             "fig03_energy",
             format!("Fig. 3: energy components, δ-SPH, R/Δx = {hi}{q}"),
             "energy / E_M0",
@@ -370,7 +527,7 @@ fn draw(
                 curve("(E_tot − E_tot0)/E_M0", "delta_hi", EtotRel),
             ],
         ),
-        4 => (
+        (_, 4) => (
             "fig04_q_delta_elongation",
             format!("Fig. 4: Q_δ for several A0/B, δ-SPH, R/Δx = {hi}{q}"),
             "Q_δ / E_M0",
@@ -381,7 +538,7 @@ fn draw(
                 curve("A0/B = 2", "elong_2", QDelta),
             ],
         ),
-        5 => (
+        (_, 5) => (
             "fig05_e_m_resolution",
             format!("Fig. 5: mechanical energy, δ-SPH{q}"),
             "E_M/E_M0 − 1",
@@ -391,7 +548,7 @@ fn draw(
                 curve(&rl(hi), "delta_hi", EmRel),
             ],
         ),
-        6 => (
+        (_, 6) => (
             "fig06_e_c_resolution",
             format!("Fig. 6: compressible energy, δ-SPH{q}"),
             "(E_C − E_C0)/E_M0",
@@ -401,13 +558,13 @@ fn draw(
                 curve(&rl(hi), "delta_hi", EcRel),
             ],
         ),
-        7 => (
+        (_, 7) => (
             "fig07_standard_e_m",
             format!("Fig. 7: mechanical energy, standard SPH, CFL = 2, R/Δx = {hi}{q}"),
             "E_M/E_M0 − 1",
             vec![curve("standard SPH", "std2_hi", EmRel)],
         ),
-        8 => (
+        (_, 8) => (
             "fig08_standard_e_tot",
             format!("Fig. 8: total energy, standard SPH, CFL = 2{q}"),
             "(E_tot − E_tot0)/E_M0",
@@ -417,7 +574,7 @@ fn draw(
                 curve(&rl(hi), "std2_hi", EtotRel),
             ],
         ),
-        9 => (
+        (_, 9) => (
             "fig09_standard_cfl01",
             format!("Fig. 9: standard SPH, CFL = 0.1, R/Δx = {mid}{q}"),
             "energy / E_M0",
@@ -427,7 +584,7 @@ fn draw(
                 curve("(E_tot − E_tot0)/E_M0", "std01_mid", EtotRel),
             ],
         ),
-        10 => (
+        (_, 10) => (
             "fig10_standard_cfl01_e_c",
             format!("Fig. 10: compressible energy, standard SPH, CFL = 0.1{q}"),
             "(E_C − E_C0)/E_M0",
@@ -437,8 +594,8 @@ fn draw(
                 curve(&rl(hi), "std01_hi", EcRel),
             ],
         ),
-        11 => (
-            "fig11_rk4_vs_symplectic",
+        (_, 0) => (
+            "fig00_drop_rk4_vs_symplectic",
             format!("Standard SPH, CFL = 0.1, R/Δx = {lo}: RK4 vs symplectic{q}"),
             "energy / E_M0",
             vec![
@@ -455,7 +612,7 @@ fn draw(
                 curve("(E_tot − E_tot0)/E_M0, RK4", "std01_lo", EtotRel),
             ],
         ),
-        _ => bail!("no figure {fig}"),
+        _ => bail!("no figure {fig} in the drop study"),
     };
     // fig. 4 compares runs of different durations: show them over the common range
     let t_cut = if fig == 4 {
@@ -469,7 +626,7 @@ fn draw(
         f64::INFINITY
     };
     let mut series_list = Vec::new();
-    let mut csv = String::from("series,t_over_T,value\n");
+    let mut csv = String::from("series,t_over_unit,value\n");
     for (k, c) in curves.iter().enumerate() {
         let (t, y) = series(&runs.join(c.run), c.q)?;
         let keep = t.iter().take_while(|x| **x <= t_cut * (1.0 + 1e-9)).count();
@@ -486,7 +643,7 @@ fn draw(
             c.label,
             y.last().copied().unwrap_or(f64::NAN)
         )?;
-        let color = if c.label == "analytic" {
+        let color = if c.label == "analytic" || c.label.starts_with("incompressible") {
             plotters::style::BLACK
         } else {
             COLORS[k % COLORS.len()]
@@ -496,7 +653,11 @@ fn draw(
         series_list.push(s);
     }
     let png = out.join(format!("{file}.png"));
-    line_chart(&png, &title, "t / T", ylabel, &series_list)?;
+    let xlabel = match plan.study {
+        Study::Drop => "t / T",
+        Study::Impact => "t U / L",
+    };
+    line_chart(&png, &title, xlabel, ylabel, &series_list)?;
     let csv_path = out.join(format!("{file}.csv"));
     std::fs::write(&csv_path, csv)
         .with_context(|| format!("cannot write {}", csv_path.display()))?;
@@ -568,5 +729,150 @@ fn draw_particles(
         "| fig01_particles | a (second moment) vs analytic at t = {t_end:.3} | {:.4e} | analytic {a_end:.4e} | |",
         a.last().unwrap()
     )?;
+    Ok(vec![png, csv_path])
+}
+
+fn summary_json(dir: &Path) -> anyhow::Result<serde_json::Value> {
+    let p = dir.join("summary.json");
+    let text =
+        std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))?;
+    Ok(serde_json::from_str(&text)?)
+}
+
+/// Fig. 11: pressure snapshots, δ-SPH in the upper half and standard SPH in the lower half.
+fn draw_pressure(
+    plan: &Plan,
+    runs: &Path,
+    out: &Path,
+    report: &mut String,
+) -> anyhow::Result<Vec<PathBuf>> {
+    let (dd, ds) = (runs.join("idelta_mid"), runs.join("istd_mid"));
+    let par = &summary_json(&dd)?["parameters"];
+    let (rho0, u, mach, l) = (
+        par["rho0"].as_f64().unwrap_or(1.0),
+        par["U"].as_f64().unwrap_or(1.0),
+        par["mach"].as_f64().unwrap_or(0.01),
+        par["L"].as_f64().unwrap_or(1.0),
+    );
+    let p_ref = rho0 * u * u / mach; // ρ0 c0 U, the water-hammer pressure
+    let times = Table::read(&dd.join("snapshots.csv"))?.col("t")?;
+    let mut panels = Vec::new();
+    let mut csv = String::from("snapshot,t_U_over_L,scheme,x,y,p_over_rho0_c0_U\n");
+    for (k, t) in times.iter().enumerate() {
+        let mut panel = FieldPanel {
+            title: format!("t U/L = {:.3}", t * u / l),
+            x: vec![],
+            y: vec![],
+            value: vec![],
+        };
+        for (dir, upper, name) in [(&dd, true, "delta"), (&ds, false, "standard")] {
+            let tab = Table::read(&dir.join(format!("particles_snap{k:03}.csv")))?;
+            let (x, y, p) = (tab.col("x")?, tab.col("y")?, tab.col("p")?);
+            for i in 0..x.len() {
+                if (y[i] >= 0.0) == upper {
+                    panel.x.push(x[i] / l);
+                    panel.y.push(y[i] / l);
+                    panel.value.push(p[i] / p_ref);
+                    writeln!(
+                        csv,
+                        "{k},{:e},{name},{:e},{:e},{:e}",
+                        t * u / l,
+                        x[i],
+                        y[i],
+                        p[i] / p_ref
+                    )?;
+                }
+            }
+        }
+        panels.push(panel);
+    }
+    // colour range: the 99th percentile of |p| over all snapshots
+    let mut all: Vec<f64> = panels
+        .iter()
+        .flat_map(|p| p.value.iter().map(|v| v.abs()))
+        .collect();
+    all.sort_by(f64::total_cmp);
+    let vmax = all
+        .get((all.len() as f64 * 0.99) as usize)
+        .copied()
+        .unwrap_or(1.0)
+        .max(1e-6);
+    let png = out.join("fig11_impact_pressure.png");
+    field_panels(
+        &png,
+        &format!(
+            "Fig. 11: pressure, δ-SPH (upper half) and standard SPH (lower half), L/Δx = {}{}",
+            plan.res[1],
+            if plan.quick { " (quick)" } else { "" }
+        ),
+        &panels,
+        2,
+        vmax,
+        "p / (ρ0 c0 U)",
+    )?;
+    let csv_path = out.join("fig11_impact_pressure.csv");
+    std::fs::write(&csv_path, csv)
+        .with_context(|| format!("cannot write {}", csv_path.display()))?;
+    writeln!(
+        report,
+        "| fig11_impact_pressure | colour range ± p/(ρ0c0U) | {vmax:.3} | | |"
+    )?;
+    Ok(vec![png, csv_path])
+}
+
+/// Our aspect-ratio study: final E_m/E_m0 of δ-SPH vs the analytic plateau for L/H ∈ {0.5, 1, 2}.
+fn draw_aspect(
+    plan: &Plan,
+    runs: &Path,
+    out: &Path,
+    report: &mut String,
+) -> anyhow::Result<Vec<PathBuf>> {
+    let mut lh = Vec::new();
+    let mut measured = Vec::new();
+    let mut csv = String::from("L_over_H,E_m_final_over_E_m0,analytic_plateau\n");
+    for (run, ratio) in [
+        ("iaspect_0.5", 0.5),
+        ("idelta_mid", 1.0),
+        ("iaspect_2", 2.0),
+    ] {
+        let s = summary_json(&runs.join(run))?;
+        let e = s["e_m_final_over_e_m0"]
+            .as_f64()
+            .context("summary without e_m_final_over_e_m0")?;
+        let plateau = 1.0 - energy_loss_ratio(ratio);
+        writeln!(csv, "{ratio},{e:e},{plateau:e}")?;
+        writeln!(
+            report,
+            "| fig00_impact_aspect_ratio | L/H = {ratio}: E_m/E_m0 at tU/L = 3 (analytic {plateau:.4}) | {e:.4e} | | |"
+        )?;
+        lh.push(ratio);
+        measured.push(e);
+    }
+    let xs: Vec<f64> = (0..=200).map(|k| 0.25 + 3.75 * k as f64 / 200.0).collect();
+    let ys: Vec<f64> = xs.iter().map(|&r| 1.0 - energy_loss_ratio(r)).collect();
+    let mut pts = Series::new(
+        &format!("δ-SPH, L/Δx = {}, tU/L = 3", plan.res[1]),
+        lh,
+        measured,
+        COLORS[1],
+    );
+    pts.markers = true;
+    let png = out.join("fig00_impact_aspect_ratio.png");
+    line_chart(
+        &png,
+        &format!(
+            "Impact: energy after impact vs aspect ratio{}",
+            if plan.quick { " (quick)" } else { "" }
+        ),
+        "L / H",
+        "E_M / E_M0 after the impact",
+        &[
+            Series::new("incompressible 1 − ΔE/E0", xs, ys, plotters::style::BLACK).dashed(),
+            pts,
+        ],
+    )?;
+    let csv_path = out.join("fig00_impact_aspect_ratio.csv");
+    std::fs::write(&csv_path, csv)
+        .with_context(|| format!("cannot write {}", csv_path.display()))?;
     Ok(vec![png, csv_path])
 }

@@ -3,15 +3,18 @@
 
 use crate::cases::oscillating_drop::{DropGeometry, DropOde, semi_axes};
 use crate::cases::patch_impact::{ImpactGeometry, energy_loss_ratio};
+use crate::io::checkpoint::Checkpoint;
 use crate::io::config::{CaseConfig, DropConfig, ImpactConfig, Numerics, SchemeKind};
+use crate::io::vtk::{PointField, PvdCollection, write_vtu};
 use crate::io::{CsvWriter, write_atomic};
 use crate::kernel::Wendland;
 use crate::scheme::{BodyForce, Form, Physics, viscous_k};
-use crate::sim::{SimError, Simulation};
+use crate::sim::{RunStats, SimError, Simulation};
 use crate::timestep::TimeStep;
 use anyhow::Context;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// The header of `energy.csv` (DESIGN.md output contract).
@@ -166,6 +169,28 @@ impl Probe {
         }
     }
 
+    /// The internal state, for checkpoints.
+    fn state(&self) -> Vec<f64> {
+        match self {
+            Probe::Drop { ode, a_err_max, .. } => vec![ode.t, ode.big_a, ode.a, *a_err_max],
+            Probe::Impact { last, .. } => vec![*last],
+        }
+    }
+
+    fn restore(&mut self, v: &[f64]) -> anyhow::Result<()> {
+        match (self, v) {
+            (Probe::Drop { ode, a_err_max, .. }, [t, big_a, a, err]) => {
+                ode.t = *t;
+                ode.big_a = *big_a;
+                ode.a = *a;
+                *a_err_max = *err;
+            }
+            (Probe::Impact { last, .. }, [l]) => *last = *l,
+            _ => anyhow::bail!("the checkpoint's probe state does not match the case"),
+        }
+        Ok(())
+    }
+
     fn row(&mut self, sim: &Simulation<2>) -> Vec<f64> {
         match self {
             Probe::Drop { ode, r, a_err_max } => {
@@ -301,6 +326,9 @@ pub struct RunOptions {
     pub quiet: bool,
     /// Also write `particles_initial.csv` and `particles_final.csv` (x, y, u, v, ρ, p, m, id).
     pub particles_csv: bool,
+    /// Times at which to write `particles_snapNNN.csv` (the step is shortened to land on them;
+    /// `snapshots.csv` lists index and time).
+    pub snapshot_times: Vec<f64>,
 }
 
 /// Run a drop configuration (see [`run_case`]).
@@ -311,6 +339,28 @@ pub fn run_drop(cfg: &DropConfig, opts: &RunOptions) -> anyhow::Result<Summary> 
 /// Run a configuration, writing its outputs into `opts.out`. A diverged run still writes
 /// `summary.json` (status "diverged") and returns an error.
 pub fn run_case(cfg: &CaseConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
+    run_with(cfg, opts, None)
+}
+
+/// Continue the run of a directory from its `checkpoint.bin` (written by `checkpoint_every`
+/// or on Ctrl-C). The outputs continue exactly as if the run had never stopped.
+pub fn resume_run(dir: &Path, quiet: bool) -> anyhow::Result<Summary> {
+    let ckpt = Checkpoint::read(&dir.join("checkpoint.bin")).map_err(|e| anyhow::anyhow!(e))?;
+    let cfg = CaseConfig::from_toml_str(&ckpt.config_toml, "the checkpoint's configuration")?;
+    let opts = RunOptions {
+        out: dir.to_path_buf(),
+        quiet,
+        particles_csv: false,
+        snapshot_times: Vec::new(),
+    };
+    run_with(&cfg, &opts, Some(ckpt))
+}
+
+fn run_with(
+    cfg: &CaseConfig,
+    opts: &RunOptions,
+    resume: Option<Checkpoint>,
+) -> anyhow::Result<Summary> {
     let out = &opts.out;
     std::fs::create_dir_all(out)
         .with_context(|| format!("cannot create output directory {}", out.display()))?;
@@ -327,7 +377,7 @@ pub fn run_case(cfg: &CaseConfig, opts: &RunOptions) -> anyhow::Result<Summary> 
         .num_threads(threads)
         .build()
         .context("cannot start the thread pool")?;
-    pool.install(|| run_drop_inner(cfg, out, threads, opts))
+    pool.install(|| run_drop_inner(cfg, out, threads, opts, resume))
 }
 
 fn run_drop_inner(
@@ -335,6 +385,7 @@ fn run_drop_inner(
     out: &Path,
     threads: usize,
     opts: &RunOptions,
+    resume: Option<Checkpoint>,
 ) -> anyhow::Result<Summary> {
     let quiet = opts.quiet;
     let Prepared {
@@ -345,25 +396,142 @@ fn run_drop_inner(
         mut probe,
         description,
     } = prepare(cfg).map_err(|e| anyhow::anyhow!("{e}"))?;
-    let mut energy = CsvWriter::create(&out.join("energy.csv"), ENERGY_HEADER)
-        .with_context(|| format!("cannot write {}", out.join("energy.csv").display()))?;
-    let mut probes = CsvWriter::create(&out.join("probes.csv"), probe.header())
-        .with_context(|| format!("cannot write {}", out.join("probes.csv").display()))?;
+    let numerics = cfg.numerics();
+    let (energy_path, probes_path) = (out.join("energy.csv"), out.join("probes.csv"));
+    let ckpt_path = out.join("checkpoint.bin");
+    let (mut energy, mut probes, e_m0, e_c0, mut e_tot0, mut snaps, mut next_ckpt, wall_before);
+    match &resume {
+        None => {
+            energy = CsvWriter::create(&energy_path, ENERGY_HEADER)
+                .with_context(|| format!("cannot write {}", energy_path.display()))?;
+            probes = CsvWriter::create(&probes_path, probe.header())
+                .with_context(|| format!("cannot write {}", probes_path.display()))?;
+            e_m0 = sim.ledger.energies.e_m();
+            e_c0 = sim.ledger.energies.e_c;
+            e_tot0 = None;
+            snaps = Vec::new();
+            next_ckpt = numerics.checkpoint_every.unwrap_or(f64::INFINITY);
+            wall_before = 0.0;
+            if opts.particles_csv {
+                write_particles(&out.join("particles_initial.csv"), &sim)?;
+            }
+        }
+        Some(c) => {
+            let stats = RunStats {
+                steps: c.stats[0],
+                particle_steps: c.stats[1],
+                pair_interactions: c.stats[2],
+                list_builds: c.stats[3],
+                mid_step_rebuilds: c.stats[4],
+            };
+            sim.restore(c.particles.clone(), c.t, c.step, c.last_dt, c.heats, stats)
+                .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?;
+            probe.restore(&c.probe)?;
+            energy = CsvWriter::resume(&energy_path, ENERGY_HEADER, c.file_lengths[0])
+                .with_context(|| format!("cannot resume {}", energy_path.display()))?;
+            probes = CsvWriter::resume(&probes_path, probe.header(), c.file_lengths[1])
+                .with_context(|| format!("cannot resume {}", probes_path.display()))?;
+            e_m0 = c.run[0];
+            e_c0 = c.run[1];
+            e_tot0 = (!c.run[2].is_nan()).then_some(c.run[2]);
+            wall_before = c.run[3];
+            next_ckpt = c.run[4];
+            snaps = Vec::new();
+        }
+    }
+    // ParaView snapshots every `snapshot_every` of simulated time (t = 0 included)
+    let mut pvd = PvdCollection::new();
+    if let Some(c) = &resume {
+        for (k, t) in c.snapshots.iter().enumerate() {
+            pvd.push(*t, format!("particles/{k:06}.vtu"));
+        }
+    }
+    let vtu_every = numerics.snapshot_every.unwrap_or(f64::INFINITY);
+    if numerics.snapshot_every.is_some() {
+        std::fs::create_dir_all(out.join("particles"))
+            .with_context(|| format!("cannot create {}", out.join("particles").display()))?;
+    }
     let start = Instant::now();
-    if opts.particles_csv {
-        write_particles(&out.join("particles_initial.csv"), &sim)?;
-    }
-    let e_m0 = sim.ledger.energies.e_m();
-    let e_c0 = sim.ledger.energies.e_c;
-    let mut e_tot0 = None;
     let mut last_log = Instant::now();
-    let every = cfg.numerics().energy_every;
+    let every = numerics.energy_every;
     if !quiet {
-        eprintln!("deltasph {VERSION}: {description}, {threads} threads");
+        let what = if resume.is_some() {
+            "resuming"
+        } else {
+            "running"
+        };
+        eprintln!(
+            "deltasph {VERSION}: {what} {description}, {threads} threads{}",
+            if resume.is_some() {
+                format!(" from t = {:.6}, step {}", sim.t, sim.step)
+            } else {
+                String::new()
+            }
+        );
     }
+    let checkpoint = |sim: &Simulation<2>,
+                      probe: &Probe,
+                      energy: &CsvWriter,
+                      probes: &CsvWriter,
+                      e_tot0: Option<f64>,
+                      vtu: &PvdCollection,
+                      next: f64|
+     -> Result<(), LoopErr> {
+        let s = sim.stats;
+        Checkpoint {
+            config_toml: cfg.to_toml(),
+            t: sim.t,
+            step: sim.step,
+            last_dt: sim.last_dt,
+            heats: [
+                sim.ledger.q_delta,
+                sim.ledger.q_nu,
+                sim.ledger.q_s,
+                sim.ledger.q_s_hat,
+            ],
+            stats: [
+                s.steps,
+                s.particle_steps,
+                s.pair_interactions,
+                s.list_builds,
+                s.mid_step_rebuilds,
+            ],
+            particles: sim.particles.clone(),
+            run: [
+                e_m0,
+                e_c0,
+                e_tot0.unwrap_or(f64::NAN),
+                wall_before + start.elapsed().as_secs_f64(),
+                next,
+            ],
+            file_lengths: [energy.bytes(), probes.bytes()],
+            snapshots: vtu.entries().iter().map(|(t, _)| *t).collect(),
+            probe: probe.state(),
+        }
+        .write(&ckpt_path)
+        .map_err(LoopErr::Io)
+    };
     let result: Result<(), LoopErr> = (|| {
         loop {
             let done = sim.t >= t_end * (1.0 - 1e-12);
+            // a checkpoint of the state before its rows are written: a resumed run writes them
+            if !done && sim.t >= next_ckpt * (1.0 - 1e-12) {
+                let mut next = next_ckpt;
+                while next <= sim.t * (1.0 + 1e-12) {
+                    next += numerics.checkpoint_every.unwrap_or(f64::INFINITY);
+                }
+                checkpoint(&sim, &probe, &energy, &probes, e_tot0, &pvd, next)?;
+                next_ckpt = next;
+            }
+            let next_vtu = pvd.len() as f64 * vtu_every;
+            if sim.t >= next_vtu * (1.0 - 1e-12) {
+                sim.evaluate()?;
+                let k = pvd.len();
+                let file = format!("particles/{k:06}.vtu");
+                write_snapshot(&out.join(&file), &sim).map_err(LoopErr::Io)?;
+                pvd.push(sim.t, file);
+                pvd.write(&out.join("particles.pvd")).map_err(LoopErr::Io)?;
+            }
             if sim.step % every == 0 || done {
                 sim.evaluate()?;
                 let l = &sim.ledger;
@@ -394,7 +562,29 @@ fn run_drop_inner(
             if done {
                 return Ok(());
             }
-            sim.step(Some(t_end))?;
+            if INTERRUPTED.load(Ordering::SeqCst) {
+                checkpoint(&sim, &probe, &energy, &probes, e_tot0, &pvd, next_ckpt)?;
+                return Err(LoopErr::Interrupted);
+            }
+            // land exactly on the next snapshot or checkpoint time, if any
+            let mut target = t_end.min(next_ckpt).min(pvd.len() as f64 * vtu_every);
+            if let Some(&ts) = opts.snapshot_times.get(snaps.len()) {
+                target = target.min(ts);
+            }
+            sim.step(Some(target))?;
+            if snaps.len() < opts.snapshot_times.len()
+                && sim.t >= opts.snapshot_times[snaps.len()] * (1.0 - 1e-12)
+            {
+                let k = snaps.len();
+                write_particles(&out.join(format!("particles_snap{k:03}.csv")), &sim)
+                    .map_err(|e| LoopErr::Io(std::io::Error::other(format!("{e:#}"))))?;
+                snaps.push(sim.t);
+                let mut idx = String::from("index,t\n");
+                for (k, t) in snaps.iter().enumerate() {
+                    idx.push_str(&format!("{k},{t:e}\n"));
+                }
+                std::fs::write(out.join("snapshots.csv"), idx).map_err(LoopErr::Io)?;
+            }
             if !quiet && last_log.elapsed().as_secs_f64() > 5.0 {
                 last_log = Instant::now();
                 let wall = start.elapsed().as_secs_f64();
@@ -410,10 +600,19 @@ fn run_drop_inner(
             }
         }
     })();
-    let wall = start.elapsed().as_secs_f64();
+    let wall = wall_before + start.elapsed().as_secs_f64();
     let (status, message) = match &result {
         Ok(()) => ("completed".to_string(), None),
         Err(LoopErr::Sim(e)) => ("diverged".to_string(), Some(e.to_string())),
+        Err(LoopErr::Interrupted) => (
+            "interrupted".to_string(),
+            Some(format!(
+                "interrupted at step {}, t = {:.6e}; continue with `deltasph resume {}`",
+                sim.step,
+                sim.t,
+                out.display()
+            )),
+        ),
         Err(LoopErr::Io(e)) => {
             return Err(anyhow::anyhow!("cannot write to {}: {e}", out.display()));
         }
@@ -487,6 +686,40 @@ fn run_drop_inner(
     }
 }
 
+/// A ParaView snapshot of the current state (call after `evaluate`): velocity, density,
+/// pressure, mass, id, and the particle's diffusive and viscous powers.
+fn write_snapshot(path: &Path, sim: &Simulation<2>) -> std::io::Result<()> {
+    let p = &sim.particles;
+    let out = sim.stage_outputs();
+    let n = p.len();
+    let points: Vec<[f64; 3]> = p.pos.iter().map(|r| [r[0], r[1], 0.0]).collect();
+    let vel: Vec<f64> = p.vel.iter().flat_map(|u| [u[0], u[1], 0.0]).collect();
+    let pressure: Vec<f64> = p.rho.iter().map(|&r| sim.phys.pressure(r)).collect();
+    let id: Vec<f64> = p.id.iter().map(|&i| i as f64).collect();
+    let pd: Vec<f64> = (0..n)
+        .map(|i| out.get(i).map_or(0.0, |o| o.p_delta))
+        .collect();
+    let pn: Vec<f64> = (0..n).map(|i| out.get(i).map_or(0.0, |o| o.p_nu)).collect();
+    let f = |name, components, values| PointField {
+        name,
+        components,
+        values,
+    };
+    write_vtu(
+        path,
+        &points,
+        &[
+            f("velocity", 3, &vel),
+            f("density", 1, &p.rho),
+            f("pressure", 1, &pressure),
+            f("mass", 1, &p.mass),
+            f("id", 1, &id),
+            f("diffusive_power", 1, &pd),
+            f("viscous_power", 1, &pn),
+        ],
+    )
+}
+
 /// The particle state as CSV: x, y, u, v, rho, p, m, id.
 pub fn write_particles(path: &Path, sim: &Simulation<2>) -> anyhow::Result<()> {
     let mut w = CsvWriter::create(path, &["x", "y", "u", "v", "rho", "p", "m", "id"])
@@ -511,7 +744,11 @@ pub fn write_particles(path: &Path, sim: &Simulation<2>) -> anyhow::Result<()> {
 enum LoopErr {
     Sim(SimError),
     Io(std::io::Error),
+    Interrupted,
 }
+
+/// Set by the Ctrl-C handler: the run finishes its step, checkpoints and stops.
+pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
 impl From<SimError> for LoopErr {
     fn from(e: SimError) -> Self {
@@ -524,6 +761,7 @@ impl std::fmt::Display for LoopErr {
         match self {
             LoopErr::Sim(e) => e.fmt(f),
             LoopErr::Io(e) => e.fmt(f),
+            LoopErr::Interrupted => f.write_str("interrupted"),
         }
     }
 }

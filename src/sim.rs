@@ -257,6 +257,31 @@ impl<const D: usize> Simulation<D> {
         }
     }
 
+    /// Replace the state by a saved one (a checkpoint): particles, time, step, heats, counters.
+    pub fn restore(
+        &mut self,
+        particles: Particles<D>,
+        t: Real,
+        step: u64,
+        last_dt: Real,
+        heats: [Real; 4],
+        stats: RunStats,
+    ) -> Result<(), SimError> {
+        self.particles = particles;
+        self.t = t;
+        self.step = step;
+        self.last_dt = last_dt;
+        self.stats = stats;
+        self.ledger.q_delta = heats[0];
+        self.ledger.q_nu = heats[1];
+        self.ledger.q_s = heats[2];
+        self.ledger.q_s_hat = heats[3];
+        self.pending = None;
+        self.check_state()?;
+        self.ledger.energies = energy::measure(&self.phys, &self.particles);
+        Ok(())
+    }
+
     /// Heap bytes held by the solver state (particles, neighbour list, integrator scratch).
     pub fn heap_bytes(&self) -> usize {
         let p = &self.particles;

@@ -68,6 +68,14 @@ const NUMERICS_KEYS: &[(&str, &str)] = &[
     ),
     ("h_over_dx", "a number in [1, 4]"),
     ("rho0", "a number > 0"),
+    (
+        "checkpoint_every",
+        "a number > 0 (simulated time between checkpoints)",
+    ),
+    (
+        "snapshot_every",
+        "a number > 0 (simulated time between ParaView snapshots)",
+    ),
 ];
 
 /// Every key of the drop case with the values it allows (used in all error messages).
@@ -268,6 +276,8 @@ pub struct Numerics {
     pub skin_over_h: f64,
     pub h_over_dx: f64,
     pub rho0: f64,
+    pub checkpoint_every: Option<f64>,
+    pub snapshot_every: Option<f64>,
 }
 
 /// Check the numerics keys of a case; returns the resolved CFL (default per integrator).
@@ -291,6 +301,12 @@ fn validate_numerics<T: CaseSettings>(
     }
     if let Some(dt) = n.dt {
         positive::<T>("dt", dt)?;
+    }
+    if let Some(c) = n.checkpoint_every {
+        positive::<T>("checkpoint_every", c)?;
+    }
+    if let Some(c) = n.snapshot_every {
+        positive::<T>("snapshot_every", c)?;
     }
     let cfl = cfl.unwrap_or(match n.integrator {
         IntegratorKind::Rk4 => default_cfl_rk4,
@@ -337,6 +353,10 @@ pub struct DropConfig {
     pub threads: usize,
     pub energy_every: u64,
     pub skin_over_h: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub checkpoint_every: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub snapshot_every: Option<f64>,
 }
 
 impl Default for DropConfig {
@@ -362,6 +382,8 @@ impl Default for DropConfig {
             threads: 0,
             energy_every: 10,
             skin_over_h: 0.3,
+            checkpoint_every: None,
+            snapshot_every: None,
         }
     }
 }
@@ -417,6 +439,8 @@ impl DropConfig {
             skin_over_h: self.skin_over_h,
             h_over_dx: self.h_over_dx,
             rho0: self.rho0,
+            checkpoint_every: self.checkpoint_every,
+            snapshot_every: self.snapshot_every,
         }
     }
 }
@@ -451,6 +475,10 @@ pub struct ImpactConfig {
     pub threads: usize,
     pub energy_every: u64,
     pub skin_over_h: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub checkpoint_every: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub snapshot_every: Option<f64>,
 }
 
 impl Default for ImpactConfig {
@@ -475,6 +503,8 @@ impl Default for ImpactConfig {
             threads: 0,
             energy_every: 10,
             skin_over_h: 0.3,
+            checkpoint_every: None,
+            snapshot_every: None,
         }
     }
 }
@@ -530,6 +560,8 @@ impl ImpactConfig {
             skin_over_h: self.skin_over_h,
             h_over_dx: self.h_over_dx,
             rho0: self.rho0,
+            checkpoint_every: self.checkpoint_every,
+            snapshot_every: self.snapshot_every,
         }
     }
 }
@@ -626,6 +658,20 @@ fn case_names() -> String {
         .join(", ")
 }
 
+impl CaseConfig {
+    /// Parse a resolved configuration (as stored in a checkpoint).
+    pub fn from_toml_str(text: &str, what: &str) -> Result<Self, ConfigError> {
+        let table: toml::Table = toml::from_str(text)
+            .map_err(|e| ConfigError(format!("{what}: {}", e.to_string().trim())))?;
+        let name = table
+            .get("case")
+            .and_then(|v| v.as_str())
+            .ok_or_else(|| ConfigError(format!("{what}: missing key `case`")))?
+            .to_string();
+        Self::from_named(&name, table, &[], None)
+    }
+}
+
 /// Resolve a case argument: a built-in name or a path to a TOML file.
 pub fn load(case: &str, overrides: &[(String, toml::Value)]) -> Result<CaseConfig, ConfigError> {
     if BUILTIN_CASES.iter().any(|(n, _)| *n == case) {
@@ -680,9 +726,17 @@ mod tests {
         assert_eq!(c.scheme, SchemeKind::Alpha);
         assert_eq!(c.periods, Some(12.0));
         assert_eq!(c.cfl, Some(2.0));
-        let again =
-            DropConfig::from_table(toml::from_str(&c.to_toml()).unwrap(), &[], None).unwrap();
+        let again: DropConfig = from_table(
+            toml::from_str(&toml::to_string(&c).unwrap()).unwrap(),
+            &[],
+            None,
+        )
+        .unwrap();
         assert_eq!(again, c);
+        assert_eq!(
+            CaseConfig::from_toml_str(&CaseConfig::Drop(c.clone()).to_toml(), "x").unwrap(),
+            CaseConfig::Drop(c.clone())
+        );
     }
 
     #[test]

@@ -1,5 +1,6 @@
 //! Input and output: configuration, CSV tables, the run summary.
 
+pub mod checkpoint;
 pub mod config;
 pub mod vtk;
 
@@ -11,17 +12,59 @@ use std::path::Path;
 pub struct CsvWriter {
     w: BufWriter<File>,
     columns: usize,
+    bytes: u64,
 }
 
 impl CsvWriter {
     pub fn create(path: &Path, header: &[&str]) -> std::io::Result<Self> {
         let mut w = BufWriter::new(File::create(path)?);
-        writeln!(w, "{}", header.join(","))?;
+        let head = format!("{}\n", header.join(","));
+        w.write_all(head.as_bytes())?;
         w.flush()?;
         Ok(Self {
             w,
             columns: header.len(),
+            bytes: head.len() as u64,
         })
+    }
+
+    /// Continue a table: cut the file at `keep` bytes (the length at a checkpoint) and append.
+    /// The header must be the one the file starts with.
+    pub fn resume(path: &Path, header: &[&str], keep: u64) -> std::io::Result<Self> {
+        let head = format!("{}\n", header.join(","));
+        let mut start = vec![0u8; head.len()];
+        {
+            use std::io::Read;
+            let mut f = File::open(path)?;
+            f.read_exact(&mut start)?;
+        }
+        if start != head.as_bytes() || keep < head.len() as u64 {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                format!("{} does not start with the expected header", path.display()),
+            ));
+        }
+        let f = std::fs::OpenOptions::new().write(true).open(path)?;
+        if f.metadata()?.len() < keep {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                format!("{} is shorter than at the checkpoint", path.display()),
+            ));
+        }
+        f.set_len(keep)?;
+        let mut f = f;
+        use std::io::Seek;
+        f.seek(std::io::SeekFrom::End(0))?;
+        Ok(Self {
+            w: BufWriter::new(f),
+            columns: header.len(),
+            bytes: keep,
+        })
+    }
+
+    /// Bytes written so far (header included).
+    pub fn bytes(&self) -> u64 {
+        self.bytes
     }
 
     /// One row of numbers, in shortest round-trip form.
@@ -38,7 +81,9 @@ impl CsvWriter {
                 line.push_str(&format!("{v:e}"));
             }
         }
-        writeln!(self.w, "{line}")?;
+        line.push('\n');
+        self.w.write_all(line.as_bytes())?;
+        self.bytes += line.len() as u64;
         self.w.flush()
     }
 }

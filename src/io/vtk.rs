@@ -306,7 +306,13 @@ fn write_then_rename(
 ) -> io::Result<()> {
     let ctx = |what: &str| {
         let what = what.to_string();
-        move || format!("{}: {what} temporary file {}", path.display(), tmp.display())
+        move || {
+            format!(
+                "{}: {what} temporary file {}",
+                path.display(),
+                tmp.display()
+            )
+        }
     };
     let file = File::create(tmp).map_err(|e| with_context(e, ctx("creating")))?;
     let mut w = BufWriter::with_capacity(1 << 16, file);

@@ -1,0 +1,279 @@
+//! Checkpoints: the exact state of a run, to resume it bit for bit.
+//!
+//! Binary, little-endian: the magic `DSPHCKPT`, a format version (u32), the payload length (u64),
+//! the payload, and the FNV-1a 64-bit hash of the payload. Files are written atomically
+//! (temporary file, fsync, rename), so a run killed while writing keeps the previous checkpoint.
+//! A file with a wrong magic, version, length or hash is refused, never loaded.
+
+use crate::io::write_atomic;
+use crate::math::Vector;
+use crate::particles::Particles;
+use std::path::Path;
+
+const MAGIC: &[u8; 8] = b"DSPHCKPT";
+const VERSION: u32 = 1;
+
+/// Everything a resumed run needs to continue exactly as if it had never stopped.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Checkpoint {
+    /// The resolved configuration (TOML) of the run.
+    pub config_toml: String,
+    pub t: f64,
+    pub step: u64,
+    pub last_dt: f64,
+    /// Q_δ, Q_ν, Q_s, Q̂_s.
+    pub heats: [f64; 4],
+    /// steps, particle-steps, pair interactions, list builds, mid-step rebuilds.
+    pub stats: [u64; 5],
+    pub particles: Particles<2>,
+    /// Run-level numbers: E_m0, E_C0, E_tot0 (NaN if not set yet), wall seconds so far,
+    /// the next checkpoint time.
+    pub run: [f64; 5],
+    /// Bytes of energy.csv and probes.csv at the checkpoint (the files are cut there on resume).
+    pub file_lengths: [u64; 2],
+    /// Snapshot times written so far.
+    pub snapshots: Vec<f64>,
+    /// The probe's internal state (case-specific numbers).
+    pub probe: Vec<f64>,
+}
+
+fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf29ce484222325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    h
+}
+
+struct W(Vec<u8>);
+
+impl W {
+    fn u64(&mut self, v: u64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn f64(&mut self, v: f64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn f64s(&mut self, v: &[f64]) {
+        self.u64(v.len() as u64);
+        for &x in v {
+            self.f64(x);
+        }
+    }
+}
+
+struct R<'a> {
+    b: &'a [u8],
+    at: usize,
+}
+
+impl R<'_> {
+    fn take(&mut self, n: usize) -> Result<&[u8], String> {
+        if self.b.len() - self.at < n {
+            return Err(format!("truncated payload at byte {}", self.at));
+        }
+        let s = &self.b[self.at..self.at + n];
+        self.at += n;
+        Ok(s)
+    }
+    fn u64(&mut self) -> Result<u64, String> {
+        Ok(u64::from_le_bytes(self.take(8)?.try_into().unwrap()))
+    }
+    fn f64(&mut self) -> Result<f64, String> {
+        Ok(f64::from_le_bytes(self.take(8)?.try_into().unwrap()))
+    }
+    fn len(&mut self, per_item: usize) -> Result<usize, String> {
+        let n = self.u64()? as usize;
+        if n.saturating_mul(per_item) > self.b.len() - self.at {
+            return Err(format!("implausible length {n} at byte {}", self.at));
+        }
+        Ok(n)
+    }
+    fn f64s(&mut self) -> Result<Vec<f64>, String> {
+        let n = self.len(8)?;
+        (0..n).map(|_| self.f64()).collect()
+    }
+}
+
+impl Checkpoint {
+    pub fn encode(&self) -> Vec<u8> {
+        let mut w = W(Vec::new());
+        w.u64(self.config_toml.len() as u64);
+        w.0.extend_from_slice(self.config_toml.as_bytes());
+        w.f64(self.t);
+        w.u64(self.step);
+        w.f64(self.last_dt);
+        for &q in &self.heats {
+            w.f64(q);
+        }
+        for &s in &self.stats {
+            w.u64(s);
+        }
+        let p = &self.particles;
+        w.u64(p.len() as u64);
+        for i in 0..p.len() {
+            w.f64(p.pos[i][0]);
+            w.f64(p.pos[i][1]);
+            w.f64(p.vel[i][0]);
+            w.f64(p.vel[i][1]);
+            w.f64(p.rho[i]);
+            w.f64(p.mass[i]);
+            w.u64(p.id[i] as u64);
+        }
+        for &x in &self.run {
+            w.f64(x);
+        }
+        for &l in &self.file_lengths {
+            w.u64(l);
+        }
+        w.f64s(&self.snapshots);
+        w.f64s(&self.probe);
+        let payload = w.0;
+        let mut out = Vec::with_capacity(payload.len() + 28);
+        out.extend_from_slice(MAGIC);
+        out.extend_from_slice(&VERSION.to_le_bytes());
+        out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        out.extend_from_slice(&payload);
+        out.extend_from_slice(&fnv1a(&payload).to_le_bytes());
+        out
+    }
+
+    /// Decode, refusing anything that is not a complete, intact checkpoint of this version.
+    pub fn decode(bytes: &[u8]) -> Result<Self, String> {
+        if bytes.len() < 28 || &bytes[..8] != MAGIC {
+            return Err("not a deltasph checkpoint (bad magic or too short)".into());
+        }
+        let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
+        if version != VERSION {
+            return Err(format!(
+                "checkpoint format version {version}, this build reads {VERSION}"
+            ));
+        }
+        let len = u64::from_le_bytes(bytes[12..20].try_into().unwrap()) as usize;
+        if bytes.len() != 20 + len + 8 {
+            return Err(format!(
+                "truncated or padded: {} bytes, the header promises {}",
+                bytes.len(),
+                20 + len + 8
+            ));
+        }
+        let payload = &bytes[20..20 + len];
+        let sum = u64::from_le_bytes(bytes[20 + len..].try_into().unwrap());
+        if fnv1a(payload) != sum {
+            return Err("checksum mismatch: the file is corrupt".into());
+        }
+        let mut r = R { b: payload, at: 0 };
+        let n = r.len(1)?;
+        let config_toml = String::from_utf8(r.take(n)?.to_vec())
+            .map_err(|_| "configuration is not UTF-8".to_string())?;
+        let t = r.f64()?;
+        let step = r.u64()?;
+        let last_dt = r.f64()?;
+        let mut heats = [0.0; 4];
+        for q in &mut heats {
+            *q = r.f64()?;
+        }
+        let mut stats = [0u64; 5];
+        for s in &mut stats {
+            *s = r.u64()?;
+        }
+        let np = r.len(56)?;
+        let mut particles = Particles::default();
+        for _ in 0..np {
+            let pos = Vector([r.f64()?, r.f64()?]);
+            let vel = Vector([r.f64()?, r.f64()?]);
+            let (rho, mass) = (r.f64()?, r.f64()?);
+            let id = r.u64()?;
+            particles.pos.push(pos);
+            particles.vel.push(vel);
+            particles.rho.push(rho);
+            particles.mass.push(mass);
+            particles
+                .id
+                .push(u32::try_from(id).map_err(|_| "bad particle id".to_string())?);
+        }
+        let mut run = [0.0; 5];
+        for x in &mut run {
+            *x = r.f64()?;
+        }
+        let file_lengths = [r.u64()?, r.u64()?];
+        let snapshots = r.f64s()?;
+        let probe = r.f64s()?;
+        if r.at != payload.len() {
+            return Err("trailing bytes in the payload".into());
+        }
+        Ok(Self {
+            config_toml,
+            t,
+            step,
+            last_dt,
+            heats,
+            stats,
+            particles,
+            run,
+            file_lengths,
+            snapshots,
+            probe,
+        })
+    }
+
+    pub fn write(&self, path: &Path) -> std::io::Result<()> {
+        write_atomic(path, &self.encode())
+    }
+
+    pub fn read(path: &Path) -> Result<Self, String> {
+        let bytes =
+            std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        Self::decode(&bytes).map_err(|e| format!("refusing checkpoint {}: {e}", path.display()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> Checkpoint {
+        let mut p = Particles::default();
+        p.push(Vector([0.1, -0.2]), Vector([1.0, 2.0]), 1.001, 0.01);
+        p.push(Vector([-0.0, 1e-300]), Vector([f64::MAX, 3.0]), 0.999, 0.02);
+        Checkpoint {
+            config_toml: "case = \"oscillating_drop\"\n".into(),
+            t: 1.25,
+            step: 42,
+            last_dt: 0.01,
+            heats: [1e-3, 0.0, 0.0, 0.0],
+            stats: [42, 84, 1000, 43, 0],
+            particles: p,
+            run: [1.5, 2e-3, f64::NAN, 3.5, 2.0],
+            file_lengths: [1234, 567],
+            snapshots: vec![0.5, 1.0],
+            probe: vec![1.25, 0.3, 1.1, 0.001],
+        }
+    }
+
+    #[test]
+    fn round_trip_is_exact() {
+        let c = sample();
+        let d = Checkpoint::decode(&c.encode()).unwrap();
+        assert_eq!(d.encode(), c.encode());
+        assert_eq!(d.particles, c.particles);
+        assert!(d.run[2].is_nan());
+    }
+
+    #[test]
+    fn corrupt_or_truncated_is_refused() {
+        let bytes = sample().encode();
+        for cut in [0, 10, 27, bytes.len() / 2, bytes.len() - 1] {
+            assert!(Checkpoint::decode(&bytes[..cut]).is_err(), "cut at {cut}");
+        }
+        for flip in [0, 9, 30, bytes.len() / 2, bytes.len() - 3] {
+            let mut b = bytes.clone();
+            b[flip] ^= 0x40;
+            assert!(Checkpoint::decode(&b).is_err(), "flip at {flip}");
+        }
+        let mut longer = bytes.clone();
+        longer.push(0);
+        assert!(Checkpoint::decode(&longer).is_err());
+    }
+}

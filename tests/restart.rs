@@ -1,0 +1,137 @@
+//! Checkpoint and resume: a killed (SIGKILL) and resumed run equals an uninterrupted one, bit
+//! for bit; a corrupt checkpoint is refused; ParaView snapshots are written with the run.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_deltasph");
+
+fn args(out: &Path) -> Vec<String> {
+    [
+        "run",
+        "oscillating_drop",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "resolution=30",
+        "--set",
+        "t_end=4",
+        "--set",
+        "checkpoint_every=0.5",
+        "--set",
+        "snapshot_every=2",
+        "--threads",
+        "2",
+        "-q",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect()
+}
+
+#[test]
+fn killed_and_resumed_run_equals_uninterrupted_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let st = Command::new(BIN).args(args(&a)).status().unwrap();
+    assert!(st.success());
+
+    let mut child = Command::new(BIN)
+        .args(args(&b))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while !b.join("checkpoint.bin").exists() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "no checkpoint appeared"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap(); // SIGKILL on Unix: no clean exit
+    child.wait().unwrap();
+    assert!(
+        !b.join("summary.json").exists(),
+        "the run finished before it could be killed: make it longer"
+    );
+    let out = Command::new(BIN)
+        .args(["resume", b.to_str().unwrap(), "-q"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    for f in [
+        "energy.csv",
+        "probes.csv",
+        "particles/000002.vtu",
+        "particles.pvd",
+    ] {
+        let (x, y) = (
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+        );
+        assert!(
+            x == y,
+            "{f} differs between the uninterrupted and the resumed run"
+        );
+    }
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(b.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "completed");
+    let s_a: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["steps"], s_a["steps"]);
+    assert_eq!(s["e_tot_drift_over_e_m0"], s_a["e_tot_drift_over_e_m0"]);
+}
+
+#[test]
+fn corrupt_or_truncated_checkpoint_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let st = Command::new(BIN)
+        .args([
+            "run",
+            "--out",
+            a.to_str().unwrap(),
+            "--set",
+            "resolution=10",
+            "--set",
+            "t_end=0.5",
+            "--set",
+            "checkpoint_every=0.2",
+            "-q",
+        ])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let ck = a.join("checkpoint.bin");
+    let bytes = std::fs::read(&ck).unwrap();
+    for (what, data) in [
+        ("truncated", bytes[..bytes.len() / 2].to_vec()),
+        ("corrupt", {
+            let mut b = bytes.clone();
+            let k = b.len() / 3;
+            b[k] ^= 1;
+            b
+        }),
+    ] {
+        std::fs::write(&ck, &data).unwrap();
+        let out = Command::new(BIN)
+            .args(["resume", a.to_str().unwrap(), "-q"])
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{what} checkpoint was loaded");
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            e.contains("refusing checkpoint") && !e.contains("panicked"),
+            "{what}: {e}"
+        );
+    }
+}
