@@ -40,6 +40,22 @@ pub enum Command {
     },
     /// List the built-in cases.
     Cases,
+    /// Phase timings of the δ-SPH oscillating drop: neighbour search, frozen-diffusion pass,
+    /// stage pass, whole RK4 step.
+    Bench {
+        /// R/Δx of the drop.
+        #[arg(long, default_value_t = 100)]
+        resolution: u32,
+        /// Repetitions of each phase (after a 5-step warm-up).
+        #[arg(long, default_value_t = 20)]
+        steps: usize,
+        /// Worker threads (0 = all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Continue a run from DIR/checkpoint.bin (written by `checkpoint_every` or on Ctrl-C).
     Resume {
         /// The output directory of the run.
@@ -157,6 +173,23 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
                 eprintln!("warning: no figures: {e:#}");
             }
             result.map(|_| ())
+        }
+        Command::Bench {
+            resolution,
+            steps,
+            threads,
+            json,
+        } => {
+            if !(2..=4000).contains(&resolution) {
+                anyhow::bail!("--resolution {resolution}: allowed an integer in [2, 4000]");
+            }
+            let r = crate::bench::bench(resolution, steps, threads)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
+            } else {
+                print!("{}", r.table());
+            }
+            Ok(())
         }
         Command::Plot { dir } => {
             for f in plot_run(&dir)? {

@@ -4,6 +4,7 @@
 //! Antuono, Bouscasse, Colagrossi, Marrone, "Energy conservation in the δ-SPH scheme"
 //! (extended in CMAME 289 (2015) 209–226). See README.md for the architecture.
 
+pub mod bench;
 pub mod cases;
 pub mod cli;
 pub mod energy;

@@ -74,14 +74,27 @@ impl<const D: usize> CellGrid<D> {
             hi = Vector::ZERO;
         }
         let mut dims = [1usize; D];
-        let mut total = 1.0f64;
-        for k in 0..D {
-            let n = ((hi[k] - lo[k]) / cell).floor() + 1.0;
-            total *= n;
-            dims[k] = n as usize;
+        let mut total = Self::count_cells(lo, hi, cell, &mut dims);
+        // A few particles flung far away (splash jets) would blow the grid up: bin over the
+        // bulk of the cloud (0.1%–99.9% per axis, at least 16 particles trimmed, plus one cell)
+        // and clamp the outliers into
+        // the edge cells. Clamping is 1-Lipschitz in cell units, so every pair closer than a
+        // cell still lands in adjacent cells: the candidates stay a superset of the neighbours.
+        let cap = 16.0 * pos.len() as f64 + 4096.0;
+        if total > cap {
+            for k in 0..D {
+                let mut xs: Vec<Real> = pos.iter().map(|p| p[k]).collect();
+                let n = xs.len();
+                let a = (n / 1000).max(16).min(n / 4);
+                let b = n - 1 - a;
+                let lo_k = *xs.select_nth_unstable_by(a, |x, y| x.total_cmp(y)).1;
+                let hi_k = *xs.select_nth_unstable_by(b, |x, y| x.total_cmp(y)).1;
+                lo[k] = lo_k - cell;
+                hi[k] = hi_k + cell;
+            }
+            total = Self::count_cells(lo, hi, cell, &mut dims);
         }
-        // a bounded grid: at most a few cells per particle (plus a floor for tiny clouds)
-        if total > 64.0 * pos.len() as f64 + 4096.0 {
+        if total > cap {
             return Err(GridError::TooManyCells {
                 cells: total,
                 particles: pos.len(),
@@ -114,6 +127,16 @@ impl<const D: usize> CellGrid<D> {
             order,
             cell_of,
         })
+    }
+
+    fn count_cells(lo: Vector<D>, hi: Vector<D>, cell: Real, dims: &mut [usize; D]) -> f64 {
+        let mut total = 1.0f64;
+        for k in 0..D {
+            let n = ((hi[k] - lo[k]) / cell).floor() + 1.0;
+            total *= n;
+            dims[k] = n.min(u32::MAX as f64) as usize;
+        }
+        total
     }
 
     #[inline(always)]

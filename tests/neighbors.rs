@@ -100,10 +100,33 @@ fn sort_order_is_a_permutation_grouped_by_cell() {
 }
 
 #[test]
-fn escaped_particle_is_an_error_not_a_huge_grid() {
+fn non_finite_position_is_an_error() {
     let mut pos: Vec<Vector<2>> = (0..100).map(|i| Vector([i as f64 * 0.01, 0.0])).collect();
     pos.push(Vector([1e12, 1e12]));
-    assert!(CellGrid::new(&pos, 0.02).is_err());
+    assert!(
+        CellGrid::new(&pos, 0.02).is_ok(),
+        "a far outlier is clamped, not an error"
+    );
     pos.push(Vector([f64::NAN, 0.0]));
     assert!(CellGrid::new(&pos, 0.02).is_err());
+}
+
+#[test]
+fn far_outliers_are_clamped_into_edge_cells_and_still_found() {
+    // a lattice plus a few splash particles far away, two of them close to each other
+    let mut pos: Vec<Vector<2>> = Vec::new();
+    for i in 0..40 {
+        for j in 0..40 {
+            pos.push(Vector([i as f64 * 0.01, j as f64 * 0.01]));
+        }
+    }
+    pos.push(Vector([50.0, 0.2]));
+    pos.push(Vector([50.015, 0.205]));
+    pos.push(Vector([-30.0, 80.0]));
+    pos.push(Vector([0.2, 0.405]));
+    let g = CellGrid::new(&pos, 0.025).unwrap();
+    let cells: usize = g.dims().iter().product();
+    assert!(cells < 16 * pos.len() + 4096, "grid of {cells} cells");
+    let nl = NeighborList::build(&pos, 0.025, 0.0).unwrap();
+    assert_eq!(sorted_lists(&nl), brute_force_pairs(&pos, 0.025));
 }

@@ -72,9 +72,12 @@ impl ImpactGeometry {
         p
     }
 
-    /// A box the fluid must stay in (particles beyond it mean the run diverged).
+    /// A box the fluid must stay in (particles beyond it mean the run diverged). Generous: the
+    /// jets squeezed out along the impact plane are faster than U (the incompressible solution
+    /// is singular at the contact corners); at L/Δx = 50 a splash particle reached y = 7.4 L by
+    /// tU/L = 2.76.
     pub fn domain_bound(&self, t_end: Real, h: Real) -> (Vector<2>, Vector<2>) {
-        let w = self.l.max(self.h) + 2.0 * self.u * t_end + 10.0 * h;
+        let w = self.l.max(self.h) + 10.0 * self.u * t_end + 10.0 * h;
         (Vector([-w, -w]), Vector([w, w]))
     }
 }

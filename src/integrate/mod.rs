@@ -106,7 +106,7 @@ pub struct Integrator<const D: usize> {
     s: Scratch<D>,
 }
 
-pub(crate) fn particle_state<const D: usize>(p: &Particles<D>) -> State<'_, D> {
+pub fn particle_state<const D: usize>(p: &Particles<D>) -> State<'_, D> {
     State {
         pos: &p.pos,
         vel: &p.vel,

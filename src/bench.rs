@@ -1,0 +1,165 @@
+//! `deltasph bench`: phase timings of the δ-SPH oscillating drop (RK4, frozen diffusion).
+//!
+//! After a warm-up of a few steps, each phase is timed on the same state, repeated K times:
+//! the neighbour search (cell sort + CSR list with skin), the frozen-diffusion pass (the
+//! renormalized gradient), the stage pass (continuity + momentum + powers, with 𝒟 computed),
+//! and whole time steps. Reported: wall time per call, particle-steps (or particle-passes) per
+//! second, pair interactions per second and ns per pair per core.
+
+use crate::integrate::particle_state;
+use crate::io::config::{load_case, parse_override};
+use crate::math::Vector;
+use crate::neighbors::{CellGrid, NeighborList};
+use crate::run::drop_simulation;
+use crate::scheme::{Diffusion, StageOut};
+use serde::Serialize;
+use std::time::Instant;
+
+#[derive(Serialize, Debug, Clone)]
+pub struct Phase {
+    pub name: String,
+    pub seconds_per_call: f64,
+    pub particles_per_s: f64,
+    pub pairs_per_s: f64,
+    pub ns_per_pair_per_core: f64,
+}
+
+#[derive(Serialize, Debug, Clone)]
+pub struct BenchReport {
+    pub resolution: u32,
+    pub particles: usize,
+    pub threads: usize,
+    pub steps: usize,
+    pub pairs_per_pass: u64,
+    pub phases: Vec<Phase>,
+    pub heap_bytes_per_particle: f64,
+    pub version: String,
+}
+
+fn time<F: FnMut()>(reps: usize, mut f: F) -> f64 {
+    f(); // warm caches
+    let t = Instant::now();
+    for _ in 0..reps {
+        f();
+    }
+    t.elapsed().as_secs_f64() / reps as f64
+}
+
+pub fn bench(resolution: u32, steps: usize, threads: usize) -> anyhow::Result<BenchReport> {
+    let threads = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    pool.install(|| {
+        let set: Vec<_> = [format!("resolution={resolution}"), "scheme=delta".into()]
+            .iter()
+            .map(|s| parse_override(s))
+            .collect::<Result<_, _>>()?;
+        let cfg = load_case("oscillating_drop", &set)?;
+        let mut sim = drop_simulation(&cfg).map_err(|e| anyhow::anyhow!("{e}"))?;
+        for _ in 0..5 {
+            sim.step(None).map_err(|e| anyhow::anyhow!("{e}"))?;
+        }
+        let phys = sim.phys.clone();
+        let n = sim.particles.len();
+        let support = phys.kernel.support();
+        let skin = cfg.skin_over_h * phys.h();
+        // sort once so the passes see the layout the run uses
+        let grid = CellGrid::new(&sim.particles.pos, support + skin)?;
+        sim.particles.permute(grid.order());
+        let p = sim.particles.clone();
+        let mut list = NeighborList::build(&p.pos, support, skin)?;
+        let st = particle_state(&p);
+        let mut grad = vec![Vector::ZERO; n];
+        let pairs = phys.renormalized_gradient(&list, st, &mut grad);
+        let mut out = vec![StageOut::default(); n];
+        let reps = steps.max(1);
+        let t_nb = time(reps, || {
+            let g = CellGrid::new(&p.pos, support + skin).expect("grid");
+            std::hint::black_box(g.order());
+            list.rebuild(&p.pos, support, skin).expect("list");
+        });
+        let t_grad = time(reps, || {
+            phys.renormalized_gradient(&list, st, &mut grad);
+        });
+        let t_stage = time(reps, || {
+            phys.stage(&list, st, Diffusion::Compute(&grad), &mut out);
+        });
+        let before = sim.stats;
+        let t0 = Instant::now();
+        for _ in 0..reps {
+            sim.step(None).map_err(|e| anyhow::anyhow!("{e}"))?;
+        }
+        let t_step = t0.elapsed().as_secs_f64() / reps as f64;
+        let step_pairs = (sim.stats.pair_interactions - before.pair_interactions) / reps as u64;
+        let phase = |name: &str, s: f64, pairs: u64| Phase {
+            name: name.into(),
+            seconds_per_call: s,
+            particles_per_s: n as f64 / s,
+            pairs_per_s: pairs as f64 / s,
+            ns_per_pair_per_core: if pairs > 0 {
+                s * 1e9 * threads as f64 / pairs as f64
+            } else {
+                f64::NAN
+            },
+        };
+        Ok(BenchReport {
+            resolution,
+            particles: n,
+            threads,
+            steps: reps,
+            pairs_per_pass: pairs,
+            phases: vec![
+                phase("neighbour search (sort + list)", t_nb, list.pairs() as u64),
+                phase(
+                    "frozen-diffusion pass (renormalized gradient)",
+                    t_grad,
+                    pairs,
+                ),
+                phase(
+                    "stage pass (continuity + momentum + powers)",
+                    t_stage,
+                    pairs,
+                ),
+                phase("whole RK4 step", t_step, step_pairs),
+            ],
+            heap_bytes_per_particle: sim.heap_bytes() as f64 / n as f64,
+            version: crate::run::VERSION.into(),
+        })
+    })
+}
+
+impl BenchReport {
+    pub fn table(&self) -> String {
+        let mut s = format!(
+            "deltasph bench {}: δ-SPH drop, R/Δx = {}, {} particles, {} threads, {} repetitions, \
+             {} pairs per pass, {:.0} heap bytes/particle\n",
+            self.version,
+            self.resolution,
+            self.particles,
+            self.threads,
+            self.steps,
+            self.pairs_per_pass,
+            self.heap_bytes_per_particle
+        );
+        s += &format!(
+            "{:<48} {:>12} {:>16} {:>14} {:>12}\n",
+            "phase", "ms/call", "particles/s", "pairs/s", "ns/pair/core"
+        );
+        for p in &self.phases {
+            s += &format!(
+                "{:<48} {:>12.3} {:>16.3e} {:>14.3e} {:>12.2}\n",
+                p.name,
+                p.seconds_per_call * 1e3,
+                p.particles_per_s,
+                p.pairs_per_s,
+                p.ns_per_pair_per_core
+            );
+        }
+        s
+    }
+}
