@@ -452,7 +452,7 @@ fn run_drop_inner(
             .with_context(|| format!("cannot create {}", out.join("particles").display()))?;
     }
     let start = Instant::now();
-    let mut last_log = Instant::now();
+    let mut progress = Progress::new(quiet, t_end, sim.t);
     let every = numerics.energy_every;
     if !quiet {
         let what = if resume.is_some() {
@@ -585,21 +585,10 @@ fn run_drop_inner(
                 }
                 std::fs::write(out.join("snapshots.csv"), idx).map_err(LoopErr::Io)?;
             }
-            if !quiet && last_log.elapsed().as_secs_f64() > 5.0 {
-                last_log = Instant::now();
-                let wall = start.elapsed().as_secs_f64();
-                let frac = sim.t / t_end;
-                eprintln!(
-                    "  t = {:.4} / {t_end:.4} ({:.1}%), step {}, {:.3e} particle-steps/s, ETA {:.0} s",
-                    sim.t,
-                    100.0 * frac,
-                    sim.step,
-                    sim.stats.particle_steps as f64 / wall,
-                    wall * (1.0 - frac) / frac.max(1e-12)
-                );
-            }
+            progress.update(&sim, t_end, start);
         }
     })();
+    progress.finish();
     let wall = wall_before + start.elapsed().as_secs_f64();
     let (status, message) = match &result {
         Ok(()) => ("completed".to_string(), None),
@@ -739,6 +728,72 @@ pub fn write_particles(path: &Path, sim: &Simulation<2>) -> anyhow::Result<()> {
         .with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
+}
+
+/// Progress: an indicatif bar on a terminal, plain lines every 10 s otherwise, nothing when
+/// quiet.
+enum Progress {
+    Quiet,
+    Bar(indicatif::ProgressBar),
+    Lines(Instant),
+}
+
+impl Progress {
+    fn new(quiet: bool, t_end: f64, t: f64) -> Self {
+        use std::io::IsTerminal;
+        if quiet {
+            Progress::Quiet
+        } else if std::io::stderr().is_terminal() {
+            let bar = indicatif::ProgressBar::new(1_000_000);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40.cyan/blue} {percent:>3}% t = {msg} ETA {eta}",
+                )
+                .expect("a valid template"),
+            );
+            bar.set_position((t / t_end * 1e6) as u64);
+            bar.set_message(format!("{t:.4} / {t_end:.4}"));
+            Progress::Bar(bar)
+        } else {
+            Progress::Lines(Instant::now())
+        }
+    }
+
+    fn update(&mut self, sim: &Simulation<2>, t_end: f64, start: Instant) {
+        let wall = start.elapsed().as_secs_f64().max(1e-9);
+        let frac = (sim.t / t_end).clamp(0.0, 1.0);
+        let rate = sim.stats.particle_steps as f64 / wall;
+        match self {
+            Progress::Quiet => {}
+            Progress::Bar(bar) => {
+                if sim.step % 8 == 0 {
+                    bar.set_position((frac * 1e6) as u64);
+                    bar.set_message(format!(
+                        "{:.4} / {t_end:.4}, step {}, {:.3e} particle-steps/s",
+                        sim.t, sim.step, rate
+                    ));
+                }
+            }
+            Progress::Lines(last) => {
+                if last.elapsed().as_secs_f64() > 10.0 {
+                    *last = Instant::now();
+                    eprintln!(
+                        "  t = {:.4} / {t_end:.4} ({:.1}%), step {}, {:.3e} particle-steps/s",
+                        sim.t,
+                        100.0 * frac,
+                        sim.step,
+                        rate
+                    );
+                }
+            }
+        }
+    }
+
+    fn finish(&self) {
+        if let Progress::Bar(bar) = self {
+            bar.finish_and_clear();
+        }
+    }
 }
 
 enum LoopErr {
