@@ -302,6 +302,9 @@ pub struct Summary {
     pub particle_steps_per_s: f64,
     pub pair_interactions_per_s: f64,
     pub pair_interactions: u64,
+    /// Neighbour lists built at step starts, and rebuilt inside steps (skin exceeded).
+    pub list_builds: u64,
+    pub mid_step_rebuilds: u64,
     pub threads: usize,
     pub version: String,
     pub e_m0: f64,
@@ -623,6 +626,8 @@ fn run_drop_inner(
         particle_steps_per_s: sim.stats.particle_steps as f64 / wall,
         pair_interactions_per_s: sim.stats.pair_interactions as f64 / wall,
         pair_interactions: sim.stats.pair_interactions,
+        list_builds: sim.stats.list_builds,
+        mid_step_rebuilds: sim.stats.mid_step_rebuilds,
         threads,
         version: VERSION.into(),
         e_m0,
