@@ -771,7 +771,7 @@ impl Progress {
         match self {
             Progress::Quiet => {}
             Progress::Bar(bar) => {
-                if sim.step % 8 == 0 {
+                if sim.step.is_multiple_of(8) {
                     bar.set_position((frac * 1e6) as u64);
                     bar.set_message(format!(
                         "{:.4} / {t_end:.4}, step {}, {:.3e} particle-steps/s",

@@ -76,6 +76,54 @@ fn run_writes_energy_probes_and_summary() {
     assert_eq!(s["parameters"]["resolution"], 10);
     assert!(s["particles"].as_u64().unwrap() > 250);
     assert!(!out.join("summary.tmp").exists());
+    // the figures of the run (PNG signature, non-trivial size)
+    for f in ["energy.png", "energy_total.png", "semi_axis.png"] {
+        let png = std::fs::read(out.join("figures").join(f)).unwrap();
+        assert!(
+            png.starts_with(b"\x89PNG\r\n\x1a\n") && png.len() > 10_000,
+            "{f}"
+        );
+    }
+    // `deltasph plot` redraws them from the CSVs alone
+    std::fs::remove_dir_all(out.join("figures")).unwrap();
+    let o = deltasph(&["plot", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("figures/energy.png").exists());
+}
+
+#[test]
+fn version_names_the_commit() {
+    let o = deltasph(&["--version"]);
+    assert!(o.status.success());
+    let v = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        v.starts_with("deltasph 0.1.0 (") && v.trim_end().ends_with(')'),
+        "{v}"
+    );
+}
+
+#[test]
+fn impact_case_runs_and_writes_its_probe() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("imp");
+    let o = deltasph(&[
+        "run",
+        "patch_impact",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "resolution=8",
+        "--set",
+        "t_end=0.05",
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let probes = std::fs::read_to_string(out.join("probes.csv")).unwrap();
+    assert!(probes.starts_with("t,E_m,E_m_exact\n"));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["case"], "patch_impact");
+    assert!((s["e_m_plateau_over_e_m0"].as_f64().unwrap() - (1.0 - 0.270415)).abs() < 1e-6);
 }
 
 fn assert_rejected(args: &[&str], needles: &[&str], out: &Path) {

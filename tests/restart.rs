@@ -135,3 +135,60 @@ fn corrupt_or_truncated_checkpoint_is_refused() {
         );
     }
 }
+
+#[test]
+fn ctrl_c_checkpoints_writes_an_interrupted_summary_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let mut child = Command::new(BIN)
+        .args([
+            "run",
+            "--out",
+            a.to_str().unwrap(),
+            "--set",
+            "resolution=30",
+            "--set",
+            "t_end=6",
+            "-q",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // wait until the run is stepping (energy rows appear), then send SIGINT
+    let t0 = Instant::now();
+    while std::fs::read_to_string(a.join("energy.csv")).map_or(0, |s| s.lines().count()) < 3 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "the run did not start"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let st = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let out = child.wait_with_output().unwrap();
+    assert!(!out.status.success(), "an interrupted run must not exit 0");
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(!e.contains("panicked"), "{e}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "interrupted", "{e}");
+    assert!(s["message"].as_str().unwrap().contains("deltasph resume"));
+    assert!(a.join("checkpoint.bin").exists());
+    let out = Command::new(BIN)
+        .args(["resume", a.to_str().unwrap(), "-q"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "completed");
+    assert!((s["t"].as_f64().unwrap() - 6.0).abs() < 1e-12);
+}
