@@ -140,7 +140,7 @@ fn corrupt_or_truncated_checkpoint_is_refused() {
 fn ctrl_c_checkpoints_writes_an_interrupted_summary_and_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a");
-    let mut child = Command::new(BIN)
+    let child = Command::new(BIN)
         .args([
             "run",
             "--out",
