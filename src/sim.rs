@@ -41,7 +41,8 @@ impl std::fmt::Display for SimError {
             ),
             SimError::BadTimeStep { step, t, dt } => write!(
                 f,
-                "run diverged at step {step}, t = {t:.6e}: the time step is {dt:e}"
+                "run diverged at step {step}, t = {t:.6e}: the time step collapsed to {dt:e} \
+                 (non-positive, non-finite, or below 1e-6 of the first step)"
             ),
         }
     }
@@ -67,6 +68,8 @@ pub struct Simulation<const D: usize> {
     pub step: u64,
     /// Δt of the last completed step (0 before the first).
     pub last_dt: Real,
+    /// Δt of the first step (the reference for the collapse check).
+    first_dt: Option<Real>,
     pub stats: RunStats,
     timestep: TimeStep,
     skin: Real,
@@ -92,6 +95,7 @@ impl<const D: usize> Simulation<D> {
             t: 0.0,
             step: 0,
             last_dt: 0.0,
+            first_dt: None,
             stats: RunStats::default(),
             timestep,
             skin,
@@ -165,7 +169,10 @@ impl<const D: usize> Simulation<D> {
                 dt = rest;
             }
         }
-        if !(dt.is_finite() && dt > 0.0) {
+        // a time step that collapsed by 6 orders of magnitude is a stalled run, not a slow one
+        let first = *self.first_dt.get_or_insert(dt);
+        let landing = t_end.is_some_and(|te| dt == te - self.t);
+        if !(dt.is_finite() && dt > 0.0) || (!landing && dt < 1e-6 * first) {
             return Err(SimError::BadTimeStep {
                 step: self.step,
                 t: self.t,

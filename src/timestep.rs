@@ -8,6 +8,10 @@
 //! it is harmful: near the free surface (p ≈ 0, slightly negative) two particles can drift to
 //! a distance ~1e-11 (Wendland's ∇W → 0 as r → 0, so nothing repels them), |π_ij| ~ K|u_ji|/r
 //! explodes and Δt collapsed to ~1e-12 at R/Δx = 20 (3544 steps per period instead of ~430).
+//! With μ > 0 the π_ij of the bound is regularized, K|u_ji·r_ji|/(|r_ji|² + 0.01h²): on the
+//! α-SPH impact (L/Δx = 50) two particles came within ~1e-13 of each other and the plain π_ij
+//! drove Δt to 5e-27 at tU/L = 0.85. The viscous force itself is bounded (π_ij∇_iW_ij =
+//! K(u_ji·r_ji)F_ij r_ji/|r_ji|²) and is not regularized.
 //! A fixed Δt overrides all bounds.
 
 use crate::math::Real;

@@ -193,3 +193,30 @@ fn compressible_energy_is_positive_away_from_rho0() {
         assert!(compressible_energy_density(15.0, 1.0, rho) > 0.0);
     }
 }
+
+/// Two nearly coincident particles must not collapse the viscous CFL bound (π_ij regularized
+/// by 0.01h² in the bound), while the viscous force stays finite.
+#[test]
+fn coincident_pair_does_not_collapse_the_time_step() {
+    let dx = 0.05;
+    let mut p = disc(0.3, dx, 1.0);
+    let k = p.len() / 2;
+    let (r, u) = (p.pos[k], Vector([0.5, 0.0]));
+    p.push(r + Vector([1e-13, 0.0]), u, 1.0, dx * dx);
+    let phys = physics("alpha", dx, BodyForce::None);
+    let nl = NeighborList::build(&p.pos, phys.kernel.support(), 0.0).unwrap();
+    let mut out = vec![StageOut::default(); p.len()];
+    phys.stage(&nl, state(&p), Diffusion::Off, &mut out);
+    let s = phys.summarize(state(&p), &out);
+    let h = phys.h();
+    // K|u|·r/(r² + 0.01h²) ≤ K|u|/(0.2h): h·max π ≤ 5K|u| = 20 for |u| = 0.5
+    assert!(
+        s.cfl_time > h / (phys.c0 + 1.0 + 25.0),
+        "cfl time {:e}",
+        s.cfl_time
+    );
+    assert!(
+        out.iter()
+            .all(|o| o.acc.is_finite() && o.acc_visc.norm() < 1e6)
+    );
+}

@@ -77,7 +77,7 @@ pub struct StageOut<const D: usize> {
     pub p_delta: Real,
     /// This particle's share of P_ν: m_i u_i·a_i^visc.
     pub p_nu: Real,
-    /// max_j |π_ij| (eq 2), for the CFL bound.
+    /// max_j |π_ij| (eq 2, regularized by η² = 0.01h²) for the CFL bound; 0 when μ = 0.
     pub max_pi: Real,
     /// Number of neighbours inside the kernel support.
     pub pairs: u32,
@@ -226,6 +226,7 @@ impl<const D: usize> Physics<D> {
     ) -> StageOut<D> {
         let s2 = self.kernel.support().powi(2);
         let k_visc = viscous_k(D);
+        let eta2 = 0.01 * self.kernel.h() * self.kernel.h();
         let (ri, ui, rhoi, mi) = (st.pos[i], st.vel[i], st.rho[i], st.mass[i]);
         let pi = self.pressure(rhoi);
         let pi_rho2 = pi / (rhoi * rhoi);
@@ -262,11 +263,14 @@ impl<const D: usize> Physics<D> {
                 div += mj * ugw; // eq 1, continuity
                 ap += gw * (mj * (pj / (rhoj * rhoj) + pi_rho2)); // eq 1, momentum
             }
-            // π_ij = K u_ji·r_ji/|r_ji|² (eq 2)
-            let pij = k_visc * uji.dot(rji) / r2;
-            max_pi = max_pi.max(pij.abs());
             if VISC {
-                av += gw * (pij * vj);
+                // π_ij = K u_ji·r_ji/|r_ji|² (eq 2)
+                let ur = uji.dot(rji);
+                av += gw * (k_visc * ur / r2 * vj);
+                // for the time-step bound, π_ij regularized with η² = 0.01h² (Monaghan's
+                // choice): π_ij itself grows like K|u_ji|/r when two particles nearly coincide,
+                // while the viscous force π_ij∇W stays bounded (∇W = F r_ji)
+                max_pi = max_pi.max(k_visc * ur.abs() / (r2 + eta2));
             }
             if DIFF == DIFF_COMPUTE {
                 // ψ_ji = (ρ_j − ρ_i) − ½(⟨∇ρ⟩^L_i + ⟨∇ρ⟩^L_j)·r_ji (eq 5)
