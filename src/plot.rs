@@ -386,23 +386,17 @@ pub fn particle_panels(path: &Path, title: &str, panels: &[ParticlePanel]) -> an
     Ok(())
 }
 
-/// A diverging blue–white–red colour for v ∈ [−1, 1] (clamped).
+/// A diverging blue–grey–red colour for v ∈ [−1, 1] (clamped); zero is a mid grey so that
+/// particles at p = 0 stay visible on the white background.
 fn diverging(v: f64) -> RGBColor {
     let v = v.clamp(-1.0, 1.0);
     let lerp = |a: f64, b: f64, t: f64| (a + (b - a) * t).round() as u8;
+    let g = 165.0;
     if v < 0.0 {
         let t = -v;
-        RGBColor(
-            lerp(255.0, 30.0, t),
-            lerp(255.0, 70.0, t),
-            lerp(255.0, 180.0, t),
-        )
+        RGBColor(lerp(g, 20.0, t), lerp(g, 60.0, t), lerp(g, 200.0, t))
     } else {
-        RGBColor(
-            lerp(255.0, 190.0, v),
-            lerp(255.0, 20.0, v),
-            lerp(255.0, 20.0, v),
-        )
+        RGBColor(lerp(g, 200.0, v), lerp(g, 15.0, v), lerp(g, 15.0, v))
     }
 }
 
@@ -442,7 +436,7 @@ pub fn field_panels(
     let (x0, x1, y0, y1) = (x0 - pad, x1 + pad, y0 - pad, y1 + pad);
     let pw = 560u32;
     let ph = ((pw as f64 - 60.0) * (y1 - y0) / (x1 - x0) + 80.0).clamp(200.0, 900.0) as u32;
-    let bar_w = 130u32;
+    let bar_w = 170u32;
     let root = BitMapBackend::new(path, (pw * cols as u32 + bar_w, ph * rows as u32 + 50))
         .into_drawing_area();
     root.fill(&WHITE)?;
@@ -471,15 +465,16 @@ pub fn field_panels(
     let mut cb = ChartBuilder::on(&bar)
         .margin_top(40)
         .margin_bottom(60)
-        .margin_right(70)
-        .y_label_area_size(0)
-        .right_y_label_area_size(60)
+        .margin_left(10)
+        .margin_right(10)
+        .y_label_area_size(90)
         .build_cartesian_2d(0.0..1.0, -vmax..vmax)?;
     cb.configure_mesh()
         .disable_mesh()
         .disable_x_axis()
         .y_desc(bar_label)
         .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 15))
         .draw()?;
     let n = 200;
     cb.draw_series((0..n).map(|k| {
