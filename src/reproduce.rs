@@ -385,8 +385,10 @@ fn series(dir: &Path, q: Quantity) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
         &std::fs::read_to_string(dir.join("summary.json"))
             .with_context(|| format!("cannot read {}", dir.join("summary.json").display()))?,
     )?;
+    // `period`: run directories written before `time_unit` existed
     let period = summary["time_unit"]
         .as_f64()
+        .or(summary["period"].as_f64())
         .context("summary.json without time_unit")?;
     let (col, probe) = q.column();
     let energy = Table::read(&dir.join("energy.csv"))?;
