@@ -128,7 +128,9 @@ mod tests {
                 .map(|r| r[0])
                 .fold(f64::MIN, f64::max);
         assert!((gap - g.dx()).abs() < 1e-15);
-        assert_eq!(p.momentum().norm(), 0.0);
+        // ±U patches of equal mass: zero momentum up to the round-off of the sum
+        let scale: f64 = (0..p.len()).map(|i| p.mass[i] * p.vel[i].norm()).sum();
+        assert!(p.momentum().norm() < 1e-14 * scale);
         for i in 0..p.len() {
             assert_eq!(p.vel[i][0], -p.pos[i][0].signum() * 2.0);
         }
