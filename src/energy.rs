@@ -24,13 +24,13 @@ pub struct Powers {
 }
 
 impl Powers {
-    /// a·self + b·other, component-wise.
-    pub fn combine(self, a: Real, other: Powers, b: Real) -> Powers {
+    /// s·self, component-wise.
+    pub fn scaled(self, s: Real) -> Powers {
         Powers {
-            p_delta: a * self.p_delta + b * other.p_delta,
-            p_nu: a * self.p_nu + b * other.p_nu,
-            p_s: a * self.p_s + b * other.p_s,
-            p_s_hat: a * self.p_s_hat + b * other.p_s_hat,
+            p_delta: s * self.p_delta,
+            p_nu: s * self.p_nu,
+            p_s: s * self.p_s,
+            p_s_hat: s * self.p_s_hat,
         }
     }
 }

@@ -113,6 +113,6 @@ pub(super) fn complete<const D: usize>(
             *v += s.acc_vel[i] * h6;
             *r += s.acc_rho[i] * h6;
         });
-    report.heat = Powers::default().combine(0.0, psum, -h6);
+    report.heat = psum.scaled(-h6);
     Ok(report)
 }
