@@ -334,11 +334,6 @@ pub struct RunOptions {
     pub snapshot_times: Vec<f64>,
 }
 
-/// Run a drop configuration (see [`run_case`]).
-pub fn run_drop(cfg: &DropConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
-    run_case(&CaseConfig::Drop(cfg.clone()), opts)
-}
-
 /// Run a configuration, writing its outputs into `opts.out`. A diverged run still writes
 /// `summary.json` (status "diverged") and returns an error.
 pub fn run_case(cfg: &CaseConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
@@ -380,10 +375,10 @@ fn run_with(
         .num_threads(threads)
         .build()
         .context("cannot start the thread pool")?;
-    pool.install(|| run_drop_inner(cfg, out, threads, opts, resume))
+    pool.install(|| run_inner(cfg, out, threads, opts, resume))
 }
 
-fn run_drop_inner(
+fn run_inner(
     cfg: &CaseConfig,
     out: &Path,
     threads: usize,
