@@ -261,6 +261,39 @@ fn within<T: CaseSettings>(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), Co
     }
 }
 
+fn check_case<T: CaseSettings>(case: &str) -> Result<(), ConfigError> {
+    if case == T::NAME {
+        Ok(())
+    } else {
+        err(format!(
+            "invalid value for `case`: \"{case}\" (allowed: {})",
+            allowed::<T>("case")
+        ))
+    }
+}
+
+/// The [`Numerics`] of a case configuration (every case struct has the same numerics fields).
+macro_rules! numerics_of {
+    ($c:expr, $default_cfl:expr) => {
+        Numerics {
+            scheme: $c.scheme,
+            delta: $c.delta,
+            alpha: $c.alpha,
+            mu: $c.mu,
+            integrator: $c.integrator,
+            cfl: $c.cfl.unwrap_or($default_cfl),
+            dt: $c.dt,
+            threads: $c.threads,
+            energy_every: $c.energy_every,
+            skin_over_h: $c.skin_over_h,
+            h_over_dx: $c.h_over_dx,
+            rho0: $c.rho0,
+            checkpoint_every: $c.checkpoint_every,
+            snapshot_every: $c.snapshot_every,
+        }
+    };
+}
+
 /// The numerics of a run (the keys of [`NUMERICS_KEYS`]), shared by every case.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Numerics {
@@ -394,13 +427,7 @@ impl CaseSettings for DropConfig {
 
     fn validated(mut self) -> Result<Self, ConfigError> {
         type T = DropConfig;
-        if self.case != Self::NAME {
-            return err(format!(
-                "invalid value for `case`: \"{}\" (allowed: {})",
-                self.case,
-                allowed::<T>("case")
-            ));
-        }
+        check_case::<T>(&self.case)?;
         positive::<T>("R", self.r)?;
         positive::<T>("B", self.b)?;
         positive::<T>("A0", self.a0)?;
@@ -426,22 +453,7 @@ impl DropConfig {
     }
 
     pub fn numerics(&self) -> Numerics {
-        Numerics {
-            scheme: self.scheme,
-            delta: self.delta,
-            alpha: self.alpha,
-            mu: self.mu,
-            integrator: self.integrator,
-            cfl: self.cfl.unwrap_or(2.0),
-            dt: self.dt,
-            threads: self.threads,
-            energy_every: self.energy_every,
-            skin_over_h: self.skin_over_h,
-            h_over_dx: self.h_over_dx,
-            rho0: self.rho0,
-            checkpoint_every: self.checkpoint_every,
-            snapshot_every: self.snapshot_every,
-        }
+        numerics_of!(self, 2.0)
     }
 }
 
@@ -515,13 +527,7 @@ impl CaseSettings for ImpactConfig {
 
     fn validated(mut self) -> Result<Self, ConfigError> {
         type T = ImpactConfig;
-        if self.case != Self::NAME {
-            return err(format!(
-                "invalid value for `case`: \"{}\" (allowed: {})",
-                self.case,
-                allowed::<T>("case")
-            ));
-        }
+        check_case::<T>(&self.case)?;
         positive::<T>("L", self.l)?;
         positive::<T>("H", self.h)?;
         positive::<T>("U", self.u)?;
@@ -547,22 +553,7 @@ impl ImpactConfig {
     }
 
     pub fn numerics(&self) -> Numerics {
-        Numerics {
-            scheme: self.scheme,
-            delta: self.delta,
-            alpha: self.alpha,
-            mu: self.mu,
-            integrator: self.integrator,
-            cfl: self.cfl.unwrap_or(0.5),
-            dt: self.dt,
-            threads: self.threads,
-            energy_every: self.energy_every,
-            skin_over_h: self.skin_over_h,
-            h_over_dx: self.h_over_dx,
-            rho0: self.rho0,
-            checkpoint_every: self.checkpoint_every,
-            snapshot_every: self.snapshot_every,
-        }
+        numerics_of!(self, 0.5)
     }
 }
 
