@@ -519,6 +519,7 @@ fn run_inner(
                     next += numerics.checkpoint_every.unwrap_or(f64::INFINITY);
                 }
                 checkpoint(&sim, &probe, &energy, &probes, e_tot0, &pvd, next)?;
+                sim.require_rebuild();
                 next_ckpt = next;
             }
             let next_vtu = pvd.len() as f64 * vtu_every;

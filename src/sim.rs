@@ -10,6 +10,9 @@ use crate::scheme::{Physics, StageOut};
 use crate::timestep::TimeStep;
 use rayon::prelude::*;
 
+/// Steps between re-sorts of the particles by cell (and fresh neighbour lists).
+pub const RESORT_EVERY: u64 = 16;
+
 /// Why a run stopped early.
 #[derive(Debug, Clone, PartialEq)]
 pub enum SimError {
@@ -78,6 +81,8 @@ pub struct Simulation<const D: usize> {
     integrator: Integrator<D>,
     /// The evaluation at the current state, if already done.
     pending: Option<Evaluation>,
+    /// Re-sort and rebuild the neighbour list at the next evaluation even if it still covers.
+    force_rebuild: bool,
 }
 
 impl<const D: usize> Simulation<D> {
@@ -103,6 +108,7 @@ impl<const D: usize> Simulation<D> {
             list: NeighborList::default(),
             integrator: Integrator::new(integrator),
             pending: None,
+            force_rebuild: true,
             phys,
             particles,
         };
@@ -131,14 +137,23 @@ impl<const D: usize> Simulation<D> {
         if let Some(ev) = self.pending {
             return Ok(ev);
         }
-        let support = self.phys.kernel.support();
-        let grid = CellGrid::new(&self.particles.pos, support + self.skin)
-            .map_err(|e| self.grid_error(e))?;
-        self.particles.permute(grid.order());
-        self.list
-            .rebuild(&self.particles.pos, support, self.skin)
-            .map_err(|e| self.grid_error(e))?;
-        self.stats.list_builds += 1;
+        // the list of an earlier step serves while no particle has moved more than skin/2
+        // since it was built (a stage that exceeds it rebuilds the list inside the step, without
+        // re-sorting); every RESORT_EVERY steps the particles are re-sorted by cell for locality
+        if self.force_rebuild
+            || self.step.is_multiple_of(RESORT_EVERY)
+            || !self.list.covers(&self.particles.pos)
+        {
+            let support = self.phys.kernel.support();
+            let grid = CellGrid::new(&self.particles.pos, support + self.skin)
+                .map_err(|e| self.grid_error(e))?;
+            self.particles.permute(grid.order());
+            self.list
+                .rebuild(&self.particles.pos, support, self.skin)
+                .map_err(|e| self.grid_error(e))?;
+            self.stats.list_builds += 1;
+            self.force_rebuild = false;
+        }
         let ev = self
             .integrator
             .begin(&self.phys, &self.list, &self.particles);
@@ -264,6 +279,15 @@ impl<const D: usize> Simulation<D> {
         }
     }
 
+    /// Make the next evaluation re-sort the particles and rebuild the neighbour list. Called
+    /// when a checkpoint is written: a resumed run starts with a fresh list, so the uninterrupted
+    /// run must rebuild at the same state to stay bit-identical.
+    pub fn require_rebuild(&mut self) {
+        if self.pending.is_none() {
+            self.force_rebuild = true;
+        }
+    }
+
     /// Replace the state by a saved one (a checkpoint): particles, time, step, heats, counters.
     pub fn restore(
         &mut self,
@@ -284,6 +308,7 @@ impl<const D: usize> Simulation<D> {
         self.ledger.q_s = heats[2];
         self.ledger.q_s_hat = heats[3];
         self.pending = None;
+        self.force_rebuild = true;
         self.check_state()?;
         self.ledger.energies = energy::measure(&self.phys, &self.particles);
         Ok(())
