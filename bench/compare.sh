@@ -16,8 +16,8 @@
 #                     (PHYSICS.md section 4); also tvdrk3, epec, pec (PySPH's own integrators)
 #   OUT=DIR           where run directories, results.json and table.txt go (default: a new
 #                     /tmp/deltasph-compare.XXXXXX)
-#   DELTASPH=PATH     deltasph binary (default: target/release/deltasph if it exists, else
-#                     `cargo run --release --`, which builds it once)
+#   DELTASPH=PATH     deltasph binary (default: target/release/deltasph if it exists, else it is
+#                     built once with `cargo build --release`); copied into OUT and run from there
 #   OMP_WAIT_POLICY   passed to PySPH when THREADS > 1 (default PASSIVE: with the default spin
 #                     policy PySPH/OpenMP ran ~5x slower on a 2-core machine shared with other work)
 #
@@ -45,13 +45,16 @@ pysph_dir="$root/bench/peers/pysph"
 py="$pysph_dir/.venv/bin/python"
 
 if [[ -n "${DELTASPH:-}" ]]; then
-  ds=("$DELTASPH")
+  bin="$DELTASPH"
 elif [[ -x "$root/target/release/deltasph" ]]; then
-  ds=("$root/target/release/deltasph")
+  bin="$root/target/release/deltasph"
 else
   (cd "$root" && cargo build --release -q)
-  ds=("$root/target/release/deltasph")
+  bin="$root/target/release/deltasph"
 fi
+# A snapshot, so that a rebuild of target/release during the benchmark cannot mix two versions.
+cp "$bin" "$out/deltasph.bin"
+ds=("$out/deltasph.bin")
 
 tf_pysph="$(python3 -c "print(repr($PERIOD*$periods*$frac))")"
 omp_args=()
@@ -122,7 +125,8 @@ print('# deltasph vs PySPH %s, oscillating drop, R/dx = %s, %s thread(s), %g per
          '' if frac == 1 else ' (PySPH: %g of it, wall time extrapolated x%g)' % (frac, 1/frac)))
 print('# %s UTC, %s, %d cores, load avg at end %s; deltasph %s; %d interleaved rounds; medians'
       % (datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M'), cpu,
-         os.cpu_count(), open('/proc/loadavg').read().split()[0], ds[0]['version'], repeats))
+         os.cpu_count(), open('/proc/loadavg').read().split()[0],
+         ' + '.join(sorted(set(r['version'] for r in ds))), repeats))
 print('# deltasph: RK4, 4 RHS/step, delta term frozen per step.  PySPH: WCSPH scheme, delta_sph,'
       ' cache_nnps=%s; a_err = max_t |a - a_exact|/R' % ps[variants[0]][0]['raw']['cache_nnps'])
 fmt = '%-18s %9s %7s %9s %17s %14s %9s %10s %9s'
