@@ -446,7 +446,9 @@ class OscillatingDrop(Application):
 
 
 def main():
-    app = OscillatingDrop(fname='drop')
+    # Default output directory next to this file (git-ignored); -d DIR overrides it.
+    here = os.path.dirname(os.path.abspath(__file__))
+    app = OscillatingDrop(fname='drop', output_dir=os.path.join(here, 'drop_output'))
     app.wall0 = None
     app.setup()                              # parses options, generates + compiles the kernels
     status, message = 'completed', ''

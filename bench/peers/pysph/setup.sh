@@ -17,7 +17,9 @@ export MAKEFLAGS="${MAKEFLAGS:--j1}"
 
 # --- pinned versions (tried together on Python 3.11.7, gcc 12.2, Debian 12, 2026-12-12) ----------
 # PySPH 1.0b2 (May 2025) needs numpy >= 2 at build time; numpy 2.2.6 and Cython 3.1.1 are the
-# releases of that time and build it, compyle 0.9.1 and cyarray 1.2 without changes.
+# releases of that time and build it, compyle 0.9.1 and cyarray 1.2 without changes. (The newest
+# served on 2026-12-12, numpy 2.4.6 + Cython 3.3.2, also build it and give bit-identical drop
+# results; the older pair is kept as the pin.)
 PINS=(
   "numpy==2.2.6"
   "Cython==3.1.1"
@@ -48,10 +50,11 @@ fi
 "$venv/bin/python" -m pip install -q --upgrade "pip==25.1.1"
 "$venv/bin/python" -m pip install -q "${PINS[@]}"
 # Build the sdists against the pinned Cython/numpy above, one at a time (pysph's setup.py cimports
-# cyarray's .pxd files, so cyarray must be installed first); --no-deps keeps pip from upgrading pins.
+# cyarray's .pxd files, so cyarray must be installed first); --no-deps keeps pip from upgrading pins;
+# --no-cache-dir: pip's wheel cache would otherwise reuse a wheel built against other versions.
 for s in "${SDISTS[@]}"; do
   echo "building $s (a few minutes for pysph) ..."
-  "$venv/bin/python" -m pip install -q --no-build-isolation --no-deps "$s"
+  "$venv/bin/python" -m pip install -q --no-cache-dir --no-build-isolation --no-deps "$s"
 done
 "$venv/bin/python" -m pip check
 "$venv/bin/python" - <<'PY'
