@@ -11,7 +11,7 @@ use crate::io::config::{load_case, parse_override};
 use crate::math::Vector;
 use crate::neighbors::{CellGrid, NeighborList};
 use crate::run::drop_simulation;
-use crate::scheme::{Diffusion, StageOut};
+use crate::scheme::{Diffusion, StageOut, Workspace};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -33,6 +33,8 @@ pub struct BenchReport {
     pub pairs_per_pass: u64,
     pub phases: Vec<Phase>,
     pub heap_bytes_per_particle: f64,
+    /// The instruction set of the passes ([`crate::scheme::Level`]).
+    pub simd: String,
     pub version: String,
 }
 
@@ -75,7 +77,8 @@ pub fn bench(resolution: u32, steps: usize, threads: usize) -> anyhow::Result<Be
         let mut list = NeighborList::build(&p.pos, support, skin)?;
         let st = particle_state(&p);
         let mut grad = vec![Vector::ZERO; n];
-        let pairs = phys.renormalized_gradient(&list, st, &mut grad);
+        let mut ws = Workspace::default();
+        let pairs = phys.renormalized_gradient_in(&mut ws, &list, st, &mut grad);
         let mut out = vec![StageOut::default(); n];
         let reps = steps.max(1);
         let t_nb = time(reps, || {
@@ -84,10 +87,10 @@ pub fn bench(resolution: u32, steps: usize, threads: usize) -> anyhow::Result<Be
             list.rebuild(&p.pos, support, skin).expect("list");
         });
         let t_grad = time(reps, || {
-            phys.renormalized_gradient(&list, st, &mut grad);
+            phys.renormalized_gradient_in(&mut ws, &list, st, &mut grad);
         });
         let t_stage = time(reps, || {
-            phys.stage(&list, st, Diffusion::Compute(&grad), &mut out);
+            phys.stage_in(&mut ws, &list, st, Diffusion::Compute(&grad), &mut out);
         });
         let before = sim.stats;
         let t0 = Instant::now();
@@ -128,6 +131,7 @@ pub fn bench(resolution: u32, steps: usize, threads: usize) -> anyhow::Result<Be
                 phase("whole RK4 step", t_step, step_pairs),
             ],
             heap_bytes_per_particle: sim.heap_bytes() as f64 / n as f64,
+            simd: ws.level().name().into(),
             version: crate::run::VERSION.into(),
         })
     })
@@ -136,12 +140,13 @@ pub fn bench(resolution: u32, steps: usize, threads: usize) -> anyhow::Result<Be
 impl BenchReport {
     pub fn table(&self) -> String {
         let mut s = format!(
-            "deltasph bench {}: δ-SPH drop, R/Δx = {}, {} particles, {} threads, {} repetitions, \
-             {} pairs per pass, {:.0} heap bytes/particle\n",
+            "deltasph bench {}: δ-SPH drop, R/Δx = {}, {} particles, {} threads, SIMD {}, \
+             {} repetitions, {} pairs per pass, {:.0} heap bytes/particle\n",
             self.version,
             self.resolution,
             self.particles,
             self.threads,
+            self.simd,
             self.steps,
             self.pairs_per_pass,
             self.heap_bytes_per_particle

@@ -78,6 +78,14 @@ impl<const D: usize> Wendland<D> {
         self.alpha_f * t * t * t
     }
 
+    /// F(r) for r < 2h without the support test (the vectorized passes mask it themselves).
+    #[inline(always)]
+    pub fn f_inside(&self, r: Real) -> Real {
+        let q = r * self.inv_h;
+        let t = 1.0 - 0.5 * q;
+        self.alpha_f * t * t * t
+    }
+
     /// ∇_i W_ij = F(r_ij) r_ji, with `r_ji = r_j − r_i`.
     #[inline(always)]
     pub fn grad_i(&self, r_ji: Vector<D>) -> Vector<D> {

@@ -14,7 +14,7 @@ use crate::energy::{Heat, Powers};
 use crate::math::{Real, Vector};
 use crate::neighbors::{GridError, NeighborList};
 use crate::particles::Particles;
-use crate::scheme::{Physics, StageOut, StageSummary, State};
+use crate::scheme::{Physics, StageOut, StageSummary, State, Workspace};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -73,6 +73,7 @@ impl<const D: usize> Neighbors<'_, D> {
 /// Scratch arrays shared by both integrators (allocated once, reused every step).
 #[derive(Clone, Debug, Default)]
 struct Scratch<const D: usize> {
+    ws: Workspace<D>,
     out: Vec<StageOut<D>>,
     grad: Vec<Vector<D>>,
     frozen: Vec<Real>,
@@ -138,12 +139,12 @@ impl<const D: usize> Integrator<D> {
         let st = particle_state(p);
         let mut pairs = 0;
         let diffusion = if phys.has_diffusion() {
-            pairs += phys.renormalized_gradient(list, st, &mut self.s.grad);
+            pairs += phys.renormalized_gradient_in(&mut self.s.ws, list, st, &mut self.s.grad);
             crate::scheme::Diffusion::Compute(&self.s.grad)
         } else {
             crate::scheme::Diffusion::Off
         };
-        phys.stage(list, st, diffusion, &mut self.s.out);
+        phys.stage_in(&mut self.s.ws, list, st, diffusion, &mut self.s.out);
         let summary = phys.summarize(st, &self.s.out);
         pairs += summary.pairs;
         let ev = Evaluation { summary, pairs };
@@ -178,5 +179,6 @@ impl<const D: usize> Integrator<D> {
             + (s.grad.capacity() + s.pos.capacity() + s.vel.capacity()) * v
             + (s.acc_pos.capacity() + s.acc_vel.capacity()) * v
             + (s.frozen.capacity() + s.rho.capacity() + s.acc_rho.capacity()) * 8
+            + s.ws.heap_bytes()
     }
 }

@@ -78,7 +78,13 @@ pub(super) fn complete<const D: usize>(
             rho: &s.rho,
             mass: &p.mass,
         };
-        phys.stage(nb.list, st, Diffusion::Frozen(&s.frozen), &mut s.out);
+        phys.stage_in(
+            &mut s.ws,
+            nb.list,
+            st,
+            Diffusion::Frozen(&s.frozen),
+            &mut s.out,
+        );
         let sum = phys.summarize(st, &s.out);
         report.pairs += sum.pairs;
         psum.p_delta += w * sum.p_delta;

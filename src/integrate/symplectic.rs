@@ -52,7 +52,7 @@ pub(super) fn complete<const D: usize>(
             rho: &s.rho,
             mass: &p.mass,
         };
-        phys.stage(nb.list, st, Diffusion::Off, &mut s.out);
+        phys.stage_in(&mut s.ws, nb.list, st, Diffusion::Off, &mut s.out);
         report.pairs += s.out.iter().map(|o| o.pairs as u64).sum::<u64>();
     }
     // uⁿ⁺¹ into acc_vel, ū into vel; P_ν = Σ m ū·a_visc(u*)
@@ -83,12 +83,12 @@ pub(super) fn complete<const D: usize>(
         mass: &p.mass,
     };
     let diffusion = if phys.has_diffusion() {
-        report.pairs += phys.renormalized_gradient(nb.list, st, &mut s.grad);
+        report.pairs += phys.renormalized_gradient_in(&mut s.ws, nb.list, st, &mut s.grad);
         Diffusion::Compute(&s.grad)
     } else {
         Diffusion::Off
     };
-    phys.stage(nb.list, st, diffusion, &mut s.out);
+    phys.stage_in(&mut s.ws, nb.list, st, diffusion, &mut s.out);
     let sum = phys.summarize(st, &s.out);
     report.pairs += sum.pairs;
     // 3–4. ρⁿ⁺¹ and rⁿ⁺¹, uⁿ⁺¹

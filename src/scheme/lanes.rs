@@ -1,0 +1,871 @@
+//! The two passes vectorized across neighbours.
+//!
+//! Before a pass the state is packed into one 64-byte record per particle ([`Rec`]: position,
+//! velocity, ρ, V = m/ρ and ⟨∇ρ⟩^L in 2D), so a neighbour's data is one cache line. The
+//! neighbours of particle i are then taken [`LANES`] at a time: their records are gathered into
+//! lane arrays, every term is computed for all lanes without a branch (a neighbour outside the
+//! support gets F = 0, a padding lane sits at r = 4h) and summed into per-lane accumulators,
+//! which are reduced in a fixed order at the end.
+//!
+//! Two implementations of the block: plain Rust over `[f64; LANES]` arrays (any CPU, any D,
+//! both forms) and, for the 2D δ form on x86-64 with AVX2, the same operations written with
+//! intrinsics (4-wide loads of the records and a 4×4 transpose). [`Level`] picks one per run.
+//! Rust never fuses a·b + c into an FMA on its own and the intrinsics use none, so both perform
+//! the same IEEE operations in the same order: the results are bit-identical across levels and
+//! thread counts (tested), and equal to the one-neighbour-at-a-time [`super::reference`] to
+//! round-off (a different summation order, and V_j = m_j/ρ_j rounded once).
+
+use super::{
+    DIFF_COMPUTE, DIFF_FROZEN, DIFF_OFF, Physics, RENORMALIZATION_GUARD, StageOut, State, viscous_k,
+};
+use crate::math::{Matrix, Real, Vector};
+use crate::neighbors::NeighborList;
+use rayon::prelude::*;
+use std::sync::OnceLock;
+
+/// Neighbours processed together (4 f64 = one AVX2 register).
+pub const LANES: usize = 4;
+/// Particles per rayon task.
+const TASK: usize = 128;
+
+type Lane = [Real; LANES];
+
+/// Which implementation of the neighbour blocks runs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Level {
+    /// Plain Rust lane arrays (auto-vectorized for the target's baseline).
+    Baseline,
+    /// x86-64 AVX2 intrinsics (2D δ form; other cases use the lane arrays compiled for AVX2).
+    Avx2,
+}
+
+impl Level {
+    /// The best level this CPU supports; `DELTASPH_SIMD=baseline` forces the lane arrays (for
+    /// benchmarks and tests).
+    pub fn detect() -> Level {
+        static LEVEL: OnceLock<Level> = OnceLock::new();
+        *LEVEL.get_or_init(|| {
+            let best = Self::available()
+                .into_iter()
+                .last()
+                .unwrap_or(Level::Baseline);
+            match std::env::var("DELTASPH_SIMD").ok().as_deref() {
+                Some("baseline") => Level::Baseline,
+                _ => best,
+            }
+        })
+    }
+
+    /// Every level this CPU can run, baseline first.
+    pub fn available() -> Vec<Level> {
+        let mut v = vec![Level::Baseline];
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            v.push(Level::Avx2);
+        }
+        v
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Level::Baseline => "baseline",
+            Level::Avx2 => "avx2",
+        }
+    }
+}
+
+/// One particle's data as the passes read it. 64 bytes in 2D (one cache line).
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+pub struct Rec<const D: usize> {
+    x: [Real; D],
+    u: [Real; D],
+    rho: Real,
+    /// V = m/ρ.
+    v: Real,
+    /// ⟨∇ρ⟩^L (zero unless the pass computes 𝒟).
+    g: [Real; D],
+}
+
+impl<const D: usize> Default for Rec<D> {
+    fn default() -> Self {
+        Rec {
+            x: [0.0; D],
+            u: [0.0; D],
+            rho: 0.0,
+            v: 0.0,
+            g: [0.0; D],
+        }
+    }
+}
+
+/// Scratch memory of the passes (the packed records), reused from call to call.
+#[derive(Clone, Debug)]
+pub struct Workspace<const D: usize> {
+    pack: Vec<Rec<D>>,
+    level: Level,
+}
+
+impl<const D: usize> Default for Workspace<D> {
+    fn default() -> Self {
+        Self::with_level(Level::detect())
+    }
+}
+
+impl<const D: usize> Workspace<D> {
+    /// A workspace whose passes run at `level` (the baseline if this CPU lacks it).
+    pub fn with_level(level: Level) -> Self {
+        let level = if Level::available().contains(&level) {
+            level
+        } else {
+            Level::Baseline
+        };
+        Self {
+            pack: Vec::new(),
+            level,
+        }
+    }
+
+    pub fn level(&self) -> Level {
+        self.level
+    }
+
+    pub fn heap_bytes(&self) -> usize {
+        self.pack.capacity() * std::mem::size_of::<Rec<D>>()
+    }
+
+    /// Pack `st` (and `grad`, if given) into the records.
+    pub(super) fn pack(&mut self, st: &State<'_, D>, grad: Option<&[Vector<D>]>) -> &[Rec<D>] {
+        let n = st.pos.len();
+        self.pack.resize(n, Rec::default());
+        self.pack
+            .par_chunks_mut(1024)
+            .enumerate()
+            .for_each(|(c, chunk)| {
+                for (m, r) in chunk.iter_mut().enumerate() {
+                    let i = c * 1024 + m;
+                    r.x = st.pos[i].0;
+                    r.u = st.vel[i].0;
+                    r.rho = st.rho[i];
+                    r.v = st.mass[i] / st.rho[i];
+                    r.g = match grad {
+                        Some(g) => g[i].0,
+                        None => [0.0; D],
+                    };
+                }
+            });
+        &self.pack
+    }
+}
+
+/// One particle's work in a pass.
+pub(super) trait Kernel: Sync {
+    type Out: Send;
+    /// The output for particle `i` and its number of neighbours inside the support.
+    fn run(&self, i: usize) -> (Self::Out, u32);
+}
+
+#[inline(always)]
+fn run_task<K: Kernel>(k: &K, start: usize, out: &mut [K::Out]) -> u64 {
+    let mut pairs = 0u64;
+    for (m, o) in out.iter_mut().enumerate() {
+        let (v, n) = k.run(start + m);
+        *o = v;
+        pairs += n as u64;
+    }
+    pairs
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn run_task_avx2<K: Kernel>(k: &K, start: usize, out: &mut [K::Out]) -> u64 {
+    run_task(k, start, out)
+}
+
+/// Run `k` for every particle (in parallel tasks of [`TASK`] particles), returning the pairs.
+pub(super) fn run_pass<K: Kernel>(level: Level, k: &K, out: &mut [K::Out]) -> u64 {
+    out.par_chunks_mut(TASK)
+        .enumerate()
+        .map(|(c, chunk)| {
+            let start = c * TASK;
+            match level {
+                // SAFETY: a `Workspace` holds `Avx2` only if this CPU has AVX2.
+                #[cfg(target_arch = "x86_64")]
+                Level::Avx2 => unsafe { run_task_avx2(k, start, chunk) },
+                _ => run_task(k, start, chunk),
+            }
+        })
+        .sum()
+}
+
+/// The constants of a pass, copied out of [`Physics`] once so that the lane loops see plain
+/// locals (the same operations in the same order as [`crate::kernel::Wendland::f`] and
+/// [`Physics::pressure`]).
+#[derive(Clone, Copy)]
+pub(super) struct Consts {
+    /// (2h)².
+    s2: Real,
+    inv_h: Real,
+    /// The normalisation of F.
+    alpha_f: Real,
+    c02: Real,
+    rho0: Real,
+    k_visc: Real,
+    /// η² = 0.01h².
+    eta2: Real,
+    /// Distance of the padding lanes (4h).
+    far: Real,
+}
+
+impl Consts {
+    pub(super) fn new<const D: usize>(phys: &Physics<D>) -> Self {
+        let h = phys.kernel.h();
+        Consts {
+            s2: phys.kernel.support().powi(2),
+            inv_h: 1.0 / h,
+            alpha_f: phys.kernel.f_inside(0.0),
+            c02: phys.c0 * phys.c0,
+            rho0: phys.rho0,
+            k_visc: viscous_k(D),
+            eta2: 0.01 * h * h,
+            far: 2.0 * phys.kernel.support(),
+        }
+    }
+
+    #[inline(always)]
+    fn pressure(&self, rho: Real) -> Real {
+        self.c02 * (rho - self.rho0)
+    }
+}
+
+/// Neighbour data of one block of lanes, r_ji = r_j − r_i and u_ji = u_j − u_i.
+struct Block<const D: usize> {
+    r: [Lane; D],
+    u: [Lane; D],
+    rho: Lane,
+    v: Lane,
+    g: [Lane; D],
+}
+
+/// Gather the records `idx` relative to particle i. With `PAD`, lanes `n..` are padding: a copy
+/// of particle i moved to r_ji = (4h, 0, …), outside the support.
+#[inline(always)]
+fn gather<const D: usize, const PAD: bool>(
+    pack: &[Rec<D>],
+    i: usize,
+    idx: &[u32; LANES],
+    n: usize,
+    far: Real,
+) -> Block<D> {
+    let me = &pack[i];
+    let mut b = Block {
+        r: [[0.0; LANES]; D],
+        u: [[0.0; LANES]; D],
+        rho: [0.0; LANES],
+        v: [0.0; LANES],
+        g: [[0.0; LANES]; D],
+    };
+    for l in 0..LANES {
+        let rec = &pack[idx[l] as usize];
+        for k in 0..D {
+            b.r[k][l] = rec.x[k] - me.x[k];
+            b.u[k][l] = rec.u[k] - me.u[k];
+            b.g[k][l] = rec.g[k];
+        }
+        b.rho[l] = rec.rho;
+        b.v[l] = rec.v;
+    }
+    if PAD {
+        for l in n..LANES {
+            b.r[0][l] = far;
+            for k in 1..D {
+                b.r[k][l] = 0.0;
+            }
+        }
+    }
+    b
+}
+
+/// Visit the neighbour list of particle `i` in blocks of [`LANES`]: the body runs for every
+/// full block, then for the rest padded with index `i` (a macro rather than a function taking
+/// closures, so that everything inlines into the `target_feature` task).
+macro_rules! for_each_block {
+    ($list:expr, $i:expr, |$idx:ident, $n:ident, $pad:ident| $body:block) => {{
+        let list: &[u32] = $list;
+        let mut chunks = list.chunks_exact(LANES);
+        for c in &mut chunks {
+            let $idx: &[u32; LANES] = c.try_into().unwrap();
+            let $n = LANES;
+            let $pad = false;
+            $body
+        }
+        let rest = chunks.remainder();
+        if !rest.is_empty() {
+            let mut tail = [$i as u32; LANES];
+            tail[..rest.len()].copy_from_slice(rest);
+            let $idx = &tail;
+            let $n = rest.len();
+            let $pad = true;
+            $body
+        }
+    }};
+}
+
+/// Sum of the lanes in a fixed order: (a0 + a2) + (a1 + a3).
+#[inline(always)]
+fn hsum(a: Lane) -> Real {
+    (a[0] + a[2]) + (a[1] + a[3])
+}
+
+#[inline(always)]
+fn hmax(a: Lane) -> Real {
+    let mut m: Real = 0.0;
+    for x in a {
+        m = if x > m { x } else { m };
+    }
+    m
+}
+
+/// The masked kernel F for every lane (0 outside the support), r² and the inside mask as 0/1.
+#[inline(always)]
+fn kernel_f<const D: usize>(c: &Consts, b: &Block<D>) -> (Lane, Lane, Lane) {
+    let mut r2 = [0.0; LANES];
+    for l in 0..LANES {
+        r2[l] = b.r[0][l] * b.r[0][l];
+        for k in 1..D {
+            r2[l] += b.r[k][l] * b.r[k][l];
+        }
+    }
+    let mut f = [0.0; LANES];
+    let mut inside = [0.0; LANES];
+    for l in 0..LANES {
+        // F = alpha_f (1 − q/2)³, q = r/h (kernel.rs)
+        let q = r2[l].sqrt() * c.inv_h;
+        let t = 1.0 - 0.5 * q;
+        let fl = c.alpha_f * t * t * t;
+        let ok = r2[l] < c.s2;
+        f[l] = if ok { fl } else { 0.0 };
+        inside[l] = if ok { 1.0 } else { 0.0 };
+    }
+    (r2, f, inside)
+}
+
+/// Dot product of two lane vectors, in the order the intrinsics use.
+#[inline(always)]
+fn dot_lanes<const D: usize>(a: &[Lane; D], b: &[Lane; D]) -> Lane {
+    let mut s = [0.0; LANES];
+    for l in 0..LANES {
+        s[l] = a[0][l] * b[0][l];
+        for k in 1..D {
+            s[l] += a[k][l] * b[k][l];
+        }
+    }
+    s
+}
+
+/// Per-lane sums of the gradient pass.
+struct GradAcc<const D: usize> {
+    linv: [[Lane; D]; D],
+    raw: [Lane; D],
+    cnt: Lane,
+}
+
+/// Pass A: L_i and ⟨∇ρ⟩^L_i (eq 5); see [`Physics::renormalized_gradient`].
+pub(super) struct GradientKernel<'a, const D: usize> {
+    pub c: Consts,
+    pub nb: &'a NeighborList<D>,
+    pub pack: &'a [Rec<D>],
+    pub level: Level,
+}
+
+impl<const D: usize> GradientKernel<'_, D> {
+    #[inline(always)]
+    fn block<const PAD: bool>(&self, i: usize, idx: &[u32; LANES], n: usize, a: &mut GradAcc<D>) {
+        let b = gather::<D, PAD>(self.pack, i, idx, n, self.c.far);
+        let (_, f, inside) = kernel_f(&self.c, &b);
+        let rhoi = self.pack[i].rho;
+        let mut fv = [0.0; LANES];
+        let mut drho = [0.0; LANES];
+        for l in 0..LANES {
+            fv[l] = f[l] * b.v[l];
+            drho[l] = (b.rho[l] - rhoi) * fv[l];
+        }
+        for p in 0..D {
+            for q in p..D {
+                for l in 0..LANES {
+                    a.linv[p][q][l] += b.r[p][l] * b.r[q][l] * fv[l];
+                }
+            }
+            for l in 0..LANES {
+                a.raw[p][l] += b.r[p][l] * drho[l];
+            }
+        }
+        for l in 0..LANES {
+            a.cnt[l] += inside[l];
+        }
+    }
+
+    #[inline(always)]
+    fn accumulate(&self, i: usize) -> GradAcc<D> {
+        #[cfg(target_arch = "x86_64")]
+        if D == 2 && self.level == Level::Avx2 {
+            // SAFETY: D == 2, so the records are `Rec<2>` and the accumulators `GradAcc<2>`
+            // (the same types); the level is Avx2 only on CPUs with AVX2.
+            unsafe {
+                let pack = &*(self.pack as *const [Rec<D>] as *const [Rec<2>]);
+                let a = avx2::gradient(&self.c, self.nb.of(i), pack, i);
+                return std::mem::transmute_copy::<GradAcc<2>, GradAcc<D>>(&a);
+            }
+        }
+        let mut a = GradAcc {
+            linv: [[[0.0; LANES]; D]; D],
+            raw: [[0.0; LANES]; D],
+            cnt: [0.0; LANES],
+        };
+        for_each_block!(self.nb.of(i), i, |idx, n, pad| {
+            if pad {
+                self.block::<true>(i, idx, n, &mut a)
+            } else {
+                self.block::<false>(i, idx, n, &mut a)
+            }
+        });
+        a
+    }
+}
+
+impl<const D: usize> Kernel for GradientKernel<'_, D> {
+    type Out = Vector<D>;
+
+    #[inline(always)]
+    fn run(&self, i: usize) -> (Vector<D>, u32) {
+        let a = self.accumulate(i);
+        let mut linv = Matrix::<D>::ZERO;
+        let mut raw = Vector::<D>::ZERO;
+        for p in 0..D {
+            for q in p..D {
+                linv.0[p][q] = hsum(a.linv[p][q]);
+                linv.0[q][p] = linv.0[p][q];
+            }
+            raw[p] = hsum(a.raw[p]);
+        }
+        let g = if linv.min_eigenvalue_sym() < RENORMALIZATION_GUARD {
+            raw
+        } else {
+            match linv.inverse() {
+                Some(l) => l.mul_vec(raw),
+                None => raw,
+            }
+        };
+        (g, hsum(a.cnt) as u32)
+    }
+}
+
+/// Pass B: rates and powers of one stage; see [`Physics::stage`].
+pub(super) struct StageKernel<
+    'a,
+    const D: usize,
+    const DELTA_FORM: bool,
+    const DIFF: u8,
+    const VISC: bool,
+> {
+    pub phys: &'a Physics<D>,
+    pub c: Consts,
+    pub nb: &'a NeighborList<D>,
+    pub pack: &'a [Rec<D>],
+    /// Masses (the standard form's m_j).
+    pub mass: &'a [Real],
+    pub frozen: &'a [Real],
+    pub level: Level,
+}
+
+/// Per-lane sums of the stage pass.
+#[derive(Clone, Copy)]
+struct StageAcc<const D: usize> {
+    div: Lane,
+    ap: [Lane; D],
+    av: [Lane; D],
+    dsum: Lane,
+    max_pi: Lane,
+    cnt: Lane,
+}
+
+impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool>
+    StageKernel<'_, D, DELTA_FORM, DIFF, VISC>
+{
+    #[inline(always)]
+    fn block<const PAD: bool>(&self, i: usize, idx: &[u32; LANES], n: usize, a: &mut StageAcc<D>) {
+        let c = self.c;
+        let b = gather::<D, PAD>(self.pack, i, idx, n, c.far);
+        let (r2, f, inside) = kernel_f(&c, &b);
+        let me = &self.pack[i];
+        let rhoi = me.rho;
+        let pi = c.pressure(rhoi);
+        let mut gw = [[0.0; LANES]; D];
+        for k in 0..D {
+            for l in 0..LANES {
+                gw[k][l] = b.r[k][l] * f[l]; // ∇_iW_ij = F_ij r_ji (§1)
+            }
+        }
+        let ugw = dot_lanes(&b.u, &gw);
+        let vj = b.v;
+        let mut coef = [0.0; LANES];
+        if DELTA_FORM {
+            for l in 0..LANES {
+                a.div[l] += ugw[l] * vj[l]; // eq 3, continuity
+                coef[l] = (c.pressure(b.rho[l]) + pi) * vj[l];
+            }
+        } else {
+            let pi_rho2 = pi / (rhoi * rhoi);
+            for l in 0..LANES {
+                let (rj, mj) = (b.rho[l], self.mass[idx[l] as usize]);
+                a.div[l] += mj * ugw[l]; // eq 1, continuity
+                coef[l] = mj * (c.pressure(rj) / (rj * rj) + pi_rho2);
+            }
+        }
+        for k in 0..D {
+            for l in 0..LANES {
+                a.ap[k][l] += gw[k][l] * coef[l]; // eq 1 / eq 3, momentum
+            }
+        }
+        if VISC {
+            // π_ij = K u_ji·r_ji/|r_ji|² (eq 2); the time-step bound uses π_ij regularized with
+            // η² = 0.01h² (see reference.rs)
+            let ur = dot_lanes(&b.u, &b.r);
+            let mut cv = [0.0; LANES];
+            for l in 0..LANES {
+                cv[l] = c.k_visc * ur[l] / r2[l] * vj[l];
+                let m = c.k_visc * ur[l].abs() / (r2[l] + c.eta2) * inside[l];
+                a.max_pi[l] = if m > a.max_pi[l] { m } else { a.max_pi[l] };
+            }
+            for k in 0..D {
+                for l in 0..LANES {
+                    a.av[k][l] += gw[k][l] * cv[l];
+                }
+            }
+        }
+        if DIFF == DIFF_COMPUTE {
+            // ψ_ji = (ρ_j − ρ_i) − ½(⟨∇ρ⟩^L_i + ⟨∇ρ⟩^L_j)·r_ji (eq 5)
+            let mut gs = [[0.0; LANES]; D];
+            for k in 0..D {
+                for l in 0..LANES {
+                    gs[k][l] = me.g[k] + b.g[k][l];
+                }
+            }
+            let gr = dot_lanes(&gs, &b.r);
+            for l in 0..LANES {
+                let psi = (b.rho[l] - rhoi) - 0.5 * gr[l];
+                a.dsum[l] += psi * f[l] * vj[l];
+            }
+        }
+        for l in 0..LANES {
+            a.cnt[l] += inside[l];
+        }
+    }
+
+    #[inline(always)]
+    fn accumulate(&self, i: usize) -> StageAcc<D> {
+        #[cfg(target_arch = "x86_64")]
+        if D == 2 && DELTA_FORM && self.level == Level::Avx2 {
+            // SAFETY: D == 2, so the records are `Rec<2>` and the accumulators `StageAcc<2>`
+            // (the same types); the level is Avx2 only on CPUs with AVX2.
+            unsafe {
+                let pack = &*(self.pack as *const [Rec<D>] as *const [Rec<2>]);
+                let a = avx2::stage::<DIFF, VISC>(&self.c, self.nb.of(i), pack, i);
+                return std::mem::transmute_copy::<StageAcc<2>, StageAcc<D>>(&a);
+            }
+        }
+        let mut a = StageAcc::<D> {
+            div: [0.0; LANES],
+            ap: [[0.0; LANES]; D],
+            av: [[0.0; LANES]; D],
+            dsum: [0.0; LANES],
+            max_pi: [0.0; LANES],
+            cnt: [0.0; LANES],
+        };
+        for_each_block!(self.nb.of(i), i, |idx, n, pad| {
+            if pad {
+                self.block::<true>(i, idx, n, &mut a)
+            } else {
+                self.block::<false>(i, idx, n, &mut a)
+            }
+        });
+        a
+    }
+}
+
+impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool> Kernel
+    for StageKernel<'_, D, DELTA_FORM, DIFF, VISC>
+{
+    type Out = StageOut<D>;
+
+    #[inline(always)]
+    fn run(&self, i: usize) -> (StageOut<D>, u32) {
+        let phys = self.phys;
+        let a = self.accumulate(i);
+        let me = &self.pack[i];
+        let (ri, ui, rhoi) = (Vector(me.x), Vector(me.u), me.rho);
+        let mi = self.mass[i];
+        let pi_rho2 = self.c.pressure(rhoi) / (rhoi * rhoi);
+        let div = hsum(a.div);
+        let mut ap = Vector::<D>::ZERO;
+        let mut av = Vector::<D>::ZERO;
+        for k in 0..D {
+            ap[k] = hsum(a.ap[k]);
+            av[k] = hsum(a.av[k]);
+        }
+        // 𝒟_i = 2 Σ_j ψ_ji F_ij V_j (eq 4)
+        let d_i = match DIFF {
+            DIFF_COMPUTE => 2.0 * hsum(a.dsum),
+            DIFF_FROZEN => self.frozen[i],
+            _ => 0.0,
+        };
+        let dhc = phys.delta * phys.kernel.h() * phys.c0;
+        let acc_visc = if VISC {
+            av * (phys.mu / rhoi) // (μ/ρ_i) Σ π_ij ∇_iW_ij V_j (eq 1 and 3)
+        } else {
+            Vector::ZERO
+        };
+        let (drho, acc_p) = if DELTA_FORM {
+            (-rhoi * div + dhc * d_i, ap * (-1.0 / rhoi))
+        } else {
+            (-div, -ap)
+        };
+        let acc = acc_p + acc_visc + phys.body.force(ri);
+        let pairs = hsum(a.cnt) as u32;
+        let out = StageOut {
+            drho,
+            acc,
+            acc_visc,
+            diffusion: d_i,
+            // (p_i/ρ_i) δhc0 𝒟_i V_i = m_i (p_i/ρ_i²) δhc0 𝒟_i (eq 16)
+            p_delta: if DIFF != DIFF_OFF {
+                mi * pi_rho2 * dhc * d_i
+            } else {
+                0.0
+            },
+            p_nu: if VISC { mi * ui.dot(acc_visc) } else { 0.0 },
+            max_pi: hmax(a.max_pi),
+            pairs,
+        };
+        (out, pairs)
+    }
+}
+
+/// The 2D δ-form blocks with AVX2 intrinsics: op for op the lane-array code above.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::{Consts, DIFF_COMPUTE, GradAcc, LANES, Lane, Rec, StageAcc};
+    use std::arch::x86_64::*;
+
+    /// The neighbours `idx` of particle i as lanes: (rx, ry, ux, uy) relative to i and
+    /// (ρ, V, gx, gy); lanes `n..` are padding at r = (far, 0).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn load(
+        pack: &[Rec<2>],
+        idx: &[u32; LANES],
+        n: usize,
+        me: [__m256d; 4],
+        far: __m256d,
+    ) -> ([__m256d; 4], [__m256d; 4]) {
+        let p = pack.as_ptr() as *const f64;
+        let mut lo = [_mm256_setzero_pd(); 4];
+        let mut hi = [_mm256_setzero_pd(); 4];
+        for l in 0..LANES {
+            // SAFETY: every index of a neighbour list (and the padding index i) is < pack.len()
+            let j = idx[l] as usize;
+            debug_assert!(j < pack.len());
+            unsafe {
+                lo[l] = _mm256_load_pd(p.add(8 * j));
+                hi[l] = _mm256_load_pd(p.add(8 * j + 4));
+            }
+        }
+        let t = |a: [__m256d; 4]| {
+            let t0 = _mm256_unpacklo_pd(a[0], a[1]);
+            let t1 = _mm256_unpackhi_pd(a[0], a[1]);
+            let t2 = _mm256_unpacklo_pd(a[2], a[3]);
+            let t3 = _mm256_unpackhi_pd(a[2], a[3]);
+            [
+                _mm256_permute2f128_pd(t0, t2, 0x20),
+                _mm256_permute2f128_pd(t1, t3, 0x20),
+                _mm256_permute2f128_pd(t0, t2, 0x31),
+                _mm256_permute2f128_pd(t1, t3, 0x31),
+            ]
+        };
+        let a = t(lo);
+        let b = t(hi);
+        let mut r = [
+            _mm256_sub_pd(a[0], me[0]),
+            _mm256_sub_pd(a[1], me[1]),
+            _mm256_sub_pd(a[2], me[2]),
+            _mm256_sub_pd(a[3], me[3]),
+        ];
+        if n < LANES {
+            // lanes n.. → r = (far, 0)
+            let lane = _mm256_set_pd(3.0, 2.0, 1.0, 0.0);
+            let pad = _mm256_cmp_pd::<_CMP_GE_OQ>(lane, _mm256_set1_pd(n as f64));
+            r[0] = _mm256_blendv_pd(r[0], far, pad);
+            r[1] = _mm256_blendv_pd(r[1], _mm256_setzero_pd(), pad);
+        }
+        (r, b)
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn store(v: __m256d) -> Lane {
+        let mut a = [0.0; LANES];
+        // SAFETY: `a` holds 4 f64
+        unsafe { _mm256_storeu_pd(a.as_mut_ptr(), v) };
+        a
+    }
+
+    /// (r², F masked, inside as 0/1).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn kernel_f(c: &Consts, rx: __m256d, ry: __m256d) -> (__m256d, __m256d, __m256d) {
+        let r2 = _mm256_add_pd(_mm256_mul_pd(rx, rx), _mm256_mul_pd(ry, ry));
+        let q = _mm256_mul_pd(_mm256_sqrt_pd(r2), _mm256_set1_pd(c.inv_h));
+        let t = _mm256_sub_pd(_mm256_set1_pd(1.0), _mm256_mul_pd(_mm256_set1_pd(0.5), q));
+        let fl = _mm256_mul_pd(
+            _mm256_mul_pd(_mm256_mul_pd(_mm256_set1_pd(c.alpha_f), t), t),
+            t,
+        );
+        let ok = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, _mm256_set1_pd(c.s2));
+        let f = _mm256_and_pd(fl, ok);
+        let inside = _mm256_and_pd(_mm256_set1_pd(1.0), ok);
+        (r2, f, inside)
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn me_of(pack: &[Rec<2>], i: usize) -> [__m256d; 4] {
+        let m = &pack[i];
+        [
+            _mm256_set1_pd(m.x[0]),
+            _mm256_set1_pd(m.x[1]),
+            _mm256_set1_pd(m.u[0]),
+            _mm256_set1_pd(m.u[1]),
+        ]
+    }
+
+    /// Visit `list` in blocks with padding index `i`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn blocks(list: &[u32], i: usize, mut f: impl FnMut(&[u32; LANES], usize)) {
+        let mut chunks = list.chunks_exact(LANES);
+        for c in &mut chunks {
+            f(c.try_into().unwrap(), LANES);
+        }
+        let rest = chunks.remainder();
+        if !rest.is_empty() {
+            let mut tail = [i as u32; LANES];
+            tail[..rest.len()].copy_from_slice(rest);
+            f(&tail, rest.len());
+        }
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn gradient(
+        c: &Consts,
+        list: &[u32],
+        pack: &[Rec<2>],
+        i: usize,
+    ) -> GradAcc<2> {
+        let me = me_of(pack, i);
+        let far = _mm256_set1_pd(c.far);
+        let rhoi = _mm256_set1_pd(pack[i].rho);
+        let z = _mm256_setzero_pd();
+        let (mut lxx, mut lxy, mut lyy, mut rx_, mut ry_, mut cnt) = (z, z, z, z, z, z);
+        blocks(list, i, |idx, n| {
+            // SAFETY: indices of the list are valid (see `load`)
+            let (r, b) = unsafe { load(pack, idx, n, me, far) };
+            let (_, f, inside) = kernel_f(c, r[0], r[1]);
+            let fv = _mm256_mul_pd(f, b[1]);
+            let drho = _mm256_mul_pd(_mm256_sub_pd(b[0], rhoi), fv);
+            lxx = _mm256_add_pd(lxx, _mm256_mul_pd(_mm256_mul_pd(r[0], r[0]), fv));
+            lxy = _mm256_add_pd(lxy, _mm256_mul_pd(_mm256_mul_pd(r[0], r[1]), fv));
+            rx_ = _mm256_add_pd(rx_, _mm256_mul_pd(r[0], drho));
+            lyy = _mm256_add_pd(lyy, _mm256_mul_pd(_mm256_mul_pd(r[1], r[1]), fv));
+            ry_ = _mm256_add_pd(ry_, _mm256_mul_pd(r[1], drho));
+            cnt = _mm256_add_pd(cnt, inside);
+        });
+        let zero = [0.0; LANES];
+        GradAcc {
+            linv: [[store(lxx), store(lxy)], [zero, store(lyy)]],
+            raw: [store(rx_), store(ry_)],
+            cnt: store(cnt),
+        }
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn stage<const DIFF: u8, const VISC: bool>(
+        c: &Consts,
+        list: &[u32],
+        pack: &[Rec<2>],
+        i: usize,
+    ) -> StageAcc<2> {
+        let me = me_of(pack, i);
+        let far = _mm256_set1_pd(c.far);
+        let rhoi_s = pack[i].rho;
+        let rhoi = _mm256_set1_pd(rhoi_s);
+        let pi = _mm256_set1_pd(c.c02 * (rhoi_s - c.rho0));
+        let (c02, rho0) = (_mm256_set1_pd(c.c02), _mm256_set1_pd(c.rho0));
+        let (kv, eta2, half) = (
+            _mm256_set1_pd(c.k_visc),
+            _mm256_set1_pd(c.eta2),
+            _mm256_set1_pd(0.5),
+        );
+        let (gix, giy) = (_mm256_set1_pd(pack[i].g[0]), _mm256_set1_pd(pack[i].g[1]));
+        let sign = _mm256_set1_pd(-0.0);
+        let z = _mm256_setzero_pd();
+        let (mut div, mut apx, mut apy, mut avx, mut avy, mut dsum, mut mpi, mut cnt) =
+            (z, z, z, z, z, z, z, z);
+        blocks(list, i, |idx, n| {
+            // SAFETY: indices of the list are valid (see `load`)
+            let (r, b) = unsafe { load(pack, idx, n, me, far) };
+            let (r2, f, inside) = kernel_f(c, r[0], r[1]);
+            let gwx = _mm256_mul_pd(r[0], f);
+            let gwy = _mm256_mul_pd(r[1], f);
+            let ugw = _mm256_add_pd(_mm256_mul_pd(r[2], gwx), _mm256_mul_pd(r[3], gwy));
+            let vj = b[1];
+            div = _mm256_add_pd(div, _mm256_mul_pd(ugw, vj));
+            let pj = _mm256_mul_pd(c02, _mm256_sub_pd(b[0], rho0));
+            let coef = _mm256_mul_pd(_mm256_add_pd(pj, pi), vj);
+            apx = _mm256_add_pd(apx, _mm256_mul_pd(gwx, coef));
+            apy = _mm256_add_pd(apy, _mm256_mul_pd(gwy, coef));
+            if VISC {
+                let ur = _mm256_add_pd(_mm256_mul_pd(r[2], r[0]), _mm256_mul_pd(r[3], r[1]));
+                let cv = _mm256_mul_pd(_mm256_div_pd(_mm256_mul_pd(kv, ur), r2), vj);
+                let m = _mm256_mul_pd(
+                    _mm256_div_pd(
+                        _mm256_mul_pd(kv, _mm256_andnot_pd(sign, ur)),
+                        _mm256_add_pd(r2, eta2),
+                    ),
+                    inside,
+                );
+                mpi = _mm256_max_pd(m, mpi);
+                avx = _mm256_add_pd(avx, _mm256_mul_pd(gwx, cv));
+                avy = _mm256_add_pd(avy, _mm256_mul_pd(gwy, cv));
+            }
+            if DIFF == DIFF_COMPUTE {
+                let gr = _mm256_add_pd(
+                    _mm256_mul_pd(_mm256_add_pd(gix, b[2]), r[0]),
+                    _mm256_mul_pd(_mm256_add_pd(giy, b[3]), r[1]),
+                );
+                let psi = _mm256_sub_pd(_mm256_sub_pd(b[0], rhoi), _mm256_mul_pd(half, gr));
+                dsum = _mm256_add_pd(dsum, _mm256_mul_pd(_mm256_mul_pd(psi, f), vj));
+            }
+            cnt = _mm256_add_pd(cnt, inside);
+        });
+        StageAcc {
+            div: store(div),
+            ap: [store(apx), store(apy)],
+            av: [store(avx), store(avy)],
+            dsum: store(dsum),
+            max_pi: store(mpi),
+            cnt: store(cnt),
+        }
+    }
+}

@@ -1,0 +1,194 @@
+//! The straightforward scalar form of the two passes, one neighbour at a time: the reference the
+//! vectorized passes of [`super::lanes`] are tested against (tests/scheme.rs), and the readable
+//! statement of every term. Not used by the solver.
+
+use super::{
+    DIFF_COMPUTE, DIFF_FROZEN, DIFF_OFF, Diffusion, Form, Physics, RENORMALIZATION_GUARD, StageOut,
+    State, viscous_k,
+};
+use crate::math::{Matrix, Real, Vector};
+use crate::neighbors::NeighborList;
+use rayon::prelude::*;
+
+impl<const D: usize> Physics<D> {
+    /// Reference for [`Physics::renormalized_gradient`]. Pass A of δ-SPH (eq 5): the renormalized density gradient
+    /// ⟨∇ρ⟩^L_i = L_i Σ_j (ρ_j − ρ_i) ∇_iW_ij V_j,  L_i = [Σ_j r_ji ⊗ ∇_iW_ij V_j]⁻¹,
+    /// with L_i = I where L_i⁻¹ is degenerate ([`RENORMALIZATION_GUARD`]).
+    /// Returns the number of pairs inside the support.
+    pub fn reference_renormalized_gradient(
+        &self,
+        nb: &NeighborList<D>,
+        st: State<'_, D>,
+        out: &mut [Vector<D>],
+    ) -> u64 {
+        let s2 = self.kernel.support().powi(2);
+        let pairs: u64 = out
+            .par_iter_mut()
+            .enumerate()
+            .map(|(i, g)| {
+                let (ri, rhoi) = (st.pos[i], st.rho[i]);
+                let mut linv = Matrix::<D>::ZERO;
+                let mut raw = Vector::<D>::ZERO;
+                let mut n = 0u64;
+                for &j in nb.of(i) {
+                    let j = j as usize;
+                    let rji = st.pos[j] - ri;
+                    let r2 = rji.norm2();
+                    if r2 >= s2 {
+                        continue;
+                    }
+                    n += 1;
+                    let fv = self.kernel.f(r2.sqrt()) * st.mass[j] / st.rho[j];
+                    linv.add_scaled(&rji.outer(rji), fv);
+                    raw += rji * ((st.rho[j] - rhoi) * fv);
+                }
+                *g = if linv.min_eigenvalue_sym() < RENORMALIZATION_GUARD {
+                    raw
+                } else {
+                    match linv.inverse() {
+                        Some(l) => l.mul_vec(raw),
+                        None => raw,
+                    }
+                };
+                n
+            })
+            .sum();
+        pairs
+    }
+
+    /// Reference for [`Physics::stage`]. Pass B: the rates of one stage and the per-particle powers.
+    pub fn reference_stage(
+        &self,
+        nb: &NeighborList<D>,
+        st: State<'_, D>,
+        diffusion: Diffusion<'_, D>,
+        out: &mut [StageOut<D>],
+    ) {
+        let visc = self.mu > 0.0;
+        let diffusion = if self.has_diffusion() {
+            diffusion
+        } else {
+            Diffusion::Off
+        };
+        macro_rules! go {
+            ($form:expr, $diff:expr, $visc:expr, $g:expr, $d:expr) => {
+                out.par_iter_mut().enumerate().for_each(|(i, o)| {
+                    *o = self
+                        .reference_particle::<{ $form }, { $diff }, { $visc }>(i, nb, st, $g, $d)
+                })
+            };
+        }
+        let empty_g: &[Vector<D>] = &[];
+        let empty_d: &[Real] = &[];
+        let delta_form = self.form == Form::Delta;
+        match (delta_form, diffusion, visc) {
+            (false, _, false) => go!(false, DIFF_OFF, false, empty_g, empty_d),
+            (false, _, true) => go!(false, DIFF_OFF, true, empty_g, empty_d),
+            (true, Diffusion::Off, false) => go!(true, DIFF_OFF, false, empty_g, empty_d),
+            (true, Diffusion::Off, true) => go!(true, DIFF_OFF, true, empty_g, empty_d),
+            (true, Diffusion::Compute(g), false) => go!(true, DIFF_COMPUTE, false, g, empty_d),
+            (true, Diffusion::Compute(g), true) => go!(true, DIFF_COMPUTE, true, g, empty_d),
+            (true, Diffusion::Frozen(d), false) => go!(true, DIFF_FROZEN, false, empty_g, d),
+            (true, Diffusion::Frozen(d), true) => go!(true, DIFF_FROZEN, true, empty_g, d),
+        }
+    }
+
+    /// One particle of the stage pass. Every term cites PHYSICS.md §3 / the paper's equations.
+    #[inline(always)]
+    fn reference_particle<const DELTA_FORM: bool, const DIFF: u8, const VISC: bool>(
+        &self,
+        i: usize,
+        nb: &NeighborList<D>,
+        st: State<'_, D>,
+        grad: &[Vector<D>],
+        frozen: &[Real],
+    ) -> StageOut<D> {
+        let s2 = self.kernel.support().powi(2);
+        let k_visc = viscous_k(D);
+        let eta2 = 0.01 * self.kernel.h() * self.kernel.h();
+        let (ri, ui, rhoi, mi) = (st.pos[i], st.vel[i], st.rho[i], st.mass[i]);
+        let pi = self.pressure(rhoi);
+        let pi_rho2 = pi / (rhoi * rhoi);
+        let gi = if DIFF == DIFF_COMPUTE {
+            grad[i]
+        } else {
+            Vector::ZERO
+        };
+        let mut div = 0.0; // δ form: Σ u_ji·∇W V_j; standard: Σ m_j u_ji·∇W
+        let mut ap = Vector::<D>::ZERO; // pressure sum
+        let mut av = Vector::<D>::ZERO; // Σ π_ij ∇_iW_ij V_j
+        let mut dsum = 0.0; // Σ ψ_ji F_ij V_j
+        let mut max_pi: Real = 0.0;
+        let mut pairs = 0u32;
+        for &j in nb.of(i) {
+            let j = j as usize;
+            let rji = st.pos[j] - ri;
+            let r2 = rji.norm2();
+            if r2 >= s2 {
+                continue;
+            }
+            pairs += 1;
+            let f = self.kernel.f(r2.sqrt());
+            let gw = rji * f; // ∇_iW_ij = F_ij r_ji (§1)
+            let uji = st.vel[j] - ui;
+            let (rhoj, mj) = (st.rho[j], st.mass[j]);
+            let vj = mj / rhoj;
+            let pj = self.pressure(rhoj);
+            let ugw = uji.dot(gw);
+            if DELTA_FORM {
+                div += ugw * vj; // eq 3, continuity
+                ap += gw * ((pj + pi) * vj); // eq 3, momentum
+            } else {
+                div += mj * ugw; // eq 1, continuity
+                ap += gw * (mj * (pj / (rhoj * rhoj) + pi_rho2)); // eq 1, momentum
+            }
+            if VISC {
+                // π_ij = K u_ji·r_ji/|r_ji|² (eq 2)
+                let ur = uji.dot(rji);
+                av += gw * (k_visc * ur / r2 * vj);
+                // for the time-step bound, π_ij regularized with η² = 0.01h² (Monaghan's
+                // choice): π_ij itself grows like K|u_ji|/r when two particles nearly coincide,
+                // while the viscous force π_ij∇W stays bounded (∇W = F r_ji)
+                max_pi = max_pi.max(k_visc * ur.abs() / (r2 + eta2));
+            }
+            if DIFF == DIFF_COMPUTE {
+                // ψ_ji = (ρ_j − ρ_i) − ½(⟨∇ρ⟩^L_i + ⟨∇ρ⟩^L_j)·r_ji (eq 5)
+                let psi = (rhoj - rhoi) - 0.5 * (gi + grad[j]).dot(rji);
+                dsum += psi * f * vj;
+            }
+        }
+        // 𝒟_i = 2 Σ_j ψ_ji F_ij V_j (eq 4, Σ over j)
+        let d_i = match DIFF {
+            DIFF_COMPUTE => 2.0 * dsum,
+            DIFF_FROZEN => frozen[i],
+            _ => 0.0,
+        };
+        let dhc = self.delta * self.kernel.h() * self.c0;
+        let acc_visc = if VISC {
+            av * (self.mu / rhoi) // (μ/ρ_i) Σ π_ij ∇_iW_ij V_j (eq 1 and 3)
+        } else {
+            Vector::ZERO
+        };
+        let (drho, acc_p) = if DELTA_FORM {
+            (-rhoi * div + dhc * d_i, ap * (-1.0 / rhoi))
+        } else {
+            (-div, -ap)
+        };
+        let acc = acc_p + acc_visc + self.body.force(ri);
+        StageOut {
+            drho,
+            acc,
+            acc_visc,
+            diffusion: d_i,
+            // (p_i/ρ_i) δhc0 𝒟_i V_i = m_i (p_i/ρ_i²) δhc0 𝒟_i (eq 16)
+            p_delta: if DIFF != DIFF_OFF {
+                mi * pi_rho2 * dhc * d_i
+            } else {
+                0.0
+            },
+            p_nu: if VISC { mi * ui.dot(acc_visc) } else { 0.0 },
+            max_pi,
+            pairs,
+        }
+    }
+}
