@@ -56,6 +56,20 @@ impl std::error::Error for GridError {}
 impl<const D: usize> CellGrid<D> {
     /// Bin `pos` into cells of edge `cell` (slightly enlarged to absorb rounding in the binning).
     pub fn new(pos: &[Vector<D>], cell: Real) -> Result<Self, GridError> {
+        let mut g = Self {
+            origin: Vector::ZERO,
+            inv_cell: 1.0,
+            dims: [1; D],
+            cell_start: Vec::new(),
+            order: Vec::new(),
+            cell_of: Vec::new(),
+        };
+        g.rebuild(pos, cell)?;
+        Ok(g)
+    }
+
+    /// [`Self::new`] in place, reusing the allocations.
+    pub fn rebuild(&mut self, pos: &[Vector<D>], cell: Real) -> Result<(), GridError> {
         assert!(cell > 0.0);
         let cell = cell * (1.0 + 1e-9);
         let mut lo = Vector::<D>([Real::INFINITY; D]);
@@ -102,31 +116,36 @@ impl<const D: usize> CellGrid<D> {
         }
         let ncells = total as usize;
         let inv_cell = 1.0 / cell;
-        let cell_of: Vec<u32> = pos
-            .iter()
-            .map(|p| Self::cell_index_of(*p, lo, inv_cell, &dims) as u32)
-            .collect();
-        let mut cell_start = vec![0u32; ncells + 1];
-        for &c in &cell_of {
-            cell_start[c as usize + 1] += 1;
+        self.cell_of.clear();
+        self.cell_of.extend(
+            pos.iter()
+                .map(|p| Self::cell_index_of(*p, lo, inv_cell, &dims) as u32),
+        );
+        self.cell_start.clear();
+        self.cell_start.resize(ncells + 1, 0);
+        for &c in &self.cell_of {
+            self.cell_start[c as usize + 1] += 1;
         }
         for c in 0..ncells {
-            cell_start[c + 1] += cell_start[c];
+            self.cell_start[c + 1] += self.cell_start[c];
         }
-        let mut fill = cell_start.clone();
-        let mut order = vec![0u32; pos.len()];
-        for (i, &c) in cell_of.iter().enumerate() {
-            order[fill[c as usize] as usize] = i as u32;
-            fill[c as usize] += 1;
+        // counting sort, stable: cursors start at cell_start and end at the next cell's start
+        self.order.clear();
+        self.order.resize(pos.len(), 0);
+        for (i, &c) in self.cell_of.iter().enumerate() {
+            let slot = &mut self.cell_start[c as usize];
+            self.order[*slot as usize] = i as u32;
+            *slot += 1;
         }
-        Ok(Self {
-            origin: lo,
-            inv_cell,
-            dims,
-            cell_start,
-            order,
-            cell_of,
-        })
+        // the cursors now hold each cell's end = the next cell's start: shift back
+        for c in (1..=ncells).rev() {
+            self.cell_start[c] = self.cell_start[c - 1];
+        }
+        self.cell_start[0] = 0;
+        self.origin = lo;
+        self.inv_cell = inv_cell;
+        self.dims = dims;
+        Ok(())
     }
 
     fn count_cells(lo: Vector<D>, hi: Vector<D>, cell: Real, dims: &mut [usize; D]) -> f64 {
@@ -210,6 +229,50 @@ impl<const D: usize> CellGrid<D> {
         }
     }
 
+    /// Call `f(s, e)` for the ranges `order[s..e]` holding the particles of the cells adjacent
+    /// to (and including) the cell of particle `i`: one range per row of 3 cells along axis 0
+    /// (cells of a row are consecutive), rows in increasing cell order, so the candidates come
+    /// in the same order as [`Self::for_each_candidate`].
+    #[inline(always)]
+    pub fn for_each_row(&self, i: usize, mut f: impl FnMut(usize, usize)) {
+        let c = self.cell_of[i] as usize;
+        let mut coords = [0usize; D];
+        let mut rest = c;
+        for k in 0..D {
+            coords[k] = rest % self.dims[k];
+            rest /= self.dims[k];
+        }
+        let x_lo = coords[0].saturating_sub(1);
+        let x_hi = (coords[0] + 1).min(self.dims[0] - 1);
+        let n_rows = 3usize.pow(D as u32 - 1);
+        'rows: for o in 0..n_rows {
+            let mut idx = 0usize;
+            let mut oo = o;
+            let mut stride = self.dims[0];
+            for k in 1..D {
+                let ck = coords[k] as isize + (oo % 3) as isize - 1;
+                oo /= 3;
+                if ck < 0 || ck >= self.dims[k] as isize {
+                    continue 'rows;
+                }
+                idx += ck as usize * stride;
+                stride *= self.dims[k];
+            }
+            let (s, e) = (
+                self.cell_start[idx + x_lo] as usize,
+                self.cell_start[idx + x_hi + 1] as usize,
+            );
+            if e > s {
+                f(s, e);
+            }
+        }
+    }
+
+    /// Heap bytes held by the grid.
+    pub fn heap_bytes(&self) -> usize {
+        (self.cell_start.capacity() + self.order.capacity() + self.cell_of.capacity()) * 4
+    }
+
     /// Grid geometry, for diagnostics.
     pub fn dims(&self) -> [usize; D] {
         self.dims
@@ -233,6 +296,9 @@ pub struct NeighborList<const D: usize> {
     skin: Real,
     /// Positions the list was built from (for the skin check).
     ref_pos: Vec<Vector<D>>,
+    /// Reused build scratch: the grid and the positions in cell order, one axis after another.
+    grid: Option<CellGrid<D>>,
+    sorted: Vec<Real>,
 }
 
 const CHUNK: usize = 256;
@@ -245,7 +311,12 @@ impl<const D: usize> NeighborList<D> {
         Ok(nl)
     }
 
-    /// Rebuild in place, reusing the allocations.
+    /// Rebuild in place, reusing the allocations. Two sweeps over the candidate rows of the
+    /// grid, both over positions copied into cell order (contiguous, vectorizable): the first
+    /// counts each particle's neighbours (so the list is allocated at its exact size), the second
+    /// writes them, in parallel, into disjoint slices. Each particle's neighbours are in a fixed
+    /// order (cells in increasing order, particles by index within a cell): the same list for
+    /// any thread count.
     pub fn rebuild(
         &mut self,
         pos: &[Vector<D>],
@@ -253,44 +324,74 @@ impl<const D: usize> NeighborList<D> {
         skin: Real,
     ) -> Result<(), GridError> {
         let radius = cutoff + skin;
-        let grid = CellGrid::new(pos, radius)?;
+        let grid = match self.grid.take() {
+            Some(mut g) => {
+                g.rebuild(pos, radius)?;
+                g
+            }
+            None => CellGrid::new(pos, radius)?,
+        };
         let r2max = radius * radius;
         let n = pos.len();
-        let nchunks = n.div_ceil(CHUNK);
-        let parts: Vec<(Vec<u32>, Vec<u32>)> = (0..nchunks)
-            .into_par_iter()
-            .map(|c| {
-                let (s, e) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
-                let mut idx = Vec::with_capacity((e - s) * 64);
-                let mut counts = Vec::with_capacity(e - s);
-                for i in s..e {
-                    let before = idx.len();
-                    let pi = pos[i];
-                    grid.for_each_candidate(i, |j| {
-                        if j != i && (pos[j] - pi).norm2() < r2max {
-                            idx.push(j as u32);
-                        }
-                    });
-                    counts.push((idx.len() - before) as u32);
+        self.sorted.resize(D * n, 0.0);
+        {
+            let (order, sorted) = (&grid.order, &mut self.sorted);
+            for (k, axis) in sorted.chunks_mut(n.max(1)).enumerate().take(D) {
+                for (m, &o) in order.iter().enumerate() {
+                    axis[m] = pos[o as usize][k];
                 }
-                (idx, counts)
-            })
-            .collect();
-        self.offsets.clear();
-        self.offsets.reserve(n + 1);
-        self.offsets.push(0);
-        self.indices.clear();
-        for (idx, counts) in &parts {
-            for &c in counts {
-                let last = *self.offsets.last().unwrap();
-                self.offsets.push(last + c as usize);
             }
-            self.indices.extend_from_slice(idx);
         }
+        let sorted = &self.sorted;
+        let g = &grid;
+        // 1. counts
+        let avx2 = crate::scheme::Level::detect() == crate::scheme::Level::Avx2;
+        self.offsets.clear();
+        self.offsets.resize(n + 1, 0);
+        self.offsets[1..]
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(c, counts)| {
+                let args = (g, sorted.as_slice(), pos, r2max, c * CHUNK);
+                #[cfg(target_arch = "x86_64")]
+                if avx2 {
+                    // SAFETY: Level::Avx2 is detected only on CPUs with AVX2
+                    unsafe { count_chunk_avx2(args, counts) };
+                    return;
+                }
+                count_chunk(args, counts);
+            });
+        for i in 0..n {
+            self.offsets[i + 1] += self.offsets[i];
+        }
+        // 2. fill
+        let total = self.offsets[n];
+        self.indices.clear();
+        self.indices.reserve_exact(total);
+        self.indices.resize(total, 0);
+        let mut slices: Vec<(usize, &mut [u32])> = Vec::with_capacity(n.div_ceil(CHUNK));
+        let mut rest: &mut [u32] = &mut self.indices;
+        for c in 0..n.div_ceil(CHUNK) {
+            let (s, e) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+            let (head, tail) = rest.split_at_mut(self.offsets[e] - self.offsets[s]);
+            slices.push((s, head));
+            rest = tail;
+        }
+        slices.into_par_iter().for_each(|(s0, out)| {
+            let args = (g, sorted.as_slice(), pos, r2max, s0);
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                // SAFETY: as above
+                unsafe { fill_chunk_avx2(args, out) };
+                return;
+            }
+            fill_chunk(args, out);
+        });
         self.radius = radius;
         self.skin = skin;
         self.ref_pos.clear();
         self.ref_pos.extend_from_slice(pos);
+        self.grid = Some(grid);
         Ok(())
     }
 
@@ -325,12 +426,102 @@ impl<const D: usize> NeighborList<D> {
             .all(|(p, q)| (*p - *q).norm2() <= lim)
     }
 
-    /// Heap bytes held by the list.
+    /// Heap bytes held by the list (and its build scratch).
     pub fn heap_bytes(&self) -> usize {
         self.offsets.capacity() * std::mem::size_of::<usize>()
             + self.indices.capacity() * 4
             + self.ref_pos.capacity() * std::mem::size_of::<Vector<D>>()
+            + self.sorted.capacity() * std::mem::size_of::<Real>()
+            + self.grid.as_ref().map_or(0, |g| g.heap_bytes())
     }
+}
+
+/// What a build sweep over a chunk of particles reads: the grid, the sorted positions, the
+/// positions, the squared radius and the chunk's first particle.
+type SweepArgs<'a, const D: usize> = (&'a CellGrid<D>, &'a [Real], &'a [Vector<D>], Real, usize);
+
+/// Neighbour counts of the particles `start..start + counts.len()`.
+#[inline(always)]
+fn count_chunk<const D: usize>(
+    (g, sorted, pos, r2max, start): SweepArgs<'_, D>,
+    counts: &mut [usize],
+) {
+    let n = pos.len();
+    for (m, cnt) in counts.iter_mut().enumerate() {
+        let i = start + m;
+        let pi = pos[i];
+        let mut total = 0usize;
+        g.for_each_row(i, |s, e| {
+            total += count_inside::<D>(sorted, n, s, e, pi, r2max);
+        });
+        *cnt = total - 1; // i itself is inside its own cell range
+    }
+}
+
+/// The neighbours of particles `start..`, written one after another into `out` (sized by the
+/// counting sweep).
+#[inline(always)]
+fn fill_chunk<const D: usize>((g, sorted, pos, r2max, start): SweepArgs<'_, D>, out: &mut [u32]) {
+    let n = pos.len();
+    let order = &g.order;
+    let len = out.len();
+    let mut w = 0usize;
+    for i in start..(start + CHUNK).min(n) {
+        let pi = pos[i];
+        g.for_each_row(i, |s, e| {
+            for m in s..e {
+                let mut d2 = 0.0;
+                for k in 0..D {
+                    let d = sorted[k * n + m] - pi[k];
+                    d2 += d * d;
+                }
+                // branch-free: always write the candidate at the cursor, advance only if it
+                // is a neighbour (the bound test is predictable: it fails only after the last)
+                let j = order[m];
+                let keep = (d2 < r2max) & (j as usize != i);
+                if w < len {
+                    out[w] = j;
+                }
+                w += keep as usize;
+            }
+        });
+    }
+    debug_assert_eq!(w, out.len());
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn count_chunk_avx2<const D: usize>(args: SweepArgs<'_, D>, counts: &mut [usize]) {
+    count_chunk(args, counts)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn fill_chunk_avx2<const D: usize>(args: SweepArgs<'_, D>, out: &mut [u32]) {
+    fill_chunk(args, out)
+}
+
+/// Number of slots m in `s..e` whose sorted position is closer than √r2max to `pi`
+/// (branch-free, so it vectorizes; the same test as the fill sweep).
+#[inline(always)]
+fn count_inside<const D: usize>(
+    sorted: &[Real],
+    n: usize,
+    s: usize,
+    e: usize,
+    pi: Vector<D>,
+    r2max: Real,
+) -> usize {
+    let mut c = 0usize;
+    for m in s..e {
+        let mut d2 = 0.0;
+        for k in 0..D {
+            let d = sorted[k * n + m] - pi[k];
+            d2 += d * d;
+        }
+        c += (d2 < r2max) as usize;
+    }
+    c
 }
 
 /// O(N²) reference: for each i, the sorted indices j ≠ i with |r_i − r_j| < radius.
