@@ -323,6 +323,18 @@ impl<const D: usize> NeighborList<D> {
         cutoff: Real,
         skin: Real,
     ) -> Result<(), GridError> {
+        self.rebuild_at(crate::scheme::Level::detect(), pos, cutoff, skin)
+    }
+
+    /// [`Self::rebuild`] with the sweeps compiled for `level` (the baseline if this CPU lacks
+    /// it); every level gives the same list (tested).
+    pub fn rebuild_at(
+        &mut self,
+        level: crate::scheme::Level,
+        pos: &[Vector<D>],
+        cutoff: Real,
+        skin: Real,
+    ) -> Result<(), GridError> {
         let radius = cutoff + skin;
         let grid = match self.grid.take() {
             Some(mut g) => {
@@ -345,7 +357,8 @@ impl<const D: usize> NeighborList<D> {
         let sorted = &self.sorted;
         let g = &grid;
         // 1. counts
-        let avx2 = crate::scheme::Level::detect() == crate::scheme::Level::Avx2;
+        let avx2 = level == crate::scheme::Level::Avx2
+            && crate::scheme::Level::available().contains(&level);
         self.offsets.clear();
         self.offsets.resize(n + 1, 0);
         self.offsets[1..]
@@ -495,10 +508,87 @@ unsafe fn count_chunk_avx2<const D: usize>(args: SweepArgs<'_, D>, counts: &mut 
     count_chunk(args, counts)
 }
 
+/// [`fill_chunk`] with AVX2: four candidates at a time, compacted with a permutation table
+/// (the same distance test, so the same list).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn fill_chunk_avx2<const D: usize>(args: SweepArgs<'_, D>, out: &mut [u32]) {
-    fill_chunk(args, out)
+unsafe fn fill_chunk_avx2<const D: usize>(
+    (g, sorted, pos, r2max, start): SweepArgs<'_, D>,
+    out: &mut [u32],
+) {
+    use std::arch::x86_64::*;
+    // for each 4-bit mask, the lanes to keep, packed to the front
+    const LUT: [[i32; 4]; 16] = {
+        let mut t = [[0i32; 4]; 16];
+        let mut m = 0;
+        while m < 16 {
+            let mut w = 0;
+            let mut l = 0;
+            while l < 4 {
+                if m & (1 << l) != 0 {
+                    t[m][w] = l;
+                    w += 1;
+                }
+                l += 1;
+            }
+            m += 1;
+        }
+        t
+    };
+    let n = pos.len();
+    let order = &g.order;
+    let len = out.len();
+    let r2v = _mm256_set1_pd(r2max);
+    let mut w = 0usize;
+    for i in start..(start + CHUNK).min(n) {
+        let pi = pos[i];
+        let iv = _mm_set1_epi32(i as i32);
+        let mut piv = [_mm256_setzero_pd(); D];
+        for k in 0..D {
+            piv[k] = _mm256_set1_pd(pi[k]);
+        }
+        g.for_each_row(i, |s, e| {
+            let mut m = s;
+            while m + 4 <= e && w + 4 <= len {
+                // SAFETY: m + 4 <= e <= n and w + 4 <= len bound every access
+                unsafe {
+                    let mut d2 = _mm256_setzero_pd();
+                    for k in 0..D {
+                        let d =
+                            _mm256_sub_pd(_mm256_loadu_pd(sorted.as_ptr().add(k * n + m)), piv[k]);
+                        d2 = if k == 0 {
+                            _mm256_mul_pd(d, d)
+                        } else {
+                            _mm256_add_pd(d2, _mm256_mul_pd(d, d))
+                        };
+                    }
+                    let near = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, r2v));
+                    let js = _mm_loadu_si128(order.as_ptr().add(m) as *const __m128i);
+                    let me = _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(js, iv)));
+                    let keep = (near & !me) as usize;
+                    let perm = _mm_loadu_si128(LUT[keep].as_ptr() as *const __m128i);
+                    let packed = _mm_castps_si128(_mm_permutevar_ps(_mm_castsi128_ps(js), perm));
+                    _mm_storeu_si128(out.as_mut_ptr().add(w) as *mut __m128i, packed);
+                    w += keep.count_ones() as usize;
+                }
+                m += 4;
+            }
+            for m in m..e {
+                let mut d2 = 0.0;
+                for k in 0..D {
+                    let d = sorted[k * n + m] - pi[k];
+                    d2 += d * d;
+                }
+                let j = order[m];
+                let keep = (d2 < r2max) & (j as usize != i);
+                if w < len {
+                    out[w] = j;
+                }
+                w += keep as usize;
+            }
+        });
+    }
+    debug_assert_eq!(w, out.len());
 }
 
 /// Number of slots m in `s..e` whose sorted position is closer than √r2max to `pi`

@@ -130,3 +130,45 @@ fn far_outliers_are_clamped_into_edge_cells_and_still_found() {
     let nl = NeighborList::build(&pos, 0.025, 0.0).unwrap();
     assert_eq!(sorted_lists(&nl), brute_force_pairs(&pos, 0.025));
 }
+
+/// Every SIMD level builds the same list, in the same order, as the baseline sweeps, and the
+/// baseline matches the brute force (2D and 3D; clustered and sparse particles, duplicates).
+#[test]
+fn every_level_builds_the_same_list() {
+    use deltasph::scheme::Level;
+    let mut s = 5;
+    let mut pos2: Vec<Vector<2>> = (0..3000)
+        .map(|_| Vector([rng(&mut s) * 0.8, rng(&mut s) * 0.5]))
+        .collect();
+    pos2.extend((0..50).map(|k| Vector([0.4 + 1e-4 * k as f64, 0.2])));
+    pos2.push(pos2[7]);
+    let pos3: Vec<Vector<3>> = (0..2000)
+        .map(|_| Vector([rng(&mut s) * 0.4, rng(&mut s) * 0.4, rng(&mut s) * 0.3]))
+        .collect();
+    let lists = |l: Level| {
+        let mut a = NeighborList::default();
+        a.rebuild_at(l, &pos2, 0.04, 0.01).unwrap();
+        let mut b = NeighborList::default();
+        b.rebuild_at(l, &pos3, 0.06, 0.01).unwrap();
+        (
+            (0..a.len()).map(|i| a.of(i).to_vec()).collect::<Vec<_>>(),
+            (0..b.len()).map(|i| b.of(i).to_vec()).collect::<Vec<_>>(),
+        )
+    };
+    let (base2, base3) = lists(Level::Baseline);
+    let sorted = |v: &Vec<Vec<u32>>| {
+        v.iter()
+            .map(|l| {
+                let mut l = l.clone();
+                l.sort_unstable();
+                l
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(sorted(&base2), brute_force_pairs(&pos2, 0.05));
+    assert_eq!(sorted(&base3), brute_force_pairs(&pos3, 0.07));
+    for level in Level::available() {
+        let (l2, l3) = lists(level);
+        assert!(l2 == base2 && l3 == base3, "{level:?} list differs");
+    }
+}
