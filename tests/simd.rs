@@ -98,7 +98,6 @@ fn bits<const D: usize>(out: &[StageOut<D>]) -> Vec<u64> {
     fields(out)
         .into_iter()
         .flat_map(|(_, v)| v.into_iter().map(f64::to_bits))
-        .chain(out.iter().map(|o| o.pairs as u64))
         .collect()
 }
 
@@ -160,22 +159,18 @@ fn check_all<const D: usize>(p: &Particles<D>, dx: f64) {
         for diff in diffusions {
             let label = format!("{form:?} δ={delta} μ={mu} {}D", D);
             let mut out_ref = vec![StageOut::default(); n];
-            phys.reference_stage(&nl, st, diff, &mut out_ref);
+            let pairs_ref = phys.reference_stage(&nl, st, diff, &mut out_ref);
             let mut out_base = vec![StageOut::default(); n];
             let mut ws = Workspace::with_level(Level::Baseline);
-            phys.stage_in(&mut ws, &nl, st, diff, &mut out_base);
+            let pairs = phys.stage_in(&mut ws, &nl, st, diff, &mut out_base);
             for ((name, a), (_, b)) in fields(&out_base).into_iter().zip(fields(&out_ref)) {
                 close(&a, &b, 1e-11, &format!("{label} {name}"));
             }
-            assert!(
-                out_base
-                    .iter()
-                    .zip(&out_ref)
-                    .all(|(a, b)| a.pairs == b.pairs)
-            );
+            assert_eq!(pairs, pairs_ref, "{label}: pairs");
             for &level in &levels {
                 let mut out = vec![StageOut::default(); n];
-                phys.stage_in(&mut Workspace::with_level(level), &nl, st, diff, &mut out);
+                let p = phys.stage_in(&mut Workspace::with_level(level), &nl, st, diff, &mut out);
+                assert_eq!(p, pairs, "{label}: pairs at {level:?}");
                 assert_eq!(
                     bits(&out),
                     bits(&out_base),

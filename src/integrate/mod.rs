@@ -144,9 +144,8 @@ impl<const D: usize> Integrator<D> {
         } else {
             crate::scheme::Diffusion::Off
         };
-        phys.stage_in(&mut self.s.ws, list, st, diffusion, &mut self.s.out);
+        pairs += phys.stage_in(&mut self.s.ws, list, st, diffusion, &mut self.s.out);
         let summary = phys.summarize(st, &self.s.out);
-        pairs += summary.pairs;
         let ev = Evaluation { summary, pairs };
         self.s.first = ev;
         ev

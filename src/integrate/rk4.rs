@@ -78,7 +78,7 @@ pub(super) fn complete<const D: usize>(
             rho: &s.rho,
             mass: &p.mass,
         };
-        phys.stage_in(
+        report.pairs += phys.stage_in(
             &mut s.ws,
             nb.list,
             st,
@@ -86,7 +86,6 @@ pub(super) fn complete<const D: usize>(
             &mut s.out,
         );
         let sum = phys.summarize(st, &s.out);
-        report.pairs += sum.pairs;
         psum.p_delta += w * sum.p_delta;
         psum.p_nu += w * sum.p_nu;
         let Scratch {

@@ -52,8 +52,7 @@ pub(super) fn complete<const D: usize>(
             rho: &s.rho,
             mass: &p.mass,
         };
-        phys.stage_in(&mut s.ws, nb.list, st, Diffusion::Off, &mut s.out);
-        report.pairs += s.out.iter().map(|o| o.pairs as u64).sum::<u64>();
+        report.pairs += phys.stage_in(&mut s.ws, nb.list, st, Diffusion::Off, &mut s.out);
     }
     // uⁿ⁺¹ into acc_vel, ū into vel; P_ν = Σ m ū·a_visc(u*)
     let mut p_nu = 0.0;
@@ -88,9 +87,8 @@ pub(super) fn complete<const D: usize>(
     } else {
         Diffusion::Off
     };
-    phys.stage_in(&mut s.ws, nb.list, st, diffusion, &mut s.out);
+    report.pairs += phys.stage_in(&mut s.ws, nb.list, st, diffusion, &mut s.out);
     let sum = phys.summarize(st, &s.out);
-    report.pairs += sum.pairs;
     // 3–4. ρⁿ⁺¹ and rⁿ⁺¹, uⁿ⁺¹
     p.pos
         .par_iter_mut()

@@ -645,7 +645,6 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool> K
             },
             p_nu: if VISC { mi * ui.dot(acc_visc) } else { 0.0 },
             max_pi: hmax(a.max_pi),
-            pairs,
         };
         (out, pairs)
     }

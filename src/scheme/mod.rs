@@ -97,8 +97,6 @@ pub struct StageOut<const D: usize> {
     pub p_nu: Real,
     /// max_j |π_ij| (eq 2, regularized by η² = 0.01h²) for the CFL bound; 0 when μ = 0.
     pub max_pi: Real,
-    /// Number of neighbours inside the kernel support.
-    pub pairs: u32,
 }
 
 /// How the diffusive term 𝒟_i enters a stage.
@@ -123,7 +121,6 @@ pub struct StageSummary {
     /// min_i h/(c0 + |u_i| + h max_j|π_ij|), the CFL bound without the CFL factor (the π_ij
     /// term only when μ > 0).
     pub cfl_time: Real,
-    pub pairs: u64,
 }
 
 const DIFF_OFF: u8 = 0;
@@ -187,14 +184,15 @@ impl<const D: usize> Physics<D> {
     /// Pass B: the rates of one stage and the per-particle powers: continuity, momentum, body
     /// force, viscosity, 𝒟_i (computed or frozen), P_δ and P_ν per particle, and the pair
     /// quantities the time-step bounds need (each term written out in [`reference`]).
-    /// (Allocates its scratch: the time loop uses [`Self::stage_in`].)
+    /// Returns the number of pairs inside the support. (Allocates its scratch: the time loop
+    /// uses [`Self::stage_in`].)
     pub fn stage(
         &self,
         nb: &NeighborList<D>,
         st: State<'_, D>,
         diffusion: Diffusion<'_, D>,
         out: &mut [StageOut<D>],
-    ) {
+    ) -> u64 {
         self.stage_in(&mut Workspace::default(), nb, st, diffusion, out)
     }
 
@@ -206,7 +204,7 @@ impl<const D: usize> Physics<D> {
         st: State<'_, D>,
         diffusion: Diffusion<'_, D>,
         out: &mut [StageOut<D>],
-    ) {
+    ) -> u64 {
         check_lengths(nb, &st, out.len());
         let visc = self.mu > 0.0;
         let diffusion = if self.has_diffusion() {
@@ -238,7 +236,7 @@ impl<const D: usize> Physics<D> {
                     frozen: $d,
                     level,
                 };
-                lanes::run_pass(level, &k, out);
+                lanes::run_pass(level, &k, out)
             }};
         }
         let empty_d: &[Real] = &[];
@@ -270,7 +268,6 @@ impl<const D: usize> Physics<D> {
             // the π_ij term is the viscous signal speed: absent when μ = 0 (see timestep.rs)
             let visc = if self.mu > 0.0 { h * o.max_pi } else { 0.0 };
             s.cfl_time = s.cfl_time.min(h / (self.c0 + st.vel[i].norm() + visc));
-            s.pairs += o.pairs as u64;
         }
         s
     }

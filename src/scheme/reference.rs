@@ -63,7 +63,7 @@ impl<const D: usize> Physics<D> {
         st: State<'_, D>,
         diffusion: Diffusion<'_, D>,
         out: &mut [StageOut<D>],
-    ) {
+    ) -> u64 {
         let visc = self.mu > 0.0;
         let diffusion = if self.has_diffusion() {
             diffusion
@@ -72,10 +72,16 @@ impl<const D: usize> Physics<D> {
         };
         macro_rules! go {
             ($form:expr, $diff:expr, $visc:expr, $g:expr, $d:expr) => {
-                out.par_iter_mut().enumerate().for_each(|(i, o)| {
-                    *o = self
-                        .reference_particle::<{ $form }, { $diff }, { $visc }>(i, nb, st, $g, $d)
-                })
+                out.par_iter_mut()
+                    .enumerate()
+                    .map(|(i, o)| {
+                        let (v, n) = self.reference_particle::<{ $form }, { $diff }, { $visc }>(
+                            i, nb, st, $g, $d,
+                        );
+                        *o = v;
+                        n as u64
+                    })
+                    .sum()
             };
         }
         let empty_g: &[Vector<D>] = &[];
@@ -102,7 +108,7 @@ impl<const D: usize> Physics<D> {
         st: State<'_, D>,
         grad: &[Vector<D>],
         frozen: &[Real],
-    ) -> StageOut<D> {
+    ) -> (StageOut<D>, u32) {
         let s2 = self.kernel.support().powi(2);
         let k_visc = viscous_k(D);
         let eta2 = 0.01 * self.kernel.h() * self.kernel.h();
@@ -175,20 +181,22 @@ impl<const D: usize> Physics<D> {
             (-div, -ap)
         };
         let acc = acc_p + acc_visc + self.body.force(ri);
-        StageOut {
-            drho,
-            acc,
-            acc_visc,
-            diffusion: d_i,
-            // (p_i/ρ_i) δhc0 𝒟_i V_i = m_i (p_i/ρ_i²) δhc0 𝒟_i (eq 16)
-            p_delta: if DIFF != DIFF_OFF {
-                mi * pi_rho2 * dhc * d_i
-            } else {
-                0.0
+        (
+            StageOut {
+                drho,
+                acc,
+                acc_visc,
+                diffusion: d_i,
+                // (p_i/ρ_i) δhc0 𝒟_i V_i = m_i (p_i/ρ_i²) δhc0 𝒟_i (eq 16)
+                p_delta: if DIFF != DIFF_OFF {
+                    mi * pi_rho2 * dhc * d_i
+                } else {
+                    0.0
+                },
+                p_nu: if VISC { mi * ui.dot(acc_visc) } else { 0.0 },
+                max_pi,
             },
-            p_nu: if VISC { mi * ui.dot(acc_visc) } else { 0.0 },
-            max_pi,
             pairs,
-        }
+        )
     }
 }
