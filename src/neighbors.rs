@@ -6,9 +6,9 @@
 //!
 //! [`NeighborList`] is a compressed (CSR) list of all ordered pairs (i, j ≠ i) closer than
 //! `radius = 2h + skin`, built in parallel and in a fixed order, so that every gather loop over it
-//! gives the same bits for any thread count. The skin lets one list serve all stages of a time
-//! step as long as no particle moved more than `skin/2` since the list was built
-//! ([`NeighborList::covers`]).
+//! gives the same bits for any thread count. The skin lets one list serve several stages and
+//! steps as long as no two particles moved more than `skin` relative to each other since the
+//! list was built ([`NeighborList::covers`]).
 //!
 //! [`brute_force_pairs`] is the O(N²) reference the tests compare against.
 
@@ -299,6 +299,9 @@ pub struct NeighborList<const D: usize> {
     /// Reused build scratch: the grid and the positions in cell order, one axis after another.
     grid: Option<CellGrid<D>>,
     sorted: Vec<Real>,
+    /// Scratch of [`Self::covers`]: per build cell, the mean displacement and the largest
+    /// deviation from it (negative for an empty cell).
+    cell_motion: Vec<(Vector<D>, Real)>,
 }
 
 const CHUNK: usize = 256;
@@ -427,16 +430,99 @@ impl<const D: usize> NeighborList<D> {
         self.indices.len()
     }
 
-    /// True if the list still contains every pair closer than the cutoff for positions `pos`:
-    /// no particle has moved more than `skin/2` since the build.
-    pub fn covers(&self, pos: &[Vector<D>]) -> bool {
+    /// True if the list still contains every pair closer than the cutoff for positions `pos`.
+    ///
+    /// With Δ_i the displacement since the build, a pair missing from the list was at least
+    /// R = cutoff + skin apart, so it is still farther than the cutoff if |Δ_i − Δ_j| ≤ skin.
+    /// Checked conservatively, in O(N + cells):
+    /// 1. if every |Δ_i| ≤ skin/2, yes (the classic Verlet test);
+    /// 2. pairs whose build cells are ≥ 3 cells apart (Chebyshev) were ≥ 2R apart: they need
+    ///    |Δ_i − Δ_j| ≤ 2R − cutoff, implied by 2 max|Δ| ≤ 2R − cutoff;
+    /// 3. pairs in cells a, b at most 2 apart: |Δ_i − Δ_j| ≤ e_a + e_b + |Δ̄_a − Δ̄_b|, with
+    ///    Δ̄_c the mean displacement of cell c and e_c the largest deviation from it.
+    ///
+    /// So a smooth flow (a rotating or deforming drop, a translating patch) keeps its list for
+    /// many steps even where particles move fast, as long as neighbours move alike.
+    pub fn covers(&mut self, pos: &[Vector<D>]) -> bool {
         if pos.len() != self.ref_pos.len() {
             return false;
         }
-        let lim = 0.25 * self.skin * self.skin;
-        pos.par_iter()
+        let Some(grid) = self.grid.as_ref() else {
+            return false;
+        };
+        // a hair of margin for the rounding of the sums below
+        let skin = self.skin * (1.0 - 1e-9);
+        let max2 = pos
+            .par_iter()
             .zip(self.ref_pos.par_iter())
-            .all(|(p, q)| (*p - *q).norm2() <= lim)
+            .map(|(p, q)| (*p - *q).norm2())
+            .reduce(|| 0.0, Real::max);
+        if !max2.is_finite() {
+            return false;
+        }
+        if 4.0 * max2 <= skin * skin {
+            return true;
+        }
+        let far = 2.0 * self.radius - (self.radius - self.skin);
+        if 4.0 * max2 > far * far * (1.0 - 1e-9) {
+            return false;
+        }
+        // per-cell mean displacement and largest deviation from it
+        let ncells = grid.cell_start.len() - 1;
+        self.cell_motion.clear();
+        self.cell_motion.resize(ncells, (Vector::ZERO, -1.0));
+        for c in 0..ncells {
+            let (s, e) = (grid.cell_start[c] as usize, grid.cell_start[c + 1] as usize);
+            if s == e {
+                continue;
+            }
+            let members = &grid.order[s..e];
+            let mut mean = Vector::<D>::ZERO;
+            for &i in members {
+                mean += pos[i as usize] - self.ref_pos[i as usize];
+            }
+            mean = mean * (1.0 / (e - s) as Real);
+            let mut dev2: Real = 0.0;
+            for &i in members {
+                let d = pos[i as usize] - self.ref_pos[i as usize] - mean;
+                dev2 = dev2.max(d.norm2());
+            }
+            self.cell_motion[c] = (mean, dev2.sqrt());
+        }
+        let dims = grid.dims;
+        let motion = &self.cell_motion;
+        let n_off = 5usize.pow(D as u32);
+        (0..ncells).into_par_iter().all(|a| {
+            let (ma, ea) = motion[a];
+            if ea < 0.0 {
+                return true;
+            }
+            let mut coords = [0usize; D];
+            let mut rest = a;
+            for k in 0..D {
+                coords[k] = rest % dims[k];
+                rest /= dims[k];
+            }
+            'cells: for o in 0..n_off {
+                let mut idx = 0usize;
+                let mut oo = o;
+                let mut stride = 1usize;
+                for k in 0..D {
+                    let ck = coords[k] as isize + (oo % 5) as isize - 2;
+                    oo /= 5;
+                    if ck < 0 || ck >= dims[k] as isize {
+                        continue 'cells;
+                    }
+                    idx += ck as usize * stride;
+                    stride *= dims[k];
+                }
+                let (mb, eb) = motion[idx];
+                if eb >= 0.0 && ea + eb + (ma - mb).norm() > skin {
+                    return false;
+                }
+            }
+            true
+        })
     }
 
     /// Heap bytes held by the list (and its build scratch).
@@ -445,6 +531,7 @@ impl<const D: usize> NeighborList<D> {
             + self.indices.capacity() * 4
             + self.ref_pos.capacity() * std::mem::size_of::<Vector<D>>()
             + self.sorted.capacity() * std::mem::size_of::<Real>()
+            + self.cell_motion.capacity() * std::mem::size_of::<(Vector<D>, Real)>()
             + self.grid.as_ref().map_or(0, |g| g.heap_bytes())
     }
 }

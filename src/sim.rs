@@ -137,7 +137,8 @@ impl<const D: usize> Simulation<D> {
         if let Some(ev) = self.pending {
             return Ok(ev);
         }
-        // the list of an earlier step serves while no particle has moved more than skin/2
+        // the list of an earlier step serves while no two particles have moved more than the skin
+        // relative to each other
         // since it was built (a stage that exceeds it rebuilds the list inside the step, without
         // re-sorting); every RESORT_EVERY steps the particles are re-sorted by cell for locality
         if self.force_rebuild

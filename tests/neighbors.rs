@@ -78,13 +78,113 @@ fn lattice_on_cell_faces() {
 #[test]
 fn skin_check_detects_motion() {
     let pos: Vec<Vector<2>> = (0..10).map(|i| Vector([i as f64 * 0.1, 0.0])).collect();
-    let nl = NeighborList::build(&pos, 0.2, 0.04).unwrap();
+    let mut nl = NeighborList::build(&pos, 0.2, 0.04).unwrap();
     assert!(nl.covers(&pos));
     let mut moved = pos.clone();
     moved[4][0] += 0.019;
     assert!(nl.covers(&moved));
+    // one particle moving relative to all others: covered up to the skin
     moved[4][0] += 0.002;
-    assert!(!nl.covers(&moved));
+    assert!(
+        nl.covers(&moved),
+        "a relative motion of 0.021 < skin is still covered"
+    );
+    moved[4][0] += 0.02;
+    assert!(
+        !nl.covers(&moved),
+        "a relative motion of 0.041 > skin is not"
+    );
+    // the whole cloud translated rigidly by more than the skin: still covered (no relative
+    // motion), up to the far-pair bound 2(R) − cutoff = 0.28 for 2 max|Δ|
+    let shifted: Vec<Vector<2>> = pos.iter().map(|p| *p + Vector([0.1, 0.05])).collect();
+    assert!(nl.covers(&shifted));
+    let far: Vec<Vector<2>> = pos.iter().map(|p| *p + Vector([0.15, 0.0])).collect();
+    assert!(!nl.covers(&far));
+    assert!(!nl.covers(&pos[..9]));
+}
+
+/// Soundness of the relative-motion test: whenever `covers` says yes, the list holds every
+/// pair closer than the cutoff (brute force), for smooth flows, shears, rotations, jitter and
+/// a fast jet crossing the cloud; and it does say yes for the smooth ones.
+#[test]
+fn covers_is_sound_under_many_motions() {
+    let mut s = 11;
+    let pos: Vec<Vector<2>> = (0..1200)
+        .map(|_| Vector([rng(&mut s) * 1.0, rng(&mut s) * 0.6]))
+        .collect();
+    let (cutoff, skin) = (0.05, 0.015);
+    let mut nl = NeighborList::build(&pos, cutoff, skin).unwrap();
+    let mut said_yes = 0;
+    let mut smooth_yes = 0;
+    for step in 1..=60 {
+        let t = step as f64 * 0.004;
+        let motions: Vec<(&str, Vec<Vector<2>>)> = vec![
+            (
+                "rotation",
+                pos.iter()
+                    .map(|p| {
+                        let (c, sn) = ((3.0 * t).cos(), (3.0 * t).sin());
+                        Vector([c * p[0] - sn * p[1], sn * p[0] + c * p[1]])
+                    })
+                    .collect(),
+            ),
+            (
+                "stretch",
+                pos.iter()
+                    .map(|p| Vector([p[0] * (1.0 + t), p[1] / (1.0 + t)]))
+                    .collect(),
+            ),
+            (
+                "jitter",
+                pos.iter()
+                    .map(|p| {
+                        Vector([
+                            p[0] + t * (rng(&mut s) - 0.5),
+                            p[1] + t * (rng(&mut s) - 0.5),
+                        ])
+                    })
+                    .collect(),
+            ),
+            (
+                "jet",
+                pos.iter()
+                    .enumerate()
+                    .map(|(i, p)| {
+                        if i % 97 == 0 {
+                            *p + Vector([30.0 * t, 0.0])
+                        } else {
+                            *p
+                        }
+                    })
+                    .collect(),
+            ),
+        ];
+        for (name, moved) in motions {
+            if nl.covers(&moved) {
+                said_yes += 1;
+                let max_disp = moved
+                    .iter()
+                    .zip(&pos)
+                    .map(|(a, b)| (*a - *b).norm())
+                    .fold(0.0, f64::max);
+                // accepted beyond the classic Verlet bound: only the relative test can
+                if (name == "rotation" || name == "stretch") && max_disp > skin / 2.0 {
+                    smooth_yes += 1;
+                }
+                let reference = brute_force_pairs(&moved, cutoff);
+                for i in 0..moved.len() {
+                    let have = nl.of(i);
+                    for &j in &reference[i] {
+                        assert!(have.contains(&j), "{name} t={t}: pair ({i}, {j}) missing");
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        smooth_yes >= 4,
+        "smooth motions beyond skin/2 accepted {smooth_yes} times ({said_yes} in all)"
+    );
 }
 
 #[test]

@@ -59,7 +59,7 @@ pub struct Neighbors<'a, const D: usize> {
 }
 
 impl<const D: usize> Neighbors<'_, D> {
-    /// Make sure the list covers `pos` (rebuild it there if a particle moved more than skin/2).
+    /// Make sure the list covers `pos` (rebuild it there if it does not: [`NeighborList::covers`]).
     pub fn ensure(&mut self, phys: &Physics<D>, pos: &[Vector<D>]) -> Result<u32, GridError> {
         if self.list.covers(pos) {
             Ok(0)
