@@ -294,9 +294,9 @@ pub struct NeighborList<const D: usize> {
     indices: Vec<u32>,
     radius: Real,
     skin: Real,
-    /// Positions the list was built from (for the skin check).
-    ref_pos: Vec<Vector<D>>,
-    /// Reused build scratch: the grid and the positions in cell order, one axis after another.
+    /// The grid of the build, and the positions the list was built from in its cell order, one
+    /// axis after another (the candidates' coordinates of the build, and the reference of the
+    /// skin check).
     grid: Option<CellGrid<D>>,
     sorted: Vec<Real>,
     /// Scratch of [`Self::covers`]: per build cell, the mean displacement and the largest
@@ -405,8 +405,6 @@ impl<const D: usize> NeighborList<D> {
         });
         self.radius = radius;
         self.skin = skin;
-        self.ref_pos.clear();
-        self.ref_pos.extend_from_slice(pos);
         self.grid = Some(grid);
         Ok(())
     }
@@ -444,18 +442,28 @@ impl<const D: usize> NeighborList<D> {
     /// So a smooth flow (a rotating or deforming drop, a translating patch) keeps its list for
     /// many steps even where particles move fast, as long as neighbours move alike.
     pub fn covers(&mut self, pos: &[Vector<D>]) -> bool {
-        if pos.len() != self.ref_pos.len() {
-            return false;
-        }
         let Some(grid) = self.grid.as_ref() else {
             return false;
         };
+        let n = grid.order.len();
+        if pos.len() != n {
+            return false;
+        }
+        let sorted = &self.sorted;
+        // displacement since the build of the particle in slot m of the cell order
+        let disp = |m: usize| {
+            let i = grid.order[m] as usize;
+            let mut d = pos[i];
+            for k in 0..D {
+                d[k] -= sorted[k * n + m];
+            }
+            d
+        };
         // a hair of margin for the rounding of the sums below
         let skin = self.skin * (1.0 - 1e-9);
-        let max2 = pos
-            .par_iter()
-            .zip(self.ref_pos.par_iter())
-            .map(|(p, q)| (*p - *q).norm2())
+        let max2 = (0..n)
+            .into_par_iter()
+            .map(|m| disp(m).norm2())
             .reduce(|| 0.0, Real::max);
         if !max2.is_finite() {
             return false;
@@ -476,16 +484,14 @@ impl<const D: usize> NeighborList<D> {
             if s == e {
                 continue;
             }
-            let members = &grid.order[s..e];
             let mut mean = Vector::<D>::ZERO;
-            for &i in members {
-                mean += pos[i as usize] - self.ref_pos[i as usize];
+            for m in s..e {
+                mean += disp(m);
             }
             mean = mean * (1.0 / (e - s) as Real);
             let mut dev2: Real = 0.0;
-            for &i in members {
-                let d = pos[i as usize] - self.ref_pos[i as usize] - mean;
-                dev2 = dev2.max(d.norm2());
+            for m in s..e {
+                dev2 = dev2.max((disp(m) - mean).norm2());
             }
             self.cell_motion[c] = (mean, dev2.sqrt());
         }
@@ -529,7 +535,6 @@ impl<const D: usize> NeighborList<D> {
     pub fn heap_bytes(&self) -> usize {
         self.offsets.capacity() * std::mem::size_of::<usize>()
             + self.indices.capacity() * 4
-            + self.ref_pos.capacity() * std::mem::size_of::<Vector<D>>()
             + self.sorted.capacity() * std::mem::size_of::<Real>()
             + self.cell_motion.capacity() * std::mem::size_of::<(Vector<D>, Real)>()
             + self.grid.as_ref().map_or(0, |g| g.heap_bytes())

@@ -687,9 +687,17 @@ fn write_snapshot(path: &Path, sim: &Simulation<2>) -> std::io::Result<()> {
     let pressure: Vec<f64> = p.rho.iter().map(|&r| sim.phys.pressure(r)).collect();
     let id: Vec<f64> = p.id.iter().map(|&i| i as f64).collect();
     let pd: Vec<f64> = (0..n)
-        .map(|i| out.get(i).map_or(0.0, |o| o.p_delta))
+        .map(|i| {
+            out.get(i)
+                .map_or(0.0, |o| sim.phys.power_delta(p.mass[i], p.rho[i], o))
+        })
         .collect();
-    let pn: Vec<f64> = (0..n).map(|i| out.get(i).map_or(0.0, |o| o.p_nu)).collect();
+    let pn: Vec<f64> = (0..n)
+        .map(|i| {
+            out.get(i)
+                .map_or(0.0, |o| sim.phys.power_nu(p.mass[i], p.vel[i], o))
+        })
+        .collect();
     let f = |name, components, values| PointField {
         name,
         components,

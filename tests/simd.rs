@@ -83,8 +83,6 @@ fn fields<const D: usize>(out: &[StageOut<D>]) -> Vec<(&'static str, Vec<f64>)> 
     let mut v = vec![
         ("drho", out.iter().map(|o| o.drho).collect()),
         ("diffusion", out.iter().map(|o| o.diffusion).collect()),
-        ("p_delta", out.iter().map(|o| o.p_delta).collect()),
-        ("p_nu", out.iter().map(|o| o.p_nu).collect()),
         ("max_pi", out.iter().map(|o| o.max_pi).collect()),
     ];
     for k in 0..D {

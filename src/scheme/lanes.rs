@@ -16,7 +16,7 @@
 //! round-off (a different summation order, and V_j = m_j/ρ_j rounded once).
 
 use super::{
-    DIFF_COMPUTE, DIFF_FROZEN, DIFF_OFF, Physics, RENORMALIZATION_GUARD, StageOut, State, viscous_k,
+    DIFF_COMPUTE, DIFF_FROZEN, Physics, RENORMALIZATION_GUARD, StageOut, State, viscous_k,
 };
 use crate::math::{Matrix, Real, Vector};
 use crate::neighbors::NeighborList;
@@ -603,9 +603,7 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool> K
         let phys = self.phys;
         let a = self.accumulate(i);
         let me = &self.pack[i];
-        let (ri, ui, rhoi) = (Vector(me.x), Vector(me.u), me.rho);
-        let mi = self.mass[i];
-        let pi_rho2 = self.c.pressure(rhoi) / (rhoi * rhoi);
+        let (ri, rhoi) = (Vector(me.x), me.rho);
         let div = hsum(a.div);
         let mut ap = Vector::<D>::ZERO;
         let mut av = Vector::<D>::ZERO;
@@ -637,13 +635,6 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool> K
             acc,
             acc_visc,
             diffusion: d_i,
-            // (p_i/ρ_i) δhc0 𝒟_i V_i = m_i (p_i/ρ_i²) δhc0 𝒟_i (eq 16)
-            p_delta: if DIFF != DIFF_OFF {
-                mi * pi_rho2 * dhc * d_i
-            } else {
-                0.0
-            },
-            p_nu: if VISC { mi * ui.dot(acc_visc) } else { 0.0 },
             max_pi: hmax(a.max_pi),
         };
         (out, pairs)

@@ -89,12 +89,10 @@ pub struct StageOut<const D: usize> {
     pub acc: Vector<D>,
     /// The viscous part of du_i/dt.
     pub acc_visc: Vector<D>,
-    /// 𝒟_i (eq 4) used in this stage (computed or frozen; 0 without diffusion).
+    /// 𝒟_i (eq 4) used in this stage (computed or frozen; 0 without diffusion). With
+    /// `acc_visc` it gives the particle's powers: [`Physics::power_delta`],
+    /// [`Physics::power_nu`].
     pub diffusion: Real,
-    /// This particle's share of P_δ: (p_i/ρ_i) δhc0 𝒟_i V_i (eq 16).
-    pub p_delta: Real,
-    /// This particle's share of P_ν: m_i u_i·a_i^visc.
-    pub p_nu: Real,
     /// max_j |π_ij| (eq 2, regularized by η² = 0.01h²) for the CFL bound; 0 when μ = 0.
     pub max_pi: Real,
 }
@@ -253,6 +251,27 @@ impl<const D: usize> Physics<D> {
         }
     }
 
+    /// Particle i's share of P_δ: (p_i/ρ_i) δhc0 𝒟_i V_i = m_i (p_i/ρ_i²) δhc0 𝒟_i (eq 16), from
+    /// the 𝒟_i of its stage output (0 without diffusion).
+    #[inline]
+    pub fn power_delta(&self, mass: Real, rho: Real, o: &StageOut<D>) -> Real {
+        if o.diffusion == 0.0 {
+            return 0.0;
+        }
+        let dhc = self.delta * self.kernel.h() * self.c0;
+        mass * (self.pressure(rho) / (rho * rho)) * dhc * o.diffusion
+    }
+
+    /// Particle i's share of P_ν: m_i u_i·a_i^visc (0 without viscosity).
+    #[inline]
+    pub fn power_nu(&self, mass: Real, vel: Vector<D>, o: &StageOut<D>) -> Real {
+        if self.mu > 0.0 {
+            mass * vel.dot(o.acc_visc)
+        } else {
+            0.0
+        }
+    }
+
     /// Serial reductions of a stage pass (fixed order: the same bits for any thread count).
     pub fn summarize(&self, st: State<'_, D>, out: &[StageOut<D>]) -> StageSummary {
         let h = self.kernel.h();
@@ -261,8 +280,8 @@ impl<const D: usize> Physics<D> {
             ..Default::default()
         };
         for (i, o) in out.iter().enumerate() {
-            s.p_delta += o.p_delta;
-            s.p_nu += o.p_nu;
+            s.p_delta += self.power_delta(st.mass[i], st.rho[i], o);
+            s.p_nu += self.power_nu(st.mass[i], st.vel[i], o);
             s.p_body += st.mass[i] * st.vel[i].dot(self.body.force(st.pos[i]));
             s.max_acc = s.max_acc.max(o.acc.norm());
             // the π_ij term is the viscous signal speed: absent when μ = 0 (see timestep.rs)

@@ -112,7 +112,7 @@ impl<const D: usize> Physics<D> {
         let s2 = self.kernel.support().powi(2);
         let k_visc = viscous_k(D);
         let eta2 = 0.01 * self.kernel.h() * self.kernel.h();
-        let (ri, ui, rhoi, mi) = (st.pos[i], st.vel[i], st.rho[i], st.mass[i]);
+        let (ri, ui, rhoi) = (st.pos[i], st.vel[i], st.rho[i]);
         let pi = self.pressure(rhoi);
         let pi_rho2 = pi / (rhoi * rhoi);
         let gi = if DIFF == DIFF_COMPUTE {
@@ -187,13 +187,6 @@ impl<const D: usize> Physics<D> {
                 acc,
                 acc_visc,
                 diffusion: d_i,
-                // (p_i/ρ_i) δhc0 𝒟_i V_i = m_i (p_i/ρ_i²) δhc0 𝒟_i (eq 16)
-                p_delta: if DIFF != DIFF_OFF {
-                    mi * pi_rho2 * dhc * d_i
-                } else {
-                    0.0
-                },
-                p_nu: if VISC { mi * ui.dot(acc_visc) } else { 0.0 },
                 max_pi,
             },
             pairs,
