@@ -291,7 +291,14 @@ impl<const D: usize> CellGrid<D> {
 #[derive(Clone, Debug, Default)]
 pub struct NeighborList<const D: usize> {
     offsets: Vec<usize>,
+    /// The neighbours as absolute indices (used when some particle's neighbours span more than
+    /// 2¹⁶ indices) ...
     indices: Vec<u32>,
+    /// ... or, usually (particles sorted by cell keep neighbours close in memory), as 16-bit
+    /// offsets from a per-particle base: half the memory of the list.
+    narrow: Vec<u16>,
+    base: Vec<u32>,
+    is_narrow: bool,
     radius: Real,
     skin: Real,
     /// The grid of the build, and the positions the list was built from in its cell order, one
@@ -364,45 +371,66 @@ impl<const D: usize> NeighborList<D> {
             && crate::scheme::Level::available().contains(&level);
         self.offsets.clear();
         self.offsets.resize(n + 1, 0);
-        self.offsets[1..]
+        self.base.clear();
+        self.base.resize(n, 0);
+        let span = self.offsets[1..]
             .par_chunks_mut(CHUNK)
+            .zip(self.base.par_chunks_mut(CHUNK))
             .enumerate()
-            .for_each(|(c, counts)| {
+            .map(|(c, (counts, bases))| {
                 let args = (g, sorted.as_slice(), pos, r2max, c * CHUNK);
                 #[cfg(target_arch = "x86_64")]
                 if avx2 {
                     // SAFETY: Level::Avx2 is detected only on CPUs with AVX2
-                    unsafe { count_chunk_avx2(args, counts) };
-                    return;
+                    return unsafe { count_chunk_avx2(args, counts, bases) };
                 }
-                count_chunk(args, counts);
-            });
+                count_chunk(args, counts, bases)
+            })
+            .reduce(|| 0, u32::max);
+        let narrow = span <= u16::MAX as u32;
         for i in 0..n {
             self.offsets[i + 1] += self.offsets[i];
         }
-        // 2. fill
+        // 2. fill, into the format that fits (the other one's memory is released)
         let total = self.offsets[n];
-        self.indices.clear();
-        self.indices.reserve_exact(total);
-        self.indices.resize(total, 0);
-        let mut slices: Vec<(usize, &mut [u32])> = Vec::with_capacity(n.div_ceil(CHUNK));
-        let mut rest: &mut [u32] = &mut self.indices;
-        for c in 0..n.div_ceil(CHUNK) {
-            let (s, e) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
-            let (head, tail) = rest.split_at_mut(self.offsets[e] - self.offsets[s]);
-            slices.push((s, head));
-            rest = tail;
+        let sweep = (g, sorted.as_slice(), pos, r2max);
+        if narrow {
+            self.indices = Vec::new();
+            fill_all(
+                &mut self.narrow,
+                total,
+                &self.offsets,
+                &self.base,
+                sweep,
+                |args, out, b| {
+                    #[cfg(target_arch = "x86_64")]
+                    if avx2 {
+                        // SAFETY: as above
+                        return unsafe { fill_chunk_avx2(args, out, b) };
+                    }
+                    fill_chunk(args, out, b)
+                },
+            );
+        } else {
+            self.narrow = Vec::new();
+            self.base.iter_mut().for_each(|b| *b = 0);
+            fill_all(
+                &mut self.indices,
+                total,
+                &self.offsets,
+                &self.base,
+                sweep,
+                |args, out, b| {
+                    #[cfg(target_arch = "x86_64")]
+                    if avx2 {
+                        // SAFETY: as above
+                        return unsafe { fill_chunk_avx2(args, out, b) };
+                    }
+                    fill_chunk(args, out, b)
+                },
+            );
         }
-        slices.into_par_iter().for_each(|(s0, out)| {
-            let args = (g, sorted.as_slice(), pos, r2max, s0);
-            #[cfg(target_arch = "x86_64")]
-            if avx2 {
-                // SAFETY: as above
-                unsafe { fill_chunk_avx2(args, out) };
-                return;
-            }
-            fill_chunk(args, out);
-        });
+        self.is_narrow = narrow;
         self.radius = radius;
         self.skin = skin;
         self.grid = Some(grid);
@@ -411,8 +439,21 @@ impl<const D: usize> NeighborList<D> {
 
     /// Neighbours of particle `i` (candidates within `cutoff + skin` at build time).
     #[inline(always)]
-    pub fn of(&self, i: usize) -> &[u32] {
-        &self.indices[self.offsets[i]..self.offsets[i + 1]]
+    pub fn of(&self, i: usize) -> Neighbours<'_> {
+        let r = self.offsets[i]..self.offsets[i + 1];
+        if self.is_narrow {
+            Neighbours::Narrow {
+                base: self.base[i],
+                list: &self.narrow[r],
+            }
+        } else {
+            Neighbours::Wide(&self.indices[r])
+        }
+    }
+
+    /// True if the list is stored as 16-bit offsets.
+    pub fn is_narrow(&self) -> bool {
+        self.is_narrow
     }
 
     pub fn len(&self) -> usize {
@@ -425,7 +466,7 @@ impl<const D: usize> NeighborList<D> {
 
     /// Number of stored (ordered) pairs.
     pub fn pairs(&self) -> usize {
-        self.indices.len()
+        self.offsets.last().copied().unwrap_or(0)
     }
 
     /// True if the list still contains every pair closer than the cutoff for positions `pos`.
@@ -535,6 +576,8 @@ impl<const D: usize> NeighborList<D> {
     pub fn heap_bytes(&self) -> usize {
         self.offsets.capacity() * std::mem::size_of::<usize>()
             + self.indices.capacity() * 4
+            + self.narrow.capacity() * 2
+            + self.base.capacity() * 4
             + self.sorted.capacity() * std::mem::size_of::<Real>()
             + self.cell_motion.capacity() * std::mem::size_of::<(Vector<D>, Real)>()
             + self.grid.as_ref().map_or(0, |g| g.heap_bytes())
@@ -545,34 +588,103 @@ impl<const D: usize> NeighborList<D> {
 /// positions, the squared radius and the chunk's first particle.
 type SweepArgs<'a, const D: usize> = (&'a CellGrid<D>, &'a [Real], &'a [Vector<D>], Real, usize);
 
-/// Neighbour counts of the particles `start..start + counts.len()`.
+/// Neighbour counts of the particles `start..start + counts.len()`, and each one's base: the
+/// smallest index among itself and its candidates. Returns the largest span of indices (from
+/// the base to the largest candidate) in the chunk.
 #[inline(always)]
 fn count_chunk<const D: usize>(
     (g, sorted, pos, r2max, start): SweepArgs<'_, D>,
     counts: &mut [usize],
-) {
+    bases: &mut [u32],
+) -> u32 {
     let n = pos.len();
-    for (m, cnt) in counts.iter_mut().enumerate() {
+    let mut span = 0u32;
+    for (m, (cnt, base)) in counts.iter_mut().zip(bases.iter_mut()).enumerate() {
         let i = start + m;
         let pi = pos[i];
         let mut total = 0usize;
+        let (mut lo, mut hi) = (i as u32, i as u32);
         g.for_each_row(i, |s, e| {
             total += count_inside::<D>(sorted, n, s, e, pi, r2max);
+            for &j in &g.order[s..e] {
+                lo = lo.min(j);
+                hi = hi.max(j);
+            }
         });
         *cnt = total - 1; // i itself is inside its own cell range
+        *base = lo;
+        span = span.max(hi - lo);
     }
+    span
+}
+
+/// The list entry types: absolute `u32` indices or `u16` offsets from the particle's base.
+trait Entry: Copy + Default + Send + Sync {
+    const WIDE: bool;
+    fn from(j: u32, base: u32) -> Self;
+}
+
+impl Entry for u32 {
+    const WIDE: bool = true;
+    #[inline(always)]
+    fn from(j: u32, _base: u32) -> Self {
+        j
+    }
+}
+
+impl Entry for u16 {
+    const WIDE: bool = false;
+    #[inline(always)]
+    fn from(j: u32, base: u32) -> Self {
+        (j - base) as u16
+    }
+}
+
+/// What the fill sweeps read besides the chunk: grid, sorted positions, positions, R².
+type Sweep<'a, const D: usize> = (&'a CellGrid<D>, &'a [Real], &'a [Vector<D>], Real);
+
+/// Size `list` to `total` entries and fill it in parallel, chunk by chunk, with `fill`.
+fn fill_all<'a, const D: usize, T: Entry>(
+    list: &mut Vec<T>,
+    total: usize,
+    offsets: &[usize],
+    base: &[u32],
+    (g, sorted, pos, r2max): Sweep<'a, D>,
+    fill: impl Fn(SweepArgs<'a, D>, &mut [T], &[u32]) + Sync,
+) {
+    let n = base.len();
+    list.clear();
+    list.reserve_exact(total);
+    list.resize(total, T::default());
+    let mut slices: Vec<(usize, &mut [T])> = Vec::with_capacity(n.div_ceil(CHUNK));
+    let mut rest: &mut [T] = list;
+    for c in 0..n.div_ceil(CHUNK) {
+        let (s, e) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+        let (head, tail) = rest.split_at_mut(offsets[e] - offsets[s]);
+        slices.push((s, head));
+        rest = tail;
+    }
+    slices.into_par_iter().for_each(|(s0, out)| {
+        let e0 = (s0 + CHUNK).min(n);
+        fill((g, sorted, pos, r2max, s0), out, &base[s0..e0]);
+    });
 }
 
 /// The neighbours of particles `start..`, written one after another into `out` (sized by the
 /// counting sweep).
 #[inline(always)]
-fn fill_chunk<const D: usize>((g, sorted, pos, r2max, start): SweepArgs<'_, D>, out: &mut [u32]) {
+fn fill_chunk<const D: usize, T: Entry>(
+    (g, sorted, pos, r2max, start): SweepArgs<'_, D>,
+    out: &mut [T],
+    bases: &[u32],
+) {
     let n = pos.len();
     let order = &g.order;
     let len = out.len();
     let mut w = 0usize;
     for i in start..(start + CHUNK).min(n) {
         let pi = pos[i];
+        let base = bases[i - start];
         g.for_each_row(i, |s, e| {
             for m in s..e {
                 let mut d2 = 0.0;
@@ -585,7 +697,7 @@ fn fill_chunk<const D: usize>((g, sorted, pos, r2max, start): SweepArgs<'_, D>, 
                 let j = order[m];
                 let keep = (d2 < r2max) & (j as usize != i);
                 if w < len {
-                    out[w] = j;
+                    out[w] = T::from(j, base);
                 }
                 w += keep as usize;
             }
@@ -596,17 +708,22 @@ fn fill_chunk<const D: usize>((g, sorted, pos, r2max, start): SweepArgs<'_, D>, 
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn count_chunk_avx2<const D: usize>(args: SweepArgs<'_, D>, counts: &mut [usize]) {
-    count_chunk(args, counts)
+unsafe fn count_chunk_avx2<const D: usize>(
+    args: SweepArgs<'_, D>,
+    counts: &mut [usize],
+    bases: &mut [u32],
+) -> u32 {
+    count_chunk(args, counts, bases)
 }
 
 /// [`fill_chunk`] with AVX2: four candidates at a time, compacted with a permutation table
 /// (the same distance test, so the same list).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn fill_chunk_avx2<const D: usize>(
+unsafe fn fill_chunk_avx2<const D: usize, T: Entry>(
     (g, sorted, pos, r2max, start): SweepArgs<'_, D>,
-    out: &mut [u32],
+    out: &mut [T],
+    bases: &[u32],
 ) {
     use std::arch::x86_64::*;
     // for each 4-bit mask, the lanes to keep, packed to the front
@@ -634,6 +751,8 @@ unsafe fn fill_chunk_avx2<const D: usize>(
     let mut w = 0usize;
     for i in start..(start + CHUNK).min(n) {
         let pi = pos[i];
+        let base = bases[i - start];
+        let basev = _mm_set1_epi32(base as i32);
         let iv = _mm_set1_epi32(i as i32);
         let mut piv = [_mm256_setzero_pd(); D];
         for k in 0..D {
@@ -659,8 +778,17 @@ unsafe fn fill_chunk_avx2<const D: usize>(
                     let me = _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(js, iv)));
                     let keep = (near & !me) as usize;
                     let perm = _mm_loadu_si128(LUT[keep].as_ptr() as *const __m128i);
-                    let packed = _mm_castps_si128(_mm_permutevar_ps(_mm_castsi128_ps(js), perm));
-                    _mm_storeu_si128(out.as_mut_ptr().add(w) as *mut __m128i, packed);
+                    let packed = _mm_sub_epi32(
+                        _mm_castps_si128(_mm_permutevar_ps(_mm_castsi128_ps(js), perm)),
+                        basev,
+                    );
+                    if T::WIDE {
+                        _mm_storeu_si128(out.as_mut_ptr().add(w) as *mut __m128i, packed);
+                    } else {
+                        // every candidate index is ≥ the base and within 2¹⁶ of it
+                        let p16 = _mm_packus_epi32(packed, packed);
+                        _mm_storel_epi64(out.as_mut_ptr().add(w) as *mut __m128i, p16);
+                    }
                     w += keep.count_ones() as usize;
                 }
                 m += 4;
@@ -674,13 +802,89 @@ unsafe fn fill_chunk_avx2<const D: usize>(
                 let j = order[m];
                 let keep = (d2 < r2max) & (j as usize != i);
                 if w < len {
-                    out[w] = j;
+                    out[w] = T::from(j, base);
                 }
                 w += keep as usize;
             }
         });
     }
     debug_assert_eq!(w, out.len());
+}
+
+/// The neighbours of one particle, as stored: see [`NeighborList::of`].
+#[derive(Clone, Copy, Debug)]
+pub enum Neighbours<'a> {
+    /// Index = `base` + offset.
+    Narrow {
+        base: u32,
+        list: &'a [u16],
+    },
+    Wide(&'a [u32]),
+}
+
+impl<'a> Neighbours<'a> {
+    pub fn len(&self) -> usize {
+        match self {
+            Neighbours::Narrow { list, .. } => list.len(),
+            Neighbours::Wide(l) => l.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The k-th neighbour's index.
+    #[inline(always)]
+    pub fn get(&self, k: usize) -> u32 {
+        match self {
+            Neighbours::Narrow { base, list } => base + list[k] as u32,
+            Neighbours::Wide(l) => l[k],
+        }
+    }
+
+    pub fn contains(&self, j: u32) -> bool {
+        self.into_iter().any(|x| x == j)
+    }
+
+    pub fn to_vec(&self) -> Vec<u32> {
+        self.into_iter().collect()
+    }
+}
+
+impl<'a> IntoIterator for Neighbours<'a> {
+    type Item = u32;
+    type IntoIter = NeighboursIter<'a>;
+    fn into_iter(self) -> NeighboursIter<'a> {
+        NeighboursIter { nb: self, k: 0 }
+    }
+}
+
+impl<'a> IntoIterator for &Neighbours<'a> {
+    type Item = u32;
+    type IntoIter = NeighboursIter<'a>;
+    fn into_iter(self) -> NeighboursIter<'a> {
+        NeighboursIter { nb: *self, k: 0 }
+    }
+}
+
+/// Iterator over [`Neighbours`].
+pub struct NeighboursIter<'a> {
+    nb: Neighbours<'a>,
+    k: usize,
+}
+
+impl Iterator for NeighboursIter<'_> {
+    type Item = u32;
+    #[inline(always)]
+    fn next(&mut self) -> Option<u32> {
+        if self.k < self.nb.len() {
+            self.k += 1;
+            Some(self.nb.get(self.k - 1))
+        } else {
+            None
+        }
+    }
 }
 
 /// Number of slots m in `s..e` whose sorted position is closer than √r2max to `pi`

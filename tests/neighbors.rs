@@ -175,7 +175,7 @@ fn covers_is_sound_under_many_motions() {
                 for i in 0..moved.len() {
                     let have = nl.of(i);
                     for &j in &reference[i] {
-                        assert!(have.contains(&j), "{name} t={t}: pair ({i}, {j}) missing");
+                        assert!(have.contains(j), "{name} t={t}: pair ({i}, {j}) missing");
                     }
                 }
             }
@@ -270,5 +270,59 @@ fn every_level_builds_the_same_list() {
     for level in Level::available() {
         let (l2, l3) = lists(level);
         assert!(l2 == base2 && l3 == base3, "{level:?} list differs");
+    }
+}
+
+/// A cloud whose indices are shuffled (neighbours far apart in memory, spans > 2¹⁶) is stored
+/// with absolute indices; the same cloud sorted by cell with 16-bit offsets. Both hold the
+/// brute-force neighbours (checked on a sample of particles against all others).
+#[test]
+fn wide_and_narrow_storage_hold_the_same_pairs() {
+    let mut s = 17;
+    let (nx, ny, dx) = (400usize, 200usize, 0.01);
+    let mut pos: Vec<Vector<2>> = Vec::with_capacity(nx * ny);
+    for a in 0..nx {
+        for b in 0..ny {
+            pos.push(Vector([
+                (a as f64 + 0.3 * rng(&mut s)) * dx,
+                (b as f64 + 0.3 * rng(&mut s)) * dx,
+            ]));
+        }
+    }
+    // Fisher–Yates shuffle
+    for k in (1..pos.len()).rev() {
+        let j = (rng(&mut s) * (k + 1) as f64) as usize;
+        pos.swap(k, j.min(k));
+    }
+    let (cutoff, skin) = (0.02, 0.006);
+    let wide = NeighborList::build(&pos, cutoff, skin).unwrap();
+    assert!(
+        !wide.is_narrow(),
+        "a shuffled cloud of 80k particles should need u32 indices"
+    );
+    let order = CellGrid::new(&pos, cutoff + skin).unwrap().order().to_vec();
+    let sorted: Vec<Vector<2>> = order.iter().map(|&o| pos[o as usize]).collect();
+    let narrow = NeighborList::build(&sorted, cutoff, skin).unwrap();
+    assert!(narrow.is_narrow());
+    assert_eq!(wide.pairs(), narrow.pairs());
+    let r2 = (cutoff + skin).powi(2);
+    for k in 0..150 {
+        let m = (k * 997) % sorted.len();
+        let i = order[m] as usize; // the same particle in both clouds
+        let mut truth: Vec<u32> = (0..pos.len())
+            .filter(|&j| j != i && (pos[j] - pos[i]).norm2() < r2)
+            .map(|j| j as u32)
+            .collect();
+        truth.sort_unstable();
+        let mut got = wide.of(i).to_vec();
+        got.sort_unstable();
+        assert_eq!(got, truth, "wide list of particle {i}");
+        let mut got_n: Vec<u32> = narrow
+            .of(m)
+            .into_iter()
+            .map(|j| order[j as usize])
+            .collect();
+        got_n.sort_unstable();
+        assert_eq!(got_n, truth, "narrow list of particle {i}");
     }
 }

@@ -67,7 +67,7 @@ fn renormalized_gradient_is_exact_for_linear_density_free_surface_included() {
     let mut worst: f64 = 0.0;
     for i in 0..p.len() {
         let mut s = 0.0;
-        for &j in nl.of(i) {
+        for j in nl.of(i) {
             let j = j as usize;
             let r = (p.pos[j] - p.pos[i]).norm();
             s += 2.0 * (p.rho[j] - p.rho[i]) * phys.kernel.f(r) * p.mass[j] / p.rho[j];
@@ -88,7 +88,7 @@ fn renormalization_matrix_is_identity_in_the_bulk() {
         .min_by(|&a, &b| p.pos[a].norm().total_cmp(&p.pos[b].norm()))
         .unwrap();
     let mut linv = [[0.0; 2]; 2];
-    for &j in nl.of(i) {
+    for j in nl.of(i) {
         let j = j as usize;
         let rji = p.pos[j] - p.pos[i];
         let fv = phys.kernel.f(rji.norm()) * p.mass[j] / p.rho[j];
@@ -122,7 +122,7 @@ fn quadratic_density_diffusion_vanishes_in_the_bulk() {
         }
         checked += 1;
         let mut plain = 0.0;
-        for &j in nl.of(i) {
+        for j in nl.of(i) {
             let j = j as usize;
             let r = (p.pos[j] - p.pos[i]).norm();
             plain += 2.0 * (p.rho[j] - p.rho[i]) * phys.kernel.f(r) * p.mass[j] / p.rho[j];

@@ -214,3 +214,49 @@ fn the_comparison_detects_a_wrong_term() {
     let caught = std::panic::catch_unwind(|| close(&fb, &fa, 1e-11, "acc")).is_err();
     assert!(caught, "a 1e-9 change of c0 went unnoticed");
 }
+
+/// The passes over a list stored with absolute (u32) indices — a cloud with shuffled indices —
+/// agree with the reference and across levels, as over the usual 16-bit list.
+#[test]
+fn passes_over_a_wide_list() {
+    let dx = 0.05;
+    let mut p = random_state::<2>(260, dx, 9);
+    let mut s = 4u64;
+    let n = p.len();
+    let mut perm: Vec<u32> = (0..n as u32).collect();
+    for k in (1..n).rev() {
+        let j = ((common::rng(&mut s) * (k + 1) as f64) as usize).min(k);
+        perm.swap(k, j);
+    }
+    p.permute(&perm);
+    let nl = NeighborList::build(&p.pos, 4.0 * dx, 0.6 * dx).unwrap();
+    assert!(!nl.is_narrow());
+    let phys = physics::<2>(Form::Delta, 0.1, 0.01, dx);
+    let st = state(&p);
+    let mut g = vec![Vector::ZERO; n];
+    phys.reference_renormalized_gradient(&nl, st, &mut g);
+    let mut a = vec![StageOut::default(); n];
+    let mut b = vec![StageOut::default(); n];
+    phys.reference_stage(&nl, st, Diffusion::Compute(&g), &mut a);
+    phys.stage_in(
+        &mut Workspace::with_level(Level::Baseline),
+        &nl,
+        st,
+        Diffusion::Compute(&g),
+        &mut b,
+    );
+    for ((name, x), (_, y)) in fields(&b).into_iter().zip(fields(&a)) {
+        close(&x, &y, 1e-11, name);
+    }
+    for level in Level::available() {
+        let mut c = vec![StageOut::default(); n];
+        phys.stage_in(
+            &mut Workspace::with_level(level),
+            &nl,
+            st,
+            Diffusion::Compute(&g),
+            &mut c,
+        );
+        assert_eq!(bits(&c), bits(&b), "{level:?}");
+    }
+}

@@ -19,7 +19,7 @@ use super::{
     DIFF_COMPUTE, DIFF_FROZEN, Physics, RENORMALIZATION_GUARD, StageOut, State, viscous_k,
 };
 use crate::math::{Matrix, Real, Vector};
-use crate::neighbors::NeighborList;
+use crate::neighbors::{NeighborList, Neighbours};
 use rayon::prelude::*;
 use std::sync::OnceLock;
 
@@ -291,22 +291,47 @@ fn gather<const D: usize, const PAD: bool>(
 /// closures, so that everything inlines into the `target_feature` task).
 macro_rules! for_each_block {
     ($list:expr, $i:expr, |$idx:ident, $n:ident, $pad:ident| $body:block) => {{
-        let list: &[u32] = $list;
-        let mut chunks = list.chunks_exact(LANES);
-        for c in &mut chunks {
-            let $idx: &[u32; LANES] = c.try_into().unwrap();
-            let $n = LANES;
-            let $pad = false;
-            $body
-        }
-        let rest = chunks.remainder();
-        if !rest.is_empty() {
-            let mut tail = [$i as u32; LANES];
-            tail[..rest.len()].copy_from_slice(rest);
-            let $idx = &tail;
-            let $n = rest.len();
-            let $pad = true;
-            $body
+        // absolute indices of the neighbours k..k + LANES (offsets from the base if narrow)
+        match $list {
+            Neighbours::Wide(list) => {
+                let mut chunks = list.chunks_exact(LANES);
+                for c in &mut chunks {
+                    let $idx: &[u32; LANES] = c.try_into().unwrap();
+                    let $n = LANES;
+                    let $pad = false;
+                    $body
+                }
+                let rest = chunks.remainder();
+                if !rest.is_empty() {
+                    let mut tail = [$i as u32; LANES];
+                    tail[..rest.len()].copy_from_slice(rest);
+                    let $idx = &tail;
+                    let $n = rest.len();
+                    let $pad = true;
+                    $body
+                }
+            }
+            Neighbours::Narrow { base, list } => {
+                let mut chunks = list.chunks_exact(LANES);
+                for c in &mut chunks {
+                    let abs: [u32; LANES] = std::array::from_fn(|l| base + c[l] as u32);
+                    let $idx = &abs;
+                    let $n = LANES;
+                    let $pad = false;
+                    $body
+                }
+                let rest = chunks.remainder();
+                if !rest.is_empty() {
+                    let mut tail = [$i as u32; LANES];
+                    for (t, &r) in tail.iter_mut().zip(rest) {
+                        *t = base + r as u32;
+                    }
+                    let $idx = &tail;
+                    let $n = rest.len();
+                    let $pad = true;
+                    $body
+                }
+            }
         }
     }};
 }
@@ -644,7 +669,7 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool> K
 /// The 2D δ-form blocks with AVX2 intrinsics: op for op the lane-array code above.
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
-    use super::{Consts, DIFF_COMPUTE, GradAcc, LANES, Lane, Rec, StageAcc};
+    use super::{Consts, DIFF_COMPUTE, GradAcc, LANES, Lane, Neighbours, Rec, StageAcc};
     use std::arch::x86_64::*;
 
     /// The neighbours `idx` of particle i as lanes: (rx, ry, ux, uy) relative to i and
@@ -741,24 +766,15 @@ mod avx2 {
     /// Visit `list` in blocks with padding index `i`.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn blocks(list: &[u32], i: usize, mut f: impl FnMut(&[u32; LANES], usize)) {
-        let mut chunks = list.chunks_exact(LANES);
-        for c in &mut chunks {
-            f(c.try_into().unwrap(), LANES);
-        }
-        let rest = chunks.remainder();
-        if !rest.is_empty() {
-            let mut tail = [i as u32; LANES];
-            tail[..rest.len()].copy_from_slice(rest);
-            f(&tail, rest.len());
-        }
+    fn blocks(list: Neighbours<'_>, i: usize, mut f: impl FnMut(&[u32; LANES], usize)) {
+        for_each_block!(list, i, |idx, n, _pad| { f(idx, n) });
     }
 
     #[inline]
     #[target_feature(enable = "avx2")]
     pub(super) unsafe fn gradient(
         c: &Consts,
-        list: &[u32],
+        list: Neighbours<'_>,
         pack: &[Rec<2>],
         i: usize,
     ) -> GradAcc<2> {
@@ -792,7 +808,7 @@ mod avx2 {
     #[target_feature(enable = "avx2")]
     pub(super) unsafe fn stage<const DIFF: u8, const VISC: bool>(
         c: &Consts,
-        list: &[u32],
+        list: Neighbours<'_>,
         pack: &[Rec<2>],
         i: usize,
     ) -> StageAcc<2> {

@@ -30,7 +30,7 @@ impl<const D: usize> Physics<D> {
                 let mut linv = Matrix::<D>::ZERO;
                 let mut raw = Vector::<D>::ZERO;
                 let mut n = 0u64;
-                for &j in nb.of(i) {
+                for j in nb.of(i) {
                     let j = j as usize;
                     let rji = st.pos[j] - ri;
                     let r2 = rji.norm2();
@@ -126,7 +126,7 @@ impl<const D: usize> Physics<D> {
         let mut dsum = 0.0; // Σ ψ_ji F_ij V_j
         let mut max_pi: Real = 0.0;
         let mut pairs = 0u32;
-        for &j in nb.of(i) {
+        for j in nb.of(i) {
             let j = j as usize;
             let rji = st.pos[j] - ri;
             let r2 = rji.norm2();
