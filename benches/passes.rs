@@ -7,7 +7,7 @@ use deltasph::integrate::particle_state;
 use deltasph::io::config::{load_case, parse_override};
 use deltasph::neighbors::{CellGrid, NeighborList};
 use deltasph::run::drop_simulation;
-use deltasph::scheme::{Diffusion, StageOut};
+use deltasph::scheme::{Diffusion, StageOut, Workspace};
 
 fn passes(c: &mut Criterion) {
     let set: Vec<_> = ["resolution=50"]
@@ -28,7 +28,8 @@ fn passes(c: &mut Criterion) {
     let mut list = NeighborList::build(&p.pos, support, skin).unwrap();
     let st = particle_state(&p);
     let mut grad = vec![Vector::ZERO; n];
-    let pairs = phys.renormalized_gradient(&list, st, &mut grad);
+    let mut ws = Workspace::default();
+    let pairs = phys.renormalized_gradient_in(&mut ws, &list, st, &mut grad);
     let mut out = vec![StageOut::default(); n];
 
     let mut g = c.benchmark_group("drop_r50");
@@ -38,10 +39,10 @@ fn passes(c: &mut Criterion) {
     });
     g.throughput(Throughput::Elements(pairs));
     g.bench_function("gradient_pass", |b| {
-        b.iter(|| phys.renormalized_gradient(&list, st, &mut grad))
+        b.iter(|| phys.renormalized_gradient_in(&mut ws, &list, st, &mut grad))
     });
     g.bench_function("stage_pass", |b| {
-        b.iter(|| phys.stage(&list, st, Diffusion::Compute(&grad), &mut out))
+        b.iter(|| phys.stage_in(&mut ws, &list, st, Diffusion::Compute(&grad), &mut out))
     });
     g.finish();
 }

@@ -680,30 +680,48 @@ fn fill_chunk<const D: usize, T: Entry>(
 ) {
     let n = pos.len();
     let order = &g.order;
-    let len = out.len();
     let mut w = 0usize;
     for i in start..(start + CHUNK).min(n) {
         let pi = pos[i];
         let base = bases[i - start];
         g.for_each_row(i, |s, e| {
-            for m in s..e {
-                let mut d2 = 0.0;
-                for k in 0..D {
-                    let d = sorted[k * n + m] - pi[k];
-                    d2 += d * d;
-                }
-                // branch-free: always write the candidate at the cursor, advance only if it
-                // is a neighbour (the bound test is predictable: it fails only after the last)
-                let j = order[m];
-                let keep = (d2 < r2max) & (j as usize != i);
-                if w < len {
-                    out[w] = T::from(j, base);
-                }
-                w += keep as usize;
-            }
+            fill_scalar(sorted, order, pi, i, base, r2max, s..e, out, &mut w);
         });
     }
     debug_assert_eq!(w, out.len());
+}
+
+/// The neighbours of particle `i` among the slots `slots` of the cell order, written at the
+/// cursor `w` of `out`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn fill_scalar<const D: usize, T: Entry>(
+    sorted: &[Real],
+    order: &[u32],
+    pi: Vector<D>,
+    i: usize,
+    base: u32,
+    r2max: Real,
+    slots: std::ops::Range<usize>,
+    out: &mut [T],
+    w: &mut usize,
+) {
+    let n = order.len();
+    for m in slots {
+        let mut d2 = 0.0;
+        for k in 0..D {
+            let d = sorted[k * n + m] - pi[k];
+            d2 += d * d;
+        }
+        // branch-free: always write the candidate at the cursor, advance only if it is a
+        // neighbour (the bound test is predictable: it fails only after the last)
+        let j = order[m];
+        let keep = (d2 < r2max) & (j as usize != i);
+        if *w < out.len() {
+            out[*w] = T::from(j, base);
+        }
+        *w += keep as usize;
+    }
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -793,19 +811,7 @@ unsafe fn fill_chunk_avx2<const D: usize, T: Entry>(
                 }
                 m += 4;
             }
-            for m in m..e {
-                let mut d2 = 0.0;
-                for k in 0..D {
-                    let d = sorted[k * n + m] - pi[k];
-                    d2 += d * d;
-                }
-                let j = order[m];
-                let keep = (d2 < r2max) & (j as usize != i);
-                if w < len {
-                    out[w] = T::from(j, base);
-                }
-                w += keep as usize;
-            }
+            fill_scalar(sorted, order, pi, i, base, r2max, m..e, out, &mut w);
         });
     }
     debug_assert_eq!(w, out.len());

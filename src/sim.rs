@@ -138,17 +138,20 @@ impl<const D: usize> Simulation<D> {
             return Ok(ev);
         }
         // the list of an earlier step serves while no two particles have moved more than the skin
-        // relative to each other
-        // since it was built (a stage that exceeds it rebuilds the list inside the step, without
-        // re-sorting); every RESORT_EVERY steps the particles are re-sorted by cell for locality
+        // relative to each other since it was built (a stage that exceeds it rebuilds the list
+        // inside the step, without re-sorting); every RESORT_EVERY steps the particles are
+        // re-sorted by cell for locality
         if self.force_rebuild
             || self.step.is_multiple_of(RESORT_EVERY)
             || !self.list.covers(&self.particles.pos)
         {
             let support = self.phys.kernel.support();
-            let grid = CellGrid::new(&self.particles.pos, support + self.skin)
-                .map_err(|e| self.grid_error(e))?;
-            self.particles.permute(grid.order());
+            {
+                // (dropped before the list is built: its memory is not held at the peak)
+                let grid = CellGrid::new(&self.particles.pos, support + self.skin)
+                    .map_err(|e| self.grid_error(e))?;
+                self.particles.permute(grid.order());
+            }
             self.list
                 .rebuild(&self.particles.pos, support, self.skin)
                 .map_err(|e| self.grid_error(e))?;
