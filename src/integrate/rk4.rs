@@ -85,9 +85,9 @@ pub(super) fn complete<const D: usize>(
             Diffusion::Frozen(&s.frozen),
             &mut s.out,
         );
-        let sum = phys.summarize(st, &s.out);
-        psum.p_delta += w * sum.p_delta;
-        psum.p_nu += w * sum.p_nu;
+        let (p_delta, p_nu) = phys.summarize_powers(st, &s.out);
+        psum.p_delta += w * p_delta;
+        psum.p_nu += w * p_nu;
         let Scratch {
             out,
             vel,

@@ -88,7 +88,7 @@ pub(super) fn complete<const D: usize>(
         Diffusion::Off
     };
     report.pairs += phys.stage_in(&mut s.ws, nb.list, st, diffusion, &mut s.out);
-    let sum = phys.summarize(st, &s.out);
+    let (p_delta, _) = phys.summarize_powers(st, &s.out);
     // 3–4. ρⁿ⁺¹ and rⁿ⁺¹, uⁿ⁺¹
     p.pos
         .par_iter_mut()
@@ -102,7 +102,7 @@ pub(super) fn complete<const D: usize>(
             *x = s.pos[i] + *v * half;
         });
     report.heat = Powers {
-        p_delta: -dt * sum.p_delta,
+        p_delta: -dt * p_delta,
         p_nu: -dt * p_nu,
         ..Default::default()
     };

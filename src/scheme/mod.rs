@@ -22,6 +22,7 @@ pub use lanes::{LANES, Level, Workspace};
 use crate::kernel::Wendland;
 use crate::math::{Real, Vector};
 use crate::neighbors::NeighborList;
+use rayon::prelude::*;
 
 /// The passes index every array by particle and by neighbour index: their lengths must agree
 /// (a mismatch is a programming error, so it panics here rather than deep inside a pass).
@@ -272,22 +273,63 @@ impl<const D: usize> Physics<D> {
         }
     }
 
-    /// Serial reductions of a stage pass (fixed order: the same bits for any thread count).
+    /// Reductions of a stage pass: partial sums over fixed blocks of particles (in parallel),
+    /// then over the blocks in order, so the result has the same bits for any thread count.
     pub fn summarize(&self, st: State<'_, D>, out: &[StageOut<D>]) -> StageSummary {
         let h = self.kernel.h();
-        let mut s = StageSummary {
+        let empty = StageSummary {
             cfl_time: Real::INFINITY,
             ..Default::default()
         };
-        for (i, o) in out.iter().enumerate() {
-            s.p_delta += self.power_delta(st.mass[i], st.rho[i], o);
-            s.p_nu += self.power_nu(st.mass[i], st.vel[i], o);
-            s.p_body += st.mass[i] * st.vel[i].dot(self.body.force(st.pos[i]));
-            s.max_acc = s.max_acc.max(o.acc.norm());
-            // the π_ij term is the viscous signal speed: absent when μ = 0 (see timestep.rs)
-            let visc = if self.mu > 0.0 { h * o.max_pi } else { 0.0 };
-            s.cfl_time = s.cfl_time.min(h / (self.c0 + st.vel[i].norm() + visc));
-        }
-        s
+        let parts: Vec<StageSummary> = out
+            .par_chunks(SUM_BLOCK)
+            .enumerate()
+            .map(|(c, block)| {
+                let mut s = empty;
+                for (k, o) in block.iter().enumerate() {
+                    let i = c * SUM_BLOCK + k;
+                    s.p_delta += self.power_delta(st.mass[i], st.rho[i], o);
+                    s.p_nu += self.power_nu(st.mass[i], st.vel[i], o);
+                    s.p_body += st.mass[i] * st.vel[i].dot(self.body.force(st.pos[i]));
+                    s.max_acc = s.max_acc.max(o.acc.norm());
+                    // the π_ij term is the viscous signal speed: absent when μ = 0 (timestep.rs)
+                    let visc = if self.mu > 0.0 { h * o.max_pi } else { 0.0 };
+                    s.cfl_time = s.cfl_time.min(h / (self.c0 + st.vel[i].norm() + visc));
+                }
+                s
+            })
+            .collect();
+        parts.iter().fold(empty, |mut s, p| {
+            s.p_delta += p.p_delta;
+            s.p_nu += p.p_nu;
+            s.p_body += p.p_body;
+            s.max_acc = s.max_acc.max(p.max_acc);
+            s.cfl_time = s.cfl_time.min(p.cfl_time);
+            s
+        })
+    }
+
+    /// P_δ and P_ν of a stage pass only (the inner RK4 stages need nothing else), summed like
+    /// [`Self::summarize`] (the same bits as its `p_delta`, `p_nu`).
+    pub fn summarize_powers(&self, st: State<'_, D>, out: &[StageOut<D>]) -> (Real, Real) {
+        let parts: Vec<(Real, Real)> = out
+            .par_chunks(SUM_BLOCK)
+            .enumerate()
+            .map(|(c, block)| {
+                let (mut pd, mut pn) = (0.0, 0.0);
+                for (k, o) in block.iter().enumerate() {
+                    let i = c * SUM_BLOCK + k;
+                    pd += self.power_delta(st.mass[i], st.rho[i], o);
+                    pn += self.power_nu(st.mass[i], st.vel[i], o);
+                }
+                (pd, pn)
+            })
+            .collect();
+        parts
+            .iter()
+            .fold((0.0, 0.0), |(a, b), &(pd, pn)| (a + pd, b + pn))
     }
 }
+
+/// Particles per block of the deterministic reductions.
+const SUM_BLOCK: usize = 2048;
