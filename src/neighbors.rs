@@ -402,14 +402,7 @@ impl<const D: usize> NeighborList<D> {
                 &self.offsets,
                 &self.base,
                 sweep,
-                |args, out, b| {
-                    #[cfg(target_arch = "x86_64")]
-                    if avx2 {
-                        // SAFETY: as above
-                        return unsafe { fill_chunk_avx2(args, out, b) };
-                    }
-                    fill_chunk(args, out, b)
-                },
+                avx2,
             );
         } else {
             self.narrow = Vec::new();
@@ -420,14 +413,7 @@ impl<const D: usize> NeighborList<D> {
                 &self.offsets,
                 &self.base,
                 sweep,
-                |args, out, b| {
-                    #[cfg(target_arch = "x86_64")]
-                    if avx2 {
-                        // SAFETY: as above
-                        return unsafe { fill_chunk_avx2(args, out, b) };
-                    }
-                    fill_chunk(args, out, b)
-                },
+                avx2,
             );
         }
         self.is_narrow = narrow;
@@ -643,14 +629,15 @@ impl Entry for u16 {
 /// What the fill sweeps read besides the chunk: grid, sorted positions, positions, R².
 type Sweep<'a, const D: usize> = (&'a CellGrid<D>, &'a [Real], &'a [Vector<D>], Real);
 
-/// Size `list` to `total` entries and fill it in parallel, chunk by chunk, with `fill`.
-fn fill_all<'a, const D: usize, T: Entry>(
+/// Size `list` to `total` entries and fill it in parallel, chunk by chunk (with the AVX2 sweep
+/// if `avx2`, which the caller has checked the CPU has).
+fn fill_all<const D: usize, T: Entry>(
     list: &mut Vec<T>,
     total: usize,
     offsets: &[usize],
     base: &[u32],
-    (g, sorted, pos, r2max): Sweep<'a, D>,
-    fill: impl Fn(SweepArgs<'a, D>, &mut [T], &[u32]) + Sync,
+    (g, sorted, pos, r2max): Sweep<'_, D>,
+    avx2: bool,
 ) {
     let n = base.len();
     list.clear();
@@ -665,8 +652,15 @@ fn fill_all<'a, const D: usize, T: Entry>(
         rest = tail;
     }
     slices.into_par_iter().for_each(|(s0, out)| {
-        let e0 = (s0 + CHUNK).min(n);
-        fill((g, sorted, pos, r2max, s0), out, &base[s0..e0]);
+        let (args, b) = ((g, sorted, pos, r2max, s0), &base[s0..(s0 + CHUNK).min(n)]);
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            // SAFETY: the caller passes avx2 only on CPUs with AVX2
+            unsafe { fill_chunk_avx2(args, out, b) };
+            return;
+        }
+        let _ = avx2;
+        fill_chunk(args, out, b);
     });
 }
 
