@@ -188,60 +188,25 @@ impl<const D: usize> CellGrid<D> {
         &self.order
     }
 
-    /// Call `f(j)` for every particle `j` in the cells adjacent to (and including) the cell of
-    /// particle `i`, in a fixed order (cells in lexicographic order, particles by index).
-    #[inline]
-    pub fn for_each_candidate(&self, i: usize, mut f: impl FnMut(usize)) {
-        let c = self.cell_of[i] as usize;
+    /// Grid coordinates of cell `c` (axis 0 fastest).
+    #[inline(always)]
+    fn coords(&self, c: usize) -> [usize; D] {
         let mut coords = [0usize; D];
         let mut rest = c;
         for k in 0..D {
             coords[k] = rest % self.dims[k];
             rest /= self.dims[k];
         }
-        let n_off = 3usize.pow(D as u32);
-        for o in 0..n_off {
-            let mut idx = 0usize;
-            let mut ok = true;
-            let mut oo = o;
-            let mut stride = 1usize;
-            for k in 0..D {
-                let d = (oo % 3) as isize - 1;
-                oo /= 3;
-                let ck = coords[k] as isize + d;
-                if ck < 0 || ck >= self.dims[k] as isize {
-                    ok = false;
-                    break;
-                }
-                idx += ck as usize * stride;
-                stride *= self.dims[k];
-            }
-            if !ok {
-                continue;
-            }
-            let (s, e) = (
-                self.cell_start[idx] as usize,
-                self.cell_start[idx + 1] as usize,
-            );
-            for &j in &self.order[s..e] {
-                f(j as usize);
-            }
-        }
+        coords
     }
 
     /// Call `f(s, e)` for the ranges `order[s..e]` holding the particles of the cells adjacent
     /// to (and including) the cell of particle `i`: one range per row of 3 cells along axis 0
-    /// (cells of a row are consecutive), rows in increasing cell order, so the candidates come
-    /// in the same order as [`Self::for_each_candidate`].
+    /// (cells of a row are consecutive), rows in increasing cell order: the candidates come in
+    /// a fixed order (cells in increasing index, particles by index within a cell).
     #[inline(always)]
     pub fn for_each_row(&self, i: usize, mut f: impl FnMut(usize, usize)) {
-        let c = self.cell_of[i] as usize;
-        let mut coords = [0usize; D];
-        let mut rest = c;
-        for k in 0..D {
-            coords[k] = rest % self.dims[k];
-            rest /= self.dims[k];
-        }
+        let coords = self.coords(self.cell_of[i] as usize);
         let x_lo = coords[0].saturating_sub(1);
         let x_hi = (coords[0] + 1).min(self.dims[0] - 1);
         let n_rows = 3usize.pow(D as u32 - 1);
@@ -530,12 +495,7 @@ impl<const D: usize> NeighborList<D> {
             if ea < 0.0 {
                 return true;
             }
-            let mut coords = [0usize; D];
-            let mut rest = a;
-            for k in 0..D {
-                coords[k] = rest % dims[k];
-                rest /= dims[k];
-            }
+            let coords = grid.coords(a);
             'cells: for o in 0..n_off {
                 let mut idx = 0usize;
                 let mut oo = o;

@@ -109,7 +109,8 @@ pub enum Diffusion<'a, const D: usize> {
     Frozen(&'a [Real]),
 }
 
-/// Global reductions of one stage pass (serial sums in particle order: deterministic).
+/// Global reductions of one stage pass (fixed blocks summed in order: the same bits for any
+/// thread count).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StageSummary {
     pub p_delta: Real,
