@@ -87,16 +87,20 @@ struct Scratch<const D: usize> {
 }
 
 impl<const D: usize> Scratch<D> {
-    fn resize(&mut self, n: usize) {
+    /// Size the arrays `kind` uses for `n` particles (RK4 keeps its stage velocity and density
+    /// only in the packed records, the symplectic scheme needs no weighted sums but `acc_vel`).
+    fn resize(&mut self, n: usize, kind: IntegratorKind) {
+        let rk4 = kind == IntegratorKind::Rk4;
+        let size = |used: bool| if used { n } else { 0 };
         self.out.resize(n, StageOut::default());
         self.grad.resize(n, Vector::ZERO);
-        self.frozen.resize(n, 0.0);
+        self.frozen.resize(size(rk4), 0.0);
         self.pos.resize(n, Vector::ZERO);
-        self.vel.resize(n, Vector::ZERO);
-        self.rho.resize(n, 0.0);
-        self.acc_pos.resize(n, Vector::ZERO);
+        self.vel.resize(size(!rk4), Vector::ZERO);
+        self.rho.resize(size(!rk4), 0.0);
+        self.acc_pos.resize(size(rk4), Vector::ZERO);
         self.acc_vel.resize(n, Vector::ZERO);
-        self.acc_rho.resize(n, 0.0);
+        self.acc_rho.resize(size(rk4), 0.0);
     }
 }
 
@@ -135,16 +139,19 @@ impl<const D: usize> Integrator<D> {
         list: &NeighborList<D>,
         p: &Particles<D>,
     ) -> Evaluation {
-        self.s.resize(p.len());
+        self.s.resize(p.len(), self.kind);
         let st = particle_state(p);
         let mut pairs = 0;
-        let diffusion = if phys.has_diffusion() {
-            pairs += phys.renormalized_gradient_in(&mut self.s.ws, list, st, &mut self.s.grad);
-            crate::scheme::Diffusion::Compute(&self.s.grad)
+        let s = &mut self.s;
+        if phys.has_diffusion() {
+            // the gradient pass packs yⁿ; the stage pass adds ⟨∇ρ⟩^L to the same records
+            pairs += phys.renormalized_gradient_in(&mut s.ws, list, st, &mut s.grad);
+            let diffusion = crate::scheme::Diffusion::Compute(&s.grad);
+            pairs += phys.stage_packed(&mut s.ws, list, st.mass, diffusion, &mut s.out);
         } else {
-            crate::scheme::Diffusion::Off
-        };
-        pairs += phys.stage_in(&mut self.s.ws, list, st, diffusion, &mut self.s.out);
+            let diffusion = crate::scheme::Diffusion::Off;
+            pairs += phys.stage_in(&mut s.ws, list, st, diffusion, &mut s.out);
+        }
         let summary = phys.summarize(st, &self.s.out);
         let ev = Evaluation { summary, pairs };
         self.s.first = ev;

@@ -8,12 +8,19 @@
 
 use super::{Neighbors, Scratch, StepReport};
 use crate::energy::Powers;
-use crate::math::Real;
+use crate::math::{Real, Vector};
 use crate::neighbors::GridError;
 use crate::particles::Particles;
-use crate::scheme::{Diffusion, Physics, State};
+use crate::scheme::{Diffusion, Physics, Rec, SUM_BLOCK, StageOut};
 use rayon::prelude::*;
 
+/// Complete the step begun by [`super::Integrator::begin`], which left the rates k1 in `s.out`
+/// and yⁿ packed in the records of `s.ws`.
+///
+/// The stage state lives only in the packed records (and its positions in `s.pos`, for the
+/// neighbour list): one sweep per stage reads the stage just evaluated (its velocity and density
+/// in the records, its rates in `s.out`), sums its powers, adds its k to the weighted sums and
+/// writes the next stage state over it.
 pub(super) fn complete<const D: usize>(
     s: &mut Scratch<D>,
     phys: &Physics<D>,
@@ -21,103 +28,150 @@ pub(super) fn complete<const D: usize>(
     p: &mut Particles<D>,
     dt: Real,
 ) -> Result<StepReport, GridError> {
+    let n = p.len();
+    assert!(
+        s.ws.records().len() == n && s.out.len() == n && s.acc_pos.len() == n,
+        "RK4 step completed without `begin` on this state"
+    );
     let mut report = StepReport::default();
-    // stage 1 was evaluated by `begin`: freeze 𝒟ⁿ and start the weighted sums with k1
+    // stage 1 was evaluated by `begin`: freeze 𝒟ⁿ; its powers are in `first`
     let first = s.first.summary;
     let mut psum = Powers {
         p_delta: first.p_delta,
         p_nu: first.p_nu,
         ..Default::default()
     };
-    {
+    s.frozen
+        .par_iter_mut()
+        .zip(s.out.par_iter())
+        .for_each(|(d, o)| *d = o.diffusion);
+    // (c of the stage to write, weight of the k just evaluated; None: k1 starts the sums)
+    for (c, w) in [(0.5, None), (0.5, Some(2.0)), (1.0, Some(2.0))] {
+        let cdt = c * dt;
         let Scratch {
+            ws,
             out,
-            frozen,
-            vel,
+            pos,
             acc_pos,
             acc_vel,
             acc_rho,
             ..
-        } = s;
-        frozen
-            .par_iter_mut()
-            .zip(out.par_iter())
-            .for_each(|(d, o)| *d = o.diffusion);
-        vel.copy_from_slice(&p.vel); // stage-1 velocity, read as "previous stage" below
-        acc_pos.copy_from_slice(&p.vel);
-        acc_vel
-            .par_iter_mut()
-            .zip(acc_rho.par_iter_mut())
-            .zip(out.par_iter())
-            .for_each(|((a, r), o)| {
-                *a = o.acc;
-                *r = o.drho;
-            });
-    }
-    for (c, w) in [(0.5, 2.0), (0.5, 2.0), (1.0, 1.0)] {
-        let cdt = c * dt;
-        {
-            // y_stage = yⁿ + c Δt k_prev, with k_prev = (u_prev, a_prev, dρ_prev)
-            let Scratch {
-                out, pos, vel, rho, ..
-            } = s;
-            pos.par_iter_mut()
-                .zip(vel.par_iter_mut())
-                .zip(rho.par_iter_mut())
-                .enumerate()
-                .for_each(|(i, ((x, v), r))| {
-                    *x = p.pos[i] + *v * cdt;
-                    *v = p.vel[i] + out[i].acc * cdt;
-                    *r = p.rho[i] + out[i].drho * cdt;
-                });
+        } = &mut *s;
+        let out = &out[..];
+        let parts: Vec<(Real, Real)> = ws
+            .records_mut(n)
+            .par_chunks_mut(SUM_BLOCK)
+            .zip(pos.par_chunks_mut(SUM_BLOCK))
+            .zip(acc_pos.par_chunks_mut(SUM_BLOCK))
+            .zip(acc_vel.par_chunks_mut(SUM_BLOCK))
+            .zip(acc_rho.par_chunks_mut(SUM_BLOCK))
+            .enumerate()
+            .map(|(b, ((((recs, xs), ap), av), ar))| {
+                let i0 = b * SUM_BLOCK;
+                let pw = w.map_or((0.0, 0.0), |_| block_powers(phys, recs, out, &p.mass, i0));
+                for k in 0..recs.len() {
+                    let i = i0 + k;
+                    let (r, o) = (&mut recs[k], &out[i]);
+                    // k_prev = (u_prev, a_prev, dρ_prev)
+                    let u_prev = Vector(r.u);
+                    match w {
+                        None => {
+                            ap[k] = u_prev;
+                            av[k] = o.acc;
+                            ar[k] = o.drho;
+                        }
+                        Some(w) => {
+                            ap[k] += u_prev * w;
+                            av[k] += o.acc * w;
+                            ar[k] += o.drho * w;
+                        }
+                    }
+                    // y_stage = yⁿ + c Δt k_prev
+                    xs[k] = p.pos[i] + u_prev * cdt;
+                    let u = p.vel[i] + o.acc * cdt;
+                    r.set(xs[k], u, p.rho[i] + o.drho * cdt, p.mass[i]);
+                }
+                pw
+            })
+            .collect();
+        if let Some(w) = w {
+            let (pd, pn) = fold(&parts);
+            psum.p_delta += w * pd;
+            psum.p_nu += w * pn;
         }
         report.list_rebuilds += nb.ensure(phys, &s.pos)?;
-        let st = State {
-            pos: &s.pos,
-            vel: &s.vel,
-            rho: &s.rho,
-            mass: &p.mass,
-        };
-        report.pairs += phys.stage_in(
+        report.pairs += phys.stage_packed(
             &mut s.ws,
             nb.list,
-            st,
+            &p.mass,
             Diffusion::Frozen(&s.frozen),
             &mut s.out,
         );
-        let (p_delta, p_nu) = phys.summarize_powers(st, &s.out);
-        psum.p_delta += w * p_delta;
-        psum.p_nu += w * p_nu;
-        let Scratch {
-            out,
-            vel,
-            acc_pos,
-            acc_vel,
-            acc_rho,
-            ..
-        } = s;
-        acc_pos
-            .par_iter_mut()
-            .zip(acc_vel.par_iter_mut())
-            .zip(acc_rho.par_iter_mut())
-            .enumerate()
-            .for_each(|(i, ((x, v), r))| {
-                *x += vel[i] * w;
-                *v += out[i].acc * w;
-                *r += out[i].drho * w;
-            });
     }
+    // k4 (weight 1), then yⁿ⁺¹ = yⁿ + Δt/6 (k1 + 2k2 + 2k3 + k4)
     let h6 = dt / 6.0;
-    p.pos
-        .par_iter_mut()
-        .zip(p.vel.par_iter_mut())
-        .zip(p.rho.par_iter_mut())
+    let Scratch {
+        ws,
+        out,
+        acc_pos,
+        acc_vel,
+        acc_rho,
+        ..
+    } = &*s;
+    let Particles {
+        pos,
+        vel,
+        rho,
+        mass,
+        ..
+    } = p;
+    let (recs, out, mass) = (ws.records(), &out[..], &mass[..]);
+    let parts: Vec<(Real, Real)> = pos
+        .par_chunks_mut(SUM_BLOCK)
+        .zip(vel.par_chunks_mut(SUM_BLOCK))
+        .zip(rho.par_chunks_mut(SUM_BLOCK))
         .enumerate()
-        .for_each(|(i, ((x, v), r))| {
-            *x += s.acc_pos[i] * h6;
-            *v += s.acc_vel[i] * h6;
-            *r += s.acc_rho[i] * h6;
-        });
+        .map(|(b, ((xs, us), rs))| {
+            let i0 = b * SUM_BLOCK;
+            let pw = block_powers(phys, &recs[i0..i0 + xs.len()], out, mass, i0);
+            for k in 0..xs.len() {
+                let i = i0 + k;
+                let o = &out[i];
+                xs[k] += (acc_pos[i] + Vector(recs[i].u) * 1.0) * h6;
+                us[k] += (acc_vel[i] + o.acc * 1.0) * h6;
+                rs[k] += (acc_rho[i] + o.drho * 1.0) * h6;
+            }
+            pw
+        })
+        .collect();
+    let (pd, pn) = fold(&parts);
+    psum.p_delta += pd;
+    psum.p_nu += pn;
     report.heat = psum.scaled(-h6);
     Ok(report)
+}
+
+/// P_δ and P_ν of the stage whose state is in `recs` (the block of particles from `i0`) and
+/// whose rates are in `out`: the terms of [`Physics::summarize_powers`], in its order.
+fn block_powers<const D: usize>(
+    phys: &Physics<D>,
+    recs: &[Rec<D>],
+    out: &[StageOut<D>],
+    mass: &[Real],
+    i0: usize,
+) -> (Real, Real) {
+    let (mut pd, mut pn) = (0.0, 0.0);
+    for (k, r) in recs.iter().enumerate() {
+        let (i, o) = (i0 + k, &out[i0 + k]);
+        pd += phys.power_delta(mass[i], r.rho, o);
+        pn += phys.power_nu(mass[i], Vector(r.u), o);
+    }
+    (pd, pn)
+}
+
+/// The block sums in order.
+fn fold(parts: &[(Real, Real)]) -> (Real, Real) {
+    parts
+        .iter()
+        .fold((0.0, 0.0), |(a, b), &(pd, pn)| (a + pd, b + pn))
 }

@@ -74,17 +74,32 @@ impl Level {
     }
 }
 
+/// Records per task of the packing loops.
+const PACK_CHUNK: usize = 1024;
+
 /// One particle's data as the passes read it. 64 bytes in 2D (one cache line).
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
 pub struct Rec<const D: usize> {
-    x: [Real; D],
-    u: [Real; D],
-    rho: Real,
+    pub(crate) x: [Real; D],
+    pub(crate) u: [Real; D],
+    pub(crate) rho: Real,
     /// V = m/ρ.
-    v: Real,
-    /// ⟨∇ρ⟩^L (zero unless the pass computes 𝒟).
-    g: [Real; D],
+    pub(crate) v: Real,
+    /// ⟨∇ρ⟩^L (read only by a pass that computes 𝒟, which writes it first).
+    pub(crate) g: [Real; D],
+}
+
+impl<const D: usize> Rec<D> {
+    /// The state of one particle: position, velocity, density and V = m/ρ (the same operation
+    /// as [`Workspace::pack`]).
+    #[inline(always)]
+    pub(crate) fn set(&mut self, x: Vector<D>, u: Vector<D>, rho: Real, mass: Real) {
+        self.x = x.0;
+        self.u = u.0;
+        self.rho = rho;
+        self.v = mass / rho;
+    }
 }
 
 impl<const D: usize> Default for Rec<D> {
@@ -134,26 +149,44 @@ impl<const D: usize> Workspace<D> {
         self.pack.capacity() * std::mem::size_of::<Rec<D>>()
     }
 
-    /// Pack `st` (and `grad`, if given) into the records.
-    pub(super) fn pack(&mut self, st: &State<'_, D>, grad: Option<&[Vector<D>]>) -> &[Rec<D>] {
+    /// Pack `st` into the records (⟨∇ρ⟩^L zeroed).
+    pub(super) fn pack(&mut self, st: &State<'_, D>) {
         let n = st.pos.len();
         self.pack.resize(n, Rec::default());
         self.pack
-            .par_chunks_mut(1024)
+            .par_chunks_mut(PACK_CHUNK)
             .enumerate()
             .for_each(|(c, chunk)| {
                 for (m, r) in chunk.iter_mut().enumerate() {
-                    let i = c * 1024 + m;
-                    r.x = st.pos[i].0;
-                    r.u = st.vel[i].0;
-                    r.rho = st.rho[i];
-                    r.v = st.mass[i] / st.rho[i];
-                    r.g = match grad {
-                        Some(g) => g[i].0,
-                        None => [0.0; D],
-                    };
+                    let i = c * PACK_CHUNK + m;
+                    r.set(st.pos[i], st.vel[i], st.rho[i], st.mass[i]);
+                    r.g = [0.0; D];
                 }
             });
+    }
+
+    /// Write ⟨∇ρ⟩^L into the packed records.
+    pub(super) fn set_gradient(&mut self, grad: &[Vector<D>]) {
+        assert_eq!(grad.len(), self.pack.len(), "gradient array length");
+        self.pack
+            .par_chunks_mut(PACK_CHUNK)
+            .zip(grad.par_chunks(PACK_CHUNK))
+            .for_each(|(recs, g)| {
+                for (r, g) in recs.iter_mut().zip(g) {
+                    r.g = g.0;
+                }
+            });
+    }
+
+    /// The packed records, resized to `n`: an integrator writes its stage state here directly
+    /// ([`Rec::set`]) and then runs [`crate::scheme::Physics::stage_packed`] on them.
+    pub(crate) fn records_mut(&mut self, n: usize) -> &mut [Rec<D>] {
+        self.pack.resize(n, Rec::default());
+        &mut self.pack
+    }
+
+    /// The packed records.
+    pub(crate) fn records(&self) -> &[Rec<D>] {
         &self.pack
     }
 }

@@ -17,6 +17,7 @@ mod lanes;
 pub mod reference;
 
 pub use body_force::BodyForce;
+pub(crate) use lanes::Rec;
 pub use lanes::{LANES, Level, Workspace};
 
 use crate::kernel::Wendland;
@@ -172,10 +173,11 @@ impl<const D: usize> Physics<D> {
     ) -> u64 {
         check_lengths(nb, &st, out.len());
         let level = ws.level();
+        ws.pack(&st);
         let k = lanes::GradientKernel {
             c: lanes::Consts::new(self),
             nb,
-            pack: ws.pack(&st, None),
+            pack: ws.records(),
             level,
         };
         lanes::run_pass(level, &k, out)
@@ -206,6 +208,27 @@ impl<const D: usize> Physics<D> {
         out: &mut [StageOut<D>],
     ) -> u64 {
         check_lengths(nb, &st, out.len());
+        ws.pack(&st);
+        self.stage_packed(ws, nb, st.mass, diffusion, out)
+    }
+
+    /// [`Self::stage`] on the state already packed in `ws`: by the last
+    /// [`Self::renormalized_gradient_in`] or [`Self::stage_in`] on it, or written by an
+    /// integrator through [`Workspace::records_mut`]. With [`Diffusion::Compute`] the gradients
+    /// are written into the records first.
+    pub(crate) fn stage_packed(
+        &self,
+        ws: &mut Workspace<D>,
+        nb: &NeighborList<D>,
+        mass: &[Real],
+        diffusion: Diffusion<'_, D>,
+        out: &mut [StageOut<D>],
+    ) -> u64 {
+        let n = out.len();
+        assert!(
+            ws.records().len() == n && mass.len() == n && nb.len() == n,
+            "packed records, masses, output and neighbour list of different lengths"
+        );
         let visc = self.mu > 0.0;
         let diffusion = if self.has_diffusion() {
             diffusion
@@ -213,18 +236,12 @@ impl<const D: usize> Physics<D> {
             Diffusion::Off
         };
         let level = ws.level();
-        let grad = match diffusion {
-            Diffusion::Compute(g) => {
-                assert_eq!(g.len(), out.len(), "gradient array length");
-                Some(g)
-            }
-            Diffusion::Frozen(d) => {
-                assert_eq!(d.len(), out.len(), "frozen diffusion array length");
-                None
-            }
-            Diffusion::Off => None,
-        };
-        let pack = ws.pack(&st, grad);
+        match diffusion {
+            Diffusion::Compute(g) => ws.set_gradient(g),
+            Diffusion::Frozen(d) => assert_eq!(d.len(), n, "frozen diffusion array length"),
+            Diffusion::Off => {}
+        }
+        let pack = ws.records();
         macro_rules! go {
             ($form:expr, $diff:expr, $visc:expr, $d:expr) => {{
                 let k = lanes::StageKernel::<D, { $form }, { $diff }, { $visc }> {
@@ -232,7 +249,7 @@ impl<const D: usize> Physics<D> {
                     c: lanes::Consts::new(self),
                     nb,
                     pack,
-                    mass: st.mass,
+                    mass,
                     frozen: $d,
                     level,
                 };
@@ -333,4 +350,4 @@ impl<const D: usize> Physics<D> {
 }
 
 /// Particles per block of the deterministic reductions.
-const SUM_BLOCK: usize = 2048;
+pub(crate) const SUM_BLOCK: usize = 2048;
