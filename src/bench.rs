@@ -38,13 +38,19 @@ pub struct BenchReport {
     pub version: String,
 }
 
+/// Median seconds per call of `reps` calls (after one warm-up call): robust to the other jobs
+/// of a shared machine, which only ever make calls slower.
 fn time<F: FnMut()>(reps: usize, mut f: F) -> f64 {
     f(); // warm caches
-    let t = Instant::now();
-    for _ in 0..reps {
-        f();
-    }
-    t.elapsed().as_secs_f64() / reps as f64
+    let mut s: Vec<f64> = (0..reps)
+        .map(|_| {
+            let t = Instant::now();
+            f();
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    s.sort_by(f64::total_cmp);
+    s[s.len() / 2]
 }
 
 pub fn bench(resolution: u32, steps: usize, threads: usize) -> anyhow::Result<BenchReport> {
@@ -92,6 +98,7 @@ pub fn bench(resolution: u32, steps: usize, threads: usize) -> anyhow::Result<Be
         let t_stage = time(reps, || {
             phys.stage_in(&mut ws, &list, st, Diffusion::Compute(&grad), &mut out);
         });
+        // whole steps: the mean, which includes the occasional list rebuilds a run pays for
         let before = sim.stats;
         let t0 = Instant::now();
         for _ in 0..reps {
@@ -141,7 +148,8 @@ impl BenchReport {
     pub fn table(&self) -> String {
         let mut s = format!(
             "deltasph bench {}: δ-SPH drop, R/Δx = {}, {} particles, {} threads, SIMD {}, \
-             {} repetitions, {} pairs per pass, {:.0} heap bytes/particle\n",
+             {} repetitions (phases: median call; whole step: mean, with its list rebuilds), \
+             {} pairs per pass, {:.0} heap bytes/particle\n",
             self.version,
             self.resolution,
             self.particles,

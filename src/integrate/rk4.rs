@@ -89,7 +89,7 @@ pub(super) fn complete<const D: usize>(
                     // y_stage = yⁿ + c Δt k_prev
                     xs[k] = p.pos[i] + u_prev * cdt;
                     let u = p.vel[i] + o.acc * cdt;
-                    r.set(xs[k], u, p.rho[i] + o.drho * cdt, p.mass[i]);
+                    r.set(xs[k], u, p.rho[i] + o.drho * cdt, p.mass[i], phys.rho0);
                 }
                 pw
             })
@@ -163,7 +163,7 @@ fn block_powers<const D: usize>(
     let (mut pd, mut pn) = (0.0, 0.0);
     for (k, r) in recs.iter().enumerate() {
         let (i, o) = (i0 + k, &out[i0 + k]);
-        pd += phys.power_delta(mass[i], r.rho, o);
+        pd += phys.power_delta(mass[i], r.rho(phys.rho0), o);
         pn += phys.power_nu(mass[i], Vector(r.u), o);
     }
     (pd, pn)

@@ -83,22 +83,30 @@ const PACK_CHUNK: usize = 1024;
 pub struct Rec<const D: usize> {
     pub(crate) x: [Real; D],
     pub(crate) u: [Real; D],
-    pub(crate) rho: Real,
+    /// ρ − ρ0: exact for 0.5ρ0 ≤ ρ ≤ 2ρ0 (Sterbenz), the range every accepted state is in, so
+    /// ρ = (ρ − ρ0) + ρ0 and ρ_j − ρ_i = (ρ_j − ρ0) − (ρ_i − ρ0) bit for bit there.
+    pub(crate) dr: Real,
     /// V = m/ρ.
     pub(crate) v: Real,
-    /// ⟨∇ρ⟩^L (read only by a pass that computes 𝒟, which writes it first).
-    pub(crate) g: [Real; D],
+    /// ½⟨∇ρ⟩^L (read only by a pass that computes 𝒟, which writes it first).
+    pub(crate) gh: [Real; D],
 }
 
 impl<const D: usize> Rec<D> {
-    /// The state of one particle: position, velocity, density and V = m/ρ (the same operation
-    /// as [`Workspace::pack`]).
+    /// The state of one particle: position, velocity, density (stored as ρ − ρ0) and V = m/ρ
+    /// (what [`Workspace::pack`] writes).
     #[inline(always)]
-    pub(crate) fn set(&mut self, x: Vector<D>, u: Vector<D>, rho: Real, mass: Real) {
+    pub(crate) fn set(&mut self, x: Vector<D>, u: Vector<D>, rho: Real, mass: Real, rho0: Real) {
         self.x = x.0;
         self.u = u.0;
-        self.rho = rho;
+        self.dr = rho - rho0;
         self.v = mass / rho;
+    }
+
+    /// ρ (exact in the range of [`Rec::dr`]).
+    #[inline(always)]
+    pub(crate) fn rho(&self, rho0: Real) -> Real {
+        self.dr + rho0
     }
 }
 
@@ -107,9 +115,9 @@ impl<const D: usize> Default for Rec<D> {
         Rec {
             x: [0.0; D],
             u: [0.0; D],
-            rho: 0.0,
+            dr: 0.0,
             v: 0.0,
-            g: [0.0; D],
+            gh: [0.0; D],
         }
     }
 }
@@ -150,7 +158,7 @@ impl<const D: usize> Workspace<D> {
     }
 
     /// Pack `st` into the records (⟨∇ρ⟩^L zeroed).
-    pub(super) fn pack(&mut self, st: &State<'_, D>) {
+    pub(super) fn pack(&mut self, st: &State<'_, D>, rho0: Real) {
         let n = st.pos.len();
         self.pack.resize(n, Rec::default());
         self.pack
@@ -159,13 +167,13 @@ impl<const D: usize> Workspace<D> {
             .for_each(|(c, chunk)| {
                 for (m, r) in chunk.iter_mut().enumerate() {
                     let i = c * PACK_CHUNK + m;
-                    r.set(st.pos[i], st.vel[i], st.rho[i], st.mass[i]);
-                    r.g = [0.0; D];
+                    r.set(st.pos[i], st.vel[i], st.rho[i], st.mass[i], rho0);
+                    r.gh = [0.0; D];
                 }
             });
     }
 
-    /// Write ⟨∇ρ⟩^L into the packed records.
+    /// Write ½⟨∇ρ⟩^L into the packed records (exact: a power-of-two scaling).
     pub(super) fn set_gradient(&mut self, grad: &[Vector<D>]) {
         assert_eq!(grad.len(), self.pack.len(), "gradient array length");
         self.pack
@@ -173,7 +181,7 @@ impl<const D: usize> Workspace<D> {
             .zip(grad.par_chunks(PACK_CHUNK))
             .for_each(|(recs, g)| {
                 for (r, g) in recs.iter_mut().zip(g) {
-                    r.g = g.0;
+                    r.gh = (*g * 0.5).0;
                 }
             });
     }
@@ -238,8 +246,9 @@ pub(super) fn run_pass<K: Kernel>(level: Level, k: &K, out: &mut [K::Out]) -> u6
 pub(super) struct Consts {
     /// (2h)².
     s2: Real,
-    inv_h: Real,
-    /// The normalisation of F.
+    /// 1/(2h): F = α_F (1 − r/(2h))³ (kernel.rs), α_F applied to the sums, not to each pair.
+    half_inv_h: Real,
+    /// The normalisation α_F of F.
     alpha_f: Real,
     c02: Real,
     rho0: Real,
@@ -255,7 +264,7 @@ impl Consts {
         let h = phys.kernel.h();
         Consts {
             s2: phys.kernel.support().powi(2),
-            inv_h: 1.0 / h,
+            half_inv_h: 0.5 / h,
             alpha_f: phys.kernel.f_inside(0.0),
             c02: phys.c0 * phys.c0,
             rho0: phys.rho0,
@@ -264,20 +273,17 @@ impl Consts {
             far: 2.0 * phys.kernel.support(),
         }
     }
-
-    #[inline(always)]
-    fn pressure(&self, rho: Real) -> Real {
-        self.c02 * (rho - self.rho0)
-    }
 }
 
 /// Neighbour data of one block of lanes, r_ji = r_j − r_i and u_ji = u_j − u_i.
 struct Block<const D: usize> {
     r: [Lane; D],
     u: [Lane; D],
-    rho: Lane,
+    /// ρ_j − ρ0.
+    dr: Lane,
     v: Lane,
-    g: [Lane; D],
+    /// ½⟨∇ρ⟩^L_j.
+    gh: [Lane; D],
 }
 
 /// Gather the records `idx` relative to particle i. With `PAD`, lanes `n..` are padding: a copy
@@ -294,18 +300,18 @@ fn gather<const D: usize, const PAD: bool>(
     let mut b = Block {
         r: [[0.0; LANES]; D],
         u: [[0.0; LANES]; D],
-        rho: [0.0; LANES],
+        dr: [0.0; LANES],
         v: [0.0; LANES],
-        g: [[0.0; LANES]; D],
+        gh: [[0.0; LANES]; D],
     };
     for l in 0..LANES {
         let rec = &pack[idx[l] as usize];
         for k in 0..D {
             b.r[k][l] = rec.x[k] - me.x[k];
             b.u[k][l] = rec.u[k] - me.u[k];
-            b.g[k][l] = rec.g[k];
+            b.gh[k][l] = rec.gh[k];
         }
-        b.rho[l] = rec.rho;
+        b.dr[l] = rec.dr;
         b.v[l] = rec.v;
     }
     if PAD {
@@ -384,7 +390,8 @@ fn hmax(a: Lane) -> Real {
     m
 }
 
-/// The masked kernel F for every lane (0 outside the support), r² and the inside mask as 0/1.
+/// r², the masked kernel F/α_F = (1 − r/(2h))³ for every lane (0 outside the support) and the
+/// inside mask as 0/1.
 #[inline(always)]
 fn kernel_f<const D: usize>(c: &Consts, b: &Block<D>) -> (Lane, Lane, Lane) {
     let mut r2 = [0.0; LANES];
@@ -397,10 +404,9 @@ fn kernel_f<const D: usize>(c: &Consts, b: &Block<D>) -> (Lane, Lane, Lane) {
     let mut f = [0.0; LANES];
     let mut inside = [0.0; LANES];
     for l in 0..LANES {
-        // F = alpha_f (1 − q/2)³, q = r/h (kernel.rs)
-        let q = r2[l].sqrt() * c.inv_h;
-        let t = 1.0 - 0.5 * q;
-        let fl = c.alpha_f * t * t * t;
+        // F = α_F (1 − r/(2h))³ (kernel.rs)
+        let t = 1.0 - r2[l].sqrt() * c.half_inv_h;
+        let fl = t * t * t;
         let ok = r2[l] < c.s2;
         f[l] = if ok { fl } else { 0.0 };
         inside[l] = if ok { 1.0 } else { 0.0 };
@@ -441,21 +447,25 @@ impl<const D: usize> GradientKernel<'_, D> {
     fn block<const PAD: bool>(&self, i: usize, idx: &[u32; LANES], n: usize, a: &mut GradAcc<D>) {
         let b = gather::<D, PAD>(self.pack, i, idx, n, self.c.far);
         let (_, f, inside) = kernel_f(&self.c, &b);
-        let rhoi = self.pack[i].rho;
-        let mut fv = [0.0; LANES];
-        let mut drho = [0.0; LANES];
+        let dri = self.pack[i].dr;
+        // rf = r_ji F V_j / α_F: L⁻¹ += r_ji ⊗ rf, raw += (ρ_j − ρ_i) rf
+        let mut rf = [[0.0; LANES]; D];
+        let mut dj = [0.0; LANES];
         for l in 0..LANES {
-            fv[l] = f[l] * b.v[l];
-            drho[l] = (b.rho[l] - rhoi) * fv[l];
+            let fv = f[l] * b.v[l];
+            for p in 0..D {
+                rf[p][l] = b.r[p][l] * fv;
+            }
+            dj[l] = b.dr[l] - dri;
         }
         for p in 0..D {
             for q in p..D {
                 for l in 0..LANES {
-                    a.linv[p][q][l] += b.r[p][l] * b.r[q][l] * fv[l];
+                    a.linv[p][q][l] += b.r[q][l] * rf[p][l];
                 }
             }
             for l in 0..LANES {
-                a.raw[p][l] += b.r[p][l] * drho[l];
+                a.raw[p][l] += rf[p][l] * dj[l];
             }
         }
         for l in 0..LANES {
@@ -499,12 +509,13 @@ impl<const D: usize> Kernel for GradientKernel<'_, D> {
         let a = self.accumulate(i);
         let mut linv = Matrix::<D>::ZERO;
         let mut raw = Vector::<D>::ZERO;
+        let alpha = self.c.alpha_f;
         for p in 0..D {
             for q in p..D {
-                linv.0[p][q] = hsum(a.linv[p][q]);
+                linv.0[p][q] = hsum(a.linv[p][q]) * alpha;
                 linv.0[q][p] = linv.0[p][q];
             }
-            raw[p] = hsum(a.raw[p]);
+            raw[p] = hsum(a.raw[p]) * alpha;
         }
         let g = if linv.min_eigenvalue_sym() < RENORMALIZATION_GUARD {
             raw
@@ -556,63 +567,62 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool>
         let b = gather::<D, PAD>(self.pack, i, idx, n, c.far);
         let (r2, f, inside) = kernel_f(&c, &b);
         let me = &self.pack[i];
-        let rhoi = me.rho;
-        let pi = c.pressure(rhoi);
-        let mut gw = [[0.0; LANES]; D];
-        for k in 0..D {
-            for l in 0..LANES {
-                gw[k][l] = b.r[k][l] * f[l]; // ∇_iW_ij = F_ij r_ji (§1)
-            }
+        let dri = me.dr;
+        // the sums are taken without the constant factors α_F (of F), c0² (of the pressure in
+        // the δ form) and K (of π_ij), which `run` applies once per particle
+        let mut fv = [0.0; LANES];
+        for l in 0..LANES {
+            fv[l] = f[l] * b.v[l]; // F_ij V_j
         }
-        let ugw = dot_lanes(&b.u, &gw);
-        let vj = b.v;
+        let ur = dot_lanes(&b.u, &b.r);
         let mut coef = [0.0; LANES];
         if DELTA_FORM {
             for l in 0..LANES {
-                a.div[l] += ugw[l] * vj[l]; // eq 3, continuity
-                coef[l] = (c.pressure(b.rho[l]) + pi) * vj[l];
+                a.div[l] += ur[l] * fv[l]; // eq 3, continuity: u_ji·∇_iW_ij V_j
+                coef[l] = (b.dr[l] + dri) * fv[l]; // (p_j + p_i) F_ij V_j / c0²
             }
         } else {
-            let pi_rho2 = pi / (rhoi * rhoi);
+            let rhoi = dri + c.rho0;
+            let pi_rho2 = c.c02 * dri / (rhoi * rhoi);
             for l in 0..LANES {
-                let (rj, mj) = (b.rho[l], self.mass[idx[l] as usize]);
-                a.div[l] += mj * ugw[l]; // eq 1, continuity
-                coef[l] = mj * (c.pressure(rj) / (rj * rj) + pi_rho2);
+                let (rj, mj) = (b.dr[l] + c.rho0, self.mass[idx[l] as usize]);
+                let mf = mj * f[l];
+                a.div[l] += ur[l] * mf; // eq 1, continuity: m_j u_ji·∇_iW_ij
+                coef[l] = (c.c02 * b.dr[l] / (rj * rj) + pi_rho2) * mf;
             }
         }
         for k in 0..D {
             for l in 0..LANES {
-                a.ap[k][l] += gw[k][l] * coef[l]; // eq 1 / eq 3, momentum
+                a.ap[k][l] += b.r[k][l] * coef[l]; // eq 1 / eq 3, momentum (∇_iW_ij = F_ij r_ji)
             }
         }
         if VISC {
             // π_ij = K u_ji·r_ji/|r_ji|² (eq 2); the time-step bound uses π_ij regularized with
             // η² = 0.01h² (see reference.rs)
-            let ur = dot_lanes(&b.u, &b.r);
             let mut cv = [0.0; LANES];
             for l in 0..LANES {
-                cv[l] = c.k_visc * ur[l] / r2[l] * vj[l];
+                cv[l] = ur[l] / r2[l] * fv[l];
                 let m = c.k_visc * ur[l].abs() / (r2[l] + c.eta2) * inside[l];
                 a.max_pi[l] = if m > a.max_pi[l] { m } else { a.max_pi[l] };
             }
             for k in 0..D {
                 for l in 0..LANES {
-                    a.av[k][l] += gw[k][l] * cv[l];
+                    a.av[k][l] += b.r[k][l] * cv[l];
                 }
             }
         }
         if DIFF == DIFF_COMPUTE {
-            // ψ_ji = (ρ_j − ρ_i) − ½(⟨∇ρ⟩^L_i + ⟨∇ρ⟩^L_j)·r_ji (eq 5)
+            // ψ_ji = (ρ_j − ρ_i) − ½(⟨∇ρ⟩^L_i + ⟨∇ρ⟩^L_j)·r_ji (eq 5), with the halves stored
             let mut gs = [[0.0; LANES]; D];
             for k in 0..D {
                 for l in 0..LANES {
-                    gs[k][l] = me.g[k] + b.g[k][l];
+                    gs[k][l] = me.gh[k] + b.gh[k][l];
                 }
             }
             let gr = dot_lanes(&gs, &b.r);
             for l in 0..LANES {
-                let psi = (b.rho[l] - rhoi) - 0.5 * gr[l];
-                a.dsum[l] += psi * f[l] * vj[l];
+                let psi = (b.dr[l] - dri) - gr[l];
+                a.dsum[l] += psi * fv[l];
             }
         }
         for l in 0..LANES {
@@ -659,19 +669,23 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool> K
     #[inline(always)]
     fn run(&self, i: usize) -> (StageOut<D>, u32) {
         let phys = self.phys;
+        let c = &self.c;
         let a = self.accumulate(i);
         let me = &self.pack[i];
-        let (ri, rhoi) = (Vector(me.x), me.rho);
-        let div = hsum(a.div);
+        let (ri, rhoi) = (Vector(me.x), me.rho(c.rho0));
+        // the constant factors the block sums leave out (see `block`)
+        let alpha = c.alpha_f;
+        let div = hsum(a.div) * alpha;
+        let ap_scale = if DELTA_FORM { alpha * c.c02 } else { alpha };
         let mut ap = Vector::<D>::ZERO;
         let mut av = Vector::<D>::ZERO;
         for k in 0..D {
-            ap[k] = hsum(a.ap[k]);
-            av[k] = hsum(a.av[k]);
+            ap[k] = hsum(a.ap[k]) * ap_scale;
+            av[k] = hsum(a.av[k]) * (alpha * c.k_visc);
         }
         // 𝒟_i = 2 Σ_j ψ_ji F_ij V_j (eq 4)
         let d_i = match DIFF {
-            DIFF_COMPUTE => 2.0 * hsum(a.dsum),
+            DIFF_COMPUTE => hsum(a.dsum) * (2.0 * alpha),
             DIFF_FROZEN => self.frozen[i],
             _ => 0.0,
         };
@@ -706,7 +720,7 @@ mod avx2 {
     use std::arch::x86_64::*;
 
     /// The neighbours `idx` of particle i as lanes: (rx, ry, ux, uy) relative to i and
-    /// (ρ, V, gx, gy); lanes `n..` are padding at r = (far, 0).
+    /// (ρ − ρ0, V, ½gx, ½gy); lanes `n..` are padding at r = (far, 0).
     #[inline]
     #[target_feature(enable = "avx2")]
     unsafe fn load(
@@ -767,17 +781,14 @@ mod avx2 {
         a
     }
 
-    /// (r², F masked, inside as 0/1).
+    /// (r², F/α_F masked, inside as 0/1).
     #[inline]
     #[target_feature(enable = "avx2")]
     fn kernel_f(c: &Consts, rx: __m256d, ry: __m256d) -> (__m256d, __m256d, __m256d) {
         let r2 = _mm256_add_pd(_mm256_mul_pd(rx, rx), _mm256_mul_pd(ry, ry));
-        let q = _mm256_mul_pd(_mm256_sqrt_pd(r2), _mm256_set1_pd(c.inv_h));
-        let t = _mm256_sub_pd(_mm256_set1_pd(1.0), _mm256_mul_pd(_mm256_set1_pd(0.5), q));
-        let fl = _mm256_mul_pd(
-            _mm256_mul_pd(_mm256_mul_pd(_mm256_set1_pd(c.alpha_f), t), t),
-            t,
-        );
+        let q = _mm256_mul_pd(_mm256_sqrt_pd(r2), _mm256_set1_pd(c.half_inv_h));
+        let t = _mm256_sub_pd(_mm256_set1_pd(1.0), q);
+        let fl = _mm256_mul_pd(_mm256_mul_pd(t, t), t);
         let ok = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, _mm256_set1_pd(c.s2));
         let f = _mm256_and_pd(fl, ok);
         let inside = _mm256_and_pd(_mm256_set1_pd(1.0), ok);
@@ -813,7 +824,7 @@ mod avx2 {
     ) -> GradAcc<2> {
         let me = me_of(pack, i);
         let far = _mm256_set1_pd(c.far);
-        let rhoi = _mm256_set1_pd(pack[i].rho);
+        let dri = _mm256_set1_pd(pack[i].dr);
         let z = _mm256_setzero_pd();
         let (mut lxx, mut lxy, mut lyy, mut rx_, mut ry_, mut cnt) = (z, z, z, z, z, z);
         blocks(list, i, |idx, n| {
@@ -821,12 +832,13 @@ mod avx2 {
             let (r, b) = unsafe { load(pack, idx, n, me, far) };
             let (_, f, inside) = kernel_f(c, r[0], r[1]);
             let fv = _mm256_mul_pd(f, b[1]);
-            let drho = _mm256_mul_pd(_mm256_sub_pd(b[0], rhoi), fv);
-            lxx = _mm256_add_pd(lxx, _mm256_mul_pd(_mm256_mul_pd(r[0], r[0]), fv));
-            lxy = _mm256_add_pd(lxy, _mm256_mul_pd(_mm256_mul_pd(r[0], r[1]), fv));
-            rx_ = _mm256_add_pd(rx_, _mm256_mul_pd(r[0], drho));
-            lyy = _mm256_add_pd(lyy, _mm256_mul_pd(_mm256_mul_pd(r[1], r[1]), fv));
-            ry_ = _mm256_add_pd(ry_, _mm256_mul_pd(r[1], drho));
+            let (fx, fy) = (_mm256_mul_pd(r[0], fv), _mm256_mul_pd(r[1], fv));
+            let dj = _mm256_sub_pd(b[0], dri);
+            lxx = _mm256_add_pd(lxx, _mm256_mul_pd(r[0], fx));
+            lxy = _mm256_add_pd(lxy, _mm256_mul_pd(r[1], fx));
+            rx_ = _mm256_add_pd(rx_, _mm256_mul_pd(fx, dj));
+            lyy = _mm256_add_pd(lyy, _mm256_mul_pd(r[1], fy));
+            ry_ = _mm256_add_pd(ry_, _mm256_mul_pd(fy, dj));
             cnt = _mm256_add_pd(cnt, inside);
         });
         let zero = [0.0; LANES];
@@ -847,16 +859,9 @@ mod avx2 {
     ) -> StageAcc<2> {
         let me = me_of(pack, i);
         let far = _mm256_set1_pd(c.far);
-        let rhoi_s = pack[i].rho;
-        let rhoi = _mm256_set1_pd(rhoi_s);
-        let pi = _mm256_set1_pd(c.c02 * (rhoi_s - c.rho0));
-        let (c02, rho0) = (_mm256_set1_pd(c.c02), _mm256_set1_pd(c.rho0));
-        let (kv, eta2, half) = (
-            _mm256_set1_pd(c.k_visc),
-            _mm256_set1_pd(c.eta2),
-            _mm256_set1_pd(0.5),
-        );
-        let (gix, giy) = (_mm256_set1_pd(pack[i].g[0]), _mm256_set1_pd(pack[i].g[1]));
+        let dri = _mm256_set1_pd(pack[i].dr);
+        let (kv, eta2) = (_mm256_set1_pd(c.k_visc), _mm256_set1_pd(c.eta2));
+        let (gix, giy) = (_mm256_set1_pd(pack[i].gh[0]), _mm256_set1_pd(pack[i].gh[1]));
         let sign = _mm256_set1_pd(-0.0);
         let z = _mm256_setzero_pd();
         let (mut div, mut apx, mut apy, mut avx, mut avy, mut dsum, mut mpi, mut cnt) =
@@ -865,18 +870,14 @@ mod avx2 {
             // SAFETY: indices of the list are valid (see `load`)
             let (r, b) = unsafe { load(pack, idx, n, me, far) };
             let (r2, f, inside) = kernel_f(c, r[0], r[1]);
-            let gwx = _mm256_mul_pd(r[0], f);
-            let gwy = _mm256_mul_pd(r[1], f);
-            let ugw = _mm256_add_pd(_mm256_mul_pd(r[2], gwx), _mm256_mul_pd(r[3], gwy));
-            let vj = b[1];
-            div = _mm256_add_pd(div, _mm256_mul_pd(ugw, vj));
-            let pj = _mm256_mul_pd(c02, _mm256_sub_pd(b[0], rho0));
-            let coef = _mm256_mul_pd(_mm256_add_pd(pj, pi), vj);
-            apx = _mm256_add_pd(apx, _mm256_mul_pd(gwx, coef));
-            apy = _mm256_add_pd(apy, _mm256_mul_pd(gwy, coef));
+            let fv = _mm256_mul_pd(f, b[1]);
+            let ur = _mm256_add_pd(_mm256_mul_pd(r[2], r[0]), _mm256_mul_pd(r[3], r[1]));
+            div = _mm256_add_pd(div, _mm256_mul_pd(ur, fv));
+            let coef = _mm256_mul_pd(_mm256_add_pd(b[0], dri), fv);
+            apx = _mm256_add_pd(apx, _mm256_mul_pd(r[0], coef));
+            apy = _mm256_add_pd(apy, _mm256_mul_pd(r[1], coef));
             if VISC {
-                let ur = _mm256_add_pd(_mm256_mul_pd(r[2], r[0]), _mm256_mul_pd(r[3], r[1]));
-                let cv = _mm256_mul_pd(_mm256_div_pd(_mm256_mul_pd(kv, ur), r2), vj);
+                let cv = _mm256_mul_pd(_mm256_div_pd(ur, r2), fv);
                 let m = _mm256_mul_pd(
                     _mm256_div_pd(
                         _mm256_mul_pd(kv, _mm256_andnot_pd(sign, ur)),
@@ -885,16 +886,16 @@ mod avx2 {
                     inside,
                 );
                 mpi = _mm256_max_pd(m, mpi);
-                avx = _mm256_add_pd(avx, _mm256_mul_pd(gwx, cv));
-                avy = _mm256_add_pd(avy, _mm256_mul_pd(gwy, cv));
+                avx = _mm256_add_pd(avx, _mm256_mul_pd(r[0], cv));
+                avy = _mm256_add_pd(avy, _mm256_mul_pd(r[1], cv));
             }
             if DIFF == DIFF_COMPUTE {
                 let gr = _mm256_add_pd(
                     _mm256_mul_pd(_mm256_add_pd(gix, b[2]), r[0]),
                     _mm256_mul_pd(_mm256_add_pd(giy, b[3]), r[1]),
                 );
-                let psi = _mm256_sub_pd(_mm256_sub_pd(b[0], rhoi), _mm256_mul_pd(half, gr));
-                dsum = _mm256_add_pd(dsum, _mm256_mul_pd(_mm256_mul_pd(psi, f), vj));
+                let psi = _mm256_sub_pd(_mm256_sub_pd(b[0], dri), gr);
+                dsum = _mm256_add_pd(dsum, _mm256_mul_pd(psi, fv));
             }
             cnt = _mm256_add_pd(cnt, inside);
         });

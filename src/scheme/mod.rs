@@ -173,7 +173,7 @@ impl<const D: usize> Physics<D> {
     ) -> u64 {
         check_lengths(nb, &st, out.len());
         let level = ws.level();
-        ws.pack(&st);
+        ws.pack(&st, self.rho0);
         let k = lanes::GradientKernel {
             c: lanes::Consts::new(self),
             nb,
@@ -208,7 +208,7 @@ impl<const D: usize> Physics<D> {
         out: &mut [StageOut<D>],
     ) -> u64 {
         check_lengths(nb, &st, out.len());
-        ws.pack(&st);
+        ws.pack(&st, self.rho0);
         self.stage_packed(ws, nb, st.mass, diffusion, out)
     }
 
