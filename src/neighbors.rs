@@ -290,8 +290,9 @@ impl<const D: usize> NeighborList<D> {
     /// grid, both over positions copied into cell order (contiguous, vectorizable): the first
     /// counts each particle's neighbours (so the list is allocated at its exact size), the second
     /// writes them, in parallel, into disjoint slices. Each particle's neighbours are in a fixed
-    /// order (cells in increasing order, particles by index within a cell): the same list for
-    /// any thread count.
+    /// order: those inside `cutoff` first, then the skin shell, each part in sweep order (cell
+    /// rows in increasing order, cell order within a row): the same list for any thread count
+    /// and SIMD level.
     pub fn rebuild(
         &mut self,
         pos: &[Vector<D>],
@@ -367,6 +368,7 @@ impl<const D: usize> NeighborList<D> {
                 &self.offsets,
                 &self.base,
                 sweep,
+                cutoff * cutoff,
                 avx2,
             );
         } else {
@@ -378,6 +380,7 @@ impl<const D: usize> NeighborList<D> {
                 &self.offsets,
                 &self.base,
                 sweep,
+                cutoff * cutoff,
                 avx2,
             );
         }
@@ -597,6 +600,7 @@ fn fill_all<const D: usize, T: Entry>(
     offsets: &[usize],
     base: &[u32],
     (g, sorted, pos, r2max): Sweep<'_, D>,
+    cutoff2: Real,
     avx2: bool,
 ) {
     let n = base.len();
@@ -612,16 +616,47 @@ fn fill_all<const D: usize, T: Entry>(
         rest = tail;
     }
     slices.into_par_iter().for_each(|(s0, out)| {
-        let (args, b) = ((g, sorted, pos, r2max, s0), &base[s0..(s0 + CHUNK).min(n)]);
+        let e0 = (s0 + CHUNK).min(n);
+        let (args, b) = ((g, sorted, pos, r2max, s0), &base[s0..e0]);
+        let seg = Segments {
+            offsets: &offsets[s0..=e0],
+            cutoff2,
+        };
         #[cfg(target_arch = "x86_64")]
         if avx2 {
             // SAFETY: the caller passes avx2 only on CPUs with AVX2
-            unsafe { fill_chunk_avx2(args, out, b) };
+            unsafe { fill_chunk_avx2(args, seg, out, b) };
             return;
         }
         let _ = avx2;
-        fill_chunk(args, out, b);
+        fill_chunk(args, seg, out, b);
     });
+}
+
+/// Where each particle's neighbours of a chunk go, and the split of each: the neighbours inside
+/// the cutoff (at the build positions) first, then the skin shell, each part in cell order. The
+/// passes then meet the shell, which stays mostly outside the support until the next build, as
+/// whole blocks of lanes they skip.
+#[derive(Clone, Copy)]
+struct Segments<'a> {
+    /// Offsets of the chunk's particles (first = the chunk's start in the list).
+    offsets: &'a [usize],
+    cutoff2: Real,
+}
+
+impl Segments<'_> {
+    /// Size the shell scratch for particle `m` of the chunk (with room for a 4-wide store).
+    fn shell_for<T: Entry>(&self, m: usize, shell: &mut Vec<T>) {
+        shell.clear();
+        shell.resize(self.offsets[m + 1] - self.offsets[m] + 4, T::default());
+    }
+
+    /// Append the `ws` shell entries after the inside ones (cursor `w`) of particle `m`.
+    fn finish<T: Entry>(&self, m: usize, out: &mut [T], w: &mut usize, shell: &[T], ws: usize) {
+        out[*w..*w + ws].copy_from_slice(&shell[..ws]);
+        *w += ws;
+        debug_assert_eq!(*w, self.offsets[m + 1] - self.offsets[0]);
+    }
 }
 
 /// The neighbours of particles `start..`, written one after another into `out` (sized by the
@@ -629,24 +664,44 @@ fn fill_all<const D: usize, T: Entry>(
 #[inline(always)]
 fn fill_chunk<const D: usize, T: Entry>(
     (g, sorted, pos, r2max, start): SweepArgs<'_, D>,
+    seg: Segments<'_>,
     out: &mut [T],
     bases: &[u32],
 ) {
     let n = pos.len();
     let order = &g.order;
     let mut w = 0usize;
+    let mut shell = Vec::new();
     for i in start..(start + CHUNK).min(n) {
         let pi = pos[i];
         let base = bases[i - start];
+        seg.shell_for(i - start, &mut shell);
+        let mut ws = 0;
         g.for_each_row(i, |s, e| {
-            fill_scalar(sorted, order, pi, i, base, r2max, s..e, out, &mut w);
+            let cur = Cursors {
+                out: &mut *out,
+                w: &mut w,
+                shell: &mut shell,
+                ws: &mut ws,
+            };
+            fill_scalar(sorted, order, pi, i, base, (r2max, seg.cutoff2), s..e, cur);
         });
+        seg.finish(i - start, out, &mut w, &shell, ws);
     }
     debug_assert_eq!(w, out.len());
 }
 
+/// The write cursors of one particle: inside entries into `out` at `w`, shell entries into
+/// `shell` at `ws`.
+struct Cursors<'a, T> {
+    out: &'a mut [T],
+    w: &'a mut usize,
+    shell: &'a mut [T],
+    ws: &'a mut usize,
+}
+
 /// The neighbours of particle `i` among the slots `slots` of the cell order, written at the
-/// cursor `w` of `out`.
+/// cursors `c` (inside the cutoff: `r2.1`; in the list: `r2.0`).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn fill_scalar<const D: usize, T: Entry>(
@@ -655,10 +710,9 @@ fn fill_scalar<const D: usize, T: Entry>(
     pi: Vector<D>,
     i: usize,
     base: u32,
-    r2max: Real,
+    (r2max, cut2): (Real, Real),
     slots: std::ops::Range<usize>,
-    out: &mut [T],
-    w: &mut usize,
+    c: Cursors<'_, T>,
 ) {
     let n = order.len();
     for m in slots {
@@ -667,19 +721,25 @@ fn fill_scalar<const D: usize, T: Entry>(
             let d = sorted[k * n + m] - pi[k];
             d2 += d * d;
         }
-        // branch-free: always write the candidate at the cursor, advance only if it is a
-        // neighbour (the bound test is predictable: it fails only after the last)
+        // branch-free: always write the candidate at both cursors, advance the one it belongs
+        // to, if any
         let j = order[m];
-        let keep = (d2 < r2max) & (j as usize != i);
-        if *w < out.len() {
-            out[*w] = T::from(j, base);
+        let other = j as usize != i;
+        let near = d2 < cut2;
+        let inside = near & other;
+        let shell = (d2 < r2max) & !near & other;
+        let e = T::from(j, base);
+        if *c.w < c.out.len() {
+            c.out[*c.w] = e;
         }
-        *w += keep as usize;
+        *c.w += inside as usize;
+        c.shell[*c.ws] = e;
+        *c.ws += shell as usize;
     }
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 unsafe fn count_chunk_avx2<const D: usize>(
     args: SweepArgs<'_, D>,
     counts: &mut [usize],
@@ -688,12 +748,44 @@ unsafe fn count_chunk_avx2<const D: usize>(
     count_chunk(args, counts, bases)
 }
 
+/// Store the lanes of `js` (minus the base) that `perm` lists, packed to the front, at `at`.
+///
+/// # Safety
+/// AVX2, and `at` has room for 4 entries.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+#[target_feature(enable = "avx2,popcnt")]
+unsafe fn compact_store<T: Entry>(
+    js: std::arch::x86_64::__m128i,
+    basev: std::arch::x86_64::__m128i,
+    perm: &[i32; 4],
+    at: *mut T,
+) {
+    use std::arch::x86_64::*;
+    // SAFETY: see the function's contract
+    unsafe {
+        let perm = _mm_loadu_si128(perm.as_ptr() as *const __m128i);
+        let packed = _mm_sub_epi32(
+            _mm_castps_si128(_mm_permutevar_ps(_mm_castsi128_ps(js), perm)),
+            basev,
+        );
+        if T::WIDE {
+            _mm_storeu_si128(at as *mut __m128i, packed);
+        } else {
+            // every candidate index is ≥ the base and within 2¹⁶ of it
+            let p16 = _mm_packus_epi32(packed, packed);
+            _mm_storel_epi64(at as *mut __m128i, p16);
+        }
+    }
+}
+
 /// [`fill_chunk`] with AVX2: four candidates at a time, compacted with a permutation table
 /// (the same distance test, so the same list).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 unsafe fn fill_chunk_avx2<const D: usize, T: Entry>(
     (g, sorted, pos, r2max, start): SweepArgs<'_, D>,
+    seg: Segments<'_>,
     out: &mut [T],
     bases: &[u32],
 ) {
@@ -720,10 +812,14 @@ unsafe fn fill_chunk_avx2<const D: usize, T: Entry>(
     let order = &g.order;
     let len = out.len();
     let r2v = _mm256_set1_pd(r2max);
+    let c2v = _mm256_set1_pd(seg.cutoff2);
     let mut w = 0usize;
+    let mut shell: Vec<T> = Vec::new();
     for i in start..(start + CHUNK).min(n) {
         let pi = pos[i];
         let base = bases[i - start];
+        seg.shell_for(i - start, &mut shell);
+        let mut ws = 0usize;
         let basev = _mm_set1_epi32(base as i32);
         let iv = _mm_set1_epi32(i as i32);
         let mut piv = [_mm256_setzero_pd(); D];
@@ -746,27 +842,28 @@ unsafe fn fill_chunk_avx2<const D: usize, T: Entry>(
                         };
                     }
                     let near = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, r2v));
+                    let inner = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, c2v));
                     let js = _mm_loadu_si128(order.as_ptr().add(m) as *const __m128i);
                     let me = _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(js, iv)));
-                    let keep = (near & !me) as usize;
-                    let perm = _mm_loadu_si128(LUT[keep].as_ptr() as *const __m128i);
-                    let packed = _mm_sub_epi32(
-                        _mm_castps_si128(_mm_permutevar_ps(_mm_castsi128_ps(js), perm)),
-                        basev,
-                    );
-                    if T::WIDE {
-                        _mm_storeu_si128(out.as_mut_ptr().add(w) as *mut __m128i, packed);
-                    } else {
-                        // every candidate index is ≥ the base and within 2¹⁶ of it
-                        let p16 = _mm_packus_epi32(packed, packed);
-                        _mm_storel_epi64(out.as_mut_ptr().add(w) as *mut __m128i, p16);
-                    }
-                    w += keep.count_ones() as usize;
+                    let keep_in = (inner & !me) as usize;
+                    let keep_shell = (near & !inner & !me) as usize;
+                    compact_store(js, basev, &LUT[keep_in], out.as_mut_ptr().add(w));
+                    w += keep_in.count_ones() as usize;
+                    // the shell scratch has 4 slots more than the particle's neighbours
+                    compact_store(js, basev, &LUT[keep_shell], shell.as_mut_ptr().add(ws));
+                    ws += keep_shell.count_ones() as usize;
                 }
                 m += 4;
             }
-            fill_scalar(sorted, order, pi, i, base, r2max, m..e, out, &mut w);
+            let cur = Cursors {
+                out: &mut *out,
+                w: &mut w,
+                shell: &mut shell,
+                ws: &mut ws,
+            };
+            fill_scalar(sorted, order, pi, i, base, (r2max, seg.cutoff2), m..e, cur);
         });
+        seg.finish(i - start, out, &mut w, &shell, ws);
     }
     debug_assert_eq!(w, out.len());
 }

@@ -273,6 +273,66 @@ fn every_level_builds_the_same_list() {
     }
 }
 
+/// Each particle's neighbours inside the cutoff (at the build positions) come first, the skin
+/// shell after, each part in the sweep's order (the passes skip whole blocks of the shell that
+/// are outside the support): checked for every level, in 2D and 3D, in both storage formats.
+#[test]
+fn the_skin_shell_comes_last_in_every_list() {
+    use deltasph::scheme::Level;
+    let mut s = 23;
+    let pos2: Vec<Vector<2>> = (0..4000)
+        .map(|_| Vector([rng(&mut s) * 0.9, rng(&mut s) * 0.6]))
+        .collect();
+    // > 2¹⁶ particles in random index order: stored with absolute indices
+    let mut shuffled: Vec<Vector<2>> = (0..300 * 250)
+        .map(|k| {
+            let (a, b) = ((k / 250) as f64, (k % 250) as f64);
+            Vector([
+                (a + 0.3 * rng(&mut s)) * 0.01,
+                (b + 0.3 * rng(&mut s)) * 0.01,
+            ])
+        })
+        .collect();
+    for k in (1..shuffled.len()).rev() {
+        let j = (rng(&mut s) * (k + 1) as f64) as usize;
+        shuffled.swap(k, j.min(k));
+    }
+    let pos3: Vec<Vector<3>> = (0..2000)
+        .map(|_| Vector([rng(&mut s) * 0.4, rng(&mut s) * 0.4, rng(&mut s) * 0.3]))
+        .collect();
+    fn check<const D: usize>(nl: &NeighborList<D>, pos: &[Vector<D>], cutoff: f64) -> usize {
+        let mut shells = 0;
+        for i in 0..nl.len() {
+            let inside: Vec<bool> = nl
+                .of(i)
+                .into_iter()
+                .map(|j| (pos[j as usize] - pos[i]).norm() < cutoff)
+                .collect();
+            let first_out = inside.iter().position(|&x| !x).unwrap_or(inside.len());
+            assert!(
+                inside[first_out..].iter().all(|&x| !x),
+                "particle {i}: a neighbour inside the cutoff after the shell: {inside:?}"
+            );
+            shells += inside.len() - first_out;
+        }
+        shells
+    }
+    for level in Level::available() {
+        for (p, cutoff, narrow) in [(&pos2, 0.04, true), (&shuffled, 0.02, false)] {
+            let mut nl = NeighborList::default();
+            nl.rebuild_at(level, p, cutoff, 0.3 * cutoff).unwrap();
+            assert_eq!(nl.is_narrow(), narrow);
+            assert!(check(&nl, p, cutoff) > 1000, "{level:?}: no shell to order");
+        }
+        let mut nl = NeighborList::default();
+        nl.rebuild_at(level, &pos3, 0.06, 0.015).unwrap();
+        assert!(
+            check(&nl, &pos3, 0.06) > 1000,
+            "{level:?}: no shell to order (3D)"
+        );
+    }
+}
+
 /// A cloud whose indices are shuffled (neighbours far apart in memory, spans > 2¹⁶) is stored
 /// with absolute indices; the same cloud sorted by cell with 16-bit offsets. Both hold the
 /// brute-force neighbours (checked on a sample of particles against all others).

@@ -60,7 +60,9 @@ impl Level {
     pub fn available() -> Vec<Level> {
         let mut v = vec![Level::Baseline];
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("popcnt")
+        {
             v.push(Level::Avx2);
         }
         v
@@ -731,31 +733,37 @@ mod avx2 {
         far: __m256d,
     ) -> ([__m256d; 4], [__m256d; 4]) {
         let p = pack.as_ptr() as *const f64;
-        let mut lo = [_mm256_setzero_pd(); 4];
-        let mut hi = [_mm256_setzero_pd(); 4];
-        for l in 0..LANES {
-            // SAFETY: every index of a neighbour list (and the padding index i) is < pack.len()
-            let j = idx[l] as usize;
-            debug_assert!(j < pack.len());
+        // 128-bit halves of records (l, l + 2) side by side, then unpacked: the transpose
+        // needs no lane-crossing shuffle (those would all queue on one port)
+        let mut pairs = [_mm256_setzero_pd(); 8];
+        for (l, w) in [
+            (0, 0),
+            (1, 0),
+            (0, 2),
+            (1, 2),
+            (0, 4),
+            (1, 4),
+            (0, 6),
+            (1, 6),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let (ja, jc) = (idx[w.0] as usize, idx[w.0 + 2] as usize);
+            debug_assert!(ja < pack.len() && jc < pack.len());
+            // SAFETY: every index of a neighbour list (and the padding index i) is < pack.len(),
+            // and each record holds 8 f64
             unsafe {
-                lo[l] = _mm256_load_pd(p.add(8 * j));
-                hi[l] = _mm256_load_pd(p.add(8 * j + 4));
+                pairs[l] = _mm256_loadu2_m128d(p.add(8 * jc + w.1), p.add(8 * ja + w.1));
             }
         }
-        let t = |a: [__m256d; 4]| {
-            let t0 = _mm256_unpacklo_pd(a[0], a[1]);
-            let t1 = _mm256_unpackhi_pd(a[0], a[1]);
-            let t2 = _mm256_unpacklo_pd(a[2], a[3]);
-            let t3 = _mm256_unpackhi_pd(a[2], a[3]);
-            [
-                _mm256_permute2f128_pd(t0, t2, 0x20),
-                _mm256_permute2f128_pd(t1, t3, 0x20),
-                _mm256_permute2f128_pd(t0, t2, 0x31),
-                _mm256_permute2f128_pd(t1, t3, 0x31),
-            ]
-        };
-        let a = t(lo);
-        let b = t(hi);
+        let t = |ac: __m256d, bd: __m256d| (_mm256_unpacklo_pd(ac, bd), _mm256_unpackhi_pd(ac, bd));
+        let (x, y) = t(pairs[0], pairs[1]);
+        let (ux, uy) = t(pairs[2], pairs[3]);
+        let (dr, v) = t(pairs[4], pairs[5]);
+        let (gx, gy) = t(pairs[6], pairs[7]);
+        let a = [x, y, ux, uy];
+        let b = [dr, v, gx, gy];
         let mut r = [
             _mm256_sub_pd(a[0], me[0]),
             _mm256_sub_pd(a[1], me[1]),
@@ -781,18 +789,32 @@ mod avx2 {
         a
     }
 
-    /// (r², F/α_F masked, inside as 0/1).
+    /// r² and the inside mask (r² < (2h)²), or None if every lane is outside the support: such
+    /// a block adds only zeros to the sums, so skipping it changes no bit (the sums start at +0
+    /// and so are never −0, and x + ±0 = x). The lists put the skin shell last
+    /// ([`crate::neighbors::NeighborList`]), which makes such blocks common.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn kernel_f(c: &Consts, rx: __m256d, ry: __m256d) -> (__m256d, __m256d, __m256d) {
+    fn support(c: &Consts, rx: __m256d, ry: __m256d) -> Option<(__m256d, __m256d)> {
         let r2 = _mm256_add_pd(_mm256_mul_pd(rx, rx), _mm256_mul_pd(ry, ry));
+        let ok = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, _mm256_set1_pd(c.s2));
+        if _mm256_movemask_pd(ok) == 0 {
+            None
+        } else {
+            Some((r2, ok))
+        }
+    }
+
+    /// (F/α_F masked, inside as 0/1) from [`support`].
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn kernel_f(c: &Consts, r2: __m256d, ok: __m256d) -> (__m256d, __m256d) {
         let q = _mm256_mul_pd(_mm256_sqrt_pd(r2), _mm256_set1_pd(c.half_inv_h));
         let t = _mm256_sub_pd(_mm256_set1_pd(1.0), q);
         let fl = _mm256_mul_pd(_mm256_mul_pd(t, t), t);
-        let ok = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, _mm256_set1_pd(c.s2));
         let f = _mm256_and_pd(fl, ok);
         let inside = _mm256_and_pd(_mm256_set1_pd(1.0), ok);
-        (r2, f, inside)
+        (f, inside)
     }
 
     #[inline]
@@ -830,7 +852,10 @@ mod avx2 {
         blocks(list, i, |idx, n| {
             // SAFETY: indices of the list are valid (see `load`)
             let (r, b) = unsafe { load(pack, idx, n, me, far) };
-            let (_, f, inside) = kernel_f(c, r[0], r[1]);
+            let Some((r2, ok)) = support(c, r[0], r[1]) else {
+                return;
+            };
+            let (f, inside) = kernel_f(c, r2, ok);
             let fv = _mm256_mul_pd(f, b[1]);
             let (fx, fy) = (_mm256_mul_pd(r[0], fv), _mm256_mul_pd(r[1], fv));
             let dj = _mm256_sub_pd(b[0], dri);
@@ -869,7 +894,10 @@ mod avx2 {
         blocks(list, i, |idx, n| {
             // SAFETY: indices of the list are valid (see `load`)
             let (r, b) = unsafe { load(pack, idx, n, me, far) };
-            let (r2, f, inside) = kernel_f(c, r[0], r[1]);
+            let Some((r2, ok)) = support(c, r[0], r[1]) else {
+                return;
+            };
+            let (f, inside) = kernel_f(c, r2, ok);
             let fv = _mm256_mul_pd(f, b[1]);
             let ur = _mm256_add_pd(_mm256_mul_pd(r[2], r[0]), _mm256_mul_pd(r[3], r[1]));
             div = _mm256_add_pd(div, _mm256_mul_pd(ur, fv));
