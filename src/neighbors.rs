@@ -72,17 +72,36 @@ impl<const D: usize> CellGrid<D> {
     pub fn rebuild(&mut self, pos: &[Vector<D>], cell: Real) -> Result<(), GridError> {
         assert!(cell > 0.0);
         let cell = cell * (1.0 + 1e-9);
-        let mut lo = Vector::<D>([Real::INFINITY; D]);
-        let mut hi = Vector::<D>([Real::NEG_INFINITY; D]);
-        for (i, p) in pos.iter().enumerate() {
-            if !p.is_finite() {
-                return Err(GridError::NonFinite { index: i });
-            }
-            for k in 0..D {
-                lo[k] = lo[k].min(p[k]);
-                hi[k] = hi[k].max(p[k]);
-            }
+        if let Some(i) = pos.par_iter().position_first(|p| !p.is_finite()) {
+            return Err(GridError::NonFinite { index: i });
         }
+        // the bounding box (min and max are exact: any split gives the same box)
+        let empty = (
+            Vector::<D>([Real::INFINITY; D]),
+            Vector::<D>([Real::NEG_INFINITY; D]),
+        );
+        let (mut lo, mut hi) = pos
+            .par_chunks(8192)
+            .map(|c| {
+                let (mut lo, mut hi) = empty;
+                for p in c {
+                    for k in 0..D {
+                        lo[k] = lo[k].min(p[k]);
+                        hi[k] = hi[k].max(p[k]);
+                    }
+                }
+                (lo, hi)
+            })
+            .reduce(
+                || empty,
+                |(mut a, mut b), (c, d)| {
+                    for k in 0..D {
+                        a[k] = a[k].min(c[k]);
+                        b[k] = b[k].max(d[k]);
+                    }
+                    (a, b)
+                },
+            );
         if pos.is_empty() {
             lo = Vector::ZERO;
             hi = Vector::ZERO;
@@ -116,11 +135,9 @@ impl<const D: usize> CellGrid<D> {
         }
         let ncells = total as usize;
         let inv_cell = 1.0 / cell;
-        self.cell_of.clear();
-        self.cell_of.extend(
-            pos.iter()
-                .map(|p| Self::cell_index_of(*p, lo, inv_cell, &dims) as u32),
-        );
+        pos.par_iter()
+            .map(|p| Self::cell_index_of(*p, lo, inv_cell, &dims) as u32)
+            .collect_into_vec(&mut self.cell_of);
         self.cell_start.clear();
         self.cell_start.resize(ncells + 1, 0);
         for &c in &self.cell_of {
@@ -325,9 +342,13 @@ impl<const D: usize> NeighborList<D> {
         {
             let (order, sorted) = (&grid.order, &mut self.sorted);
             for (k, axis) in sorted.chunks_mut(n.max(1)).enumerate().take(D) {
-                for (m, &o) in order.iter().enumerate() {
-                    axis[m] = pos[o as usize][k];
-                }
+                axis.par_chunks_mut(4096)
+                    .zip(order.par_chunks(4096))
+                    .for_each(|(a, o)| {
+                        for (x, &o) in a.iter_mut().zip(o) {
+                            *x = pos[o as usize][k];
+                        }
+                    });
             }
         }
         let sorted = &self.sorted;
@@ -474,22 +495,28 @@ impl<const D: usize> NeighborList<D> {
         let ncells = grid.cell_start.len() - 1;
         self.cell_motion.clear();
         self.cell_motion.resize(ncells, (Vector::ZERO, -1.0));
-        for c in 0..ncells {
-            let (s, e) = (grid.cell_start[c] as usize, grid.cell_start[c + 1] as usize);
-            if s == e {
-                continue;
-            }
-            let mut mean = Vector::<D>::ZERO;
-            for m in s..e {
-                mean += disp(m);
-            }
-            mean = mean * (1.0 / (e - s) as Real);
-            let mut dev2: Real = 0.0;
-            for m in s..e {
-                dev2 = dev2.max((disp(m) - mean).norm2());
-            }
-            self.cell_motion[c] = (mean, dev2.sqrt());
-        }
+        self.cell_motion
+            .par_chunks_mut(1024)
+            .enumerate()
+            .for_each(|(b, cells)| {
+                for (k, cm) in cells.iter_mut().enumerate() {
+                    let c = b * 1024 + k;
+                    let (s, e) = (grid.cell_start[c] as usize, grid.cell_start[c + 1] as usize);
+                    if s == e {
+                        continue;
+                    }
+                    let mut mean = Vector::<D>::ZERO;
+                    for m in s..e {
+                        mean += disp(m);
+                    }
+                    mean = mean * (1.0 / (e - s) as Real);
+                    let mut dev2: Real = 0.0;
+                    for m in s..e {
+                        dev2 = dev2.max((disp(m) - mean).norm2());
+                    }
+                    *cm = (mean, dev2.sqrt());
+                }
+            });
         let dims = grid.dims;
         let motion = &self.cell_motion;
         let n_off = 5usize.pow(D as u32);
