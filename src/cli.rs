@@ -22,7 +22,7 @@ pub enum Command {
         /// Built-in case name (see `deltasph cases`) or path to a TOML case file.
         #[arg(default_value = "oscillating_drop")]
         case: String,
-        /// Output directory (default: results/<case>).
+        /// Output directory (default: results/CASE).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Override a configuration key, e.g. --set resolution=40 (repeatable).
@@ -72,7 +72,7 @@ pub enum Command {
         /// Resolutions / 4 and durations / 3: minutes instead of hours.
         #[arg(long)]
         quick: bool,
-        /// Output directory (default: results/reproduce_<study>[_quick]).
+        /// Output directory (default: results/reproduce_STUDY, or results/reproduce_STUDY_quick with --quick).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Only this figure's study (drop: 0–10, impact: 0 and 11–16).

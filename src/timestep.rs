@@ -3,7 +3,7 @@
 //! Δt = min{ 0.44 h/(δc0),  0.125 h²/ν,  0.25 min_i √(h/|a_i|),  CFL·min_i h/(c0 + |u_i| + h max_j|π_ij|) }
 //! ```
 //! Bounds whose coefficient is zero (δ = 0, ν = 0, a = 0) are omitted. The h max_j|π_ij| term
-//! of the CFL bound is the viscous signal speed (Monaghan & Gingold 1983, the paper's ref. [7]):
+//! of the CFL bound is the viscous signal speed (Monaghan & Gingold 1983, the paper's ref. \[7\]):
 //! it is applied only when μ > 0. With μ = 0 it has no physical role, and on the inviscid drop
 //! it is harmful: near the free surface (p ≈ 0, slightly negative) two particles can drift to
 //! a distance ~1e-11 (Wendland's ∇W → 0 as r → 0, so nothing repels them), |π_ij| ~ K|u_ji|/r

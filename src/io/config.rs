@@ -294,7 +294,7 @@ macro_rules! numerics_of {
     };
 }
 
-/// The numerics of a run (the keys of [`NUMERICS_KEYS`]), shared by every case.
+/// The numerics of a run (the keys of `NUMERICS_KEYS`), shared by every case.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Numerics {
     pub scheme: SchemeKind,

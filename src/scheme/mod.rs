@@ -4,7 +4,7 @@
 //!
 //! Two passes, both gather loops over a [`NeighborList`] (each particle writes only its own
 //! output, so the result is bit-identical for any thread count), vectorized across neighbours
-//! ([`lanes`]; the scalar statement of the same sums is [`reference`]):
+//! (`lanes`; the scalar statement of the same sums is [`mod@reference`]):
 //! - [`Physics::renormalized_gradient`] (δ-SPH only): L_i and ⟨∇ρ⟩^L_i.
 //! - [`Physics::stage`]: continuity, momentum, body force, viscosity, 𝒟_i (computed or frozen),
 //!   P_δ and P_ν per particle, and the pair quantities the time-step bounds need.
@@ -185,7 +185,7 @@ impl<const D: usize> Physics<D> {
 
     /// Pass B: the rates of one stage and the per-particle powers: continuity, momentum, body
     /// force, viscosity, 𝒟_i (computed or frozen), P_δ and P_ν per particle, and the pair
-    /// quantities the time-step bounds need (each term written out in [`reference`]).
+    /// quantities the time-step bounds need (each term written out in [`mod@reference`]).
     /// Returns the number of pairs inside the support. (Allocates its scratch: the time loop
     /// uses [`Self::stage_in`].)
     pub fn stage(
