@@ -393,15 +393,19 @@ fn hmax(a: Lane) -> Real {
 }
 
 /// r², the masked kernel F/α_F = (1 − r/(2h))³ for every lane (0 outside the support) and the
-/// inside mask as 0/1.
+/// inside mask as 0/1; None if every lane is outside the support (such a block adds only ±0 to
+/// sums that start at +0, so skipping it changes no bit: see `avx2::support`).
 #[inline(always)]
-fn kernel_f<const D: usize>(c: &Consts, b: &Block<D>) -> (Lane, Lane, Lane) {
+fn kernel_f<const D: usize>(c: &Consts, b: &Block<D>) -> Option<(Lane, Lane, Lane)> {
     let mut r2 = [0.0; LANES];
     for l in 0..LANES {
         r2[l] = b.r[0][l] * b.r[0][l];
         for k in 1..D {
             r2[l] += b.r[k][l] * b.r[k][l];
         }
+    }
+    if !r2.iter().any(|&x| x < c.s2) {
+        return None;
     }
     let mut f = [0.0; LANES];
     let mut inside = [0.0; LANES];
@@ -413,7 +417,7 @@ fn kernel_f<const D: usize>(c: &Consts, b: &Block<D>) -> (Lane, Lane, Lane) {
         f[l] = if ok { fl } else { 0.0 };
         inside[l] = if ok { 1.0 } else { 0.0 };
     }
-    (r2, f, inside)
+    Some((r2, f, inside))
 }
 
 /// Dot product of two lane vectors, in the order the intrinsics use.
@@ -448,7 +452,9 @@ impl<const D: usize> GradientKernel<'_, D> {
     #[inline(always)]
     fn block<const PAD: bool>(&self, i: usize, idx: &[u32; LANES], n: usize, a: &mut GradAcc<D>) {
         let b = gather::<D, PAD>(self.pack, i, idx, n, self.c.far);
-        let (_, f, inside) = kernel_f(&self.c, &b);
+        let Some((_, f, inside)) = kernel_f(&self.c, &b) else {
+            return;
+        };
         let dri = self.pack[i].dr;
         // rf = r_ji F V_j / α_F: L⁻¹ += r_ji ⊗ rf, raw += (ρ_j − ρ_i) rf
         let mut rf = [[0.0; LANES]; D];
@@ -567,7 +573,9 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool>
     fn block<const PAD: bool>(&self, i: usize, idx: &[u32; LANES], n: usize, a: &mut StageAcc<D>) {
         let c = self.c;
         let b = gather::<D, PAD>(self.pack, i, idx, n, c.far);
-        let (r2, f, inside) = kernel_f(&c, &b);
+        let Some((r2, f, inside)) = kernel_f(&c, &b) else {
+            return;
+        };
         let me = &self.pack[i];
         let dri = me.dr;
         // the sums are taken without the constant factors α_F (of F), c0² (of the pressure in
