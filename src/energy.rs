@@ -12,6 +12,7 @@
 use crate::math::Real;
 use crate::particles::Particles;
 use crate::scheme::Physics;
+use rayon::prelude::*;
 
 /// Powers of the budget at one state (eq 15–17, 9, 13). The wall powers are zero until a
 /// boundary module fills them.
@@ -61,16 +62,29 @@ pub fn compressible_energy_density(c0: Real, rho0: Real, rho: Real) -> Real {
     c0 * c0 * (x.ln_1p() - x / (1.0 + x))
 }
 
-/// E_k, E_p, E_C of a particle set (serial sums in index order).
+/// E_k, E_p, E_C of a particle set: sums over fixed blocks of particles in index order (in
+/// parallel), then over the blocks in order, so the same bits for any thread count.
 pub fn measure<const D: usize>(phys: &Physics<D>, p: &Particles<D>) -> Energies {
-    let mut e = Energies::default();
-    for i in 0..p.len() {
-        let m = p.mass[i];
-        e.e_k += 0.5 * m * p.vel[i].norm2();
-        e.e_p -= m * phys.body.potential(p.pos[i]);
-        e.e_c += m * compressible_energy_density(phys.c0, phys.rho0, p.rho[i]);
-    }
-    e
+    const BLOCK: usize = 2048;
+    let parts: Vec<Energies> = (0..p.len().div_ceil(BLOCK))
+        .into_par_iter()
+        .map(|b| {
+            let mut e = Energies::default();
+            for i in b * BLOCK..((b + 1) * BLOCK).min(p.len()) {
+                let m = p.mass[i];
+                e.e_k += 0.5 * m * p.vel[i].norm2();
+                e.e_p -= m * phys.body.potential(p.pos[i]);
+                e.e_c += m * compressible_energy_density(phys.c0, phys.rho0, p.rho[i]);
+            }
+            e
+        })
+        .collect();
+    parts.iter().fold(Energies::default(), |mut e, b| {
+        e.e_k += b.e_k;
+        e.e_p += b.e_p;
+        e.e_c += b.e_c;
+        e
+    })
 }
 
 /// The running budget: heats integrated in time and the energies of the current state.

@@ -1,6 +1,7 @@
 //! Particle state in structure-of-arrays form.
 
 use crate::math::{Real, Vector};
+use rayon::prelude::*;
 
 /// Fluid particles: the evolved state (position, velocity, density) plus the constant mass and a
 /// global id that survives the re-sorting by cell.
@@ -34,8 +35,8 @@ impl<const D: usize> Particles<D> {
     /// Reorder all arrays so that new index `k` holds old particle `order[k]`.
     pub fn permute(&mut self, order: &[u32]) {
         assert_eq!(order.len(), self.len());
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
-            let new: Vec<T> = order.iter().map(|&k| v[k as usize]).collect();
+        fn apply<T: Copy + Send + Sync>(v: &mut Vec<T>, order: &[u32]) {
+            let new: Vec<T> = order.par_iter().map(|&k| v[k as usize]).collect();
             *v = new;
         }
         apply(&mut self.pos, order);
