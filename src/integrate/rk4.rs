@@ -34,23 +34,20 @@ pub(super) fn complete<const D: usize>(
         "RK4 step completed without `begin` on this state"
     );
     let mut report = StepReport::default();
-    // stage 1 was evaluated by `begin`: freeze 𝒟ⁿ; its powers are in `first`
+    // stage 1 was evaluated by `begin`: its powers are in `first`; the first sweep freezes 𝒟ⁿ
     let first = s.first.summary;
     let mut psum = Powers {
         p_delta: first.p_delta,
         p_nu: first.p_nu,
         ..Default::default()
     };
-    s.frozen
-        .par_iter_mut()
-        .zip(s.out.par_iter())
-        .for_each(|(d, o)| *d = o.diffusion);
     // (c of the stage to write, weight of the k just evaluated; None: k1 starts the sums)
     for (c, w) in [(0.5, None), (0.5, Some(2.0)), (1.0, Some(2.0))] {
         let cdt = c * dt;
         let Scratch {
             ws,
             out,
+            frozen,
             pos,
             acc_pos,
             acc_vel,
@@ -65,8 +62,9 @@ pub(super) fn complete<const D: usize>(
             .zip(acc_pos.par_chunks_mut(SUM_BLOCK))
             .zip(acc_vel.par_chunks_mut(SUM_BLOCK))
             .zip(acc_rho.par_chunks_mut(SUM_BLOCK))
+            .zip(frozen.par_chunks_mut(SUM_BLOCK))
             .enumerate()
-            .map(|(b, ((((recs, xs), ap), av), ar))| {
+            .map(|(b, (((((recs, xs), ap), av), ar), fr))| {
                 let i0 = b * SUM_BLOCK;
                 let pw = w.map_or((0.0, 0.0), |_| block_powers(phys, recs, out, &p.mass, i0));
                 for k in 0..recs.len() {
@@ -76,6 +74,7 @@ pub(super) fn complete<const D: usize>(
                     let u_prev = Vector(r.u);
                     match w {
                         None => {
+                            fr[k] = o.diffusion; // 𝒟ⁿ, frozen for stages 2–4
                             ap[k] = u_prev;
                             av[k] = o.acc;
                             ar[k] = o.drho;
