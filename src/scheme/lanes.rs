@@ -1,15 +1,19 @@
 //! The two passes vectorized across neighbours.
 //!
 //! Before a pass the state is packed into one 64-byte record per particle ([`Rec`]: position,
-//! velocity, ρ, V = m/ρ and ⟨∇ρ⟩^L in 2D), so a neighbour's data is one cache line. The
-//! neighbours of particle i are then taken [`LANES`] at a time: their records are gathered into
-//! lane arrays, every term is computed for all lanes without a branch (a neighbour outside the
-//! support gets F = 0, a padding lane sits at r = 4h) and summed into per-lane accumulators,
-//! which are reduced in a fixed order at the end.
+//! velocity, ρ − ρ0, V = m/ρ and ½⟨∇ρ⟩^L in 2D), so a neighbour's data is one cache line (the
+//! RK4 integrator writes its stage states into the records directly). The neighbours of
+//! particle i are then taken [`LANES`] at a time: their records are gathered into lane arrays,
+//! every term is computed for all lanes without a per-lane branch (a neighbour outside the
+//! support gets F = 0, a padding lane sits at r = 4h; a block with every lane outside is
+//! skipped, which changes no bit) and summed into per-lane accumulators, which are reduced in a
+//! fixed order at the end. The constant factors α_F, c0² and K are applied to the sums, once per
+//! particle.
 //!
 //! Two implementations of the block: plain Rust over `[f64; LANES]` arrays (any CPU, any D,
 //! both forms) and, for the 2D δ form on x86-64 with AVX2, the same operations written with
-//! intrinsics (4-wide loads of the records and a 4×4 transpose). [`Level`] picks one per run.
+//! intrinsics (128-bit loads of record halves and an in-lane transpose). [`Level`] picks one
+//! per run.
 //! Rust never fuses a·b + c into an FMA on its own and the intrinsics use none, so both perform
 //! the same IEEE operations in the same order: the results are bit-identical across levels and
 //! thread counts (tested), and equal to the one-neighbour-at-a-time [`super::reference`] to
