@@ -36,6 +36,41 @@ impl Powers {
     }
 }
 
+impl Powers {
+    /// Add particle i's shares of the four powers (from its stage output), in the order every
+    /// reduction uses.
+    #[inline]
+    pub fn add_particle<const D: usize>(
+        &mut self,
+        phys: &Physics<D>,
+        mass: Real,
+        rho: Real,
+        vel: crate::math::Vector<D>,
+        o: &crate::scheme::StageOut<D>,
+    ) {
+        self.p_delta += phys.power_delta(mass, rho, o);
+        self.p_nu += phys.power_nu(mass, vel, o);
+        let (ps, psh) = phys.power_wall(mass, rho, vel, o);
+        self.p_s += ps;
+        self.p_s_hat += psh;
+    }
+
+    /// self + o, component-wise.
+    pub fn plus(self, o: Powers) -> Powers {
+        Powers {
+            p_delta: self.p_delta + o.p_delta,
+            p_nu: self.p_nu + o.p_nu,
+            p_s: self.p_s + o.p_s,
+            p_s_hat: self.p_s_hat + o.p_s_hat,
+        }
+    }
+
+    /// The block sums in order.
+    pub fn fold(parts: &[Powers]) -> Powers {
+        parts.iter().fold(Powers::default(), |a, &b| a.plus(b))
+    }
+}
+
 /// Heat increments of one time step: Q_x += −∫ P_x dt by the integrator's quadrature.
 pub type Heat = Powers;
 

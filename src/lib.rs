@@ -20,5 +20,6 @@ pub mod run;
 pub mod scheme;
 pub mod sim;
 pub mod timestep;
+pub mod walls;
 
 pub use math::{Real, Vector};

@@ -19,8 +19,8 @@ use std::time::Instant;
 
 /// The header of `energy.csv` (DESIGN.md output contract).
 pub const ENERGY_HEADER: &[&str] = &[
-    "t", "step", "dt", "E_k", "E_p", "E_c", "E_m", "Q_delta", "Q_nu", "Q_s", "E_tot", "P_delta",
-    "P_nu", "P_s", "P_s_hat",
+    "t", "step", "dt", "E_k", "E_p", "E_c", "E_m", "Q_delta", "Q_nu", "Q_s", "Q_s_hat", "E_tot",
+    "P_delta", "P_nu", "P_s", "P_s_hat",
 ];
 
 /// The header of the drop's `probes.csv`.
@@ -52,6 +52,7 @@ pub fn physics(n: &Numerics, dx: f64, c0: f64, body: BodyForce<2>) -> Physics<2>
         delta,
         mu,
         body,
+        walls: crate::walls::Walls::default(),
     }
 }
 
@@ -305,6 +306,8 @@ pub struct Summary {
     /// Neighbour lists built at step starts, and rebuilt inside steps (skin exceeded).
     pub list_builds: u64,
     pub mid_step_rebuilds: u64,
+    /// Particles found behind a wall and reflected back (the safety net; 0 in a sound run).
+    pub wall_reflections: u64,
     pub threads: usize,
     pub version: String,
     pub e_m0: f64,
@@ -421,6 +424,7 @@ fn run_inner(
                 pair_interactions: c.stats[2],
                 list_builds: c.stats[3],
                 mid_step_rebuilds: c.stats[4],
+                wall_reflections: c.stats[5],
             };
             sim.restore(c.particles.clone(), c.t, c.step, c.last_dt, c.heats, stats)
                 .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?;
@@ -493,6 +497,7 @@ fn run_inner(
                 s.pair_interactions,
                 s.list_builds,
                 s.mid_step_rebuilds,
+                s.wall_reflections,
             ],
             particles: sim.particles.clone(),
             run: [
@@ -549,6 +554,7 @@ fn run_inner(
                         l.q_delta,
                         l.q_nu,
                         l.q_s,
+                        l.q_s_hat,
                         e_tot,
                         l.powers.p_delta,
                         l.powers.p_nu,
@@ -624,6 +630,7 @@ fn run_inner(
         pair_interactions: sim.stats.pair_interactions,
         list_builds: sim.stats.list_builds,
         mid_step_rebuilds: sim.stats.mid_step_rebuilds,
+        wall_reflections: sim.stats.wall_reflections,
         threads,
         version: VERSION.into(),
         e_m0,

@@ -61,6 +61,9 @@ pub struct RunStats {
     pub pair_interactions: u64,
     pub list_builds: u64,
     pub mid_step_rebuilds: u64,
+    /// Fluid particles found behind a wall after a step and reflected back (docs/physics.md
+    /// §9: the safety net; 0 in every test case).
+    pub wall_reflections: u64,
 }
 
 pub struct Simulation<const D: usize> {
@@ -221,6 +224,7 @@ impl<const D: usize> Simulation<D> {
         self.stats.particle_steps += self.particles.len() as u64;
         self.stats.pair_interactions += report.pairs;
         self.stats.mid_step_rebuilds += report.list_rebuilds as u64;
+        self.stats.wall_reflections += self.phys.walls.reflect_behind(&mut self.particles);
         self.check_state()?;
         self.ledger.energies = energy::measure(&self.phys, &self.particles);
         Ok(dt)

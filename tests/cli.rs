@@ -43,7 +43,7 @@ fn run_writes_energy_probes_and_summary() {
     let energy = std::fs::read_to_string(out.join("energy.csv")).unwrap();
     assert_eq!(
         energy.lines().next().unwrap(),
-        "t,step,dt,E_k,E_p,E_c,E_m,Q_delta,Q_nu,Q_s,E_tot,P_delta,P_nu,P_s,P_s_hat"
+        "t,step,dt,E_k,E_p,E_c,E_m,Q_delta,Q_nu,Q_s,Q_s_hat,E_tot,P_delta,P_nu,P_s,P_s_hat"
     );
     let (_, rows) = deltasph::io::read_csv(&out.join("energy.csv")).unwrap();
     assert!(rows.len() >= 3);

@@ -36,8 +36,8 @@ impl Evaluation {
         Powers {
             p_delta: self.summary.p_delta,
             p_nu: self.summary.p_nu,
-            p_s: 0.0,
-            p_s_hat: 0.0,
+            p_s: self.summary.p_s,
+            p_s_hat: self.summary.p_s_hat,
         }
     }
 }

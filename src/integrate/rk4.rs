@@ -39,7 +39,8 @@ pub(super) fn complete<const D: usize>(
     let mut psum = Powers {
         p_delta: first.p_delta,
         p_nu: first.p_nu,
-        ..Default::default()
+        p_s: first.p_s,
+        p_s_hat: first.p_s_hat,
     };
     // (c of the stage to write, weight of the k just evaluated; None: k1 starts the sums)
     for (c, w) in [(0.5, None), (0.5, Some(2.0)), (1.0, Some(2.0))] {
@@ -55,7 +56,7 @@ pub(super) fn complete<const D: usize>(
             ..
         } = &mut *s;
         let out = &out[..];
-        let parts: Vec<(Real, Real)> = ws
+        let parts: Vec<Powers> = ws
             .records_mut(n)
             .par_chunks_mut(SUM_BLOCK)
             .zip(pos.par_chunks_mut(SUM_BLOCK))
@@ -66,7 +67,9 @@ pub(super) fn complete<const D: usize>(
             .enumerate()
             .map(|(b, (((((recs, xs), ap), av), ar), fr))| {
                 let i0 = b * SUM_BLOCK;
-                let pw = w.map_or((0.0, 0.0), |_| block_powers(phys, recs, out, &p.mass, i0));
+                let pw = w.map_or(Powers::default(), |_| {
+                    block_powers(phys, recs, out, &p.mass, i0)
+                });
                 for k in 0..recs.len() {
                     let i = i0 + k;
                     let (r, o) = (&mut recs[k], &out[i]);
@@ -94,9 +97,7 @@ pub(super) fn complete<const D: usize>(
             })
             .collect();
         if let Some(w) = w {
-            let (pd, pn) = fold(&parts);
-            psum.p_delta += w * pd;
-            psum.p_nu += w * pn;
+            psum = psum.plus(Powers::fold(&parts).scaled(w));
         }
         report.list_rebuilds += nb.ensure(phys, &s.pos)?;
         report.pairs += phys.stage_packed(
@@ -125,7 +126,7 @@ pub(super) fn complete<const D: usize>(
         ..
     } = p;
     let (recs, out, mass) = (ws.records(), &out[..], &mass[..]);
-    let parts: Vec<(Real, Real)> = pos
+    let parts: Vec<Powers> = pos
         .par_chunks_mut(SUM_BLOCK)
         .zip(vel.par_chunks_mut(SUM_BLOCK))
         .zip(rho.par_chunks_mut(SUM_BLOCK))
@@ -143,34 +144,24 @@ pub(super) fn complete<const D: usize>(
             pw
         })
         .collect();
-    let (pd, pn) = fold(&parts);
-    psum.p_delta += pd;
-    psum.p_nu += pn;
+    psum = psum.plus(Powers::fold(&parts));
     report.heat = psum.scaled(-h6);
     Ok(report)
 }
 
-/// P_δ and P_ν of the stage whose state is in `recs` (the block of particles from `i0`) and
-/// whose rates are in `out`: the terms of [`Physics::summarize_powers`], in its order.
+/// P_δ, P_ν, P_s, P̂_s of the stage whose state is in `recs` (the block of particles from
+/// `i0`) and whose rates are in `out`: the terms of [`Physics::summarize_powers`], in its order.
 fn block_powers<const D: usize>(
     phys: &Physics<D>,
     recs: &[Rec<D>],
     out: &[StageOut<D>],
     mass: &[Real],
     i0: usize,
-) -> (Real, Real) {
-    let (mut pd, mut pn) = (0.0, 0.0);
+) -> Powers {
+    let mut p = Powers::default();
     for (k, r) in recs.iter().enumerate() {
         let (i, o) = (i0 + k, &out[i0 + k]);
-        pd += phys.power_delta(mass[i], r.rho(phys.rho0), o);
-        pn += phys.power_nu(mass[i], Vector(r.u), o);
+        p.add_particle(phys, mass[i], r.rho(phys.rho0), Vector(r.u), o);
     }
-    (pd, pn)
-}
-
-/// The block sums in order.
-fn fold(parts: &[(Real, Real)]) -> (Real, Real) {
-    parts
-        .iter()
-        .fold((0.0, 0.0), |(a, b), &(pd, pn)| (a + pd, b + pn))
+    p
 }

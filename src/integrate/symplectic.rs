@@ -9,7 +9,8 @@
 //! (to second order) by Δt Σ m (p/ρ²)½ R(r½, ū, ρ½), so the consistent quadrature of the powers
 //! is the midpoint rule at (r½, ū, ρ½): ΔQ_δ = −Δt P_δ(r½, ū, ρ½) from the pass of step 3, and
 //! ΔQ_ν = −Δt Σ m ū·a_visc(u*) from the accelerations of step 2. With it E_tot is conserved to
-//! second order in Δt.
+//! second order in Δt. The wall powers follow the same rule: ΔQ_s = −Δt Σ m ū·a^W from the
+//! accelerations of step 2, ΔQ̂_s = −Δt P̂_s(r½, ū, ρ½) from the pass of step 3.
 
 use super::{Neighbors, Scratch, StepReport};
 use crate::energy::Powers;
@@ -56,6 +57,7 @@ pub(super) fn complete<const D: usize>(
     }
     // uⁿ⁺¹ into acc_vel, ū into vel; P_ν = Σ m ū·a_visc(u*)
     let mut p_nu = 0.0;
+    let mut p_s = 0.0;
     {
         let Scratch {
             out, vel, acc_vel, ..
@@ -73,6 +75,12 @@ pub(super) fn complete<const D: usize>(
                 p_nu += p.mass[i] * vel[i].dot(out[i].acc_visc);
             }
         }
+        if !phys.walls.is_empty() {
+            // P_s = Σ m ū·a^W from the same accelerations (E_k changes by Δt Σ m ū·F½)
+            for i in 0..p.len() {
+                p_s += p.mass[i] * vel[i].dot(out[i].acc_wall);
+            }
+        }
     }
     // 3. density update with R(r½, ū, ρ½) (𝒟 recomputed at the half state)
     let st = State {
@@ -88,7 +96,7 @@ pub(super) fn complete<const D: usize>(
         Diffusion::Off
     };
     report.pairs += phys.stage_in(&mut s.ws, nb.list, st, diffusion, &mut s.out);
-    let (p_delta, _) = phys.summarize_powers(st, &s.out);
+    let mid = phys.summarize_powers(st, &s.out);
     // 3–4. ρⁿ⁺¹ and rⁿ⁺¹, uⁿ⁺¹
     p.pos
         .par_iter_mut()
@@ -102,9 +110,10 @@ pub(super) fn complete<const D: usize>(
             *x = s.pos[i] + *v * half;
         });
     report.heat = Powers {
-        p_delta: -dt * p_delta,
+        p_delta: -dt * mid.p_delta,
         p_nu: -dt * p_nu,
-        ..Default::default()
+        p_s: -dt * p_s,
+        p_s_hat: -dt * mid.p_s_hat,
     };
     Ok(report)
 }

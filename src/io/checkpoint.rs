@@ -11,7 +11,7 @@ use crate::particles::Particles;
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"DSPHCKPT";
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 
 /// Everything a resumed run needs to continue exactly as if it had never stopped.
 #[derive(Clone, Debug, PartialEq)]
@@ -23,8 +23,9 @@ pub struct Checkpoint {
     pub last_dt: f64,
     /// Q_δ, Q_ν, Q_s, Q̂_s.
     pub heats: [f64; 4],
-    /// steps, particle-steps, pair interactions, list builds, mid-step rebuilds.
-    pub stats: [u64; 5],
+    /// steps, particle-steps, pair interactions, list builds, mid-step rebuilds, wall
+    /// reflections (format version 2).
+    pub stats: [u64; 6],
     pub particles: Particles<2>,
     /// Run-level numbers: E_m0, E_C0, E_tot0 (NaN if not set yet), wall seconds so far,
     /// the next checkpoint time.
@@ -174,7 +175,7 @@ impl Checkpoint {
         for q in &mut heats {
             *q = r.f64()?;
         }
-        let mut stats = [0u64; 5];
+        let mut stats = [0u64; 6];
         for s in &mut stats {
             *s = r.u64()?;
         }
@@ -243,7 +244,7 @@ mod tests {
             step: 42,
             last_dt: 0.01,
             heats: [1e-3, 0.0, 0.0, 0.0],
-            stats: [42, 84, 1000, 43, 0],
+            stats: [42, 84, 1000, 43, 0, 0],
             particles: p,
             run: [1.5, 2e-3, f64::NAN, 3.5, 2.0],
             file_lengths: [1234, 567],

@@ -19,6 +19,7 @@
 //! thread counts (tested), and equal to the one-neighbour-at-a-time [`super::reference`] to
 //! round-off (a different summation order, and V_j = m_j/ρ_j rounded once).
 
+use super::tail::Tail;
 use super::{
     DIFF_COMPUTE, DIFF_FROZEN, Physics, RENORMALIZATION_GUARD, StageOut, State, viscous_k,
 };
@@ -133,6 +134,11 @@ impl<const D: usize> Default for Rec<D> {
 pub struct Workspace<const D: usize> {
     pack: Vec<Rec<D>>,
     level: Level,
+    /// The wall images of the packed state (empty without walls).
+    pub(crate) tail: Tail<D>,
+    /// True while `tail` was built from the current records (positions, velocities,
+    /// densities; the gradients are rewritten separately).
+    pub(crate) tail_fresh: bool,
 }
 
 impl<const D: usize> Default for Workspace<D> {
@@ -152,6 +158,8 @@ impl<const D: usize> Workspace<D> {
         Self {
             pack: Vec::new(),
             level,
+            tail: Tail::default(),
+            tail_fresh: false,
         }
     }
 
@@ -160,12 +168,26 @@ impl<const D: usize> Workspace<D> {
     }
 
     pub fn heap_bytes(&self) -> usize {
-        self.pack.capacity() * std::mem::size_of::<Rec<D>>()
+        self.pack.capacity() * std::mem::size_of::<Rec<D>>() + self.tail.heap_bytes()
+    }
+
+    /// The records and the tail, borrowed apart.
+    pub(crate) fn parts(&mut self) -> WorkspaceParts<'_, D> {
+        WorkspaceParts {
+            pack: &self.pack,
+            tail: &mut self.tail,
+        }
+    }
+
+    /// The tail (wall images) of the last pass.
+    pub fn tail(&self) -> &Tail<D> {
+        &self.tail
     }
 
     /// Pack `st` into the records (⟨∇ρ⟩^L zeroed).
     pub(super) fn pack(&mut self, st: &State<'_, D>, rho0: Real) {
         let n = st.pos.len();
+        self.tail_fresh = false;
         self.pack.resize(n, Rec::default());
         self.pack
             .par_chunks_mut(PACK_CHUNK)
@@ -195,6 +217,7 @@ impl<const D: usize> Workspace<D> {
     /// The packed records, resized to `n`: an integrator writes its stage state here directly
     /// ([`Rec::set`]) and then runs [`crate::scheme::Physics::stage_packed`] on them.
     pub(crate) fn records_mut(&mut self, n: usize) -> &mut [Rec<D>] {
+        self.tail_fresh = false;
         self.pack.resize(n, Rec::default());
         &mut self.pack
     }
@@ -203,6 +226,12 @@ impl<const D: usize> Workspace<D> {
     pub(crate) fn records(&self) -> &[Rec<D>] {
         &self.pack
     }
+}
+
+/// [`Workspace::parts`].
+pub(crate) struct WorkspaceParts<'a, const D: usize> {
+    pub pack: &'a [Rec<D>],
+    pub tail: &'a mut Tail<D>,
 }
 
 /// One particle's work in a pass.
@@ -296,13 +325,12 @@ struct Block<const D: usize> {
 /// of particle i moved to r_ji = (4h, 0, …), outside the support.
 #[inline(always)]
 fn gather<const D: usize, const PAD: bool>(
+    me: &Rec<D>,
     pack: &[Rec<D>],
-    i: usize,
     idx: &[u32; LANES],
     n: usize,
     far: Real,
 ) -> Block<D> {
-    let me = &pack[i];
     let mut b = Block {
         r: [[0.0; LANES]; D],
         u: [[0.0; LANES]; D],
@@ -449,17 +477,26 @@ pub(super) struct GradientKernel<'a, const D: usize> {
     pub c: Consts,
     pub nb: &'a NeighborList<D>,
     pub pack: &'a [Rec<D>],
+    /// The filled tail (wall images), if any.
+    pub tail: Option<&'a Tail<D>>,
     pub level: Level,
 }
 
 impl<const D: usize> GradientKernel<'_, D> {
     #[inline(always)]
-    fn block<const PAD: bool>(&self, i: usize, idx: &[u32; LANES], n: usize, a: &mut GradAcc<D>) {
-        let b = gather::<D, PAD>(self.pack, i, idx, n, self.c.far);
+    fn block<const PAD: bool>(
+        &self,
+        me: &Rec<D>,
+        cand: &[Rec<D>],
+        idx: &[u32; LANES],
+        n: usize,
+        a: &mut GradAcc<D>,
+    ) {
+        let b = gather::<D, PAD>(me, cand, idx, n, self.c.far);
         let Some((_, f, inside)) = kernel_f(&self.c, &b) else {
             return;
         };
-        let dri = self.pack[i].dr;
+        let dri = me.dr;
         // rf = r_ji F V_j / α_F: L⁻¹ += r_ji ⊗ rf, raw += (ρ_j − ρ_i) rf
         let mut rf = [[0.0; LANES]; D];
         let mut dj = [0.0; LANES];
@@ -497,19 +534,44 @@ impl<const D: usize> GradientKernel<'_, D> {
                 return std::mem::transmute_copy::<GradAcc<2>, GradAcc<D>>(&a);
             }
         }
-        let mut a = GradAcc {
-            linv: [[[0.0; LANES]; D]; D],
-            raw: [[0.0; LANES]; D],
-            cnt: [0.0; LANES],
-        };
+        let mut a = GradAcc::zero();
+        let me = &self.pack[i];
         for_each_block!(self.nb.of(i), i, |idx, n, pad| {
             if pad {
-                self.block::<true>(i, idx, n, &mut a)
+                self.block::<true>(me, self.pack, idx, n, &mut a)
             } else {
-                self.block::<false>(i, idx, n, &mut a)
+                self.block::<false>(me, self.pack, idx, n, &mut a)
             }
         });
         a
+    }
+
+    /// The sums over particle i's neighbours in the tail (None if it has none).
+    #[inline(always)]
+    fn accumulate_tail(&self, i: usize) -> Option<GradAcc<D>> {
+        let t = self.tail?;
+        let list = t.of(i);
+        let pad = *list.first()? as usize;
+        let mut a = GradAcc::zero();
+        let me = &self.pack[i];
+        for_each_block!(Neighbours::Wide(list), pad, |idx, n, padded| {
+            if padded {
+                self.block::<true>(me, &t.recs, idx, n, &mut a)
+            } else {
+                self.block::<false>(me, &t.recs, idx, n, &mut a)
+            }
+        });
+        Some(a)
+    }
+}
+
+impl<const D: usize> GradAcc<D> {
+    fn zero() -> Self {
+        GradAcc {
+            linv: [[[0.0; LANES]; D]; D],
+            raw: [[0.0; LANES]; D],
+            cnt: [0.0; LANES],
+        }
     }
 }
 
@@ -519,16 +581,23 @@ impl<const D: usize> Kernel for GradientKernel<'_, D> {
     #[inline(always)]
     fn run(&self, i: usize) -> (Vector<D>, u32) {
         let a = self.accumulate(i);
+        let w = self.accumulate_tail(i);
         let mut linv = Matrix::<D>::ZERO;
         let mut raw = Vector::<D>::ZERO;
         let alpha = self.c.alpha_f;
+        // the tail's sums join the fluid's (images are neighbours like any other)
+        let both = |f: Lane, t: Option<Lane>| match t {
+            Some(t) => hsum(f) + hsum(t),
+            None => hsum(f),
+        };
         for p in 0..D {
             for q in p..D {
-                linv.0[p][q] = hsum(a.linv[p][q]) * alpha;
+                linv.0[p][q] = both(a.linv[p][q], w.as_ref().map(|w| w.linv[p][q])) * alpha;
                 linv.0[q][p] = linv.0[p][q];
             }
-            raw[p] = hsum(a.raw[p]) * alpha;
+            raw[p] = both(a.raw[p], w.as_ref().map(|w| w.raw[p])) * alpha;
         }
+        let cnt = both(a.cnt, w.as_ref().map(|w| w.cnt));
         let g = if linv.min_eigenvalue_sym() < RENORMALIZATION_GUARD {
             raw
         } else {
@@ -537,7 +606,7 @@ impl<const D: usize> Kernel for GradientKernel<'_, D> {
                 None => raw,
             }
         };
-        (g, hsum(a.cnt) as u32)
+        (g, cnt as u32)
     }
 }
 
@@ -556,6 +625,9 @@ pub(super) struct StageKernel<
     /// Masses (the standard form's m_j).
     pub mass: &'a [Real],
     pub frozen: &'a [Real],
+    /// The filled tail (wall images), if any: its sums are kept apart (the wall part of the
+    /// rates, [`StageOut::drho_wall`], [`StageOut::acc_wall`]).
+    pub tail: Option<&'a Tail<D>>,
     pub level: Level,
 }
 
@@ -573,14 +645,26 @@ struct StageAcc<const D: usize> {
 impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool>
     StageKernel<'_, D, DELTA_FORM, DIFF, VISC>
 {
+    /// One block of candidates `idx` of `cand` (the fluid records and masses, or the tail's).
+    /// With `VISC_U` the viscous term uses the candidates' own viscous velocities `uv`
+    /// (no-slip images) instead of their velocities.
     #[inline(always)]
-    fn block<const PAD: bool>(&self, i: usize, idx: &[u32; LANES], n: usize, a: &mut StageAcc<D>) {
+    #[allow(clippy::too_many_arguments)]
+    fn block<const PAD: bool, const VISC_U: bool>(
+        &self,
+        me: &Rec<D>,
+        cand: &[Rec<D>],
+        cmass: &[Real],
+        uv: &[[Real; D]],
+        idx: &[u32; LANES],
+        n: usize,
+        a: &mut StageAcc<D>,
+    ) {
         let c = self.c;
-        let b = gather::<D, PAD>(self.pack, i, idx, n, c.far);
+        let b = gather::<D, PAD>(me, cand, idx, n, c.far);
         let Some((r2, f, inside)) = kernel_f(&c, &b) else {
             return;
         };
-        let me = &self.pack[i];
         let dri = me.dr;
         // the sums are taken without the constant factors α_F (of F), c0² (of the pressure in
         // the δ form) and K (of π_ij), which `run` applies once per particle
@@ -599,7 +683,7 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool>
             let rhoi = dri + c.rho0;
             let pi_rho2 = c.c02 * dri / (rhoi * rhoi);
             for l in 0..LANES {
-                let (rj, mj) = (b.dr[l] + c.rho0, self.mass[idx[l] as usize]);
+                let (rj, mj) = (b.dr[l] + c.rho0, cmass[idx[l] as usize]);
                 let mf = mj * f[l];
                 a.div[l] += ur[l] * mf; // eq 1, continuity: m_j u_ji·∇_iW_ij
                 coef[l] = (c.c02 * b.dr[l] / (rj * rj) + pi_rho2) * mf;
@@ -613,10 +697,22 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool>
         if VISC {
             // π_ij = K u_ji·r_ji/|r_ji|² (eq 2); the time-step bound uses π_ij regularized with
             // η² = 0.01h² (see reference.rs)
+            let urv = if VISC_U {
+                // (u^ν_j − u_i)·r_ji with the images' viscous velocities
+                let mut du = [[0.0; LANES]; D];
+                for l in 0..LANES {
+                    for k in 0..D {
+                        du[k][l] = uv[idx[l] as usize][k] - me.u[k];
+                    }
+                }
+                dot_lanes(&du, &b.r)
+            } else {
+                ur
+            };
             let mut cv = [0.0; LANES];
             for l in 0..LANES {
-                cv[l] = ur[l] / r2[l] * fv[l];
-                let m = c.k_visc * ur[l].abs() / (r2[l] + c.eta2) * inside[l];
+                cv[l] = urv[l] / r2[l] * fv[l];
+                let m = c.k_visc * urv[l].abs() / (r2[l] + c.eta2) * inside[l];
                 a.max_pi[l] = if m > a.max_pi[l] { m } else { a.max_pi[l] };
             }
             for k in 0..D {
@@ -656,22 +752,52 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool>
                 return std::mem::transmute_copy::<StageAcc<2>, StageAcc<D>>(&a);
             }
         }
-        let mut a = StageAcc::<D> {
+        let mut a = StageAcc::<D>::zero();
+        let me = &self.pack[i];
+        let (p, m) = (self.pack, self.mass);
+        for_each_block!(self.nb.of(i), i, |idx, n, pad| {
+            if pad {
+                self.block::<true, false>(me, p, m, &[], idx, n, &mut a)
+            } else {
+                self.block::<false, false>(me, p, m, &[], idx, n, &mut a)
+            }
+        });
+        a
+    }
+
+    /// The sums over particle i's neighbours in the tail (None if it has none); always the
+    /// lane arrays (the tail is a thin layer: no intrinsics needed).
+    #[inline(always)]
+    fn accumulate_tail(&self, i: usize) -> Option<StageAcc<D>> {
+        let t = self.tail?;
+        let list = t.of(i);
+        let pad = *list.first()? as usize;
+        let mut a = StageAcc::<D>::zero();
+        let me = &self.pack[i];
+        let (p, m, uv) = (&t.recs[..], &t.mass[..], &t.u_visc[..]);
+        let visc_u = VISC && !uv.is_empty();
+        for_each_block!(Neighbours::Wide(list), pad, |idx, n, padded| {
+            match (padded, visc_u) {
+                (true, false) => self.block::<true, false>(me, p, m, uv, idx, n, &mut a),
+                (false, false) => self.block::<false, false>(me, p, m, uv, idx, n, &mut a),
+                (true, true) => self.block::<true, true>(me, p, m, uv, idx, n, &mut a),
+                (false, true) => self.block::<false, true>(me, p, m, uv, idx, n, &mut a),
+            }
+        });
+        Some(a)
+    }
+}
+
+impl<const D: usize> StageAcc<D> {
+    fn zero() -> Self {
+        StageAcc {
             div: [0.0; LANES],
             ap: [[0.0; LANES]; D],
             av: [[0.0; LANES]; D],
             dsum: [0.0; LANES],
             max_pi: [0.0; LANES],
             cnt: [0.0; LANES],
-        };
-        for_each_block!(self.nb.of(i), i, |idx, n, pad| {
-            if pad {
-                self.block::<true>(i, idx, n, &mut a)
-            } else {
-                self.block::<false>(i, idx, n, &mut a)
-            }
-        });
-        a
+        }
     }
 }
 
@@ -697,9 +823,13 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool> K
             ap[k] = hsum(a.ap[k]) * ap_scale;
             av[k] = hsum(a.av[k]) * (alpha * c.k_visc);
         }
-        // 𝒟_i = 2 Σ_j ψ_ji F_ij V_j (eq 4)
+        let w = self.accumulate_tail(i);
+        // 𝒟_i = 2 Σ_j ψ_ji F_ij V_j (eq 4), images included
         let d_i = match DIFF {
-            DIFF_COMPUTE => hsum(a.dsum) * (2.0 * alpha),
+            DIFF_COMPUTE => match &w {
+                Some(w) => (hsum(a.dsum) + hsum(w.dsum)) * (2.0 * alpha),
+                None => hsum(a.dsum) * (2.0 * alpha),
+            },
             DIFF_FROZEN => self.frozen[i],
             _ => 0.0,
         };
@@ -714,15 +844,43 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool> K
         } else {
             (-div, -ap)
         };
-        let acc = acc_p + acc_visc + phys.body.force(ri);
-        let pairs = hsum(a.cnt) as u32;
-        let out = StageOut {
+        let mut max_pi = hmax(a.max_pi);
+        let mut pairs = hsum(a.cnt) as u32;
+        let mut out = StageOut {
             drho,
-            acc,
+            acc: acc_p + acc_visc + phys.body.force(ri),
             acc_visc,
             diffusion: d_i,
-            max_pi: hmax(a.max_pi),
+            max_pi,
+            ..Default::default()
         };
+        if let Some(w) = w {
+            // the wall part: the same terms over the images (eq 9 and 13 take them apart)
+            let div_w = hsum(w.div) * alpha;
+            let mut ap_w = Vector::<D>::ZERO;
+            let mut av_w = Vector::<D>::ZERO;
+            for k in 0..D {
+                ap_w[k] = hsum(w.ap[k]) * ap_scale;
+                av_w[k] = hsum(w.av[k]) * (alpha * c.k_visc);
+            }
+            let (drho_w, acc_pw) = if DELTA_FORM {
+                (-rhoi * div_w, ap_w * (-1.0 / rhoi))
+            } else {
+                (-div_w, -ap_w)
+            };
+            let acc_w = if VISC {
+                acc_pw + av_w * (phys.mu / rhoi)
+            } else {
+                acc_pw
+            };
+            max_pi = max_pi.max(hmax(w.max_pi));
+            pairs += hsum(w.cnt) as u32;
+            out.drho = drho + drho_w;
+            out.acc = acc_p + acc_visc + acc_w + phys.body.force(ri);
+            out.drho_wall = drho_w;
+            out.acc_wall = acc_w;
+            out.max_pi = max_pi;
+        }
         (out, pairs)
     }
 }

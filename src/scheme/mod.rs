@@ -15,15 +15,19 @@
 pub mod body_force;
 mod lanes;
 pub mod reference;
+pub mod tail;
 
 pub use body_force::BodyForce;
 pub(crate) use lanes::Rec;
 pub use lanes::{LANES, Level, Workspace};
 
+use crate::energy::Powers;
 use crate::kernel::Wendland;
 use crate::math::{Real, Vector};
 use crate::neighbors::NeighborList;
+use crate::walls::{ImageParams, Walls};
 use rayon::prelude::*;
+pub use tail::Tail;
 
 /// The passes index every array by particle and by neighbour index: their lengths must agree
 /// (a mismatch is a programming error, so it panics here rather than deep inside a pass).
@@ -71,6 +75,8 @@ pub struct Physics<const D: usize> {
     /// Dynamic viscosity μ of eq 2 (physical plus the α-SPH μ = αρ0hc0/K).
     pub mu: Real,
     pub body: BodyForce<D>,
+    /// Solid walls (mirror images, docs/physics.md §9); empty for free-surface flows.
+    pub walls: Walls,
 }
 
 /// Read-only view of the evolved state at one stage.
@@ -89,8 +95,14 @@ pub struct StageOut<const D: usize> {
     pub drho: Real,
     /// du_i/dt (all terms).
     pub acc: Vector<D>,
-    /// The viscous part of du_i/dt.
+    /// The viscous part of du_i/dt from the fluid neighbours (the images' share is in
+    /// `acc_wall`).
     pub acc_visc: Vector<D>,
+    /// The part of dρ_i/dt from the wall images' velocity divergence, (dρ_i/dt)^W (eq 13;
+    /// the images' share of 𝒟_i stays in `diffusion`).
+    pub drho_wall: Real,
+    /// The part of du_i/dt from the wall images (pressure and viscosity), a_i^W (eq 9).
+    pub acc_wall: Vector<D>,
     /// 𝒟_i (eq 4) used in this stage (computed or frozen; 0 without diffusion). With
     /// `acc_visc` it gives the particle's powers: [`Physics::power_delta`],
     /// [`Physics::power_nu`].
@@ -116,6 +128,12 @@ pub enum Diffusion<'a, const D: usize> {
 pub struct StageSummary {
     pub p_delta: Real,
     pub p_nu: Real,
+    /// The wall powers P_s = Σ m_i u_i·a_i^W (eq 9) and P̂_s = Σ m_i (p_i/ρ_i²)(dρ_i/dt)^W
+    /// (eq 13).
+    pub p_s: Real,
+    pub p_s_hat: Real,
+    /// The force of the walls on the fluid, Σ m_i a_i^W (padded to 3 components).
+    pub wall_force: [Real; 3],
     /// Force power Σ m_i u_i·f_i (= −dE_p/dt for a conservative force).
     pub p_body: Real,
     pub max_acc: Real,
@@ -174,10 +192,12 @@ impl<const D: usize> Physics<D> {
         check_lengths(nb, &st, out.len());
         let level = ws.level();
         ws.pack(&st, self.rho0);
+        self.fill_tail(ws, nb);
         let k = lanes::GradientKernel {
             c: lanes::Consts::new(self),
             nb,
             pack: ws.records(),
+            tail: self.tail_of(ws),
             level,
         };
         lanes::run_pass(level, &k, out)
@@ -241,6 +261,15 @@ impl<const D: usize> Physics<D> {
             Diffusion::Frozen(d) => assert_eq!(d.len(), n, "frozen diffusion array length"),
             Diffusion::Off => {}
         }
+        if ws.tail_fresh && matches!(diffusion, Diffusion::Compute(_)) {
+            // the images of this state exist: only their gradients are new
+            let prm = self.image_params();
+            let lanes::WorkspaceParts { pack, tail } = ws.parts();
+            tail.write_records(&self.walls, prm, pack);
+        } else {
+            self.fill_tail(ws, nb);
+        }
+        let tail = self.tail_of(ws);
         let pack = ws.records();
         macro_rules! go {
             ($form:expr, $diff:expr, $visc:expr, $d:expr) => {{
@@ -251,6 +280,7 @@ impl<const D: usize> Physics<D> {
                     pack,
                     mass,
                     frozen: $d,
+                    tail,
                     level,
                 };
                 lanes::run_pass(level, &k, out)
@@ -281,6 +311,60 @@ impl<const D: usize> Physics<D> {
         mass * (self.pressure(rho) / (rho * rho)) * dhc * o.diffusion
     }
 
+    /// What the images need from the physics: g (for the hydrostatic shift; zero for other
+    /// body forces), ρ0, c0 and the support 2h.
+    pub fn image_params(&self) -> ImageParams<D> {
+        ImageParams {
+            g: match self.body {
+                BodyForce::Gravity { g } => g,
+                _ => Vector::ZERO,
+            },
+            rho0: self.rho0,
+            c0: self.c0,
+            support: self.kernel.support(),
+        }
+    }
+
+    /// Build the wall images of the packed state of `ws` (nothing without walls).
+    fn fill_tail(&self, ws: &mut Workspace<D>, nb: &NeighborList<D>) {
+        if self.walls.is_empty() {
+            if !ws.tail.is_empty() {
+                ws.tail.clear();
+            }
+            return;
+        }
+        let prm = self.image_params();
+        let lanes::WorkspaceParts { pack, tail } = ws.parts();
+        tail.fill(&self.walls, prm, pack, nb);
+        ws.tail_fresh = true;
+    }
+
+    fn tail_of<'a>(&self, ws: &'a Workspace<D>) -> Option<&'a Tail<D>> {
+        if self.walls.is_empty() {
+            None
+        } else {
+            Some(&ws.tail)
+        }
+    }
+
+    /// Particle i's shares of the wall powers: (m_i u_i·a_i^W, m_i (p_i/ρ_i²)(dρ_i/dt)^W).
+    #[inline]
+    pub fn power_wall(
+        &self,
+        mass: Real,
+        rho: Real,
+        vel: Vector<D>,
+        o: &StageOut<D>,
+    ) -> (Real, Real) {
+        if self.walls.is_empty() {
+            return (0.0, 0.0);
+        }
+        (
+            mass * vel.dot(o.acc_wall),
+            mass * (self.pressure(rho) / (rho * rho)) * o.drho_wall,
+        )
+    }
+
     /// Particle i's share of P_ν: m_i u_i·a_i^visc (0 without viscosity).
     #[inline]
     pub fn power_nu(&self, mass: Real, vel: Vector<D>, o: &StageOut<D>) -> Real {
@@ -308,6 +392,12 @@ impl<const D: usize> Physics<D> {
                     let i = c * SUM_BLOCK + k;
                     s.p_delta += self.power_delta(st.mass[i], st.rho[i], o);
                     s.p_nu += self.power_nu(st.mass[i], st.vel[i], o);
+                    let (ps, psh) = self.power_wall(st.mass[i], st.rho[i], st.vel[i], o);
+                    s.p_s += ps;
+                    s.p_s_hat += psh;
+                    for k in 0..D {
+                        s.wall_force[k] += st.mass[i] * o.acc_wall[k];
+                    }
                     s.p_body += st.mass[i] * st.vel[i].dot(self.body.force(st.pos[i]));
                     s.max_acc = s.max_acc.max(o.acc.norm());
                     // the π_ij term is the viscous signal speed: absent when μ = 0 (timestep.rs)
@@ -320,6 +410,11 @@ impl<const D: usize> Physics<D> {
         parts.iter().fold(empty, |mut s, p| {
             s.p_delta += p.p_delta;
             s.p_nu += p.p_nu;
+            s.p_s += p.p_s;
+            s.p_s_hat += p.p_s_hat;
+            for k in 0..3 {
+                s.wall_force[k] += p.wall_force[k];
+            }
             s.p_body += p.p_body;
             s.max_acc = s.max_acc.max(p.max_acc);
             s.cfl_time = s.cfl_time.min(p.cfl_time);
@@ -327,25 +422,22 @@ impl<const D: usize> Physics<D> {
         })
     }
 
-    /// P_δ and P_ν of a stage pass only (the inner RK4 stages need nothing else), summed like
-    /// [`Self::summarize`] (the same bits as its `p_delta`, `p_nu`).
-    pub fn summarize_powers(&self, st: State<'_, D>, out: &[StageOut<D>]) -> (Real, Real) {
-        let parts: Vec<(Real, Real)> = out
+    /// P_δ, P_ν, P_s, P̂_s of a stage pass only (the inner RK4 stages need nothing else),
+    /// summed like [`Self::summarize`] (the same bits as its powers).
+    pub fn summarize_powers(&self, st: State<'_, D>, out: &[StageOut<D>]) -> Powers {
+        let parts: Vec<Powers> = out
             .par_chunks(SUM_BLOCK)
             .enumerate()
             .map(|(c, block)| {
-                let (mut pd, mut pn) = (0.0, 0.0);
+                let mut p = Powers::default();
                 for (k, o) in block.iter().enumerate() {
                     let i = c * SUM_BLOCK + k;
-                    pd += self.power_delta(st.mass[i], st.rho[i], o);
-                    pn += self.power_nu(st.mass[i], st.vel[i], o);
+                    p.add_particle(self, st.mass[i], st.rho[i], st.vel[i], o);
                 }
-                (pd, pn)
+                p
             })
             .collect();
-        parts
-            .iter()
-            .fold((0.0, 0.0), |(a, b), &(pd, pn)| (a + pd, b + pn))
+        Powers::fold(&parts)
     }
 }
 

@@ -42,6 +42,18 @@ impl<const D: usize> Physics<D> {
                     linv.add_scaled(&rji.outer(rji), fv);
                     raw += rji * ((st.rho[j] - rhoi) * fv);
                 }
+                // the wall images join L_i and the gradient like any neighbour
+                self.reference_images(i, nb, st, &[], |im| {
+                    let rki = im.x - ri;
+                    let r2 = rki.norm2();
+                    if r2 >= s2 {
+                        return;
+                    }
+                    n += 1;
+                    let fv = self.kernel.f(r2.sqrt()) * im.vol;
+                    linv.add_scaled(&rki.outer(rki), fv);
+                    raw += rki * ((im.rho - rhoi) * fv);
+                });
                 *g = if linv.min_eigenvalue_sym() < RENORMALIZATION_GUARD {
                     raw
                 } else {
@@ -163,6 +175,51 @@ impl<const D: usize> Physics<D> {
                 dsum += psi * f * vj;
             }
         }
+        // the wall images (docs/physics.md §9), their share of the rates kept apart
+        let mut div_w = 0.0;
+        let mut ap_w = Vector::<D>::ZERO;
+        let mut av_w = Vector::<D>::ZERO;
+        self.reference_images(i, nb, st, grad, |im| {
+            let rki = im.x - ri;
+            let r2 = rki.norm2();
+            if r2 >= s2 {
+                return;
+            }
+            pairs += 1;
+            let f = self.kernel.f(r2.sqrt());
+            let gw = rki * f;
+            let uki = im.u - ui;
+            let (rhok, mk, vk) = (im.rho, im.rho * im.vol, im.vol);
+            let pk = self.pressure(rhok);
+            let ugw = uki.dot(gw);
+            if DELTA_FORM {
+                div_w += ugw * vk;
+                ap_w += gw * ((pk + pi) * vk);
+            } else {
+                div_w += mk * ugw;
+                ap_w += gw * (mk * (pk / (rhok * rhok) + pi_rho2));
+            }
+            if VISC {
+                // π_ik with the image's viscous velocity (−u_j for a no-slip wall)
+                let ur = (im.u_visc - ui).dot(rki);
+                av_w += gw * (k_visc * ur / r2 * vk);
+                max_pi = max_pi.max(k_visc * ur.abs() / (r2 + eta2));
+            }
+            if DIFF == DIFF_COMPUTE {
+                let psi = (rhok - rhoi) - 0.5 * (gi + im.grad).dot(rki);
+                dsum += psi * f * vk;
+            }
+        });
+        let (drho_wall, acc_pw) = if DELTA_FORM {
+            (-rhoi * div_w, ap_w * (-1.0 / rhoi))
+        } else {
+            (-div_w, -ap_w)
+        };
+        let acc_wall = if VISC {
+            acc_pw + av_w * (self.mu / rhoi)
+        } else {
+            acc_pw
+        };
         // 𝒟_i = 2 Σ_j ψ_ji F_ij V_j (eq 4, Σ over j)
         let d_i = match DIFF {
             DIFF_COMPUTE => 2.0 * dsum,
@@ -180,16 +237,63 @@ impl<const D: usize> Physics<D> {
         } else {
             (-div, -ap)
         };
-        let acc = acc_p + acc_visc + self.body.force(ri);
+        let acc = acc_p + acc_visc + acc_wall + self.body.force(ri);
         (
             StageOut {
-                drho,
+                drho: drho + drho_wall,
                 acc,
                 acc_visc,
                 diffusion: d_i,
                 max_pi,
+                drho_wall,
+                acc_wall,
             },
             pairs,
         )
     }
+
+    /// Every wall image that particle i may see, one at a time: the images of i itself and of
+    /// its fluid neighbours (`grad`: the parents' ⟨∇ρ⟩^L, or empty for a zero gradient).
+    fn reference_images(
+        &self,
+        i: usize,
+        nb: &NeighborList<D>,
+        st: State<'_, D>,
+        grad: &[Vector<D>],
+        mut f: impl FnMut(RefImage<D>),
+    ) {
+        if self.walls.is_empty() {
+            return;
+        }
+        let prm = self.image_params();
+        let mut visit = |j: usize| {
+            let near = self.walls.near(&st.pos[j].0, prm.support);
+            self.walls.for_each_set(near, |set| {
+                let gj = grad.get(j).copied().unwrap_or(Vector::ZERO);
+                let im = self.walls.image(set, st.pos[j], st.vel[j], gj, &prm);
+                f(RefImage {
+                    x: im.x,
+                    u: im.u,
+                    u_visc: im.u_visc,
+                    rho: st.rho[j] + im.drho,
+                    vol: st.mass[j] / st.rho[j],
+                    grad: im.grad,
+                });
+            });
+        };
+        visit(i);
+        for j in nb.of(i) {
+            visit(j as usize);
+        }
+    }
+}
+
+/// One wall image as the reference passes see it.
+struct RefImage<const D: usize> {
+    x: Vector<D>,
+    u: Vector<D>,
+    u_visc: Vector<D>,
+    rho: Real,
+    vol: Real,
+    grad: Vector<D>,
 }

@@ -1,0 +1,355 @@
+//! Solid walls by mirror images (Colagrossi & Landrini 2003; docs/physics.md §9, the paper's
+//! eq 9 and 13 write the wall powers as sums over these images).
+//!
+//! A wall is an axis-aligned plane at rest: `axis`, `position`, the side the fluid is on, and a
+//! slip condition. For every fluid particle j and every non-empty set S of walls (on distinct
+//! axes) that are all closer to j than the kernel support 2h, one image k = S(j):
+//! ```text
+//! r_k = r_j reflected through every wall of S
+//! u_k = u_j with the normal component of every wall of S reversed      (continuity, pressure, δ)
+//! u_k^ν = the same for free-slip walls; −(…) for each no-slip wall      (only in π_ik)
+//! p_k = p_j + Σ_{W∈S} 2ρ0 d_W(j) (g·n_W)                               (hydrostatic shift)
+//! ρ_k = ρ0 + p_k/c0²,  V_k = V_j,  m_k = ρ_k V_k
+//! ⟨∇ρ⟩_k = reflected ⟨∇ρ⟩^L_j + Σ_{W∈S} (2ρ0/c0²)(g·n_W) n_W
+//! ```
+//! with n_W the unit normal pointing into the wall and d_W(j) > 0 the distance of j from the
+//! wall on the fluid side. The images are rebuilt from the state before every pass (every RK4
+//! stage, every symplectic half step); they are neighbours only: never integrated, no energy
+//! of their own.
+//!
+//! The linear image rule above (not the exponential one) is chosen: it makes the image of a
+//! density field linear in the depth lie on the same linear field, so ⟨∇ρ⟩^L is exact and
+//! 𝒟_i = 0 to round-off at the floor and in the corners (tested), and p_k stays linear in the
+//! state. Its floor residual for the exact (exponential) hydrostatic state of the linear EOS is
+//! ~1% of ρ0g/(c0²h), of the order of the bulk curvature term times 60 (docs/physics.md §9).
+
+use crate::math::{Real, Vector};
+use crate::particles::Particles;
+use rayon::prelude::*;
+
+/// The slip condition of a wall (what the viscous term sees).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Slip {
+    /// The tangential velocity is free (the image's tangential velocity equals the fluid's).
+    Free,
+    /// No slip: the image's viscous velocity is −u_j (the wall is at rest).
+    No,
+}
+
+/// One planar, axis-aligned wall at rest.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Wall {
+    /// The axis of the normal (0 = x, 1 = y, 2 = z).
+    pub axis: usize,
+    /// The wall's coordinate on that axis.
+    pub position: Real,
+    /// True if the fluid is on the side of larger coordinates (a floor, a left wall).
+    pub fluid_above: bool,
+    pub slip: Slip,
+}
+
+impl Wall {
+    /// A wall with the fluid at coordinates ≥ `position` on `axis` (a floor, a left wall).
+    pub fn low(axis: usize, position: Real, slip: Slip) -> Self {
+        Wall {
+            axis,
+            position,
+            fluid_above: true,
+            slip,
+        }
+    }
+
+    /// A wall with the fluid at coordinates ≤ `position` on `axis` (a ceiling, a right wall).
+    pub fn high(axis: usize, position: Real, slip: Slip) -> Self {
+        Wall {
+            axis,
+            position,
+            fluid_above: false,
+            slip,
+        }
+    }
+
+    /// Signed distance d_W of a point from the wall: positive on the fluid side.
+    #[inline(always)]
+    pub fn distance(&self, x: &[Real]) -> Real {
+        if self.fluid_above {
+            x[self.axis] - self.position
+        } else {
+            self.position - x[self.axis]
+        }
+    }
+
+    /// The component of the unit normal n_W (pointing into the wall) along its axis.
+    #[inline(always)]
+    pub fn normal_sign(&self) -> Real {
+        if self.fluid_above { -1.0 } else { 1.0 }
+    }
+
+    /// n_W as a vector.
+    pub fn normal<const D: usize>(&self) -> Vector<D> {
+        let mut n = Vector::ZERO;
+        n[self.axis] = self.normal_sign();
+        n
+    }
+}
+
+/// The image of one fluid particle through a set of walls (see the module doc).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Image<const D: usize> {
+    pub x: Vector<D>,
+    /// Free-slip velocity (continuity, pressure, diffusion).
+    pub u: Vector<D>,
+    /// The velocity the viscous term sees (u for free-slip walls).
+    pub u_visc: Vector<D>,
+    /// ρ_k − ρ_j = Σ 2ρ0 d_W (g·n_W)/c0² (the hydrostatic shift).
+    pub drho: Real,
+    /// ⟨∇ρ⟩_k for the parent's gradient `grad`.
+    pub grad: Vector<D>,
+}
+
+/// What an image needs from the run's physics.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImageParams<const D: usize> {
+    /// Gravity (for the hydrostatic shift; zero for other body forces).
+    pub g: Vector<D>,
+    pub rho0: Real,
+    pub c0: Real,
+    /// The kernel support 2h (images are made for walls closer than this).
+    pub support: Real,
+}
+
+/// The walls of a run. Empty for the free-surface cases.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Walls {
+    pub walls: Vec<Wall>,
+}
+
+/// At most this many walls (the image sets are bit masks).
+pub const MAX_WALLS: usize = 16;
+
+impl Walls {
+    pub fn new(walls: Vec<Wall>) -> Self {
+        assert!(walls.len() <= MAX_WALLS, "at most {MAX_WALLS} walls");
+        Walls { walls }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.walls.is_empty()
+    }
+
+    /// True if some wall is no-slip (the images then carry a separate viscous velocity).
+    pub fn any_no_slip(&self) -> bool {
+        self.walls.iter().any(|w| w.slip == Slip::No)
+    }
+
+    /// Bit mask of the walls closer to `x` than `reach` (the signed distance, so a point
+    /// behind a wall counts as close).
+    #[inline]
+    pub fn near(&self, x: &[Real], reach: Real) -> u32 {
+        let mut m = 0;
+        for (k, w) in self.walls.iter().enumerate() {
+            if w.distance(x) < reach {
+                m |= 1 << k;
+            }
+        }
+        m
+    }
+
+    /// Smallest signed distance of `x` from any wall (∞ without walls).
+    pub fn min_distance(&self, x: &[Real]) -> Real {
+        self.walls
+            .iter()
+            .map(|w| w.distance(x))
+            .fold(Real::INFINITY, Real::min)
+    }
+
+    /// Call `f` for every image set S ⊆ `near` (non-empty, walls on distinct axes), in
+    /// increasing order of the mask.
+    #[inline]
+    pub fn for_each_set(&self, near: u32, mut f: impl FnMut(u32)) {
+        if near == 0 {
+            return;
+        }
+        // enumerate the non-empty submasks of `near` in increasing order
+        let mut s: u32 = 0;
+        loop {
+            s = (s.wrapping_sub(near)) & near; // next submask
+            if s == 0 {
+                break;
+            }
+            let mut axes = 0u32;
+            let mut ok = true;
+            let mut bits = s;
+            while bits != 0 {
+                let k = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                let a = 1 << self.walls[k].axis;
+                if axes & a != 0 {
+                    ok = false;
+                    break;
+                }
+                axes |= a;
+            }
+            if ok {
+                f(s);
+            }
+        }
+    }
+
+    /// The image of a particle (position `x`, velocity `u`, density gradient `grad`) through
+    /// the walls of `set`.
+    #[inline]
+    pub fn image<const D: usize>(
+        &self,
+        set: u32,
+        x: Vector<D>,
+        u: Vector<D>,
+        grad: Vector<D>,
+        prm: &ImageParams<D>,
+    ) -> Image<D> {
+        let (g, rho0, c0) = (prm.g, prm.rho0, prm.c0);
+        let mut im = Image {
+            x,
+            u,
+            u_visc: u,
+            drho: 0.0,
+            grad,
+        };
+        let mut bits = set;
+        let k2 = 2.0 * rho0 / (c0 * c0);
+        while bits != 0 {
+            let k = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            let w = &self.walls[k];
+            let a = w.axis;
+            let d = w.distance(&x.0);
+            let gn = g[a] * w.normal_sign(); // g·n_W
+            im.x[a] = 2.0 * w.position - x[a];
+            im.u[a] = -im.u[a];
+            im.grad[a] = -im.grad[a];
+            im.drho += k2 * d * gn;
+            im.grad[a] += k2 * gn * w.normal_sign();
+            match w.slip {
+                Slip::Free => im.u_visc[a] = -im.u_visc[a],
+                // the whole viscous velocity reverses: the wall (at rest) is the mid-point
+                // of u_j and u_k^ν; composed over a corner, the image of an image
+                Slip::No => im.u_visc = -im.u_visc,
+            }
+        }
+        im
+    }
+
+    /// Reflect every particle found behind a wall back into the fluid (position and the
+    /// normal velocity component); returns how many reflections were made. Wendland's ∇W → 0
+    /// as r → 0, so a particle that reaches a wall feels no repulsion from its own image: this
+    /// is the safety net of docs/physics.md §9, and every test case ends with the count 0.
+    pub fn reflect_behind<const D: usize>(&self, p: &mut Particles<D>) -> u64 {
+        if self.walls.is_empty() {
+            return 0;
+        }
+        p.pos
+            .par_iter_mut()
+            .zip(p.vel.par_iter_mut())
+            .map(|(x, u)| {
+                let mut n = 0;
+                for w in &self.walls {
+                    let d = w.distance(&x.0);
+                    if d < 0.0 {
+                        x[w.axis] = 2.0 * w.position - x[w.axis];
+                        if u[w.axis] * w.normal_sign() > 0.0 {
+                            u[w.axis] = -u[w.axis];
+                        }
+                        n += 1;
+                    }
+                }
+                n
+            })
+            .sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tank() -> Walls {
+        Walls::new(vec![
+            Wall::low(1, 0.0, Slip::Free),
+            Wall::low(0, 0.0, Slip::Free),
+            Wall::high(0, 2.0, Slip::Free),
+        ])
+    }
+
+    #[test]
+    fn image_sets_in_a_corner() {
+        let w = tank();
+        let x = [0.05, 0.07];
+        let near = w.near(&x, 0.2);
+        assert_eq!(near, 0b011);
+        let mut sets = vec![];
+        w.for_each_set(near, |s| sets.push(s));
+        assert_eq!(sets, vec![0b001, 0b010, 0b011]);
+        // two walls on one axis never make a set together (a narrow tank)
+        let narrow = Walls::new(vec![
+            Wall::low(0, 0.0, Slip::Free),
+            Wall::high(0, 0.1, Slip::Free),
+        ]);
+        let mut sets = vec![];
+        narrow.for_each_set(0b11, |s| sets.push(s));
+        assert_eq!(sets, vec![0b01, 0b10]);
+    }
+
+    #[test]
+    fn corner_image_reflects_both_axes_and_shifts_the_pressure() {
+        let w = tank();
+        let (x, u) = (Vector([0.05, 0.07]), Vector([0.3, -0.2]));
+        let g = Vector([0.0, -1.0]);
+        let prm = ImageParams {
+            g,
+            rho0: 1.0,
+            c0: 10.0,
+            support: 0.2,
+        };
+        let im = w.image(0b011, x, u, Vector([0.1, -0.4]), &prm);
+        assert_eq!(im.x.0, [-0.05, -0.07]);
+        assert_eq!(im.u.0, [-0.3, 0.2]);
+        assert_eq!(im.u_visc.0, [-0.3, 0.2]);
+        // floor: g·n = (−1)(−1) = 1 > 0, d = 0.07: Δρ = 2ρ0 d/c0² = 0.0014
+        assert!((im.drho - 0.0014).abs() < 1e-15);
+        // the gradient reflected, then 2ρ0/c0² (g·n) n = 0.02·(0, −1) added
+        assert!((im.grad[0] + 0.1).abs() < 1e-15);
+        assert!((im.grad[1] - (0.4 - 0.02)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn no_slip_images_reverse_the_viscous_velocity() {
+        let floor = Walls::new(vec![Wall::low(1, 0.0, Slip::No)]);
+        let (x, u) = (Vector([0.5, 0.07]), Vector([0.3, -0.2]));
+        let prm = ImageParams {
+            g: Vector::ZERO,
+            rho0: 1.0,
+            c0: 10.0,
+            support: 0.2,
+        };
+        let im = floor.image(1, x, u, Vector::ZERO, &prm);
+        assert_eq!(im.u.0, [0.3, 0.2]);
+        assert_eq!(im.u_visc.0, [-0.3, 0.2]);
+        // the mean of the fluid and the image viscous velocities is the wall's (at rest) in
+        // the tangential direction, and the normal components are mirrored as for free slip
+        assert_eq!(u[0] + im.u_visc[0], 0.0);
+        assert_eq!(im.u_visc[1], im.u[1]);
+    }
+
+    #[test]
+    fn reflect_behind_counts() {
+        let w = tank();
+        let mut p = Particles::<2>::default();
+        p.push(Vector([0.5, -0.01]), Vector([0.0, -1.0]), 1.0, 1.0);
+        p.push(Vector([0.5, 0.5]), Vector([0.0, -1.0]), 1.0, 1.0);
+        assert_eq!(w.reflect_behind(&mut p), 1);
+        assert_eq!(p.pos[0].0, [0.5, 0.01]);
+        assert_eq!(p.vel[0].0, [0.0, 1.0]);
+        assert_eq!(p.pos[1].0, [0.5, 0.5]);
+    }
+}
