@@ -225,6 +225,7 @@ fn estimated_steps(cfg: &CaseConfig) -> f64 {
             let phys = impact_physics(c);
             c.t_end.unwrap_or(3.0) / (c.cfl.unwrap_or(0.5) * phys.h() / (phys.c0 + c.u))
         }
+        other => crate::with_gravity_case!(other, |c| c.estimated_steps(), unreachable!()),
     }
 }
 
@@ -232,6 +233,7 @@ fn estimated_particles(cfg: &CaseConfig) -> f64 {
     match cfg {
         CaseConfig::Drop(c) => std::f64::consts::PI * (c.resolution as f64).powi(2),
         CaseConfig::Impact(c) => 2.0 * (c.resolution as f64).powi(2) * c.h / c.l,
+        other => crate::with_gravity_case!(other, |c| c.estimated_particles(), unreachable!()),
     }
 }
 

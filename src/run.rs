@@ -1,13 +1,20 @@
 //! Running a configured case end to end: build the simulation, advance it, write
 //! `energy.csv`, `probes.csv` and (last, atomically) `summary.json`.
 
+use crate::cases::gravity::{
+    self as grav, GravityCase, GravityGeometry, MARTIN_MOYCE, hydrostatic_pressure,
+    standing_wave_omega,
+};
 use crate::cases::oscillating_drop::{DropGeometry, DropOde, semi_axes};
 use crate::cases::patch_impact::{ImpactGeometry, energy_loss_ratio};
 use crate::io::checkpoint::Checkpoint;
-use crate::io::config::{CaseConfig, DropConfig, ImpactConfig, Numerics, SchemeKind};
+use crate::io::config::{
+    CaseConfig, DropConfig, GravityConfig, GravityKind, ImpactConfig, Numerics, SchemeKind,
+};
 use crate::io::vtk::{PointField, PvdCollection, write_vtu};
 use crate::io::{CsvWriter, write_atomic};
 use crate::kernel::Wendland;
+use crate::math::Vector;
 use crate::scheme::{BodyForce, Form, Physics, viscous_k};
 use crate::sim::{RunStats, SimError, Simulation};
 use crate::timestep::TimeStep;
@@ -114,16 +121,55 @@ pub fn impact_geometry(cfg: &ImpactConfig) -> ImpactGeometry {
         u: cfg.u,
         rho0: cfg.rho0,
         resolution: cfg.resolution,
+        wall: cfg.wall,
     }
 }
 
-/// The physics of an impact configuration (no body force, c0 = U/mach).
+/// The physics of an impact configuration (no body force, c0 = U/mach; the wall of the
+/// one-patch variant).
 pub fn impact_physics(cfg: &ImpactConfig) -> Physics<2> {
-    physics(
+    let mut phys = physics(
         &cfg.numerics(),
         cfg.l / cfg.resolution as f64,
         cfg.c0(),
         BodyForce::None,
+    );
+    phys.walls = impact_geometry(cfg).walls();
+    phys
+}
+
+/// The physics of a gravity case: gravity (0, −g), its walls.
+pub fn gravity_physics<K: GravityKind>(cfg: &GravityConfig<K>) -> Physics<2> {
+    let geo = cfg.geometry();
+    let mut phys = physics(
+        &cfg.numerics(),
+        geo.dx,
+        cfg.c0(),
+        BodyForce::Gravity {
+            g: Vector([0.0, -cfg.g]),
+        },
+    );
+    phys.walls = geo.walls();
+    phys
+}
+
+/// A ready-to-run gravity case.
+pub fn gravity_simulation<K: GravityKind>(
+    cfg: &GravityConfig<K>,
+) -> Result<Simulation<2>, SimError> {
+    let geo = cfg.geometry();
+    let n = cfg.numerics();
+    let ts = TimeStep {
+        cfl: n.cfl,
+        fixed: n.dt,
+    };
+    Simulation::new(
+        gravity_physics(cfg),
+        geo.particles(),
+        n.integrator,
+        ts,
+        n.skin_over_h,
+        Some(geo.domain_bound()),
     )
 }
 
@@ -160,6 +206,79 @@ enum Probe {
         e_m0: f64,
         last: f64,
     },
+    /// The gravity cases (docs/physics.md §10): stateless probes of the current state.
+    Gravity {
+        geo: GravityGeometry,
+    },
+}
+
+/// The headers of the gravity cases' `probes.csv` (issue 18's interface).
+pub const TANK_PROBE_HEADER: &[&str] = &["t", "p_floor", "surface_y", "max_speed"];
+pub const WAVE_PROBE_HEADER: &[&str] = &["t", "eta_left", "E_k"];
+pub const DAM_PROBE_HEADER: &[&str] = &["t", "front_x", "column_height_now"];
+pub const DAM_WALL_PROBE_HEADER: &[&str] = &["t", "p_P1", "p_P2"];
+
+/// The probes of a gravity case at the current state.
+fn gravity_row(geo: &GravityGeometry, sim: &Simulation<2>) -> Vec<f64> {
+    let (p, phys, dx) = (&sim.particles, &sim.phys, geo.dx);
+    match geo.case {
+        GravityCase::HydrostaticTank => {
+            let floor = Vector([0.5 * geo.tank_length, 0.0]);
+            let umax = p.vel.iter().map(|u| u.norm()).fold(0.0, f64::max);
+            vec![
+                sim.t,
+                grav::pressure_probe(phys, p, floor),
+                grav::surface_height(p, dx, 0.0, geo.tank_length),
+                umax,
+            ]
+        }
+        GravityCase::StandingWave => vec![
+            sim.t,
+            grav::column_top(p, dx, 0.0) - geo.height,
+            sim.ledger.energies.e_k,
+        ],
+        GravityCase::DamBreak => vec![sim.t, grav::front(p, dx), grav::column_top(p, dx, 0.0)],
+        GravityCase::DamBreakWall => {
+            let mut row = vec![sim.t];
+            for sensor in geo.sensors() {
+                let sum: f64 = sensor
+                    .iter()
+                    .map(|&x| grav::pressure_probe(phys, p, x))
+                    .sum();
+                row.push(sum / sensor.len() as f64);
+            }
+            row
+        }
+    }
+}
+
+/// The reference numbers of a gravity case for summary.json.
+fn gravity_reference(geo: &GravityGeometry) -> serde_json::Value {
+    let rho_g_h = geo.rho0 * geo.g * geo.height;
+    match geo.case {
+        GravityCase::HydrostaticTank => serde_json::json!({
+            "p_floor_exact": hydrostatic_pressure(0.0, geo.height, geo.g, geo.rho0, geo.c0),
+            "rho0_g_H": rho_g_h,
+        }),
+        GravityCase::StandingWave => {
+            let omega = standing_wave_omega(geo.height, geo.g);
+            serde_json::json!({
+                "omega_linear": omega,
+                "period_linear": 2.0 * std::f64::consts::PI / omega,
+                "amplitude": 0.5 * geo.epsilon * geo.height,
+                "E0": geo.rho0 * geo.g * geo.epsilon.powi(2) * geo.height.powi(2)
+                    * geo.tank_length / 16.0,
+            })
+        }
+        GravityCase::DamBreak => serde_json::json!({
+            "martin_moyce_T_Z": MARTIN_MOYCE.to_vec(),
+            "column_width": geo.width,
+        }),
+        GravityCase::DamBreakWall => serde_json::json!({
+            "sensor_heights_over_H": grav::DAM_WALL_SENSORS.to_vec(),
+            "rho0_g_H": rho_g_h,
+        }),
+    }
 }
 
 impl Probe {
@@ -167,6 +286,12 @@ impl Probe {
         match self {
             Probe::Drop { .. } => DROP_PROBE_HEADER,
             Probe::Impact { .. } => IMPACT_PROBE_HEADER,
+            Probe::Gravity { geo } => match geo.case {
+                GravityCase::HydrostaticTank => TANK_PROBE_HEADER,
+                GravityCase::StandingWave => WAVE_PROBE_HEADER,
+                GravityCase::DamBreak => DAM_PROBE_HEADER,
+                GravityCase::DamBreakWall => DAM_WALL_PROBE_HEADER,
+            },
         }
     }
 
@@ -175,6 +300,7 @@ impl Probe {
         match self {
             Probe::Drop { ode, a_err_max, .. } => vec![ode.t, ode.big_a, ode.a, *a_err_max],
             Probe::Impact { last, .. } => vec![*last],
+            Probe::Gravity { .. } => vec![],
         }
     }
 
@@ -187,6 +313,7 @@ impl Probe {
                 *a_err_max = *err;
             }
             (Probe::Impact { last, .. }, [l]) => *last = *l,
+            (Probe::Gravity { .. }, []) => {}
             _ => anyhow::bail!("the checkpoint's probe state does not match the case"),
         }
         Ok(())
@@ -211,6 +338,7 @@ impl Probe {
                 };
                 vec![sim.t, e_m, exact]
             }
+            Probe::Gravity { geo } => gravity_row(geo, sim),
         }
     }
 }
@@ -226,7 +354,42 @@ struct Prepared {
     description: String,
 }
 
+fn prepare_gravity<K: GravityKind>(c: &GravityConfig<K>) -> Result<Prepared, SimError> {
+    let sim = gravity_simulation(c)?;
+    let geo = c.geometry();
+    let t_end = c.t_end.expect("validated");
+    let unit = c.time_unit();
+    let unit_name = if geo.case == GravityCase::DamBreak {
+        "√(a/2g)"
+    } else {
+        "√(H/g)"
+    };
+    Ok(Prepared {
+        t_end,
+        time_unit: unit,
+        time_unit_name: unit_name,
+        description: format!(
+            "{}, {} particles, resolution {}, c0 = {:.4}, {} walls ({:?} slip), {:?} scheme, \
+             {:?}, t_end = {t_end:.4} ({:.2} {unit_name})",
+            K::NAME,
+            sim.particles.len(),
+            c.resolution,
+            c.c0(),
+            sim.phys.walls.walls.len(),
+            c.slip,
+            c.scheme,
+            c.integrator,
+            t_end / unit
+        ),
+        probe: Probe::Gravity { geo },
+        sim,
+    })
+}
+
 fn prepare(cfg: &CaseConfig) -> Result<Prepared, SimError> {
+    if let Some(p) = crate::with_gravity_case!(cfg, |c| Some(prepare_gravity(c)), None) {
+        return p;
+    }
     match cfg {
         CaseConfig::Drop(c) => {
             let (period, t_end) = drop_times(c);
@@ -279,6 +442,7 @@ fn prepare(cfg: &CaseConfig) -> Result<Prepared, SimError> {
                 sim,
             })
         }
+        _ => unreachable!("the gravity cases are prepared above"),
     }
 }
 
@@ -323,6 +487,12 @@ pub struct Summary {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub e_m_plateau_over_e_m0: Option<f64>,
     pub heap_bytes_per_particle: f64,
+    /// The gravity cases' reference numbers (exact floor pressure, linear ω, Martin & Moyce).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference: Option<serde_json::Value>,
+    /// Q_s and Q̂_s (the heats of the wall powers) over E_m0.
+    pub q_s_over_e_m0: f64,
+    pub q_s_hat_over_e_m0: f64,
 }
 
 /// Options of a run that are not physics.
@@ -650,6 +820,12 @@ fn run_inner(
             _ => None,
         },
         heap_bytes_per_particle: sim.heap_bytes() as f64 / sim.particles.len() as f64,
+        reference: match &probe {
+            Probe::Gravity { geo } => Some(gravity_reference(geo)),
+            _ => None,
+        },
+        q_s_over_e_m0: l.q_s / e_m0,
+        q_s_hat_over_e_m0: l.q_s_hat / e_m0,
     };
     if opts.particles_csv {
         write_particles(&out.join("particles_final.csv"), &sim)?;

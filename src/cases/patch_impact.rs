@@ -11,6 +11,7 @@
 
 use crate::math::{Real, Vector};
 use crate::particles::Particles;
+use crate::walls::{Slip, Wall, Walls};
 use std::f64::consts::PI;
 
 /// ΔE/E0 of the incompressible impact for the aspect ratio L/H (the series summed until its
@@ -39,6 +40,9 @@ pub struct ImpactGeometry {
     pub rho0: Real,
     /// L/Δx.
     pub resolution: u32,
+    /// Only the right patch, against a free-slip wall at x = 0 (its mirror image is the left
+    /// patch).
+    pub wall: bool,
 }
 
 impl ImpactGeometry {
@@ -60,7 +64,8 @@ impl ImpactGeometry {
         let y0 = -0.5 * ny as Real * dx;
         let m = self.rho0 * dx * dx;
         let mut p = Particles::default();
-        for side in [-1.0, 1.0] {
+        let sides: &[Real] = if self.wall { &[1.0] } else { &[-1.0, 1.0] };
+        for &side in sides {
             for i in 0..nx {
                 for j in 0..ny {
                     let x = side * (i as Real + 0.5) * dx;
@@ -78,7 +83,17 @@ impl ImpactGeometry {
     /// tU/L = 2.76.
     pub fn domain_bound(&self, t_end: Real, h: Real) -> (Vector<2>, Vector<2>) {
         let w = self.l.max(self.h) + 10.0 * self.u * t_end + 10.0 * h;
-        (Vector([-w, -w]), Vector([w, w]))
+        let lo = if self.wall { 0.0 } else { -w };
+        (Vector([lo, -w]), Vector([w, w]))
+    }
+
+    /// The wall of the one-patch variant (none for the two patches).
+    pub fn walls(&self) -> Walls {
+        if self.wall {
+            Walls::new(vec![Wall::low(0, 0.0, Slip::Free)])
+        } else {
+            Walls::default()
+        }
     }
 }
 
@@ -113,6 +128,7 @@ mod tests {
             u: 2.0,
             rho0: 1.0,
             resolution: 10,
+            wall: false,
         };
         let p = g.particles();
         assert_eq!(p.len(), 2 * 10 * 5);

@@ -1,0 +1,284 @@
+//! The gravity cases with solid walls (docs/physics.md §10): a hydrostatic tank, a standing
+//! wave, the dam break of Martin & Moyce (1952) and the dam break against a wall (Zhou et al.
+//! 1999 / Buchner 2002, the P1 pressure sensor). Geometry, initial particles, walls, probes and
+//! the references; the run driver is `run.rs`.
+//!
+//! Every case: a floor at y = 0 and side walls at x = 0 and x = `tank_length` (free-slip or
+//! no-slip, planar, at rest, no ceiling), gravity (0, −g), particles on the lattice (i+½)Δx from
+//! the walls, the hydrostatic density of the linear EOS ρ = ρ0 exp(g(d − y)/c0²) below a free
+//! surface at y = d, m = ρΔx².
+
+use crate::math::{Real, Vector};
+use crate::particles::Particles;
+use crate::scheme::Physics;
+use crate::walls::{Slip, Wall, Walls};
+use std::f64::consts::PI;
+
+/// Which gravity case.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GravityCase {
+    HydrostaticTank,
+    StandingWave,
+    DamBreak,
+    DamBreakWall,
+}
+
+/// The geometry of one gravity case run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GravityGeometry {
+    pub case: GravityCase,
+    /// Δx.
+    pub dx: Real,
+    /// The fluid block [0, width] × [0, height] at t = 0.
+    pub width: Real,
+    pub height: Real,
+    /// The side walls at x = 0 and x = tank_length.
+    pub tank_length: Real,
+    pub g: Real,
+    pub rho0: Real,
+    pub c0: Real,
+    pub slip: Slip,
+    /// The standing wave's ε = 2A/H (0 for the others).
+    pub epsilon: Real,
+}
+
+/// Exact hydrostatic pressure of the linear EOS under a free surface at y = `depth`:
+/// p(y) = ρ0c0²[exp(g(depth − y)/c0²) − 1].
+pub fn hydrostatic_pressure(y: Real, depth: Real, g: Real, rho0: Real, c0: Real) -> Real {
+    rho0 * c0 * c0 * ((g * (depth - y) / (c0 * c0)).exp_m1())
+}
+
+/// Linear theory of the standing wave in a tank of length 2H, depth H (k = π/H):
+/// ω² = gk tanh(kH).
+pub fn standing_wave_omega(h: Real, g: Real) -> Real {
+    let k = PI / h;
+    (g * k * (k * h).tanh()).sqrt()
+}
+
+/// Martin & Moyce (1952): front position Z = x_front/a against T = t√(2g/a), digitised from
+/// their tables (docs/physics.md §10).
+pub const MARTIN_MOYCE: [(Real, Real); 12] = [
+    (0.41, 1.11),
+    (0.84, 1.22),
+    (1.19, 1.44),
+    (1.43, 1.67),
+    (1.63, 1.89),
+    (1.83, 2.11),
+    (1.98, 2.33),
+    (2.20, 2.56),
+    (2.32, 2.78),
+    (2.51, 3.00),
+    (2.83, 3.44),
+    (3.33, 4.11),
+];
+
+/// The P1 and P2 pressure sensors of the wall-impact dam break (heights over H on the
+/// downstream wall; each averaged over a sensor of height 0.03H).
+pub const DAM_WALL_SENSORS: [Real; 2] = [0.2667, 0.5];
+pub const DAM_WALL_SENSOR_HEIGHT: Real = 0.03;
+
+impl GravityGeometry {
+    /// The still-water depth that sets c0 = c0_factor·√(g·depth): the column height.
+    pub fn depth(&self) -> Real {
+        self.height
+    }
+
+    /// Floor at y = 0, side walls at x = 0 and x = tank_length.
+    pub fn walls(&self) -> Walls {
+        Walls::new(vec![
+            Wall::low(1, 0.0, self.slip),
+            Wall::low(0, 0.0, self.slip),
+            Wall::high(0, self.tank_length, self.slip),
+        ])
+    }
+
+    pub fn nx(&self) -> usize {
+        ((self.width / self.dx).round() as usize).max(1)
+    }
+
+    pub fn ny(&self) -> usize {
+        ((self.height / self.dx).round() as usize).max(1)
+    }
+
+    /// The initial particles (hydrostatic density; the standing wave's linear velocity field).
+    pub fn particles(&self) -> Particles<2> {
+        let (dx, d) = (self.dx, self.height);
+        let mut p = Particles::default();
+        let (k, omega) = (PI / d, standing_wave_omega(d, self.g));
+        let ku = self.epsilon * self.g * d * k / (2.0 * omega * (k * d).cosh());
+        for i in 0..self.nx() {
+            for j in 0..self.ny() {
+                let (x, y) = ((i as Real + 0.5) * dx, (j as Real + 0.5) * dx);
+                let pr = hydrostatic_pressure(y, d, self.g, self.rho0, self.c0);
+                let rho = self.rho0 + pr / (self.c0 * self.c0);
+                let vel = if self.case == GravityCase::StandingWave {
+                    // u = k_u sin(kx) cosh(ky), v = −k_u cos(kx) sinh(ky), floor at y = 0
+                    Vector([
+                        ku * (k * x).sin() * (k * y).cosh(),
+                        -ku * (k * x).cos() * (k * y).sinh(),
+                    ])
+                } else {
+                    Vector::ZERO
+                };
+                p.push(Vector([x, y]), vel, rho, rho * dx * dx);
+            }
+        }
+        p
+    }
+
+    /// The box the fluid must stay in: the tank, up to 4× the column height (a splash higher
+    /// than that means the run diverged).
+    pub fn domain_bound(&self) -> (Vector<2>, Vector<2>) {
+        let top = 4.0 * self.height.max(self.tank_length);
+        (Vector([0.0, 0.0]), Vector([self.tank_length, top]))
+    }
+
+    /// The sensor points of the wall-impact case: P1 and P2, each as three points over the
+    /// sensor height.
+    pub fn sensors(&self) -> Vec<Vec<Vector<2>>> {
+        DAM_WALL_SENSORS
+            .iter()
+            .map(|&yc| {
+                let (yc, half) = (yc * self.height, 0.5 * DAM_WALL_SENSOR_HEIGHT * self.height);
+                [-half, 0.0, half]
+                    .iter()
+                    .map(|&o| Vector([self.tank_length, yc + o]))
+                    .collect()
+            })
+            .collect()
+    }
+}
+
+/// A pressure probe at a point `x0` (on a wall or inside the fluid): the Shepard average
+/// Σ p_k W_k V_k / Σ W_k V_k over the fluid particles and their wall images (so a probe on a
+/// wall sees the hydrostatic extrapolation the images carry). 0 where no particle is near.
+pub fn pressure_probe(phys: &Physics<2>, p: &Particles<2>, x0: Vector<2>) -> Real {
+    let prm = phys.image_params();
+    let s2 = prm.support * prm.support;
+    let (mut num, mut den) = (0.0, 0.0);
+    for j in 0..p.len() {
+        let r2 = (p.pos[j] - x0).norm2();
+        // images are farther from a point inside the tank than their parents
+        if r2 >= 4.0 * s2 {
+            continue;
+        }
+        let vj = p.mass[j] / p.rho[j];
+        let pj = phys.pressure(p.rho[j]);
+        if r2 < s2 {
+            let w = phys.kernel.w(r2.sqrt()) * vj;
+            num += w * pj;
+            den += w;
+        }
+        let near = phys.walls.near(&p.pos[j].0, prm.support);
+        phys.walls.for_each_set(near, |set| {
+            let im = phys
+                .walls
+                .image(set, p.pos[j], p.vel[j], Vector::ZERO, &prm);
+            let r2 = (im.x - x0).norm2();
+            if r2 < s2 {
+                let w = phys.kernel.w(r2.sqrt()) * vj;
+                num += w * (pj + phys.c0 * phys.c0 * im.drho);
+                den += w;
+            }
+        });
+    }
+    if den > 0.0 { num / den } else { 0.0 }
+}
+
+/// The mean height of the free surface: over columns of width Δx, the highest particle plus
+/// Δx/2, averaged (the still tank gives its depth).
+pub fn surface_height(p: &Particles<2>, dx: Real, x_from: Real, x_to: Real) -> Real {
+    let n = ((x_to - x_from) / dx).round().max(1.0) as usize;
+    let mut top = vec![Real::NEG_INFINITY; n];
+    for x in &p.pos {
+        let b = ((x[0] - x_from) / dx).floor();
+        if b >= 0.0 && (b as usize) < n {
+            let b = b as usize;
+            top[b] = top[b].max(x[1]);
+        }
+    }
+    let filled: Vec<Real> = top.into_iter().filter(|t| t.is_finite()).collect();
+    if filled.is_empty() {
+        return 0.0;
+    }
+    filled.iter().sum::<Real>() / filled.len() as Real + 0.5 * dx
+}
+
+/// The highest particle (+Δx/2) in the column x ∈ [x_from, x_from + Δx).
+pub fn column_top(p: &Particles<2>, dx: Real, x_from: Real) -> Real {
+    p.pos
+        .iter()
+        .filter(|x| x[0] >= x_from && x[0] < x_from + dx)
+        .map(|x| x[1])
+        .fold(Real::NEG_INFINITY, Real::max)
+        + 0.5 * dx
+}
+
+/// The front: the largest x of the fluid plus Δx/2 (the column's initial front at the width).
+pub fn front(p: &Particles<2>, dx: Real) -> Real {
+    p.pos
+        .iter()
+        .map(|x| x[0])
+        .fold(Real::NEG_INFINITY, Real::max)
+        + 0.5 * dx
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn references_match_the_specification() {
+        // p(0)/(ρ0gH) = 1.005017 at c0 = 10√(gH)
+        let p0 = hydrostatic_pressure(0.0, 1.0, 1.0, 1.0, 10.0);
+        assert!((p0 - 1.005017).abs() < 1e-6, "{p0}");
+        // ω√(H/g) = 1.769147, T√(g/H) = 3.551534
+        let w = standing_wave_omega(1.0, 1.0);
+        assert!((w - 1.769147).abs() < 1e-6, "{w}");
+        assert!((2.0 * PI / w - 3.551534).abs() < 1e-6);
+    }
+
+    #[test]
+    fn standing_wave_starts_with_its_linear_energy() {
+        let geo = GravityGeometry {
+            case: GravityCase::StandingWave,
+            dx: 1.0 / 80.0,
+            width: 2.0,
+            height: 1.0,
+            tank_length: 2.0,
+            g: 1.0,
+            rho0: 1.0,
+            c0: 10.0,
+            slip: Slip::Free,
+            epsilon: 0.1,
+        };
+        let p = geo.particles();
+        let ek: Real = (0..p.len())
+            .map(|i| 0.5 * p.mass[i] * p.vel[i].norm2())
+            .sum();
+        // E0 = ρ0gε²H²λ/16 (docs/physics.md §10), ρ ≈ ρ0 to 0.5%
+        let e0 = 0.01 * 2.0 / 16.0;
+        assert!((ek / e0 - 1.0).abs() < 0.01, "{}", ek / e0);
+    }
+
+    #[test]
+    fn still_tank_surface_and_front() {
+        let geo = GravityGeometry {
+            case: GravityCase::DamBreak,
+            dx: 0.1,
+            width: 1.0,
+            height: 2.0,
+            tank_length: 8.0,
+            g: 1.0,
+            rho0: 1.0,
+            c0: 20.0,
+            slip: Slip::Free,
+            epsilon: 0.0,
+        };
+        let p = geo.particles();
+        assert_eq!(p.len(), 200);
+        assert!((front(&p, 0.1) - 1.0).abs() < 1e-12);
+        assert!((surface_height(&p, 0.1, 0.0, 1.0) - 2.0).abs() < 1e-12);
+        assert!((column_top(&p, 0.1, 0.0) - 2.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,286 @@
+//! The gravity cases with walls against their references (docs/physics.md §10, issue 18), at
+//! small resolutions: the hydrostatic tank, the standing wave (frequency, Lamb's viscous decay,
+//! the ledger, RK4's order with walls), the dam break against Martin & Moyce, and one impact
+//! patch against a wall reproducing the two-patch run.
+
+use deltasph::cases::gravity::{MARTIN_MOYCE, hydrostatic_pressure, standing_wave_omega};
+use deltasph::io::config::{CaseConfig, load, parse_override};
+use deltasph::run::{RunOptions, Summary, run_case};
+use std::collections::HashMap;
+use std::path::Path;
+
+fn config(case: &str, set: &[&str]) -> CaseConfig {
+    let o: Vec<_> = set.iter().map(|s| parse_override(s).unwrap()).collect();
+    load(case, &o).unwrap()
+}
+
+fn run(case: &str, set: &[&str], dir: &Path) -> Summary {
+    let opts = RunOptions {
+        out: dir.to_path_buf(),
+        quiet: true,
+        particles_csv: true,
+        snapshot_times: vec![],
+    };
+    run_case(&config(case, set), &opts).unwrap()
+}
+
+/// A CSV file as named columns.
+fn table(path: &Path) -> HashMap<String, Vec<f64>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<String> = lines.next().unwrap().split(',').map(String::from).collect();
+    let mut cols: HashMap<String, Vec<f64>> = header.iter().map(|h| (h.clone(), vec![])).collect();
+    for l in lines {
+        for (h, v) in header.iter().zip(l.split(',')) {
+            cols.get_mut(h).unwrap().push(v.parse().unwrap());
+        }
+    }
+    cols
+}
+
+#[test]
+fn hydrostatic_tank_stays_at_rest_with_the_exact_pressure() {
+    let dir = tempfile::tempdir().unwrap();
+    // H/Δx = 20, t√(g/H) = 20 (the default end), c0 = 10√(gH)
+    let s = run("hydrostatic_tank", &["resolution=20"], dir.path());
+    assert_eq!(s.status, "completed");
+    assert_eq!(s.wall_reflections, 0, "a particle went behind a wall");
+    let fin = table(&dir.path().join("particles_final.csv"));
+    let (y, p) = (&fin["y"], &fin["p"]);
+    // p(y) against the exact profile of the linear EOS, averaged over rows of height Δx,
+    // below H − 2h (measured: ≤ 3.2e-3 ρ0gH, 2e-4 in the lower half)
+    let (dx, h, c0) = (0.05, 0.1, 10.0);
+    let mut worst: f64 = 0.0;
+    for row in 0..16 {
+        let (lo, hi) = (row as f64 * dx, (row + 1) as f64 * dx);
+        if hi > 1.0 - 2.0 * h {
+            break;
+        }
+        let idx: Vec<usize> = (0..y.len()).filter(|&i| y[i] >= lo && y[i] < hi).collect();
+        assert!(!idx.is_empty());
+        let pm: f64 = idx.iter().map(|&i| p[i]).sum::<f64>() / idx.len() as f64;
+        let ym: f64 = idx.iter().map(|&i| y[i]).sum::<f64>() / idx.len() as f64;
+        let exact = hydrostatic_pressure(ym, 1.0, 1.0, 1.0, c0);
+        // against the hydrostatic scale ρ0gH (= 1): near the surface p → 0 and a relative
+        // error would measure the surface's settling (−0.0015H here), not the profile
+        worst = worst.max((pm - exact).abs());
+    }
+    assert!(
+        worst < 0.01,
+        "p(y) off the exact profile by {worst:.4} ρ0gH"
+    );
+    let pr = table(&dir.path().join("probes.csv"));
+    let umax = pr["max_speed"].iter().cloned().fold(0.0, f64::max);
+    assert!(umax < 1e-2, "max |u|/√(gH) = {umax:e}");
+    // the floor probe (Shepard over fluid and images) within 1% of p(0)
+    let p0 = hydrostatic_pressure(0.0, 1.0, 1.0, 1.0, c0);
+    let pf = *pr["p_floor"].last().unwrap();
+    assert!((pf / p0 - 1.0).abs() < 0.01, "p_floor {pf} vs {p0}");
+    let surf = *pr["surface_y"].last().unwrap();
+    assert!((surf - 1.0).abs() < 0.5 * dx, "surface at {surf}");
+    // E_tot flat; Q_s + Q̂_s ≪ Q_δ (walls at rest: only the hydrostatic shift does work)
+    assert!(
+        s.e_tot_drift_over_e_m0.abs() < 1e-6,
+        "{}",
+        s.e_tot_drift_over_e_m0
+    );
+    let qs = s.q_s_over_e_m0 + s.q_s_hat_over_e_m0;
+    assert!(qs.abs() < 0.2 * s.q_delta_over_e_m0.abs(), "{qs:e}");
+}
+
+/// Period of eta_left from its first and last zero crossings.
+fn period(t: &[f64], eta: &[f64]) -> f64 {
+    let mut z = vec![];
+    for k in 1..t.len() {
+        if (eta[k - 1] < 0.0) != (eta[k] < 0.0) && k > 3 {
+            z.push(t[k - 1] + (t[k] - t[k - 1]) * (-eta[k - 1]) / (eta[k] - eta[k - 1]));
+        }
+    }
+    // the first crossing (t = 0⁺ start) is not detected; the others are half periods apart
+    assert!(z.len() >= 3, "{z:?}");
+    2.0 * (z[z.len() - 1] - z[0]) / (z.len() - 1) as f64
+}
+
+#[test]
+fn standing_wave_frequency_and_inviscid_ledger() {
+    let dir = tempfile::tempdir().unwrap();
+    let t_end = 3.0 * 3.551534;
+    let s = run(
+        "standing_wave",
+        &["resolution=40", &format!("t_end={t_end}"), "energy_every=1"],
+        dir.path(),
+    );
+    assert_eq!(s.wall_reflections, 0);
+    let pr = table(&dir.path().join("probes.csv"));
+    let tp = period(&pr["t"], &pr["eta_left"]);
+    let exact = 2.0 * std::f64::consts::PI / standing_wave_omega(1.0, 1.0);
+    assert!(
+        (tp / exact - 1.0).abs() < 0.01,
+        "period {tp} vs linear {exact}"
+    );
+    // inviscid: the mechanical energy lost is the diffusive heat plus the compressible energy
+    // gained (the walls do no net work, Q_s + Q̂_s ≈ 0)
+    let e = table(&dir.path().join("energy.csv"));
+    let n = e["t"].len() - 1;
+    let e0 = 0.1f64.powi(2) * 2.0 / 16.0;
+    let loss = e["E_m"][0] - e["E_m"][n];
+    let heat = e["Q_delta"][n] + e["Q_s"][n] + e["Q_s_hat"][n] + (e["E_c"][n] - e["E_c"][0]);
+    assert!(
+        (loss - heat).abs() < 1e-3 * e0,
+        "E_m loss {loss:e} vs Q_δ + Q_s + Q̂_s + ΔE_C {heat:e}"
+    );
+    let qs = e["Q_s"][n] + e["Q_s_hat"][n];
+    assert!(qs.abs() < 0.05 * e0, "Q_s + Q̂_s = {qs:e}");
+}
+
+#[test]
+fn standing_wave_viscous_decay_follows_lamb() {
+    // Q_ν within 10% of E0(1 − e^(−4νk²t)) (free slip: the bulk dissipation of a potential
+    // wave) over one period at Re = H√(gH)/ν = 1000, H/Δx = 40. Measured Q_ν/Lamb: 0.874
+    // (Re 100, H/Δx 30), 0.895 (Re 100, 60), 0.907 (Re 500, 40), 0.918 (Re 500, 60), 0.920
+    // (Re 1000, 40): the deficit shrinks with h and with ν (Lamb's rate is the ν → 0 limit;
+    // at Re = 100 the surface vorticity layer √(2ν/ω) is 0.1H), docs/validation.md. The
+    // images' share of the viscous dissipation is in Q_s (eq 9), ~1.5% more.
+    let dir = tempfile::tempdir().unwrap();
+    let t_end = 3.551534;
+    let nu = 0.001;
+    run(
+        "standing_wave",
+        &[
+            "resolution=40",
+            &format!("t_end={t_end}"),
+            &format!("nu={nu}"),
+        ],
+        dir.path(),
+    );
+    let e = table(&dir.path().join("energy.csv"));
+    let n = e["t"].len() - 1;
+    let k = std::f64::consts::PI;
+    let e0 = 0.1f64.powi(2) * 2.0 / 16.0;
+    let lamb = e0 * (1.0 - (-4.0 * nu * k * k * e["t"][n]).exp());
+    let q_nu = e["Q_nu"][n];
+    assert!(
+        (q_nu / lamb - 1.0).abs() < 0.1,
+        "Q_ν = {q_nu:e}, Lamb {lamb:e} (ratio {:.3})",
+        q_nu / lamb
+    );
+}
+
+#[test]
+fn rk4_with_walls_is_fourth_order_on_the_standing_wave() {
+    let drift = |dt: f64| {
+        let dir = tempfile::tempdir().unwrap();
+        let s = run(
+            "standing_wave",
+            &["resolution=20", "t_end=1", &format!("dt={dt}")],
+            dir.path(),
+        );
+        s.e_tot_drift_over_e_m0.abs()
+    };
+    // CFL 0.5 and 0.25 (at CFL 2, 0.02 → 0.01, the error is not yet asymptotic: 4.7×)
+    let (a, b) = (drift(0.005), drift(0.0025));
+    assert!(a > 1e-12, "drift {a:e} too small to measure an order");
+    assert!(
+        a / b >= 12.0,
+        "halving Δt shrank the E_tot error {:.1}× ({a:e} → {b:e})",
+        a / b
+    );
+}
+
+#[test]
+fn dam_break_front_against_martin_and_moyce() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = run("dam_break", &["resolution=20"], dir.path());
+    assert_eq!(s.status, "completed");
+    let pr = table(&dir.path().join("probes.csv"));
+    let tt: Vec<f64> = pr["t"].iter().map(|t| t * 2f64.sqrt()).collect();
+    let z = &pr["front_x"];
+    for &(t_mm, z_mm) in MARTIN_MOYCE.iter().filter(|(t, _)| *t >= 0.8 && *t <= 3.0) {
+        let k = tt.iter().position(|&t| t >= t_mm).unwrap();
+        let zi = z[k - 1] + (z[k] - z[k - 1]) * (t_mm - tt[k - 1]) / (tt[k] - tt[k - 1]);
+        // the inviscid free-slip front runs ahead of the experiment (12-19% at a/Δx = 20, 40
+        // and 80, not closing with resolution: docs/validation.md) and behind Ritter's
+        // shallow-water bound dZ/dT = 2
+        let rel = zi / z_mm - 1.0;
+        assert!(
+            rel > 0.0 && rel < 0.25,
+            "T = {t_mm}: Z = {zi:.3}, M&M {z_mm}"
+        );
+        assert!(
+            zi < 1.0 + 2.0 * t_mm,
+            "T = {t_mm}: Z = {zi:.3} beyond Ritter"
+        );
+    }
+    // the ledger closes on every row: E_tot flat to time-integration level
+    let e = table(&dir.path().join("energy.csv"));
+    let e_m0 = e["E_m"][0];
+    for (k, et) in e["E_tot"].iter().enumerate() {
+        assert!(
+            (et - e["E_tot"][0]).abs() < 5e-4 * e_m0,
+            "row {k}: E_tot moved {:e} E_m0",
+            (et - e["E_tot"][0]) / e_m0
+        );
+    }
+    // the safety net caught some floor crossings in the thin layer behind the front (the
+    // Wendland kernel gives no repulsion at r → 0): reported, and rare
+    assert!(
+        s.wall_reflections < s.particles as u64,
+        "{}",
+        s.wall_reflections
+    );
+}
+
+#[test]
+fn one_patch_against_a_wall_reproduces_the_two_patch_impact() {
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let set = ["resolution=20", "t_end=1", "energy_every=1"];
+    run("patch_impact", &set, a.path());
+    let mut set1 = set.to_vec();
+    set1.push("wall=true");
+    run("patch_impact", &set1, b.path());
+    let (two, one) = (
+        table(&a.path().join("energy.csv")),
+        table(&b.path().join("energy.csv")),
+    );
+    assert_eq!(two["t"].len(), one["t"].len());
+    let (m2, m1) = (two["E_m"][0], one["E_m"][0]);
+    assert!((m2 - 2.0 * m1).abs() < 1e-12 * m2);
+    for k in 0..two["t"].len() {
+        // (Δt from a max over particles whose mirror twins sum in another order: the times
+        // may differ in the last bit)
+        assert!(
+            (two["t"][k] - one["t"][k]).abs() <= 1e-13 * two["t"][k],
+            "row {k}"
+        );
+        let de = (two["E_m"][k] / m2 - one["E_m"][k] / m1).abs();
+        let dq = (two["Q_delta"][k] / m2 - one["Q_delta"][k] / m1).abs();
+        // round-off over the first steps; measured ≤ 4e-14 up to tU/L = 1 at L/Δx = 20
+        let tol = if k < 20 { 1e-13 } else { 2e-3 };
+        assert!(de < tol && dq < tol, "row {k}: ΔE_m {de:e}, ΔQ_δ {dq:e}");
+        let qs = (one["Q_s"][k] + one["Q_s_hat"][k]) / m1;
+        assert!(qs.abs() < 1e-12, "row {k}: Q_s + Q̂_s = {qs:e}");
+    }
+    // the wall did work at all (the test can fail)
+    assert!(one["Q_s"].last().unwrap().abs() > 1e-3 * m1);
+}
+
+#[test]
+fn bad_gravity_case_input_names_the_key() {
+    let o = |s: &[&str]| -> Vec<_> { s.iter().map(|x| parse_override(x).unwrap()).collect() };
+    let e = load("hydrostatic_tank", &o(&["epsilon=0.1"]))
+        .unwrap_err()
+        .0;
+    assert!(e.contains("unknown key") && e.contains("epsilon"), "{e}");
+    let e = load("dam_break", &o(&["slip=sticky"])).unwrap_err().0;
+    assert!(e.contains("`slip`") && e.contains("free"), "{e}");
+    let e = load("dam_break", &o(&["tank_length=0.5"])).unwrap_err().0;
+    assert!(e.contains("`tank_length`"), "{e}");
+    let e = load("standing_wave", &o(&["epsilon=2"])).unwrap_err().0;
+    assert!(e.contains("`epsilon`") && e.contains("(0, 0.5]"), "{e}");
+    // in a case file the line is named
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("tank.toml");
+    std::fs::write(&f, "case = \"hydrostatic_tank\"\nH = 1\nwidth = -2\n").unwrap();
+    let e = load(f.to_str().unwrap(), &[]).unwrap_err().0;
+    assert!(e.contains("tank.toml:3") && e.contains("`width`"), "{e}");
+}
