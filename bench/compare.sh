@@ -13,7 +13,7 @@
 #                     PySPH set-ups, one row each: rk4 = the scheme's delta-SPH equations at every
 #                     RK4 stage; rk4-frozen = delta term evaluated once per step and reused in
 #                     stages 2-4 (drop.py --frozen-delta), which is what deltasph's RK4 does
-#                     (PHYSICS.md section 4); also tvdrk3, epec, pec (PySPH's own integrators)
+#                     (docs/physics.md section 4); also tvdrk3, epec, pec (PySPH's own integrators)
 #   OUT=DIR           where run directories, results.json and table.txt go (default: a new
 #                     /tmp/deltasph-compare.XXXXXX)
 #   DELTASPH=PATH     deltasph binary (default: target/release/deltasph if it exists, else it is

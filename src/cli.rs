@@ -82,6 +82,23 @@ pub enum Command {
         #[arg(long, default_value_t = 0)]
         threads: usize,
     },
+    /// Validate the gravity cases with walls against their references (hydrostatic tank,
+    /// standing wave, dam break, dam break against a wall): a figure and a CSV per case and
+    /// validation_summary.md.
+    Validate {
+        /// Low resolutions: about a minute instead of tens of minutes.
+        #[arg(long)]
+        quick: bool,
+        /// Only this case.
+        #[arg(long)]
+        case: Option<String>,
+        /// Output directory (default: results/validate, or results/validate_quick).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Worker threads (0 = all cores).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+    },
     /// Draw the figures of a run directory (energy budget, probes) into DIR/figures.
     Plot {
         /// A directory written by `deltasph run`.
@@ -162,6 +179,26 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
                 threads,
             };
             for f in reproduce(&opts)? {
+                println!("wrote {}", f.display());
+            }
+            Ok(())
+        }
+        Command::Validate {
+            quick,
+            case,
+            out,
+            threads,
+        } => {
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from("results").join(if quick { "validate_quick" } else { "validate" })
+            });
+            let opts = crate::validate::ValidateOptions {
+                out,
+                quick,
+                case,
+                threads,
+            };
+            for f in crate::validate::validate(&opts)? {
                 println!("wrote {}", f.display());
             }
             Ok(())

@@ -1,4 +1,4 @@
-//! The energy budget of PHYSICS.md §5 (the paper's eq 7–18).
+//! The energy budget of docs/physics.md §5 (the paper's eq 7–18).
 //!
 //! ```text
 //! E_k = Σ m|u|²/2,  E_p = −Σ m φ,  E_C = Σ m c0² [ln(ρ/ρ0) + ρ0/ρ − 1],  E_m = E_k + E_p

@@ -1,4 +1,4 @@
-//! Wendland C2 kernel with support radius 2h (PHYSICS.md §2).
+//! Wendland C2 kernel with support radius 2h (docs/physics.md §2).
 //!
 //! ```text
 //! 2D: W = 7/(4πh²) (1 − q/2)^4 (1 + 2q),   F = −W'/r = 35/(4πh⁴) (1 − q/2)^3
@@ -124,7 +124,7 @@ mod tests {
 
     #[test]
     fn lattice_sum_close_to_one() {
-        // Σ_j W_ij Δx² on a square lattice at h/Δx = 2 (PHYSICS.md §2: ≈ 1.0012)
+        // Σ_j W_ij Δx² on a square lattice at h/Δx = 2 (docs/physics.md §2: ≈ 1.0012)
         let dx = 0.1;
         let k = Wendland::<2>::new(2.0 * dx);
         let mut s = 0.0;

@@ -20,6 +20,7 @@ pub mod run;
 pub mod scheme;
 pub mod sim;
 pub mod timestep;
+pub mod validate;
 pub mod walls;
 
 pub use math::{Real, Vector};

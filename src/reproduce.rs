@@ -237,7 +237,8 @@ fn estimated_particles(cfg: &CaseConfig) -> f64 {
     }
 }
 
-fn completed(dir: &Path, cfg: &CaseConfig) -> bool {
+/// True if `dir` holds a completed run of `cfg` (any thread count).
+pub(crate) fn completed(dir: &Path, cfg: &CaseConfig) -> bool {
     let Ok(text) = std::fs::read_to_string(dir.join("summary.json")) else {
         return false;
     };

@@ -39,7 +39,7 @@ pub const IMPACT_PROBE_HEADER: &[&str] = &["t", "E_m", "E_m_exact"];
 
 pub const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (", env!("DELTASPH_GIT"), ")");
 
-/// The physics of a case: scheme, δ, μ (α-SPH: μ = αρ0hc0/K, PHYSICS.md §3) from the numerics.
+/// The physics of a case: scheme, δ, μ (α-SPH: μ = αρ0hc0/K, docs/physics.md §3) from the numerics.
 pub fn physics(n: &Numerics, dx: f64, c0: f64, body: BodyForce<2>) -> Physics<2> {
     let h = n.h_over_dx * dx;
     let (form, delta, mu) = match n.scheme {

@@ -1,4 +1,4 @@
-//! The time step: the minimum of the paper's four bounds (PHYSICS.md §4, under eq 5)
+//! The time step: the minimum of the paper's four bounds (docs/physics.md §4, under eq 5)
 //! ```text
 //! Δt = min{ 0.44 h/(δc0),  0.125 h²/ν,  0.25 min_i √(h/|a_i|),  CFL·min_i h/(c0 + |u_i| + h max_j|π_ij|) }
 //! ```

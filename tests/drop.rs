@@ -1,4 +1,4 @@
-//! The oscillating drop against its analytic solution (PHYSICS.md §6) at small resolutions.
+//! The oscillating drop against its analytic solution (docs/physics.md §6) at small resolutions.
 
 mod common;
 

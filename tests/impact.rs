@@ -1,4 +1,4 @@
-//! The impact of two fluid patches against the incompressible energy loss (PHYSICS.md §7).
+//! The impact of two fluid patches against the incompressible energy loss (docs/physics.md §7).
 
 use deltasph::cases::patch_impact::energy_loss_ratio;
 use deltasph::io::config::{load_impact, parse_override};
@@ -40,7 +40,7 @@ fn delta_sph_approaches_the_incompressible_plateau_with_resolution() {
         (r20.e_m_final - plateau).abs(),
         (r40.e_m_final - plateau).abs(),
     );
-    // coarse resolutions over-dissipate (PHYSICS.md §7): 0.06 below at L/Δx = 20
+    // coarse resolutions over-dissipate (docs/physics.md §7): 0.06 below at L/Δx = 20
     assert!(
         g40 < 0.06,
         "L/Δx = 40: E_m/E_m0 = {:.4}, plateau {plateau:.4}",

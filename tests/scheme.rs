@@ -1,4 +1,4 @@
-//! Operators of the schemes (PHYSICS.md §3) against analytic references.
+//! Operators of the schemes (docs/physics.md §3) against analytic references.
 
 mod common;
 
@@ -79,7 +79,7 @@ fn renormalized_gradient_is_exact_for_linear_density_free_surface_included() {
 
 #[test]
 fn renormalization_matrix_is_identity_in_the_bulk() {
-    // (L⁻¹)_xx ≈ 0.9992 at h/Δx = 2 (PHYSICS.md §2)
+    // (L⁻¹)_xx ≈ 0.9992 at h/Δx = 2 (docs/physics.md §2)
     let dx = 0.05;
     let p = disc(1.0, dx, 1.0);
     let phys = physics("delta", dx, BodyForce::None);
@@ -105,7 +105,7 @@ fn renormalization_matrix_is_identity_in_the_bulk() {
 
 #[test]
 fn quadratic_density_diffusion_vanishes_in_the_bulk() {
-    // ρ = ρ0 + ε|r|²: the plain term → ε∇²|r|² = 4ε, the renormalized 𝒟_i ≈ 0 (PHYSICS.md §3)
+    // ρ = ρ0 + ε|r|²: the plain term → ε∇²|r|² = 4ε, the renormalized 𝒟_i ≈ 0 (docs/physics.md §3)
     let dx = 0.02;
     let eps = 1e-3;
     let mut p = disc(0.5, dx, 1.0);

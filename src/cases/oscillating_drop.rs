@@ -1,4 +1,4 @@
-//! Oscillating drop under the central force −B²r (paper Sec. V; PHYSICS.md §6).
+//! Oscillating drop under the central force −B²r (paper Sec. V; docs/physics.md §6).
 //!
 //! Analytic incompressible solution (Monaghan & Rafiee 2013): u = A x, v = −A y on an ellipse of
 //! semi-axes a (x) and b (y) with
@@ -36,7 +36,7 @@ impl DropGeometry {
         0.5 * (self.a0 * self.a0 + self.b * self.b) * self.r * self.r
     }
 
-    /// The initial particles (PHYSICS.md §6).
+    /// The initial particles (docs/physics.md §6).
     pub fn particles(&self) -> Particles<2> {
         let dx = self.dx();
         let n = self.resolution as i64 + 1;
@@ -195,7 +195,7 @@ mod tests {
 
     #[test]
     fn period_and_extremes_match_the_table() {
-        // PHYSICS.md §6 table: A0/B, T·B, a_max/R
+        // docs/physics.md §6 table: A0/B, T·B, a_max/R
         let table = [
             (0.5, 4.567374, std::f64::consts::SQRT_2),
             (1.0, 4.827343, 1.931852),

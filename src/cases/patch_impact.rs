@@ -1,4 +1,4 @@
-//! Impact of two rectangular fluid patches (paper Sec. VI; PHYSICS.md §7).
+//! Impact of two rectangular fluid patches (paper Sec. VI; docs/physics.md §7).
 //!
 //! Two identical inviscid patches of length L (along the impact, x) and height H, moving at ±U,
 //! touching at x = 0 with one Δx between the facing rows at t = 0; p = 0, ρ = ρ0, no gravity.
@@ -103,7 +103,7 @@ mod tests {
 
     #[test]
     fn loss_matches_the_table() {
-        // PHYSICS.md §7
+        // docs/physics.md §7
         for (lh, v) in [
             (0.25, 0.729585),
             (0.5, 0.500000),

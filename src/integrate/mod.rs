@@ -1,4 +1,4 @@
-//! Time integrators (PHYSICS.md §4): RK4 with frozen diffusion (default) and the symplectic
+//! Time integrators (docs/physics.md §4): RK4 with frozen diffusion (default) and the symplectic
 //! scheme of Monaghan (2005) with the density in the drift group.
 //!
 //! A step is split in two so the driver can use the evaluation at yⁿ (which every integrator

@@ -1,4 +1,4 @@
-//! Classic RK4 with frozen diffusion (PHYSICS.md §4):
+//! Classic RK4 with frozen diffusion (docs/physics.md §4):
 //! ```text
 //! Dⁿ = 𝒟(rⁿ, ρⁿ);  k1 = G(yⁿ; Dⁿ), k2 = G(yⁿ + Δt/2 k1; Dⁿ), k3 = G(yⁿ + Δt/2 k2; Dⁿ),
 //! k4 = G(yⁿ + Δt k3; Dⁿ);  yⁿ⁺¹ = yⁿ + Δt/6 (k1 + 2k2 + 2k3 + k4)

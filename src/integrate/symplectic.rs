@@ -1,4 +1,4 @@
-//! Symplectic scheme (Monaghan 2005) with the density in the drift group (PHYSICS.md §4):
+//! Symplectic scheme (Monaghan 2005) with the density in the drift group (docs/physics.md §4):
 //! ```text
 //! 1. r½ = rⁿ + ½Δt uⁿ;   ρ½ = ρⁿ + ½Δt R(rⁿ, uⁿ, ρⁿ)
 //! 2. uⁿ⁺¹ = uⁿ + Δt F(r½, ρ½)        (viscous part evaluated at u* = uⁿ + ½Δt Fⁿ)

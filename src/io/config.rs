@@ -376,7 +376,7 @@ fn validate_numerics<T: CaseSettings>(
     Ok(cfl)
 }
 
-/// The oscillating-drop case (PHYSICS.md §6) with the numerics of the run.
+/// The oscillating-drop case (docs/physics.md §6) with the numerics of the run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DropConfig {
@@ -479,7 +479,7 @@ impl DropConfig {
     }
 }
 
-/// The impact of two fluid patches (PHYSICS.md §7) with the numerics of the run.
+/// The impact of two fluid patches (docs/physics.md §7) with the numerics of the run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ImpactConfig {
@@ -504,7 +504,7 @@ pub struct ImpactConfig {
     pub alpha: f64,
     pub mu: f64,
     pub integrator: IntegratorKind,
-    /// Default 0.5: CFL = 2 diverges on this case (PHYSICS.md §7).
+    /// Default 0.5: CFL = 2 diverges on this case (docs/physics.md §7).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cfl: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -594,12 +594,15 @@ pub trait GravityKind:
     const C0_FACTOR: f64;
     /// The default end time in units of the case's time unit.
     const T_END_UNITS: f64;
+    /// The default CFL number of RK4 (2, the paper's; 0.5 for the wall impact, where CFL = 2
+    /// loses 1.3% of E_tot at H/Δx = 40 and 4% at 80, against 1.5e-5 at 0.5).
+    const CFL: f64;
     /// Fill the geometry keys' defaults.
     fn defaults(c: &mut GravityConfig<Self>);
 }
 
 macro_rules! gravity_kind {
-    ($ty:ident, $name:literal, $case:expr, $c0:expr, $tend:expr, [$($k:literal => $a:literal),* $(,)?], |$c:ident| $defaults:block) => {
+    ($ty:ident, $name:literal, $case:expr, $c0:expr, $tend:expr, $cfl:expr, [$($k:literal => $a:literal),* $(,)?], |$c:ident| $defaults:block) => {
         #[derive(Clone, Copy, Debug, PartialEq, Default)]
         pub struct $ty;
         impl GravityKind for $ty {
@@ -620,25 +623,26 @@ macro_rules! gravity_kind {
             const CASE: GravityCase = $case;
             const C0_FACTOR: f64 = $c0;
             const T_END_UNITS: f64 = $tend;
+            const CFL: f64 = $cfl;
             fn defaults($c: &mut GravityConfig<Self>) $defaults
         }
     };
 }
 
-gravity_kind!(TankKind, "hydrostatic_tank", GravityCase::HydrostaticTank, 10.0, 20.0,
+gravity_kind!(TankKind, "hydrostatic_tank", GravityCase::HydrostaticTank, 10.0, 20.0, 2.0,
 ["H" => "a number > 0 (depth)", "width" => "a number > 0 (tank width)"],
 |c| {
     c.big_h.get_or_insert(1.0);
     c.width.get_or_insert(2.0);
 });
-gravity_kind!(WaveKind, "standing_wave", GravityCase::StandingWave, 10.0, 3.0,
+gravity_kind!(WaveKind, "standing_wave", GravityCase::StandingWave, 10.0, 3.0, 2.0,
 ["H" => "a number > 0 (depth; the tank is 2H long)",
  "epsilon" => "a number in (0, 0.5] (2A/H, the wave's steepness)"],
 |c| {
     c.big_h.get_or_insert(1.0);
     c.epsilon.get_or_insert(0.1);
 });
-gravity_kind!(DamKind, "dam_break", GravityCase::DamBreak, 20.0, 3.0,
+gravity_kind!(DamKind, "dam_break", GravityCase::DamBreak, 20.0, 3.0, 2.0,
 ["column_width" => "a number > 0 (a; resolution = a/Δx)",
  "column_height" => "a number > 0 (2 for Martin & Moyce's n² = 2)",
  "tank_length" => "a number > column_width"],
@@ -647,7 +651,7 @@ gravity_kind!(DamKind, "dam_break", GravityCase::DamBreak, 20.0, 3.0,
     c.column_height.get_or_insert(2.0);
     c.tank_length.get_or_insert(8.0);
 });
-gravity_kind!(DamWallKind, "dam_break_wall", GravityCase::DamBreakWall, 20.0, 8.0,
+gravity_kind!(DamWallKind, "dam_break_wall", GravityCase::DamBreakWall, 20.0, 8.0, 0.5,
 ["H" => "a number > 0 (column height; the column is 2H wide, the tank 5.366H long)"],
 |c| {
     c.big_h.get_or_insert(1.0);
@@ -794,7 +798,11 @@ impl<K: GravityKind> CaseSettings for GravityConfig<K> {
         nonneg::<Self>("nu", self.nu)?;
         let t_end = *self.t_end.get_or_insert(K::T_END_UNITS * self.time_unit());
         positive::<Self>("t_end", t_end)?;
-        self.cfl = Some(validate_numerics::<Self>(&self.numerics(), self.cfl, 2.0)?);
+        self.cfl = Some(validate_numerics::<Self>(
+            &self.numerics(),
+            self.cfl,
+            K::CFL,
+        )?);
         Ok(self)
     }
 }
@@ -830,7 +838,7 @@ impl<K: GravityKind> GravityConfig<K> {
     }
 
     pub fn numerics(&self) -> Numerics {
-        let mut n = numerics_of!(self, 2.0);
+        let mut n = numerics_of!(self, K::CFL);
         n.mu = self.mu + self.rho0 * self.nu;
         n
     }

@@ -1,4 +1,4 @@
-//! Conservative body forces f = ∇φ with their potential φ (PHYSICS.md §3, "Body forces").
+//! Conservative body forces f = ∇φ with their potential φ (docs/physics.md §3, "Body forces").
 //! The potential energy is E_p = −Σ m_i φ_i (eq 10).
 
 use crate::math::{Real, Vector};

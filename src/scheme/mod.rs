@@ -55,7 +55,7 @@ pub enum Form {
 
 /// Smallest eigenvalue of L_i⁻¹ (≈ 1 in the bulk, ≈ 0.5 on a flat free surface) below which the
 /// renormalization is considered degenerate (isolated particles, filaments, splash corners) and
-/// L_i = I is used instead, i.e. the plain SPH gradient (PHYSICS.md §3 and §7).
+/// L_i = I is used instead, i.e. the plain SPH gradient (docs/physics.md §3 and §7).
 pub const RENORMALIZATION_GUARD: Real = 0.1;
 
 /// Viscous kernel constant K = 2(n+2) of eq 2.

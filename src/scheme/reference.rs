@@ -111,7 +111,7 @@ impl<const D: usize> Physics<D> {
         }
     }
 
-    /// One particle of the stage pass. Every term cites PHYSICS.md §3 / the paper's equations.
+    /// One particle of the stage pass. Every term cites docs/physics.md §3 / the paper's equations.
     #[inline(always)]
     fn reference_particle<const DELTA_FORM: bool, const DIFF: u8, const VISC: bool>(
         &self,

@@ -14,12 +14,17 @@
 
 use super::lanes::Rec;
 use crate::math::{Real, Vector};
-use crate::neighbors::NeighborList;
+use crate::neighbors::{NeighborList, Neighbours};
 use crate::walls::{ImageParams, Walls};
 use rayon::prelude::*;
 
 /// Particles per task of the tail builds.
 const CHUNK: usize = 512;
+/// One chunk's images (parent, wall set) and its targets near a wall.
+type ChunkImages = (Vec<(u32, u32)>, Vec<u32>);
+
+/// Below this many images their records are written in one task.
+const SEQUENTIAL: usize = 8192;
 
 /// The filled tail and its neighbour list (targets = the owned fluid particles).
 #[derive(Clone, Debug, Default)]
@@ -86,7 +91,9 @@ impl<const D: usize> Tail<D> {
                 * 4
     }
 
-    /// Build the images of `pack` through `walls` and the tail list of every target.
+    /// Build the images of `pack` through `walls` and the tail list of every target. Two
+    /// parallel sweeps (each a fixed chunking, concatenated in order): the images and the
+    /// targets near a wall, then the lists of those targets only.
     pub(crate) fn fill(
         &mut self,
         walls: &Walls,
@@ -95,26 +102,33 @@ impl<const D: usize> Tail<D> {
         nb: &NeighborList<D>,
     ) {
         let n = pack.len();
-        // 1. which images: (parent, set) in particle order, then set order
-        let chunks: Vec<Vec<(u32, u32)>> = pack
+        // 1. which images (parent, set) in particle order then set order, and which targets
+        // are closer to a wall than the support (only they can see an image)
+        let chunks: Vec<ChunkImages> = pack
             .par_chunks(CHUNK)
             .enumerate()
             .map(|(c, recs)| {
-                let mut v = Vec::new();
+                let (mut v, mut near_targets) = (Vec::new(), Vec::new());
                 for (m, r) in recs.iter().enumerate() {
                     let near = walls.near(&r.x, prm.support);
-                    walls.for_each_set(near, |s| v.push(((c * CHUNK + m) as u32, s)));
+                    if near != 0 {
+                        let i = (c * CHUNK + m) as u32;
+                        near_targets.push(i);
+                        walls.for_each_set(near, |s| v.push((i, s)));
+                    }
                 }
-                v
+                (v, near_targets)
             })
             .collect();
         self.parent.clear();
         self.set.clear();
-        for v in &chunks {
+        let mut targets = Vec::new();
+        for (v, t) in &chunks {
             for &(p, s) in v {
                 self.parent.push(p);
                 self.set.push(s);
             }
+            targets.extend_from_slice(t);
         }
         self.first.clear();
         self.first.resize(n + 1, 0);
@@ -126,28 +140,36 @@ impl<const D: usize> Tail<D> {
         }
         // 2. their records
         self.write_records(walls, prm, pack);
-        // 3. the list: for each target near a wall, the images of itself and of its fluid
-        // neighbours inside the support
+        // 3. the lists of the targets near a wall: the images of the target itself and of its
+        // fluid neighbours inside the support
         let s2 = prm.support * prm.support;
         let (recs, first) = (&self.recs, &self.first);
-        let lists: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
-            .into_par_iter()
-            .map(|c| {
-                let (mut counts, mut list) = (Vec::new(), Vec::new());
-                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+        let lists: Vec<(Vec<u32>, Vec<u32>)> = targets
+            .par_chunks(CHUNK / 8)
+            .map(|ts| {
+                let (mut counts, mut list) = (Vec::with_capacity(ts.len()), Vec::new());
+                for &i in ts {
+                    let i = i as usize;
                     let start = list.len();
                     let xi = Vector(pack[i].x);
-                    if walls.min_distance(&pack[i].x) < prm.support {
-                        let mut visit = |j: usize| {
-                            for k in first[j]..first[j + 1] {
-                                if (Vector(recs[k as usize].x) - xi).norm2() < s2 {
-                                    list.push(k);
-                                }
+                    let mut visit = |j: usize| {
+                        for k in first[j]..first[j + 1] {
+                            if (Vector(recs[k as usize].x) - xi).norm2() < s2 {
+                                list.push(k);
                             }
-                        };
-                        visit(i);
-                        for j in nb.of(i) {
-                            visit(j as usize);
+                        }
+                    };
+                    visit(i);
+                    match nb.of(i) {
+                        Neighbours::Narrow { base, list } => {
+                            for &o in list {
+                                visit((base + o as u32) as usize);
+                            }
+                        }
+                        Neighbours::Wide(list) => {
+                            for &j in list {
+                                visit(j as usize);
+                            }
                         }
                     }
                     counts.push((list.len() - start) as u32);
@@ -155,15 +177,20 @@ impl<const D: usize> Tail<D> {
                 (counts, list)
             })
             .collect();
+        // offsets over all targets (those far from every wall have empty lists)
         self.offsets.clear();
-        self.offsets.push(0);
+        self.offsets.resize(n + 1, 0);
         self.list.clear();
+        let mut t = targets.iter();
         for (counts, list) in &lists {
-            for &k in counts {
-                let last = *self.offsets.last().unwrap();
-                self.offsets.push(last + k);
+            for &c in counts {
+                let i = *t.next().expect("one count per target") as usize;
+                self.offsets[i + 1] = c;
             }
             self.list.extend_from_slice(list);
+        }
+        for i in 0..n {
+            self.offsets[i + 1] += self.offsets[i];
         }
     }
 
@@ -189,7 +216,15 @@ impl<const D: usize> Tail<D> {
             *mk = (r.dr + prm.rho0) * r.v;
             im.u_visc.0
         };
-        if no_slip {
+        if m < SEQUENTIAL {
+            // a few thousand images: one task (a parallel loop would cost more in wake-ups)
+            for k in 0..m {
+                let u = fill(k, &mut self.recs[k], &mut self.mass[k]);
+                if no_slip {
+                    uv[k] = u;
+                }
+            }
+        } else if no_slip {
             self.recs
                 .par_chunks_mut(CHUNK)
                 .zip(self.mass.par_chunks_mut(CHUNK))

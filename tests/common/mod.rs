@@ -59,7 +59,7 @@ pub fn perturbed_patch(
     p
 }
 
-/// The three schemes of PHYSICS.md §3 at h = 2dx, c0 = 15, ρ0 = 1.
+/// The three schemes of docs/physics.md §3 at h = 2dx, c0 = 15, ρ0 = 1.
 pub fn physics(scheme: &str, dx: f64, body: BodyForce<2>) -> Physics<2> {
     let h = 2.0 * dx;
     let c0 = 15.0;

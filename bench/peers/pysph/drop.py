@@ -56,7 +56,7 @@ from pysph.sph.integrator_step import IntegratorStep
 from pysph.sph.scheme import WCSPHScheme
 from pysph.sph.wc.basic import ContinuityEquationDeltaSPH, MomentumEquationDeltaSPH
 
-PERIOD = 4.827343008404139  # A0 = B = 1 (PHYSICS.md table; deltasph's summary.json "period")
+PERIOD = 4.827343008404139  # A0 = B = 1 (docs/physics.md table; deltasph's summary.json "period")
 
 RHS_PER_STEP = {'rk4': 4, 'tvdrk3': 3, 'epec': 2, 'pec': 1}
 

@@ -1,0 +1,547 @@
+//! `deltasph validate`: the gravity cases with walls against their analytic or experimental
+//! references (docs/physics.md §10), one figure, one CSV and one table row each, and
+//! `validation_summary.md` with measured against reference. Runs go to `OUT/runs/NAME/`;
+//! completed runs with the same configuration are not recomputed.
+
+use crate::cases::gravity::{MARTIN_MOYCE, hydrostatic_pressure, standing_wave_omega};
+use crate::io::config::{CaseConfig, load, parse_override};
+use crate::io::write_atomic;
+use crate::plot::{COLORS, Series, Table, line_chart};
+use crate::run::{RunOptions, run_case};
+use anyhow::{Context, bail};
+use std::f64::consts::PI;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The validation cases, in the order they run.
+pub const CASES: &[&str] = &[
+    "hydrostatic_tank",
+    "standing_wave",
+    "dam_break",
+    "dam_break_wall",
+];
+
+pub struct ValidateOptions {
+    pub out: PathBuf,
+    pub quick: bool,
+    /// Only this case.
+    pub case: Option<String>,
+    pub threads: usize,
+}
+
+/// One run of a validation case: its directory name and `--set` overrides.
+struct Spec {
+    name: String,
+    case: &'static str,
+    sets: Vec<String>,
+}
+
+fn specs(case: &'static str, quick: bool) -> Vec<Spec> {
+    let res = |full: u32, q: u32| format!("resolution={}", if quick { q } else { full });
+    let spec = |name: &str, sets: Vec<String>| Spec {
+        name: name.into(),
+        case,
+        sets,
+    };
+    let period = 2.0 * PI / standing_wave_omega(1.0, 1.0);
+    match case {
+        "hydrostatic_tank" => vec![spec("hydrostatic_tank", vec![res(40, 20)])],
+        "standing_wave" => vec![
+            spec(
+                "standing_wave",
+                vec![res(80, 40), format!("t_end={}", 4.0 * period)],
+            ),
+            spec(
+                "standing_wave_viscous",
+                vec![
+                    res(80, 40),
+                    format!("t_end={}", 2.0 * period),
+                    "nu=0.001".into(),
+                ],
+            ),
+        ],
+        "dam_break" => vec![spec("dam_break", vec![res(80, 20)])],
+        "dam_break_wall" => vec![spec("dam_break_wall", vec![res(80, 20)])],
+        _ => unreachable!(),
+    }
+}
+
+fn config(spec: &Spec, threads: usize) -> anyhow::Result<CaseConfig> {
+    let mut o: Vec<_> = spec
+        .sets
+        .iter()
+        .map(|s| parse_override(s))
+        .collect::<Result<_, _>>()?;
+    o.push(("threads".into(), toml::Value::Integer(threads as i64)));
+    Ok(load(spec.case, &o)?)
+}
+
+/// Measured against reference: one line of the summary table.
+struct Row {
+    case: String,
+    quantity: String,
+    reference: String,
+    measured: String,
+}
+
+fn row(case: &str, quantity: &str, reference: String, measured: String) -> Row {
+    Row {
+        case: case.into(),
+        quantity: quantity.into(),
+        reference,
+        measured,
+    }
+}
+
+fn summary(dir: &Path) -> anyhow::Result<serde_json::Value> {
+    let p = dir.join("summary.json");
+    let text =
+        std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))?;
+    Ok(serde_json::from_str(&text)?)
+}
+
+/// Write a CSV of named columns (the data behind a figure).
+fn write_columns(path: &Path, names: &[&str], cols: &[Vec<f64>]) -> anyhow::Result<()> {
+    let mut s = names.join(",");
+    s.push('\n');
+    let n = cols.iter().map(|c| c.len()).max().unwrap_or(0);
+    for k in 0..n {
+        let line: Vec<String> = cols
+            .iter()
+            .map(|c| c.get(k).map(|v| format!("{v:e}")).unwrap_or_default())
+            .collect();
+        s.push_str(&line.join(","));
+        s.push('\n');
+    }
+    write_atomic(path, s.as_bytes()).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Run the validation cases and write figures, CSVs and the summary.
+pub fn validate(opts: &ValidateOptions) -> anyhow::Result<Vec<PathBuf>> {
+    let cases: Vec<&'static str> = match &opts.case {
+        Some(c) => match CASES.iter().find(|n| *n == c) {
+            Some(n) => vec![*n],
+            None => bail!(
+                "--case {c}: not a validation case (allowed: {})",
+                CASES.join(", ")
+            ),
+        },
+        None => CASES.to_vec(),
+    };
+    let runs = opts.out.join("runs");
+    std::fs::create_dir_all(&runs).with_context(|| format!("cannot create {}", runs.display()))?;
+    let mut files = Vec::new();
+    let mut rows = Vec::new();
+    for case in cases {
+        for spec in specs(case, opts.quick) {
+            let cfg = config(&spec, opts.threads)?;
+            let dir = runs.join(&spec.name);
+            if crate::reproduce::completed(&dir, &cfg) {
+                eprintln!("{}: done already", spec.name);
+                continue;
+            }
+            eprintln!("{}: {} {}", spec.name, spec.case, spec.sets.join(" "));
+            let ro = RunOptions {
+                out: dir.clone(),
+                quiet: true,
+                particles_csv: spec.case == "hydrostatic_tank",
+                snapshot_times: vec![],
+            };
+            let s = run_case(&cfg, &ro).with_context(|| format!("run {}", spec.name))?;
+            eprintln!(
+                "  {}: {} particles, {} steps, {:.1} s",
+                s.status, s.particles, s.steps, s.wall_s
+            );
+        }
+        let fig_dir = opts.out.join(case);
+        std::fs::create_dir_all(&fig_dir)
+            .with_context(|| format!("cannot create {}", fig_dir.display()))?;
+        match case {
+            "hydrostatic_tank" => tank(&runs, &fig_dir, &mut files, &mut rows)?,
+            "standing_wave" => wave(&runs, &fig_dir, &mut files, &mut rows)?,
+            "dam_break" => dam(&runs, &fig_dir, &mut files, &mut rows)?,
+            "dam_break_wall" => dam_wall(&runs, &fig_dir, &mut files, &mut rows)?,
+            _ => unreachable!(),
+        }
+    }
+    let mut md = String::from("# Validation summary (deltasph validate");
+    if opts.quick {
+        md.push_str(" --quick");
+    }
+    md.push_str(")\n\nMeasured against the reference of each gravity case with walls ");
+    md.push_str("(docs/physics.md §10; docs/validation.md discusses the differences).\n\n");
+    md.push_str("| case | quantity | reference | measured |\n|---|---|---|---|\n");
+    for r in &rows {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} |",
+            r.case,
+            r.quantity.replace('|', "\\|"),
+            r.reference,
+            r.measured
+        );
+    }
+    let p = opts.out.join("validation_summary.md");
+    write_atomic(&p, md.as_bytes()).with_context(|| format!("cannot write {}", p.display()))?;
+    files.push(p);
+    Ok(files)
+}
+
+fn common_rows(case: &str, s: &serde_json::Value, rows: &mut Vec<Row>) {
+    rows.push(row(
+        case,
+        "(E_tot − E_tot0)/E_m0 at the end",
+        "time-integration error only".into(),
+        format!(
+            "{:.2e}",
+            s["e_tot_drift_over_e_m0"].as_f64().unwrap_or(f64::NAN)
+        ),
+    ));
+    rows.push(row(
+        case,
+        "particles reflected back from behind a wall",
+        "0".into(),
+        format!("{}", s["wall_reflections"]),
+    ));
+}
+
+fn tank(
+    runs: &Path,
+    out: &Path,
+    files: &mut Vec<PathBuf>,
+    rows: &mut Vec<Row>,
+) -> anyhow::Result<()> {
+    let dir = runs.join("hydrostatic_tank");
+    let s = summary(&dir)?;
+    let c0 = s["parameters"]["c0_factor"].as_f64().unwrap_or(10.0);
+    let hh = s["parameters"]["H"].as_f64().unwrap_or(1.0);
+    let res = s["parameters"]["resolution"].as_f64().unwrap_or(20.0);
+    let g = s["parameters"]["g"].as_f64().unwrap_or(1.0);
+    let rho0 = s["parameters"]["rho0"].as_f64().unwrap_or(1.0);
+    let h_over_dx = s["parameters"]["h_over_dx"].as_f64().unwrap_or(2.0);
+    let (dx, scale) = (hh / res, rho0 * g * hh);
+    let (h, c0) = (h_over_dx * dx, c0 * (g * hh).sqrt());
+    let fin = Table::read(&dir.join("particles_final.csv"))?;
+    let (y, p) = (fin.col("y")?, fin.col("p")?);
+    // row averages of p(y)
+    let (mut ys, mut ps, mut ex) = (vec![], vec![], vec![]);
+    let mut worst: f64 = 0.0;
+    let rows_n = (hh / dx).round() as usize;
+    for k in 0..rows_n {
+        let idx: Vec<usize> = (0..y.len())
+            .filter(|&i| y[i] >= k as f64 * dx && y[i] < (k + 1) as f64 * dx)
+            .collect();
+        if idx.is_empty() {
+            continue;
+        }
+        let ym = idx.iter().map(|&i| y[i]).sum::<f64>() / idx.len() as f64;
+        let pm = idx.iter().map(|&i| p[i]).sum::<f64>() / idx.len() as f64;
+        let e = hydrostatic_pressure(ym, hh, g, rho0, c0);
+        if ym < hh - 2.0 * h {
+            worst = worst.max((pm - e).abs() / scale);
+        }
+        ys.push(ym / hh);
+        ps.push(pm / scale);
+        ex.push(e / scale);
+    }
+    let png = out.join("pressure_profile.png");
+    line_chart(
+        &png,
+        &format!(
+            "hydrostatic tank, H/Δx = {res}, t√(g/H) = 20: p(y) (rows of Δx) against the exact profile"
+        ),
+        "y / H",
+        "p / (ρ0 g H)",
+        &[
+            Series::new("deltasph (row mean)", ys.clone(), ps.clone(), COLORS[0]),
+            Series::new(
+                "exact: ρ0c0²[exp(g(H−y)/c0²) − 1]",
+                ys.clone(),
+                ex.clone(),
+                COLORS[1],
+            )
+            .dashed(),
+        ],
+    )?;
+    files.push(png);
+    let csv = out.join("pressure_profile.csv");
+    write_columns(
+        &csv,
+        &["y_over_H", "p_over_rho0gH", "p_exact_over_rho0gH"],
+        &[ys, ps, ex],
+    )?;
+    files.push(csv);
+    let pr = Table::read(&dir.join("probes.csv"))?;
+    let umax = pr.col("max_speed")?.into_iter().fold(0.0, f64::max) / (g * hh).sqrt();
+    let pf = *pr.col("p_floor")?.last().unwrap_or(&f64::NAN) / scale;
+    let p0 = hydrostatic_pressure(0.0, hh, g, rho0, c0) / scale;
+    let c = "hydrostatic_tank";
+    rows.push(row(
+        c,
+        "max |p − p_exact|/(ρ0gH) below H − 2h",
+        "≤ 0.01".into(),
+        format!("{worst:.2e}"),
+    ));
+    rows.push(row(
+        c,
+        "floor probe p/(ρ0gH) at the end",
+        format!("{p0:.6}"),
+        format!("{pf:.6}"),
+    ));
+    rows.push(row(
+        c,
+        "max |u|/√(gH) over the run",
+        "≪ 1 (< 1e-2)".into(),
+        format!("{umax:.2e}"),
+    ));
+    common_rows(c, &s, rows);
+    Ok(())
+}
+
+fn wave(
+    runs: &Path,
+    out: &Path,
+    files: &mut Vec<PathBuf>,
+    rows: &mut Vec<Row>,
+) -> anyhow::Result<()> {
+    let omega = standing_wave_omega(1.0, 1.0);
+    let period = 2.0 * PI / omega;
+    let (k, e0) = (PI, 0.1f64.powi(2) * 2.0 / 16.0);
+    let mut series = vec![];
+    let mut cols = vec![];
+    for (name, nu, color) in [
+        ("standing_wave", 0.0, COLORS[0]),
+        ("standing_wave_viscous", 0.001, COLORS[2]),
+    ] {
+        let dir = runs.join(name);
+        let e = Table::read(&dir.join("energy.csv"))?;
+        let t = e.col("t")?;
+        let em = e.col("E_m")?;
+        let ec = e.col("E_c")?;
+        // the wave's energy: E0 less the mechanical energy lost (E_C's share returned)
+        let ew: Vec<f64> = (0..t.len())
+            .map(|i| (e0 - (em[0] - em[i]) + (ec[i] - ec[0])) / e0)
+            .collect();
+        let tt: Vec<f64> = t.iter().map(|t| t / period).collect();
+        series.push(Series::new(
+            &format!("deltasph, ν = {nu}"),
+            tt.clone(),
+            ew.clone(),
+            color,
+        ));
+        if nu > 0.0 {
+            let lamb: Vec<f64> = t.iter().map(|t| (-4.0 * nu * k * k * t).exp()).collect();
+            series.push(
+                Series::new(
+                    "Lamb: exp(−4νk²t), ν = 0.001",
+                    tt.clone(),
+                    lamb.clone(),
+                    COLORS[1],
+                )
+                .dashed(),
+            );
+            let qn = e.col("Q_nu")?;
+            let n = t.len() - 1;
+            let lamb_q = e0 * (1.0 - (-4.0 * nu * k * k * t[n]).exp());
+            rows.push(row(
+                "standing_wave",
+                &format!(
+                    "Q_ν / (E0(1 − e^(−4νk²t))) at t = {:.1}T, Re = 1000",
+                    t[n] / period
+                ),
+                "1 (± 0.1)".into(),
+                format!("{:.3}", qn[n] / lamb_q),
+            ));
+            cols.push(tt.clone());
+            cols.push(ew.clone());
+            cols.push(lamb);
+        } else {
+            // the period from eta_left's zero crossings
+            let pr = Table::read(&dir.join("probes.csv"))?;
+            let (tp, eta) = (pr.col("t")?, pr.col("eta_left")?);
+            let mut z = vec![];
+            for i in 4..tp.len() {
+                if (eta[i - 1] < 0.0) != (eta[i] < 0.0) {
+                    z.push(tp[i - 1] + (tp[i] - tp[i - 1]) * (-eta[i - 1]) / (eta[i] - eta[i - 1]));
+                }
+            }
+            let measured = if z.len() >= 2 {
+                2.0 * (z[z.len() - 1] - z[0]) / (z.len() - 1) as f64
+            } else {
+                f64::NAN
+            };
+            rows.push(row(
+                "standing_wave",
+                "period T√(g/H) (ε = 0.1, from η(0, t) zero crossings)",
+                format!("{period:.4} (linear theory)"),
+                format!("{measured:.4} ({:+.2}%)", 100.0 * (measured / period - 1.0)),
+            ));
+            let s = summary(&dir)?;
+            let n = t.len() - 1;
+            let q = e.col("Q_delta")?;
+            rows.push(row(
+                "standing_wave",
+                &format!("inviscid: Q_δ/E0 after {:.1} periods", t[n] / period),
+                "small (numerical dissipation)".into(),
+                format!("{:.2e}", q[n] / e0),
+            ));
+            common_rows("standing_wave", &s, rows);
+            cols.insert(0, tt.clone());
+            cols.insert(1, ew.clone());
+        }
+    }
+    let png = out.join("energy_decay.png");
+    line_chart(
+        &png,
+        "standing wave, ε = 0.1, tank 2H: wave energy / E0 against Lamb's viscous decay",
+        "t / T  (T = 2π/ω, linear theory)",
+        "wave energy / E0",
+        &series,
+    )?;
+    files.push(png);
+    let csv = out.join("energy_decay.csv");
+    write_columns(
+        &csv,
+        &[
+            "t_over_T_inviscid",
+            "E_over_E0_inviscid",
+            "t_over_T_viscous",
+            "E_over_E0_viscous",
+            "lamb",
+        ],
+        &cols,
+    )?;
+    files.push(csv);
+    Ok(())
+}
+
+fn dam(
+    runs: &Path,
+    out: &Path,
+    files: &mut Vec<PathBuf>,
+    rows: &mut Vec<Row>,
+) -> anyhow::Result<()> {
+    let dir = runs.join("dam_break");
+    let s = summary(&dir)?;
+    let pr = Table::read(&dir.join("probes.csv"))?;
+    let t: Vec<f64> = pr.col("t")?.iter().map(|t| t * 2f64.sqrt()).collect();
+    let z = pr.col("front_x")?;
+    let (mt, mz): (Vec<f64>, Vec<f64>) = MARTIN_MOYCE.iter().cloned().unzip();
+    let ritter: Vec<f64> = t.iter().map(|t| 1.0 + 2.0 * t).collect();
+    let png = out.join("front.png");
+    let res = s["parameters"]["resolution"].as_f64().unwrap_or(0.0);
+    let mut mm = Series::new("Martin & Moyce (1952), n² = 2", mt, mz, COLORS[1]);
+    mm.markers = true;
+    line_chart(
+        &png,
+        &format!("dam break, a/Δx = {res}, column a × 2a: front Z = x/a against T = t√(2g/a)"),
+        "T = t √(2g/a)",
+        "Z = x_front / a",
+        &[
+            Series::new(
+                "deltasph (δ-SPH, free slip)",
+                t.clone(),
+                z.clone(),
+                COLORS[0],
+            ),
+            mm,
+            Series::new("Ritter bound Z = 1 + 2T", t.clone(), ritter, COLORS[5]).dashed(),
+        ],
+    )?;
+    files.push(png);
+    let csv = out.join("front.csv");
+    write_columns(&csv, &["T", "Z"], &[t.clone(), z.clone()])?;
+    files.push(csv);
+    for &(tm, zm) in MARTIN_MOYCE
+        .iter()
+        .filter(|(tm, _)| [0.84, 1.43, 1.98, 2.51, 2.83].contains(tm))
+    {
+        if let Some(i) = t.iter().position(|&x| x >= tm).filter(|&i| i > 0) {
+            let zi = z[i - 1] + (z[i] - z[i - 1]) * (tm - t[i - 1]) / (t[i] - t[i - 1]);
+            rows.push(row(
+                "dam_break",
+                &format!("front Z at T = {tm}"),
+                format!("{zm} (Martin & Moyce)"),
+                format!("{zi:.3} ({:+.1}%)", 100.0 * (zi / zm - 1.0)),
+            ));
+        }
+    }
+    common_rows("dam_break", &s, rows);
+    Ok(())
+}
+
+fn dam_wall(
+    runs: &Path,
+    out: &Path,
+    files: &mut Vec<PathBuf>,
+    rows: &mut Vec<Row>,
+) -> anyhow::Result<()> {
+    let dir = runs.join("dam_break_wall");
+    let s = summary(&dir)?;
+    let pr = Table::read(&dir.join("probes.csv"))?;
+    let t = pr.col("t")?;
+    let (p1, p2) = (pr.col("p_P1")?, pr.col("p_P2")?);
+    let res = s["parameters"]["resolution"].as_f64().unwrap_or(0.0);
+    let png = out.join("pressure_P1.png");
+    line_chart(
+        &png,
+        &format!(
+            "dam break against a wall (Zhou et al. 1999), H/Δx = {res}: wall pressure sensors"
+        ),
+        "t √(g/H)",
+        "p / (ρ0 g H)",
+        &[
+            Series::new("P1 (y = 0.2667H)", t.clone(), p1.clone(), COLORS[0]),
+            Series::new("P2 (y = 0.5H)", t.clone(), p2.clone(), COLORS[2]),
+        ],
+    )?;
+    files.push(png);
+    let csv = out.join("pressure.csv");
+    write_columns(
+        &csv,
+        &["t_sqrt_g_over_H", "p_P1", "p_P2"],
+        &[t.clone(), p1.clone(), p2.clone()],
+    )?;
+    files.push(csv);
+    let arrival = t
+        .iter()
+        .zip(&p1)
+        .find(|(_, p)| **p > 0.05)
+        .map(|(t, _)| *t)
+        .unwrap_or(f64::NAN);
+    let window: Vec<f64> = t
+        .iter()
+        .zip(&p1)
+        .filter(|(t, _)| **t >= arrival && **t <= arrival + 1.0)
+        .map(|(_, p)| *p)
+        .collect();
+    let peak = window.iter().cloned().fold(f64::NAN, f64::max);
+    let plateau: Vec<f64> = t
+        .iter()
+        .zip(&p1)
+        .filter(|(t, _)| **t >= 3.5 && **t <= 5.5)
+        .map(|(_, p)| *p)
+        .collect();
+    let mean = plateau.iter().sum::<f64>() / plateau.len().max(1) as f64;
+    let c = "dam_break_wall";
+    rows.push(row(
+        c,
+        "P1: first arrival t√(g/H) (p > 0.05ρ0gH)",
+        "≈ 2.5".into(),
+        format!("{arrival:.3}"),
+    ));
+    rows.push(row(
+        c,
+        "P1: first peak p/(ρ0gH) (within 1 of arrival)",
+        "≈ 0.7".into(),
+        format!("{peak:.3}"),
+    ));
+    rows.push(row(
+        c,
+        "P1: mean p/(ρ0gH) over t√(g/H) ∈ [3.5, 5.5]",
+        "≈ 0.55 (plateau)".into(),
+        format!("{mean:.3}"),
+    ));
+    common_rows(c, &s, rows);
+    Ok(())
+}
