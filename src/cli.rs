@@ -3,7 +3,7 @@
 use crate::io::config::{BUILTIN_CASES, load, parse_override};
 use crate::plot::plot_run;
 use crate::reproduce::{ReproduceOptions, Study, reproduce};
-use crate::run::{INTERRUPTED, RunOptions, VERSION, resume_run, run_case};
+use crate::run::{RunOptions, VERSION, resume_run, run_case};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -237,13 +237,17 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
-/// Ctrl-C: the run finishes its step, writes a checkpoint and an "interrupted" summary; a second
-/// Ctrl-C exits at once.
+/// SIGINT (Ctrl-C), SIGTERM and SIGHUP (what batch schedulers send): the run finishes its step,
+/// writes a checkpoint and an "interrupted" summary, and exits with 128 + the signal; a second
+/// signal exits at once (with the same code).
 fn install_interrupt_handler() {
-    let _ = ctrlc::set_handler(|| {
-        if INTERRUPTED.swap(true, std::sync::atomic::Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-        eprintln!("\ninterrupt: finishing the step, writing a checkpoint (Ctrl-C again to abort)");
-    });
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    use signal_hook::flag;
+    static ARMED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    for sig in [SIGINT, SIGTERM, SIGHUP] {
+        // the order matters: the shutdown checks the flag the first signal sets
+        let _ = flag::register_conditional_shutdown(sig, 128 + sig, &ARMED);
+        let _ = flag::register_usize(sig, &crate::run::INTERRUPT_SIGNAL, sig as usize);
+        let _ = flag::register(sig, &ARMED);
+    }
 }

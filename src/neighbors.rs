@@ -444,6 +444,27 @@ impl<const D: usize> NeighborList<D> {
         self.offsets.last().copied().unwrap_or(0)
     }
 
+    /// The positions the list was built from, in particle order (empty before the first
+    /// build): rebuilding from them gives the same list (a resumed run does).
+    pub fn build_positions(&self) -> Vec<Vector<D>> {
+        let Some(g) = &self.grid else {
+            return Vec::new();
+        };
+        let n = g.order().len();
+        let mut out = vec![Vector::ZERO; n];
+        for (m, &o) in g.order().iter().enumerate() {
+            for k in 0..D {
+                out[o as usize][k] = self.sorted[k * n + m];
+            }
+        }
+        out
+    }
+
+    /// The cutoff and skin of the last build.
+    pub fn cutoff_and_skin(&self) -> (Real, Real) {
+        (self.radius - self.skin, self.skin)
+    }
+
     /// True if the list still contains every pair closer than the cutoff for positions `pos`.
     ///
     /// With Δ_i the displacement since the build, a pair missing from the list was at least

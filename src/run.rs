@@ -21,7 +21,7 @@ use crate::timestep::TimeStep;
 use anyhow::Context;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// The header of `energy.csv` (DESIGN.md output contract).
@@ -596,8 +596,22 @@ fn run_inner(
                 mid_step_rebuilds: c.stats[4],
                 wall_reflections: c.stats[5],
             };
-            sim.restore(c.particles.clone(), c.t, c.step, c.last_dt, c.heats, stats)
-                .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?;
+            let list: Vec<Vector<2>> = c
+                .list_positions
+                .chunks_exact(2)
+                .map(|x| Vector([x[0], x[1]]))
+                .collect();
+            let list = (!list.is_empty()).then_some(&list[..]);
+            sim.restore(
+                c.particles.clone(),
+                c.t,
+                c.step,
+                c.last_dt,
+                c.heats,
+                stats,
+                list,
+            )
+            .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?;
             probe.restore(&c.probe)?;
             energy = CsvWriter::resume(&energy_path, ENERGY_HEADER, c.file_lengths[0])
                 .with_context(|| format!("cannot resume {}", energy_path.display()))?;
@@ -680,6 +694,7 @@ fn run_inner(
             file_lengths: [energy.bytes(), probes.bytes()],
             snapshots: vtu.entries().iter().map(|(t, _)| *t).collect(),
             probe: probe.state(),
+            list_positions: sim.list_positions().iter().flat_map(|x| x.0).collect(),
         }
         .write(&ckpt_path)
         .map_err(LoopErr::Io)
@@ -693,8 +708,9 @@ fn run_inner(
                 while next <= sim.t * (1.0 + 1e-12) {
                     next += numerics.checkpoint_every.unwrap_or(f64::INFINITY);
                 }
+                // (the checkpoint holds the list's build positions: a resumed run rebuilds the
+                // same list, so this run need not rebuild here)
                 checkpoint(&sim, &probe, &energy, &probes, e_tot0, &pvd, next)?;
-                sim.require_rebuild();
                 next_ckpt = next;
             }
             let next_vtu = pvd.len() as f64 * vtu_every;
@@ -737,7 +753,15 @@ fn run_inner(
             if done {
                 return Ok(());
             }
-            if INTERRUPTED.load(Ordering::SeqCst) {
+            if interrupted() {
+                if !quiet {
+                    let sig = match INTERRUPT_SIGNAL.load(Ordering::SeqCst) {
+                        15 => "SIGTERM",
+                        1 => "SIGHUP",
+                        _ => "interrupt",
+                    };
+                    eprintln!("\n{sig}: step finished, writing a checkpoint");
+                }
                 checkpoint(&sim, &probe, &energy, &probes, e_tot0, &pvd, next_ckpt)?;
                 return Err(LoopErr::Interrupted);
             }
@@ -996,6 +1020,16 @@ enum LoopErr {
 
 /// Set by the Ctrl-C handler: the run finishes its step, checkpoints and stops.
 pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// The signal that asked the run to stop (SIGINT 2, SIGTERM 15 or SIGHUP 1; 0 for none): the run
+/// finishes its step, checkpoints and writes an "interrupted" summary; the process then exits
+/// with 128 + the signal, as shells expect.
+pub static INTERRUPT_SIGNAL: AtomicUsize = AtomicUsize::new(0);
+
+/// True once SIGINT, SIGTERM or SIGHUP arrived (or [`INTERRUPTED`] was set).
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(Ordering::SeqCst) || INTERRUPT_SIGNAL.load(Ordering::SeqCst) != 0
+}
 
 impl From<SimError> for LoopErr {
     fn from(e: SimError) -> Self {

@@ -296,7 +296,16 @@ impl<const D: usize> Simulation<D> {
         }
     }
 
-    /// Replace the state by a saved one (a checkpoint): particles, time, step, heats, counters.
+    /// The positions the current neighbour list was built from (particle order; empty before
+    /// the first evaluation), for a checkpoint.
+    pub fn list_positions(&self) -> Vec<Vector<D>> {
+        self.list.build_positions()
+    }
+
+    /// Replace the state by a saved one (a checkpoint): particles, time, step, heats, counters,
+    /// and, if given, the positions the run's neighbour list was built from (the same list is
+    /// then rebuilt from them, so the run continues bit for bit from any state).
+    #[allow(clippy::too_many_arguments)]
     pub fn restore(
         &mut self,
         particles: Particles<D>,
@@ -305,6 +314,7 @@ impl<const D: usize> Simulation<D> {
         last_dt: Real,
         heats: [Real; 4],
         stats: RunStats,
+        list_positions: Option<&[Vector<D>]>,
     ) -> Result<(), SimError> {
         self.particles = particles;
         self.t = t;
@@ -317,6 +327,13 @@ impl<const D: usize> Simulation<D> {
         self.ledger.q_s_hat = heats[3];
         self.pending = None;
         self.force_rebuild = true;
+        if let Some(x) = list_positions.filter(|x| x.len() == self.particles.len()) {
+            let support = self.phys.kernel.support();
+            self.list
+                .rebuild(x, support, self.skin)
+                .map_err(|e| self.grid_error(e))?;
+            self.force_rebuild = false;
+        }
         self.check_state()?;
         self.ledger.energies = energy::measure(&self.phys, &self.particles);
         Ok(())

@@ -136,10 +136,9 @@ fn corrupt_or_truncated_checkpoint_is_refused() {
     }
 }
 
-#[test]
-fn ctrl_c_checkpoints_writes_an_interrupted_summary_and_resumes() {
-    let dir = tempfile::tempdir().unwrap();
-    let a = dir.path().join("a");
+/// Run `--set resolution=30 --set t_end=6` into `a`, send `signal` once a few energy rows are
+/// written, and return the exit code.
+fn run_and_signal(a: &std::path::Path, signal: &str) -> i32 {
     let child = Command::new(BIN)
         .args([
             "run",
@@ -155,7 +154,7 @@ fn ctrl_c_checkpoints_writes_an_interrupted_summary_and_resumes() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // wait until the run is stepping (energy rows appear), then send SIGINT
+    // wait until the run is stepping (energy rows appear), then send the signal
     let t0 = Instant::now();
     while std::fs::read_to_string(a.join("energy.csv")).map_or(0, |s| s.lines().count()) < 3 {
         assert!(
@@ -165,19 +164,42 @@ fn ctrl_c_checkpoints_writes_an_interrupted_summary_and_resumes() {
         std::thread::sleep(Duration::from_millis(5));
     }
     let st = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
+        .args([&format!("-{signal}"), &child.id().to_string()])
         .status()
         .unwrap();
     assert!(st.success());
     let out = child.wait_with_output().unwrap();
-    assert!(!out.status.success(), "an interrupted run must not exit 0");
     let e = String::from_utf8_lossy(&out.stderr);
     assert!(!e.contains("panicked"), "{e}");
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(s["status"], "interrupted", "{e}");
+    assert_eq!(s["status"], "interrupted", "{signal}: {e}");
     assert!(s["message"].as_str().unwrap().contains("deltasph resume"));
     assert!(a.join("checkpoint.bin").exists());
+    out.status.code().expect("exited, not killed")
+}
+
+#[test]
+fn ctrl_c_checkpoints_and_the_resumed_run_equals_the_uninterrupted_one() {
+    // issue 13, items 5 and 6: the interrupt may land on any step (not one where the list was
+    // fresh); the resumed run rebuilds the same neighbour list and continues bit for bit
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let st = Command::new(BIN)
+        .args([
+            "run",
+            "--out",
+            b.to_str().unwrap(),
+            "--set",
+            "resolution=30",
+            "--set",
+            "t_end=6",
+            "-q",
+        ])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    assert_eq!(run_and_signal(&a, "INT"), 130, "SIGINT exits 130");
     let out = Command::new(BIN)
         .args(["resume", a.to_str().unwrap(), "-q"])
         .output()
@@ -191,4 +213,33 @@ fn ctrl_c_checkpoints_writes_an_interrupted_summary_and_resumes() {
         serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["status"], "completed");
     assert!((s["t"].as_f64().unwrap() - 6.0).abs() < 1e-12);
+    for f in ["energy.csv", "probes.csv"] {
+        let (x, y) = (
+            std::fs::read_to_string(a.join(f)).unwrap(),
+            std::fs::read_to_string(b.join(f)).unwrap(),
+        );
+        assert!(
+            x == y,
+            "{f}: the interrupted and resumed run differs from the uninterrupted one"
+        );
+    }
+}
+
+#[test]
+fn sigterm_and_sighup_are_handled_like_ctrl_c() {
+    // what batch schedulers send: checkpoint, "interrupted", exit 128 + signal
+    let dir = tempfile::tempdir().unwrap();
+    for (sig, code) in [("TERM", 143), ("HUP", 129)] {
+        let a = dir.path().join(sig);
+        assert_eq!(run_and_signal(&a, sig), code, "SIG{sig}");
+        let out = Command::new(BIN)
+            .args(["resume", a.to_str().unwrap(), "-q"])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
 }

@@ -11,7 +11,7 @@ use crate::particles::Particles;
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"DSPHCKPT";
-const VERSION: u32 = 2;
+const VERSION: u32 = 3;
 
 /// Everything a resumed run needs to continue exactly as if it had never stopped.
 #[derive(Clone, Debug, PartialEq)]
@@ -36,6 +36,11 @@ pub struct Checkpoint {
     pub snapshots: Vec<f64>,
     /// The probe's internal state (case-specific numbers).
     pub probe: Vec<f64>,
+    /// The positions (x0, y0, x1, y1, …, in particle order) the neighbour list in use was built
+    /// from, so that a resumed run rebuilds the very same list and continues bit for bit from
+    /// any state, not only from one where the list was fresh (format version 3). Empty: build
+    /// a fresh list at the saved state.
+    pub list_positions: Vec<f64>,
 }
 
 fn fnv1a(bytes: &[u8]) -> u64 {
@@ -130,6 +135,7 @@ impl Checkpoint {
         }
         w.f64s(&self.snapshots);
         w.f64s(&self.probe);
+        w.f64s(&self.list_positions);
         let payload = w.0;
         let mut out = Vec::with_capacity(payload.len() + 28);
         out.extend_from_slice(MAGIC);
@@ -201,6 +207,13 @@ impl Checkpoint {
         let file_lengths = [r.u64()?, r.u64()?];
         let snapshots = r.f64s()?;
         let probe = r.f64s()?;
+        let list_positions = r.f64s()?;
+        if !list_positions.is_empty() && list_positions.len() != 2 * np {
+            return Err(format!(
+                "{} list positions for {np} particles",
+                list_positions.len()
+            ));
+        }
         if r.at != payload.len() {
             return Err("trailing bytes in the payload".into());
         }
@@ -216,6 +229,7 @@ impl Checkpoint {
             file_lengths,
             snapshots,
             probe,
+            list_positions,
         })
     }
 
@@ -250,6 +264,7 @@ mod tests {
             file_lengths: [1234, 567],
             snapshots: vec![0.5, 1.0],
             probe: vec![1.25, 0.3, 1.1, 0.001],
+            list_positions: vec![0.1, -0.2, 0.0, 1e-300],
         }
     }
 
