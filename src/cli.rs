@@ -37,6 +37,10 @@ pub enum Command {
         /// No progress output.
         #[arg(long, short)]
         quiet: bool,
+        /// Replace a previous run in the output directory (removes only what deltasph wrote
+        /// there; a directory holding anything else is always refused).
+        #[arg(long)]
+        force: bool,
     },
     /// List the built-in cases.
     Cases,
@@ -122,6 +126,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             threads,
             print_config,
             quiet,
+            force,
         } => {
             let mut overrides = set
                 .iter()
@@ -136,6 +141,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
                 return Ok(());
             }
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(cfg.name()));
+            crate::io::rundir::prepare_new(&out, force)?;
             let opts = RunOptions {
                 out: out.clone(),
                 quiet,

@@ -535,11 +535,8 @@ fn run_with(
     let out = &opts.out;
     std::fs::create_dir_all(out)
         .with_context(|| format!("cannot create output directory {}", out.display()))?;
-    let summary_path = out.join("summary.json");
-    if summary_path.exists() {
-        std::fs::remove_file(&summary_path)
-            .with_context(|| format!("cannot remove stale {}", summary_path.display()))?;
-    }
+    // one run at a time in a directory (held until the run returns)
+    let _lock = crate::io::rundir::lock(out)?;
     let threads = match cfg.numerics().threads {
         0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
         t => t,
@@ -613,6 +610,14 @@ fn run_inner(
             )
             .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?;
             probe.restore(&c.probe)?;
+            // check both files before cutting either: a failed resume leaves them as they are
+            for (path, header, k) in [
+                (&energy_path, ENERGY_HEADER, 0),
+                (&probes_path, probe.header(), 1),
+            ] {
+                CsvWriter::check_resumable(path, header, c.file_lengths[k], c.file_hashes[k])
+                    .with_context(|| format!("cannot resume {}", out.display()))?;
+            }
             energy = CsvWriter::resume(&energy_path, ENERGY_HEADER, c.file_lengths[0])
                 .with_context(|| format!("cannot resume {}", energy_path.display()))?;
             probes = CsvWriter::resume(&probes_path, probe.header(), c.file_lengths[1])
@@ -624,6 +629,12 @@ fn run_inner(
             next_ckpt = c.run[4];
             snaps = Vec::new();
         }
+    }
+    // the set-up succeeded: a summary of an earlier run (or of the interrupted part) is stale
+    let summary_path = out.join("summary.json");
+    if summary_path.exists() {
+        std::fs::remove_file(&summary_path)
+            .with_context(|| format!("cannot remove stale {}", summary_path.display()))?;
     }
     // ParaView snapshots every `snapshot_every` of simulated time (t = 0 included)
     let mut pvd = PvdCollection::new();
@@ -692,6 +703,7 @@ fn run_inner(
                 next,
             ],
             file_lengths: [energy.bytes(), probes.bytes()],
+            file_hashes: [energy.hash(), probes.hash()],
             snapshots: vtu.entries().iter().map(|(t, _)| *t).collect(),
             probe: probe.state(),
             list_positions: sim.list_positions().iter().flat_map(|x| x.0).collect(),

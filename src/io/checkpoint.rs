@@ -32,6 +32,9 @@ pub struct Checkpoint {
     pub run: [f64; 5],
     /// Bytes of energy.csv and probes.csv at the checkpoint (the files are cut there on resume).
     pub file_lengths: [u64; 2],
+    /// FNV-1a hashes of those first bytes: a resume refuses CSVs that are not the ones this
+    /// checkpoint's run wrote (another run's files in the same directory, an edited file).
+    pub file_hashes: [u64; 2],
     /// Snapshot times written so far.
     pub snapshots: Vec<f64>,
     /// The probe's internal state (case-specific numbers).
@@ -43,8 +46,16 @@ pub struct Checkpoint {
     pub list_positions: Vec<f64>,
 }
 
-fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf29ce484222325;
+/// FNV-1a 64 of `bytes`.
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    fnv1a_extend(FNV_OFFSET, bytes)
+}
+
+/// The FNV-1a 64 offset basis (the hash of no bytes).
+pub const FNV_OFFSET: u64 = 0xcbf29ce484222325;
+
+/// Continue an FNV-1a 64 hash `h` over `bytes`.
+pub fn fnv1a_extend(mut h: u64, bytes: &[u8]) -> u64 {
     for &b in bytes {
         h ^= b as u64;
         h = h.wrapping_mul(0x100000001b3);
@@ -133,6 +144,9 @@ impl Checkpoint {
         for &l in &self.file_lengths {
             w.u64(l);
         }
+        for &h in &self.file_hashes {
+            w.u64(h);
+        }
         w.f64s(&self.snapshots);
         w.f64s(&self.probe);
         w.f64s(&self.list_positions);
@@ -205,6 +219,7 @@ impl Checkpoint {
             *x = r.f64()?;
         }
         let file_lengths = [r.u64()?, r.u64()?];
+        let file_hashes = [r.u64()?, r.u64()?];
         let snapshots = r.f64s()?;
         let probe = r.f64s()?;
         let list_positions = r.f64s()?;
@@ -227,6 +242,7 @@ impl Checkpoint {
             particles,
             run,
             file_lengths,
+            file_hashes,
             snapshots,
             probe,
             list_positions,
@@ -262,6 +278,7 @@ mod tests {
             particles: p,
             run: [1.5, 2e-3, f64::NAN, 3.5, 2.0],
             file_lengths: [1234, 567],
+            file_hashes: [0xdead_beef, 42],
             snapshots: vec![0.5, 1.0],
             probe: vec![1.25, 0.3, 1.1, 0.001],
             list_positions: vec![0.1, -0.2, 0.0, 1e-300],

@@ -2,6 +2,7 @@
 
 pub mod checkpoint;
 pub mod config;
+pub mod rundir;
 pub mod vtk;
 
 use std::fs::File;
@@ -13,6 +14,8 @@ pub struct CsvWriter {
     w: BufWriter<File>,
     columns: usize,
     bytes: u64,
+    /// FNV-1a of everything written (header included): checkpoints record it.
+    hash: u64,
 }
 
 impl CsvWriter {
@@ -25,7 +28,42 @@ impl CsvWriter {
             w,
             columns: header.len(),
             bytes: head.len() as u64,
+            hash: checkpoint::fnv1a(head.as_bytes()),
         })
+    }
+
+    /// Check that `path` can be continued from a checkpoint (its header, at least `keep` bytes,
+    /// the hash of those bytes), without touching it.
+    pub fn check_resumable(
+        path: &Path,
+        header: &[&str],
+        keep: u64,
+        hash: u64,
+    ) -> std::io::Result<()> {
+        let bad = |m: String| std::io::Error::new(std::io::ErrorKind::InvalidData, m);
+        let data = std::fs::read(path)?;
+        let head = format!("{}\n", header.join(","));
+        if !data.starts_with(head.as_bytes()) || keep < head.len() as u64 {
+            return Err(bad(format!(
+                "{} does not start with the expected header",
+                path.display()
+            )));
+        }
+        if (data.len() as u64) < keep {
+            return Err(bad(format!(
+                "{} is shorter ({} bytes) than at the checkpoint ({keep} bytes)",
+                path.display(),
+                data.len()
+            )));
+        }
+        if checkpoint::fnv1a(&data[..keep as usize]) != hash {
+            return Err(bad(format!(
+                "{} is not the file this checkpoint's run wrote (its first {keep} bytes differ): \
+                 another run's output, or an edited file",
+                path.display()
+            )));
+        }
+        Ok(())
     }
 
     /// Continue a table: cut the file at `keep` bytes (the length at a checkpoint) and append.
@@ -55,16 +93,28 @@ impl CsvWriter {
         let mut f = f;
         use std::io::Seek;
         f.seek(std::io::SeekFrom::End(0))?;
+        let hash = {
+            use std::io::Read;
+            let mut prefix = vec![0u8; keep as usize];
+            File::open(path)?.read_exact(&mut prefix)?;
+            checkpoint::fnv1a(&prefix)
+        };
         Ok(Self {
             w: BufWriter::new(f),
             columns: header.len(),
             bytes: keep,
+            hash,
         })
     }
 
     /// Bytes written so far (header included).
     pub fn bytes(&self) -> u64 {
         self.bytes
+    }
+
+    /// FNV-1a of the bytes written so far.
+    pub fn hash(&self) -> u64 {
+        self.hash
     }
 
     /// One row of numbers, in shortest round-trip form.
@@ -84,6 +134,7 @@ impl CsvWriter {
         line.push('\n');
         self.w.write_all(line.as_bytes())?;
         self.bytes += line.len() as u64;
+        self.hash = checkpoint::fnv1a_extend(self.hash, line.as_bytes());
         self.w.flush()
     }
 }

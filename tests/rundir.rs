@@ -1,0 +1,174 @@
+//! Run directories (issue 13, items 1–4): a previous run is never mixed with a new one, a
+//! directory holding other things is refused, one run at a time, a resume checks that the CSVs
+//! are the checkpoint's, and a failed resume leaves the directory as it found it.
+
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_deltasph");
+
+fn deltasph(args: &[&str]) -> Output {
+    Command::new(BIN).args(args).output().unwrap()
+}
+
+fn err(o: &Output) -> String {
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!e.contains("panicked"), "{e}");
+    e
+}
+
+fn short_run(dir: &Path, extra: &[&str]) -> Output {
+    let d = dir.to_str().unwrap();
+    let mut a = vec![
+        "run",
+        "--out",
+        d,
+        "--set",
+        "resolution=10",
+        "--set",
+        "t_end=0.5",
+        "--set",
+        "checkpoint_every=0.2",
+        "-q",
+    ];
+    a.extend_from_slice(extra);
+    deltasph(&a)
+}
+
+#[test]
+fn a_previous_run_is_refused_unless_forced_and_force_clears_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    assert!(short_run(&a, &[]).status.success());
+    let before = std::fs::read(a.join("energy.csv")).unwrap();
+    // a new run into it is refused, and nothing is touched
+    let o = short_run(&a, &["--set", "resolution=12"]);
+    assert!(!o.status.success());
+    let e = err(&o);
+    assert!(e.contains("previous run") && e.contains("--force"), "{e}");
+    assert_eq!(std::fs::read(a.join("energy.csv")).unwrap(), before);
+    // with --force the old files go, including the checkpoint the old resume would have used
+    let o = deltasph(&[
+        "run",
+        "--out",
+        a.to_str().unwrap(),
+        "--set",
+        "resolution=12",
+        "--set",
+        "t_end=0.3",
+        "-q",
+        "--force",
+    ]);
+    assert!(o.status.success(), "{}", err(&o));
+    assert!(
+        !a.join("checkpoint.bin").exists(),
+        "a stale checkpoint survived --force"
+    );
+    // so resume cannot continue the old run onto the new files
+    let o = deltasph(&["resume", a.to_str().unwrap(), "-q"]);
+    assert!(!o.status.success());
+}
+
+#[test]
+fn a_directory_holding_other_things_is_refused_even_with_force() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("thesis.tex"), "keep me").unwrap();
+    for extra in [&[][..], &["--force"][..]] {
+        let o = short_run(dir.path(), extra);
+        assert!(!o.status.success());
+        let e = err(&o);
+        assert!(
+            e.contains("did not write") && e.contains("thesis.tex"),
+            "{e}"
+        );
+    }
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("thesis.tex")).unwrap(),
+        "keep me"
+    );
+    let o = short_run(Path::new("/"), &["--force"]);
+    assert!(!o.status.success());
+    assert!(err(&o).contains("did not write"));
+}
+
+#[test]
+fn two_runs_into_one_directory_at_once_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let mut child = Command::new(BIN)
+        .args([
+            "run",
+            "--out",
+            a.to_str().unwrap(),
+            "--set",
+            "resolution=30",
+            "--set",
+            "t_end=20",
+            "-q",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while std::fs::read_to_string(a.join("energy.csv")).map_or(0, |s| s.lines().count()) < 2 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "the run did not start"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let o = short_run(&a, &["--force"]);
+    let e = err(&o);
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(!o.status.success());
+    assert!(e.contains("another deltasph run"), "{e}");
+}
+
+#[test]
+fn resume_refuses_csvs_that_are_not_the_checkpoints_and_a_failed_resume_changes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    assert!(short_run(&a, &[]).status.success());
+    let summary = std::fs::read(a.join("summary.json")).unwrap();
+    // energy.csv shorter than at the checkpoint
+    let energy = std::fs::read(a.join("energy.csv")).unwrap();
+    std::fs::write(a.join("energy.csv"), &energy[..energy.len() / 4]).unwrap();
+    let probes = std::fs::read(a.join("probes.csv")).unwrap();
+    let o = deltasph(&["resume", a.to_str().unwrap(), "-q"]);
+    assert!(!o.status.success());
+    assert!(err(&o).contains("shorter"), "{}", err(&o));
+    assert_eq!(
+        std::fs::read(a.join("summary.json")).unwrap(),
+        summary,
+        "summary changed"
+    );
+    assert_eq!(
+        std::fs::read(a.join("probes.csv")).unwrap(),
+        probes,
+        "probes.csv was cut"
+    );
+    assert_eq!(
+        std::fs::read(a.join("energy.csv")).unwrap(),
+        &energy[..energy.len() / 4]
+    );
+    // the same length but other contents (another run's file): refused
+    let mut other = energy.clone();
+    let k = energy.len() / 3;
+    other[k] = if other[k] == b'1' { b'2' } else { b'1' };
+    std::fs::write(a.join("energy.csv"), &other).unwrap();
+    let o = deltasph(&["resume", a.to_str().unwrap(), "-q"]);
+    assert!(!o.status.success());
+    assert!(
+        err(&o).contains("not the file this checkpoint"),
+        "{}",
+        err(&o)
+    );
+    // the intact files resume (the completed run's tail is recomputed: a checkpoint at 0.4)
+    std::fs::write(a.join("energy.csv"), &energy).unwrap();
+    let o = deltasph(&["resume", a.to_str().unwrap(), "-q"]);
+    assert!(o.status.success(), "{}", err(&o));
+    assert_eq!(std::fs::read(a.join("energy.csv")).unwrap(), energy);
+}
