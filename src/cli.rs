@@ -41,6 +41,10 @@ pub enum Command {
         /// there; a directory holding anything else is always refused).
         #[arg(long)]
         force: bool,
+        /// Check the case and print what the run would be (particles, first Δt, steps,
+        /// estimated wall time and memory); run nothing, write nothing.
+        #[arg(long)]
+        dry_run: bool,
     },
     /// List the built-in cases.
     Cases,
@@ -127,6 +131,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             print_config,
             quiet,
             force,
+            dry_run,
         } => {
             let mut overrides = set
                 .iter()
@@ -138,6 +143,20 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             let cfg = load(&case, &overrides)?;
             if print_config {
                 print!("{}", cfg.to_toml());
+                return Ok(());
+            }
+            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            let threads = cfg.numerics().threads;
+            if threads > 4 * cores {
+                anyhow::bail!(
+                    "threads = {threads}: more than 4× this machine's {cores} cores (allowed: 0 \
+                     for all cores, or 1 to {})",
+                    4 * cores
+                );
+            }
+            let pre = crate::run::preflight(&cfg)?;
+            if dry_run {
+                print!("{}", pre.report());
                 return Ok(());
             }
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(cfg.name()));
@@ -160,7 +179,15 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
                 Ok(_) => {}
                 Err(e) => eprintln!("warning: no figures: {e:#}"),
             }
-            result.map(|_| ())
+            match result? {
+                s if s.status == "suspect" => Err(crate::run::SuspectRun(format!(
+                    "the result in {} is suspect (status \"suspect\" in summary.json, see the \
+                     warning above)",
+                    out.display()
+                ))
+                .into()),
+                _ => Ok(()),
+            }
         }
         Command::Reproduce {
             study,

@@ -5,7 +5,15 @@ fn main() {
     if let Err(e) = deltasph::cli::main_with(cli) {
         eprintln!("error: {e:#}");
         // an interrupted run exits with 128 + the signal (130 SIGINT, 143 SIGTERM, 129 SIGHUP)
+        // a completed run with a suspect result exits with 3
         let sig = deltasph::run::INTERRUPT_SIGNAL.load(std::sync::atomic::Ordering::SeqCst);
-        std::process::exit(if sig != 0 { 128 + sig as i32 } else { 1 });
+        let code = if sig != 0 {
+            128 + sig as i32
+        } else if e.downcast_ref::<deltasph::run::SuspectRun>().is_some() {
+            3
+        } else {
+            1
+        };
+        std::process::exit(code);
     }
 }

@@ -214,7 +214,7 @@ fn config(spec: &RunSpec, threads: usize) -> anyhow::Result<CaseConfig> {
 }
 
 /// Steps of a run, estimated from the CFL bound at the initial velocity scale.
-fn estimated_steps(cfg: &CaseConfig) -> f64 {
+pub(crate) fn estimated_steps(cfg: &CaseConfig) -> f64 {
     match cfg {
         CaseConfig::Drop(c) => {
             let phys = drop_physics(c);
@@ -229,7 +229,8 @@ fn estimated_steps(cfg: &CaseConfig) -> f64 {
     }
 }
 
-fn estimated_particles(cfg: &CaseConfig) -> f64 {
+/// Particles of a run, estimated from its configuration (before allocating anything).
+pub(crate) fn estimated_particles(cfg: &CaseConfig) -> f64 {
     match cfg {
         CaseConfig::Drop(c) => std::f64::consts::PI * (c.resolution as f64).powi(2),
         CaseConfig::Impact(c) => 2.0 * (c.resolution as f64).powi(2) * c.h / c.l,

@@ -30,6 +30,41 @@ pub const ENERGY_HEADER: &[&str] = &[
     "P_delta", "P_nu", "P_s", "P_s_hat",
 ];
 
+/// |E_tot − E_tot0|/E_m0 above which a completed run is reported `suspect`: the budget of a
+/// sound run closes to time-integration level (1e-8 to 1e-3 in every case we test; the impact at
+/// CFL 0.5 ~1e-3), while the failures it flags lose or gain percents (CFL = 10: 5.2; standard SPH
+/// over 12 periods: 0.44; the wall impact at CFL 2: 0.04).
+pub const SUSPECT_DRIFT: f64 = 1e-2;
+
+/// Why a completed run's result should not be trusted, if it should not.
+fn suspect_reason(s: &Summary) -> Option<String> {
+    let mut figures = vec![
+        ("e_tot_drift_over_e_m0", Some(s.e_tot_drift_over_e_m0)),
+        ("q_delta_over_e_m0", Some(s.q_delta_over_e_m0)),
+        ("e_c_change_over_e_m0", Some(s.e_c_change_over_e_m0)),
+        ("q_s_over_e_m0", Some(s.q_s_over_e_m0)),
+        ("q_s_hat_over_e_m0", Some(s.q_s_hat_over_e_m0)),
+        ("e_m0", Some(s.e_m0)),
+        ("a_error_max", s.a_error_max),
+        ("e_m_final_over_e_m0", s.e_m_final_over_e_m0),
+    ];
+    figures.retain(|(_, v)| v.is_some_and(|v| !v.is_finite()));
+    if let Some((name, _)) = figures.first() {
+        return Some(format!(
+            "completed, but `{name}` is not finite: the result is not trustworthy"
+        ));
+    }
+    let d = s.e_tot_drift_over_e_m0;
+    if d.abs() > SUSPECT_DRIFT {
+        return Some(format!(
+            "completed, but the energy budget does not close: (E_tot − E_tot0)/E_m0 = {d:.3e} \
+             (a sound run stays below {SUSPECT_DRIFT:e}); the time step is too large for this \
+             case (try a smaller cfl) or the scheme is unstable here"
+        ));
+    }
+    None
+}
+
 /// The header of the drop's `probes.csv`.
 pub const DROP_PROBE_HEADER: &[&str] =
     &["t", "a", "b", "a_exact", "b_exact", "a_extent", "b_extent"];
@@ -324,7 +359,13 @@ impl Probe {
             Probe::Drop { ode, r, a_err_max } => {
                 ode.advance_to(sim.t);
                 let (a, b, ea, eb) = semi_axes(&sim.particles);
-                *a_err_max = a_err_max.max((a - ode.a).abs() / *r);
+                // NaN-propagating: a non-finite probe must not read as a small error
+                let e = (a - ode.a).abs() / *r;
+                *a_err_max = if e.is_nan() || a_err_max.is_nan() {
+                    f64::NAN
+                } else {
+                    a_err_max.max(e)
+                };
                 vec![sim.t, a, b, ode.a, ode.b(), ea, eb]
             }
             Probe::Impact { loss, e_m0, last } => {
@@ -818,7 +859,7 @@ fn run_inner(
         }
     };
     let l = &sim.ledger;
-    let summary = Summary {
+    let mut summary = Summary {
         case: cfg.name().to_string(),
         parameters: serde_json::to_value(cfg)?,
         status,
@@ -863,6 +904,14 @@ fn run_inner(
         q_s_over_e_m0: l.q_s / e_m0,
         q_s_hat_over_e_m0: l.q_s_hat / e_m0,
     };
+    // a completed run whose energy budget did not close, or with a non-finite headline, is
+    // "suspect": reported as such, never as a plain success
+    if summary.status == "completed"
+        && let Some(why) = suspect_reason(&summary)
+    {
+        summary.status = "suspect".into();
+        summary.message = Some(why);
+    }
     if opts.particles_csv {
         write_particles(&out.join("particles_final.csv"), &sim)?;
     }
@@ -889,11 +938,188 @@ fn run_inner(
             }
         );
     }
+    if summary.status == "suspect" {
+        eprintln!(
+            "warning: {} ({})",
+            summary.message.as_deref().unwrap_or("suspect result"),
+            out.join("summary.json").display()
+        );
+    }
     match result {
         Ok(()) => Ok(summary),
         Err(e) => Err(anyhow::anyhow!("{e}")),
     }
 }
+
+/// Runs estimated to need more steps than this (at their first Δt) are refused: far beyond any
+/// SPH run (ours take 1e3–1e5), the sign of a unit or parameter mistake.
+pub const MAX_STEPS: f64 = 1e9;
+
+/// Bytes per particle a run needs at its peak, with margin (measured: 459 B peak RSS per
+/// particle in 2D at 500k particles, docs/performance.md).
+pub const BYTES_PER_PARTICLE: f64 = 600.0;
+
+/// What a run will be, checked before anything is written (`deltasph run --dry-run` prints it).
+#[derive(Clone, Debug)]
+pub struct Preflight {
+    pub case: String,
+    pub particles: usize,
+    pub first_dt: f64,
+    pub t_end: f64,
+    pub steps: f64,
+    pub threads: usize,
+    pub memory_bytes: f64,
+    pub wall_s: f64,
+}
+
+impl Preflight {
+    pub fn report(&self) -> String {
+        format!(
+            "case {}\nparticles {}\nfirst time step {:.4e}\nt_end {:.6}\nsteps ≈ {:.0} (at the \
+             first Δt)\nthreads {}\nmemory ≈ {:.1} MiB\nwall time ≈ {} (at 1e6 particle-steps/s \
+             per thread; δ-SPH RK4 measures 1.1–1.5e6)\n",
+            self.case,
+            self.particles,
+            self.first_dt,
+            self.t_end,
+            self.steps,
+            self.threads,
+            self.memory_bytes / (1024.0 * 1024.0),
+            human_time(self.wall_s)
+        )
+    }
+}
+
+fn human_time(s: f64) -> String {
+    if s < 120.0 {
+        format!("{s:.0} s")
+    } else if s < 7200.0 {
+        format!("{:.0} min", s / 60.0)
+    } else if s < 3.0 * 86400.0 {
+        format!("{:.1} h", s / 3600.0)
+    } else {
+        format!("{:.1} days", s / 86400.0)
+    }
+}
+
+/// The memory this machine has available (MemAvailable of /proc/meminfo), if known.
+fn available_memory() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
+/// Refuse a run of ~`particles` that would not fit in `available` bytes (90% of them).
+pub fn check_memory(case: &str, particles: f64, available: f64) -> anyhow::Result<()> {
+    let memory = particles * BYTES_PER_PARTICLE;
+    if memory > 0.9 * available {
+        anyhow::bail!(
+            "{case}: ~{particles:.3e} particles need ~{:.1} GiB, this machine has {:.1} GiB \
+             available: lower `resolution`",
+            memory / f64::powi(1024.0, 3),
+            available / f64::powi(1024.0, 3)
+        );
+    }
+    Ok(())
+}
+
+/// Check a configuration before running it: its size against the machine's memory (before
+/// allocating), the derived quantities (c0, h, masses, energies, the first Δt) against
+/// overflow and underflow, and the output intervals against the first Δt (an interval shorter
+/// than Δt would shorten every step to land on it).
+pub fn preflight(cfg: &CaseConfig) -> anyhow::Result<Preflight> {
+    let est = crate::reproduce::estimated_particles(cfg);
+    if let Some(avail) = available_memory() {
+        check_memory(cfg.name(), est, avail)?;
+    }
+    let p = prepare(cfg).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut sim = p.sim;
+    let (phys, parts) = (&sim.phys, &sim.particles);
+    let (mmin, mmax) = parts
+        .mass
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &m| (a.min(m), b.max(m)));
+    let e = sim.ledger.energies;
+    let sane = |v: f64| v.is_finite() && v.abs() >= 1e-150 && v.abs() <= 1e150;
+    for (what, v) in [
+        ("the sound speed c0", phys.c0),
+        ("the smoothing length h", phys.h()),
+        ("the smallest particle mass", mmin),
+        ("the largest particle mass", mmax),
+        ("the reference density rho0", phys.rho0),
+    ] {
+        if !sane(v) {
+            anyhow::bail!(
+                "{}: {what} is {v:e}, outside [1e-150, 1e150]: the lengths, speeds and densities \
+                 of the case (R, L, H, U, rho0, resolution, c0_factor, mach) overflow or \
+                 underflow double precision; rescale them",
+                cfg.name()
+            );
+        }
+    }
+    let e_total = e.e_k.abs() + e.e_p.abs() + e.e_c.abs();
+    if !(e_total.is_finite() && e_total <= 1e250) {
+        anyhow::bail!(
+            "{}: the initial energy is {e_total:e}: the case's scales overflow; rescale them",
+            cfg.name()
+        );
+    }
+    let dt = sim.next_dt().map_err(|e| anyhow::anyhow!("{e}"))?;
+    if !(dt.is_finite() && dt > 0.0 && p.t_end / dt <= MAX_STEPS) {
+        anyhow::bail!(
+            "{}: the first time step is {dt:e} for t_end = {:e}: ~{:.1e} steps, more than \
+             {MAX_STEPS:e} (the run would not end); check dt, cfl, alpha, mu and the case's \
+             scales (`--dry-run` shows the estimate)",
+            cfg.name(),
+            p.t_end,
+            p.t_end / dt
+        );
+    }
+    let n = cfg.numerics();
+    for (key, v) in [
+        ("snapshot_every", n.snapshot_every),
+        ("checkpoint_every", n.checkpoint_every),
+    ] {
+        if let Some(v) = v
+            && v < dt
+        {
+            anyhow::bail!(
+                "{}: `{key}` = {v:e} is shorter than the first time step {dt:e}: each step would \
+                 be shortened to land on it (allowed: at least one time step; outputs land on \
+                 their times exactly, so they shorten the step before each)",
+                cfg.name()
+            );
+        }
+    }
+    let steps = p.t_end / dt;
+    let threads = match n.threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        t => t,
+    };
+    Ok(Preflight {
+        case: cfg.name().into(),
+        particles: sim.particles.len(),
+        first_dt: dt,
+        t_end: p.t_end,
+        steps,
+        threads,
+        memory_bytes: sim.particles.len() as f64 * BYTES_PER_PARTICLE,
+        wall_s: sim.particles.len() as f64 * steps / (1e6 * threads as f64),
+    })
+}
+
+/// The error of a run that completed with a `suspect` result (the CLI exits with 3).
+#[derive(Debug)]
+pub struct SuspectRun(pub String);
+
+impl std::fmt::Display for SuspectRun {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.0)
+    }
+}
+
+impl std::error::Error for SuspectRun {}
 
 /// A ParaView snapshot of the current state (call after `evaluate`): velocity, density,
 /// pressure, mass, id, and the particle's diffusive and viscous powers.

@@ -965,8 +965,7 @@ impl CaseConfig {
         path: &Path,
         overrides: &[(String, toml::Value)],
     ) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError(format!("cannot read case file {}: {e}", path.display())))?;
+        let text = read_bounded(path)?;
         let table: toml::Table = toml::from_str(&text)
             .map_err(|e| ConfigError(format!("{}: {}", path.display(), e.to_string().trim())))?;
         let name = match table.get("case") {
@@ -993,6 +992,31 @@ impl CaseConfig {
         Self::from_named(&name, table.clone(), overrides, Some(path))
             .map_err(|e| locate(e, path, &text, &table))
     }
+}
+
+/// Case files larger than this are refused (a case is a few hundred bytes).
+pub const MAX_CASE_FILE: u64 = 1 << 20;
+
+/// Read a case file of at most [`MAX_CASE_FILE`] bytes (also from a device or a pipe, which
+/// report no length: read at most one byte more than allowed).
+fn read_bounded(path: &Path) -> Result<String, ConfigError> {
+    use std::io::Read;
+    let cannot =
+        |e: std::io::Error| ConfigError(format!("cannot read case file {}: {e}", path.display()));
+    let f = std::fs::File::open(path).map_err(cannot)?;
+    let mut bytes = Vec::new();
+    f.take(MAX_CASE_FILE + 1)
+        .read_to_end(&mut bytes)
+        .map_err(cannot)?;
+    if bytes.len() as u64 > MAX_CASE_FILE {
+        return err(format!(
+            "case file {}: larger than {} bytes: not a case file",
+            path.display(),
+            MAX_CASE_FILE
+        ));
+    }
+    String::from_utf8(bytes)
+        .map_err(|_| ConfigError(format!("case file {}: not UTF-8 text", path.display())))
 }
 
 fn case_names() -> String {
