@@ -692,21 +692,38 @@ fn run_inner(
     let start = Instant::now();
     let mut progress = Progress::new(quiet, t_end, sim.t);
     let every = numerics.energy_every;
-    if !quiet {
+    // the resolved configuration of a new run, and run.log (what the terminal shows, also when
+    // it is quiet or not a terminal)
+    if resume.is_none() {
+        let p = out.join("config.toml");
+        write_atomic(&p, cfg.to_toml().as_bytes())
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    let mut log = RunLog::open(&out.join("run.log"), resume.is_some())?;
+    {
         let what = if resume.is_some() {
             "resuming"
         } else {
             "running"
         };
-        eprintln!(
-            "deltasph {VERSION}: {what} {description}, {threads} threads{}",
-            if resume.is_some() {
-                format!(" from t = {:.6}, step {}", sim.t, sim.step)
-            } else {
-                String::new()
-            }
+        log.line(
+            quiet,
+            &format!(
+                "deltasph {VERSION}: {what} {description}, {}{}",
+                if threads == 1 {
+                    "1 thread".to_string()
+                } else {
+                    format!("{threads} threads")
+                },
+                if resume.is_some() {
+                    format!(" from t = {:.6}, step {}", sim.t, sim.step)
+                } else {
+                    String::new()
+                }
+            ),
         );
     }
+    let mut last_log = Instant::now();
     let checkpoint = |sim: &Simulation<2>,
                       probe: &Probe,
                       energy: &CsvWriter,
@@ -807,14 +824,15 @@ fn run_inner(
                 return Ok(());
             }
             if interrupted() {
-                if !quiet {
-                    let sig = match INTERRUPT_SIGNAL.load(Ordering::SeqCst) {
-                        15 => "SIGTERM",
-                        1 => "SIGHUP",
-                        _ => "interrupt",
-                    };
-                    eprintln!("\n{sig}: step finished, writing a checkpoint");
-                }
+                let sig = match INTERRUPT_SIGNAL.load(Ordering::SeqCst) {
+                    15 => "SIGTERM",
+                    1 => "SIGHUP",
+                    _ => "interrupt",
+                };
+                log.line(
+                    quiet,
+                    &format!("{sig}: step finished, writing a checkpoint"),
+                );
                 checkpoint(&sim, &probe, &energy, &probes, e_tot0, &pvd, next_ckpt)?;
                 return Err(LoopErr::Interrupted);
             }
@@ -838,9 +856,45 @@ fn run_inner(
                 std::fs::write(out.join("snapshots.csv"), idx).map_err(LoopErr::Io)?;
             }
             progress.update(&sim, t_end, start);
+            if last_log.elapsed().as_secs_f64() > 10.0 {
+                last_log = Instant::now();
+                log.write(&progress_line(&sim, t_end, start));
+            }
         }
     })();
     progress.finish();
+    // the last state in ParaView: the bad state of a diverged run (always), the end state of
+    // a run with snapshots when t_end is not a snapshot time
+    match &result {
+        Err(LoopErr::Sim(_)) => {
+            let p = out.join("particles_diverged.vtu");
+            if let Err(e) = write_snapshot(&p, &sim) {
+                log.line(
+                    false,
+                    &format!("warning: cannot write {}: {e}", p.display()),
+                );
+            } else {
+                log.line(quiet, &format!("the diverged state is in {}", p.display()));
+            }
+        }
+        Ok(())
+            if numerics.snapshot_every.is_some()
+                && pvd
+                    .entries()
+                    .last()
+                    .is_none_or(|(t, _)| *t < sim.t * (1.0 - 1e-12)) =>
+        {
+            let k = pvd.len();
+            let file = format!("particles/{k:06}.vtu");
+            sim.evaluate().map_err(|e| anyhow::anyhow!("{e}"))?;
+            write_snapshot(&out.join(&file), &sim)
+                .with_context(|| format!("cannot write {}", out.join(&file).display()))?;
+            pvd.push(sim.t, file);
+            pvd.write(&out.join("particles.pvd"))
+                .with_context(|| format!("cannot write {}", out.join("particles.pvd").display()))?;
+        }
+        _ => {}
+    }
     let wall = wall_before + start.elapsed().as_secs_f64();
     let (status, message) = match &result {
         Ok(()) => ("completed".to_string(), None),
@@ -918,8 +972,8 @@ fn run_inner(
     let json = serde_json::to_string_pretty(&summary)?;
     write_atomic(&out.join("summary.json"), json.as_bytes())
         .with_context(|| format!("cannot write {}", out.join("summary.json").display()))?;
-    if !quiet {
-        eprintln!(
+    {
+        let line = format!(
             "{}: {} steps in {wall:.2} s ({:.3e} particle-steps/s, {:.3e} pairs/s); \
              E_tot drift {:.3e} E_m0, Q_δ {:.3e} E_m0{}",
             summary.status,
@@ -937,12 +991,23 @@ fn run_inner(
                 _ => String::new(),
             }
         );
+        log.line(quiet, &line);
+        if let Some(m) = summary
+            .message
+            .as_deref()
+            .filter(|_| summary.status == "diverged")
+        {
+            log.write(m);
+        }
     }
     if summary.status == "suspect" {
-        eprintln!(
-            "warning: {} ({})",
-            summary.message.as_deref().unwrap_or("suspect result"),
-            out.join("summary.json").display()
+        log.line(
+            false,
+            &format!(
+                "warning: {} ({})",
+                summary.message.as_deref().unwrap_or("suspect result"),
+                out.join("summary.json").display()
+            ),
         );
     }
     match result {
@@ -1248,6 +1313,49 @@ impl Progress {
             bar.finish_and_clear();
         }
     }
+}
+
+/// `run.log`: every line the terminal shows (header, progress every ~10 s, the final line,
+/// warnings), written also when the terminal is quiet or not a terminal.
+struct RunLog(std::fs::File);
+
+impl RunLog {
+    fn open(path: &Path, append: bool) -> anyhow::Result<Self> {
+        let f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(append)
+            .write(true)
+            .truncate(!append)
+            .open(path)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        Ok(RunLog(f))
+    }
+
+    /// Append a line to run.log (a failure to log never stops the run).
+    fn write(&mut self, line: &str) {
+        use std::io::Write;
+        let _ = writeln!(self.0, "{line}");
+    }
+
+    /// Show a line on the terminal (unless quiet) and log it.
+    fn line(&mut self, quiet: bool, line: &str) {
+        if !quiet {
+            eprintln!("{line}");
+        }
+        self.write(line);
+    }
+}
+
+/// One progress line (the non-terminal form of the progress bar).
+fn progress_line(sim: &Simulation<2>, t_end: f64, start: Instant) -> String {
+    let wall = start.elapsed().as_secs_f64().max(1e-9);
+    format!(
+        "  t = {:.4} / {t_end:.4} ({:.1}%), step {}, {:.3e} particle-steps/s",
+        sim.t,
+        100.0 * (sim.t / t_end).clamp(0.0, 1.0),
+        sim.step,
+        sim.stats.particle_steps as f64 / wall
+    )
 }
 
 enum LoopErr {

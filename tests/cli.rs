@@ -222,6 +222,61 @@ fn a_diverging_run_stops_with_step_time_and_particle() {
     assert_eq!(s["status"], "diverged");
     assert!(s["message"].as_str().unwrap().contains("particle id"));
     assert!(s["steps"].as_u64().unwrap() < 10);
+    // the bad state is kept for ParaView, and run.log says what happened (issue 13, items 7, 11)
+    let vtu = std::fs::read(out.join("particles_diverged.vtu")).unwrap();
+    let head = String::from_utf8_lossy(&vtu[..600.min(vtu.len())]);
+    assert!(
+        head.contains("<VTKFile") && head.contains("NumberOfPoints=\"316\""),
+        "{head}"
+    );
+    let log = std::fs::read_to_string(out.join("run.log")).unwrap();
+    assert!(
+        log.contains("diverged at step") && log.contains("deltasph"),
+        "{log}"
+    );
+}
+
+#[test]
+fn run_dir_holds_the_resolved_config_the_log_and_the_end_state() {
+    // issue 13, items 7 and 11: config.toml (runnable again), run.log also under -q and without
+    // a terminal, and the state at t_end in the ParaView series
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r");
+    let o = deltasph(&[
+        "run",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "resolution=10",
+        "--set",
+        "t_end=0.35",
+        "--set",
+        "snapshot_every=0.2",
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let cfg = out.join("config.toml");
+    let again = deltasph(&["run", cfg.to_str().unwrap(), "--print-config"]);
+    let orig = deltasph(&[
+        "run",
+        "--set",
+        "resolution=10",
+        "--set",
+        "t_end=0.35",
+        "--set",
+        "snapshot_every=0.2",
+        "--print-config",
+    ]);
+    assert_eq!(again.stdout, orig.stdout);
+    let log = std::fs::read_to_string(out.join("run.log")).unwrap();
+    assert!(
+        log.contains("running oscillating_drop") && log.contains("completed:"),
+        "{log}"
+    );
+    let pvd = std::fs::read_to_string(out.join("particles.pvd")).unwrap();
+    // snapshots at 0, 0.2 and the end state at 0.35
+    assert_eq!(pvd.matches("<DataSet").count(), 3, "{pvd}");
+    assert!(pvd.contains("timestep=\"3.5e-1\""), "{pvd}");
 }
 
 #[test]

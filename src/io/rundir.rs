@@ -22,6 +22,7 @@ pub fn is_ours(name: &str) -> bool {
         "particles.tmp",
         "particles_initial.csv",
         "particles_final.csv",
+        "particles_diverged.vtu",
         "snapshots.csv",
         "run.log",
         "config.toml",
