@@ -11,7 +11,7 @@ use crate::io::checkpoint::Checkpoint;
 use crate::io::config::{
     CaseConfig, DropConfig, GravityConfig, GravityKind, ImpactConfig, Numerics, SchemeKind,
 };
-use crate::io::vtk::{PointField, PvdCollection, write_vtu};
+use crate::io::vtk::{PointField, PvdCollection, VtuExtras, write_vtu_with};
 use crate::io::{CsvWriter, write_atomic};
 use crate::kernel::Wendland;
 use crate::math::Vector;
@@ -1195,7 +1195,7 @@ fn write_snapshot(path: &Path, sim: &Simulation<2>) -> std::io::Result<()> {
     let points: Vec<[f64; 3]> = p.pos.iter().map(|r| [r[0], r[1], 0.0]).collect();
     let vel: Vec<f64> = p.vel.iter().flat_map(|u| [u[0], u[1], 0.0]).collect();
     let pressure: Vec<f64> = p.rho.iter().map(|&r| sim.phys.pressure(r)).collect();
-    let id: Vec<f64> = p.id.iter().map(|&i| i as f64).collect();
+    let h = vec![sim.phys.h(); n];
     let pd: Vec<f64> = (0..n)
         .map(|i| {
             out.get(i)
@@ -1213,7 +1213,9 @@ fn write_snapshot(path: &Path, sim: &Simulation<2>) -> std::io::Result<()> {
         components,
         values,
     };
-    write_vtu(
+    // TIME as field data, integer ids, and the smoothing length (ParaView's Point Gaussian
+    // representation scales by it)
+    write_vtu_with(
         path,
         &points,
         &[
@@ -1221,10 +1223,14 @@ fn write_snapshot(path: &Path, sim: &Simulation<2>) -> std::io::Result<()> {
             f("density", 1, &p.rho),
             f("pressure", 1, &pressure),
             f("mass", 1, &p.mass),
-            f("id", 1, &id),
+            f("smoothing_length", 1, &h),
             f("diffusive_power", 1, &pd),
             f("viscous_power", 1, &pn),
         ],
+        &VtuExtras {
+            time: Some(sim.t),
+            ids: Some(&p.id),
+        },
     )
 }
 

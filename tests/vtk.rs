@@ -795,3 +795,62 @@ fn xmllint_accepts_the_xml_parts() {
         );
     }
 }
+
+#[test]
+fn time_field_data_and_integer_ids() {
+    // issue 13, item 15: ParaView reads TIME from a lone file; ids are integers
+    use deltasph::io::vtk::{VtuExtras, write_vtu_with};
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("t.vtu");
+    let points = [[0.0, 1.0, 0.0], [2.0, 3.0, 0.0], [4.0, 5.0, 0.0]];
+    let h = [0.1, 0.1, 0.1];
+    let ids = [7u32, 0, 4_000_000_000];
+    let fields = [PointField {
+        name: "smoothing_length",
+        components: 1,
+        values: &h,
+    }];
+    let extras = VtuExtras {
+        time: Some(1.25e-3),
+        ids: Some(&ids),
+    };
+    write_vtu_with(&path, &points, &fields, &extras).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let start = find(&bytes, b"<AppendedData encoding=\"raw\">\n_").unwrap() + 31;
+    let head = String::from_utf8_lossy(&bytes[..start - 1]).into_owned();
+    let (elems, errors) = parse_xml(&format!("{head}</AppendedData></VTKFile>"));
+    assert!(errors.is_empty(), "{errors:?}");
+    let offset = |name: &str| -> usize {
+        let e = elems
+            .iter()
+            .find(|e| e.name == "DataArray" && e.attrs.get("Name").is_some_and(|n| n == name))
+            .unwrap_or_else(|| panic!("no array {name}"));
+        e.attr("offset").parse().unwrap()
+    };
+    let named = |n: &str| {
+        elems
+            .iter()
+            .find(|e| e.attrs.get("Name").is_some_and(|x| x == n))
+            .unwrap()
+    };
+    let time = named("TIME");
+    assert_eq!(time.attr("NumberOfTuples"), "1");
+    let at = |o: usize, k: usize| -> [u8; 8] {
+        bytes[start + o + 8 + 8 * k..start + o + 16 + 8 * k]
+            .try_into()
+            .unwrap()
+    };
+    assert_eq!(f64::from_le_bytes(at(offset("TIME"), 0)), 1.25e-3);
+    let id = named("id");
+    assert_eq!(id.attr("type"), "Int64");
+    for (k, &i) in ids.iter().enumerate() {
+        assert_eq!(i64::from_le_bytes(at(offset("id"), k)), i as i64);
+    }
+    assert_eq!(f64::from_le_bytes(at(offset("smoothing_length"), 2)), 0.1);
+    // a wrong id count is refused
+    let bad = VtuExtras {
+        time: None,
+        ids: Some(&ids[..2]),
+    };
+    assert!(write_vtu_with(&dir.path().join("b.vtu"), &points, &fields, &bad).is_err());
+}

@@ -46,7 +46,36 @@ pub struct PointField<'a> {
 /// components or not `components × points.len()` values (nothing is written then), and io errors
 /// that name the path for any file-system failure.
 pub fn write_vtu(path: &Path, points: &[[f64; 3]], fields: &[PointField]) -> io::Result<()> {
+    write_vtu_with(path, points, fields, &VtuExtras::default())
+}
+
+/// What a snapshot may carry beyond Float64 point fields.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct VtuExtras<'a> {
+    /// The simulation time, as the `TIME` field data ParaView reads (so a single file, opened
+    /// alone, shows its time).
+    pub time: Option<f64>,
+    /// Integer particle ids, written as an `Int64` point array `id`.
+    pub ids: Option<&'a [u32]>,
+}
+
+/// [`write_vtu`] with the `TIME` field data and integer ids of `extras`.
+pub fn write_vtu_with(
+    path: &Path,
+    points: &[[f64; 3]],
+    fields: &[PointField],
+    extras: &VtuExtras,
+) -> io::Result<()> {
     let n = points.len();
+    if let Some(ids) = extras.ids
+        && ids.len() != n
+    {
+        return Err(invalid_input(format!(
+            "{}: {} ids for {n} points",
+            path.display(),
+            ids.len()
+        )));
+    }
     for f in fields {
         if f.components == 0 {
             return Err(invalid_input(format!(
@@ -84,6 +113,15 @@ pub fn write_vtu(path: &Path, points: &[[f64; 3]], fields: &[PointField]) -> io:
             bytes: f.values.len() as u64 * 8,
         })
         .collect();
+    if extras.ids.is_some() {
+        arrays.push(Array {
+            name: "id",
+            ty: "Int64",
+            components: 1,
+            bytes: n64 * 8,
+        });
+    }
+    let npd = arrays.len();
     arrays.push(Array {
         name: "Points",
         ty: "Float64",
@@ -100,6 +138,14 @@ pub fn write_vtu(path: &Path, points: &[[f64; 3]], fields: &[PointField]) -> io:
             ty,
             components: 1,
             bytes: n64 * size,
+        });
+    }
+    if extras.time.is_some() {
+        arrays.push(Array {
+            name: "TIME",
+            ty: "Float64",
+            components: 1,
+            bytes: 8,
         });
     }
 
@@ -121,13 +167,23 @@ pub fn write_vtu(path: &Path, points: &[[f64; 3]], fields: &[PointField]) -> io:
         );
     };
 
-    let nf = fields.len();
+    let nf = npd;
     let mut head = String::with_capacity(1024 + 160 * arrays.len());
     head.push_str("<?xml version=\"1.0\"?>\n");
     head.push_str(
         "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n",
     );
     head.push_str("  <UnstructuredGrid>\n");
+    if extras.time.is_some() {
+        let k = arrays.len() - 1;
+        head.push_str("    <FieldData>\n");
+        let _ = writeln!(
+            head,
+            "      <DataArray type=\"Float64\" Name=\"TIME\" NumberOfTuples=\"1\" format=\"appended\" offset=\"{}\"/>",
+            offsets[k]
+        );
+        head.push_str("    </FieldData>\n");
+    }
     let _ = writeln!(
         head,
         "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">"
@@ -157,6 +213,12 @@ pub fn write_vtu(path: &Path, points: &[[f64; 3]], fields: &[PointField]) -> io:
                 w.write_all(&v.to_le_bytes())?;
             }
         }
+        if let Some(ids) = extras.ids {
+            w.write_all(&(n64 * 8).to_le_bytes())?;
+            for &i in ids {
+                w.write_all(&(i as i64).to_le_bytes())?;
+            }
+        }
         w.write_all(&(n64 * 24).to_le_bytes())?;
         for p in points {
             for v in p {
@@ -175,6 +237,10 @@ pub fn write_vtu(path: &Path, points: &[[f64; 3]], fields: &[PointField]) -> io:
         const VTK_VERTEX: u8 = 1;
         for _ in 0..n {
             w.write_all(&[VTK_VERTEX])?;
+        }
+        if let Some(t) = extras.time {
+            w.write_all(&8u64.to_le_bytes())?;
+            w.write_all(&t.to_le_bytes())?;
         }
         w.write_all(b"\n  </AppendedData>\n</VTKFile>\n")
     })
