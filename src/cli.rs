@@ -46,8 +46,14 @@ pub enum Command {
         #[arg(long)]
         dry_run: bool,
     },
-    /// List the built-in cases.
-    Cases,
+    /// List the built-in cases (with --keys: every key of each, its default and meaning).
+    Cases {
+        /// Also list every key with its default and the values it allows.
+        #[arg(long)]
+        keys: bool,
+        /// Only this case.
+        case: Option<String>,
+    },
     /// Phase timings of the δ-SPH oscillating drop: neighbour search, frozen-diffusion pass,
     /// stage pass, whole RK4 step.
     Bench {
@@ -117,9 +123,28 @@ pub enum Command {
 /// Run the CLI; returns the process exit code.
 pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Cases => {
-            for (name, desc) in BUILTIN_CASES {
-                println!("{name:<20} {desc}");
+        Command::Cases { keys, case } => {
+            let names: Vec<&str> = match &case {
+                Some(c) => vec![c.as_str()],
+                None => BUILTIN_CASES.iter().map(|(n, _)| *n).collect(),
+            };
+            for name in names {
+                let desc = BUILTIN_CASES
+                    .iter()
+                    .find(|(n, _)| *n == name)
+                    .map_or("", |(_, d)| *d);
+                if !keys {
+                    if desc.is_empty() {
+                        crate::io::config::describe_keys(name)?; // the error names the case
+                    }
+                    println!("{name:<20} {desc}");
+                    continue;
+                }
+                println!("{name}: {desc}");
+                for (k, default, allowed) in crate::io::config::describe_keys(name)? {
+                    println!("  {k:<18} {default:<24} {allowed}");
+                }
+                println!();
             }
             Ok(())
         }
@@ -143,6 +168,12 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             let cfg = load(&case, &overrides)?;
             if print_config {
                 print!("{}", cfg.to_toml());
+                // every key, the unset ones as comments
+                for (k, default, allowed) in crate::io::config::describe_keys(cfg.name())? {
+                    if default == "unset" {
+                        println!("# {k} = …  (unset; allowed: {allowed})");
+                    }
+                }
                 return Ok(());
             }
             let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -169,8 +200,15 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             };
             install_interrupt_handler();
             let result = run_case(&cfg, &opts);
-            // figures of whatever was computed, also for a diverged run
-            match plot_run(&out) {
+            // figures of whatever was computed, also for a diverged run (not after an error
+            // that left no summary: its message is the one that matters)
+            match plot_run(&out).and_then(|f| {
+                if out.join("summary.json").exists() {
+                    Ok(f)
+                } else {
+                    Ok(Vec::new())
+                }
+            }) {
                 Ok(files) if !quiet => {
                     for f in files {
                         eprintln!("wrote {}", f.display());

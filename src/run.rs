@@ -410,16 +410,16 @@ fn prepare_gravity<K: GravityKind>(c: &GravityConfig<K>) -> Result<Prepared, Sim
         time_unit: unit,
         time_unit_name: unit_name,
         description: format!(
-            "{}, {} particles, resolution {}, c0 = {:.4}, {} walls ({:?} slip), {:?} scheme, \
-             {:?}, t_end = {t_end:.4} ({:.2} {unit_name})",
+            "{}, {} particles, resolution {}, c0 = {:.4}, {} walls ({:?} slip), {}, {}, \
+             t_end = {t_end:.4} ({:.2} {unit_name})",
             K::NAME,
             sim.particles.len(),
             c.resolution,
             c.c0(),
             sim.phys.walls.walls.len(),
             c.slip,
-            c.scheme,
-            c.integrator,
+            c.scheme.label(),
+            crate::io::config::integrator_label(c.integrator),
             t_end / unit
         ),
         probe: Probe::Gravity { geo },
@@ -445,12 +445,12 @@ fn prepare(cfg: &CaseConfig) -> Result<Prepared, SimError> {
                     a_err_max: 0.0,
                 },
                 description: format!(
-                    "oscillating_drop, {} particles, R/Δx = {}, {:?} scheme, {:?}, t_end = {t_end:.4} \
+                    "oscillating_drop, {} particles, R/Δx = {}, {}, {}, t_end = {t_end:.4} \
                      ({:.2} periods)",
                     sim.particles.len(),
                     c.resolution,
-                    c.scheme,
-                    c.integrator,
+                    c.scheme.label(),
+                    crate::io::config::integrator_label(c.integrator),
                     t_end / period
                 ),
                 sim,
@@ -470,14 +470,14 @@ fn prepare(cfg: &CaseConfig) -> Result<Prepared, SimError> {
                     last: 1.0,
                 },
                 description: format!(
-                    "patch_impact, {} particles, L/Δx = {}, L/H = {}, Ma = {}, {:?} scheme, {:?}, \
+                    "patch_impact, {} particles, L/Δx = {}, L/H = {}, Ma = {}, {}, {}, \
                      t_end = {t_end:.4} ({:.2} L/U)",
                     sim.particles.len(),
                     c.resolution,
                     c.l / c.h,
                     c.mach,
-                    c.scheme,
-                    c.integrator,
+                    c.scheme.label(),
+                    crate::io::config::integrator_label(c.integrator),
                     t_end * c.u / c.l
                 ),
                 sim,

@@ -101,3 +101,74 @@ fn a_run_whose_budget_does_not_close_is_suspect() {
     let o = run(&out2, &["resolution=10", "periods=1"], &[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+fn stderr_of(args: &[&str]) -> String {
+    let o = Command::new(BIN).args(args).output().unwrap();
+    assert!(!o.status.success());
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn messages_speak_the_users_language() {
+    // issue 13, item 13
+    let e = stderr_of(&["run", "--set", "resolution=1.5"]);
+    assert!(
+        e.contains("expected an integer") && !e.contains("u32"),
+        "{e}"
+    );
+    let e = stderr_of(&["run", "--set", "cfl=-1"]);
+    assert!(e.contains("--set cfl"), "{e}");
+    let e = stderr_of(&["run", "--set", "resolutoin=10"]);
+    assert!(e.contains("did you mean `resolution`"), "{e}");
+    let e = stderr_of(&["run", "oscilating_drop"]);
+    assert!(e.contains("did you mean `oscillating_drop`"), "{e}");
+    let o = Command::new(BIN)
+        .args([
+            "run",
+            "--set",
+            "resolution=10",
+            "--set",
+            "periods=0.1",
+            "--threads",
+            "1",
+        ])
+        .arg("--out")
+        .arg(tempfile::tempdir().unwrap().path().join("r"))
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("δ-SPH, RK4") && e.contains("1 thread") && !e.contains("Rk4"),
+        "{e}"
+    );
+}
+
+#[test]
+fn every_key_is_listed_with_its_default() {
+    // issue 13, item 14
+    let o = Command::new(BIN)
+        .args(["cases", "--keys"])
+        .output()
+        .unwrap();
+    let s = String::from_utf8_lossy(&o.stdout);
+    for key in [
+        "resolution",
+        "c0_factor",
+        "skin_over_h",
+        "checkpoint_every",
+        "slip",
+        "epsilon",
+    ] {
+        assert!(s.contains(key), "{key} missing");
+    }
+    assert!(s.contains("dt                 unset"), "{s}");
+    let o = Command::new(BIN)
+        .args(["run", "--print-config"])
+        .output()
+        .unwrap();
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        s.contains("# dt = ") && s.contains("# snapshot_every = "),
+        "{s}"
+    );
+}

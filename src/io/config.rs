@@ -27,6 +27,25 @@ fn err<T>(msg: impl Into<String>) -> Result<T, ConfigError> {
     Err(ConfigError(msg.into()))
 }
 
+impl SchemeKind {
+    /// The scheme's name in the paper's terms.
+    pub fn label(self) -> &'static str {
+        match self {
+            SchemeKind::Standard => "standard SPH",
+            SchemeKind::Delta => "δ-SPH",
+            SchemeKind::Alpha => "α-SPH",
+        }
+    }
+}
+
+/// The integrator's name as a user writes it.
+pub fn integrator_label(i: IntegratorKind) -> &'static str {
+    match i {
+        IntegratorKind::Rk4 => "RK4",
+        IntegratorKind::Symplectic => "symplectic",
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SchemeKind {
@@ -183,8 +202,9 @@ pub fn from_table<T: CaseSettings>(
     for (k, v) in overrides {
         if !T::KEYS.iter().chain(NUMERICS_KEYS).any(|(key, _)| key == k) {
             return err(format!(
-                "--set {k}: unknown key for case {} (known keys: {})",
+                "--set {k}: unknown key for case {}{} (known keys: {})",
                 T::NAME,
+                did_you_mean(k, T::KEYS.iter().chain(NUMERICS_KEYS).map(|(k, _)| *k)),
                 known_keys::<T>()
             ));
         }
@@ -200,11 +220,12 @@ pub fn from_table<T: CaseSettings>(
             describe_source(file)
         };
         let inner = e.into_inner().to_string();
-        let inner = inner.lines().next().unwrap_or("").trim();
+        let inner = users_terms(inner.lines().next().unwrap_or("").trim());
         if inner.starts_with("unknown field") {
             ConfigError(format!(
-                "{src}: unknown key `{key}` for case {} (known keys: {})",
+                "{src}: unknown key `{key}` for case {}{} (known keys: {})",
                 T::NAME,
+                did_you_mean(&key, T::KEYS.iter().chain(NUMERICS_KEYS).map(|(k, _)| *k)),
                 known_keys::<T>()
             ))
         } else if key == "." || key.is_empty() {
@@ -219,7 +240,54 @@ pub fn from_table<T: CaseSettings>(
             ))
         }
     })?;
-    cfg.validated()
+    // a range error of a key given with --set says so
+    cfg.validated().map_err(|e| {
+        let key = e.0.split('`').nth(1).unwrap_or("");
+        if !key.is_empty() && from_set.contains(&key) && !e.0.starts_with("--set") {
+            ConfigError(format!("--set {key}: {}", e.0))
+        } else {
+            e
+        }
+    })
+}
+
+/// A serde message in the user's terms: "expected an integer", not "expected u32".
+fn users_terms(msg: &str) -> String {
+    let mut m = msg.to_string();
+    for (rust, ours) in [
+        ("expected u32", "expected an integer >= 0"),
+        ("expected u64", "expected an integer >= 0"),
+        ("expected usize", "expected an integer >= 0"),
+        ("expected f64", "expected a number"),
+        ("expected a boolean", "expected true or false"),
+        ("integer `", "the integer `"),
+    ] {
+        m = m.replace(rust, ours);
+    }
+    m
+}
+
+/// ", did you mean `x`?" for the known name closest to `given` (at most 2 edits away).
+pub fn did_you_mean<'a>(given: &str, known: impl Iterator<Item = &'a str>) -> String {
+    fn distance(a: &str, b: &str) -> usize {
+        let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
+        let mut prev: Vec<usize> = (0..=b.len()).collect();
+        for i in 1..=a.len() {
+            let mut cur = vec![i; b.len() + 1];
+            for j in 1..=b.len() {
+                let sub = prev[j - 1] + usize::from(!a[i - 1].eq_ignore_ascii_case(&b[j - 1]));
+                cur[j] = sub.min(prev[j] + 1).min(cur[j - 1] + 1);
+            }
+            prev = cur;
+        }
+        prev[b.len()]
+    }
+    known
+        .map(|k| (distance(given, k), k))
+        .filter(|(d, _)| *d <= 2)
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, k)| format!(", did you mean `{k}`?"))
+        .unwrap_or_default()
 }
 
 /// Name the line of the key an error message names (`file:line:` and "(line N)").
@@ -1041,6 +1109,37 @@ impl CaseConfig {
     }
 }
 
+/// Every key of a built-in case with its default (from the resolved default configuration;
+/// "unset" where it has none) and what it allows: `deltasph cases --keys`.
+pub fn describe_keys(case: &str) -> Result<Vec<(String, String, String)>, ConfigError> {
+    let keys: Vec<(&str, &str)> = match case {
+        DropConfig::NAME => DROP_KEYS.to_vec(),
+        ImpactConfig::NAME => IMPACT_KEYS.to_vec(),
+        TankKind::NAME => TankKind::KEYS.to_vec(),
+        WaveKind::NAME => WaveKind::KEYS.to_vec(),
+        DamKind::NAME => DamKind::KEYS.to_vec(),
+        DamWallKind::NAME => DamWallKind::KEYS.to_vec(),
+        other => {
+            return err(format!(
+                "unknown case `{other}`{} (allowed: {})",
+                did_you_mean(other, BUILTIN_CASES.iter().map(|(n, _)| *n)),
+                case_names()
+            ));
+        }
+    };
+    let resolved: toml::Table = toml::from_str(&load(case, &[])?.to_toml()).expect("own TOML");
+    Ok(keys
+        .into_iter()
+        .chain(NUMERICS_KEYS.iter().copied())
+        .map(|(k, allowed)| {
+            let default = resolved
+                .get(k)
+                .map_or_else(|| "unset".to_string(), |v| v.to_string());
+            (k.to_string(), default, allowed.to_string())
+        })
+        .collect())
+}
+
 /// Resolve a case argument: a built-in name or a path to a TOML file.
 pub fn load(case: &str, overrides: &[(String, toml::Value)]) -> Result<CaseConfig, ConfigError> {
     if BUILTIN_CASES.iter().any(|(n, _)| *n == case) {
@@ -1053,7 +1152,8 @@ pub fn load(case: &str, overrides: &[(String, toml::Value)]) -> Result<CaseConfi
         return CaseConfig::from_file(path, overrides);
     }
     err(format!(
-        "unknown case `{case}`: not a built-in case ({}) and not a TOML file",
+        "unknown case `{case}`{}: not a built-in case ({}) and not a TOML file",
+        did_you_mean(case, BUILTIN_CASES.iter().map(|(n, _)| *n)),
         case_names()
     ))
 }
