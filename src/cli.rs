@@ -3,7 +3,7 @@
 use crate::io::config::{BUILTIN_CASES, load, parse_override};
 use crate::plot::plot_run;
 use crate::reproduce::{ReproduceOptions, Study, reproduce};
-use crate::run::{RunOptions, VERSION, resume_run, run_case};
+use crate::run::{RunOptions, VERSION, run_case};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
@@ -77,6 +77,12 @@ pub enum Command {
         /// No progress output.
         #[arg(long, short)]
         quiet: bool,
+        /// Extend the run: --set t_end=… or --set periods=… (only these and threads).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Worker threads (the result does not depend on them).
+        #[arg(long)]
+        threads: Option<usize>,
     },
     /// Reproduce the paper's studies: `drop` (Sec. V, figures 1–10; 0 = RK4 vs symplectic) or
     /// `impact` (Sec. VI, figures 11–16; 0 = the aspect-ratio study).
@@ -202,13 +208,12 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             let result = run_case(&cfg, &opts);
             // figures of whatever was computed, also for a diverged run (not after an error
             // that left no summary: its message is the one that matters)
-            match plot_run(&out).and_then(|f| {
-                if out.join("summary.json").exists() {
-                    Ok(f)
-                } else {
-                    Ok(Vec::new())
-                }
-            }) {
+            let figures = if out.join("summary.json").exists() {
+                plot_run(&out)
+            } else {
+                Ok(Vec::new())
+            };
+            match figures {
                 Ok(files) if !quiet => {
                     for f in files {
                         eprintln!("wrote {}", f.display());
@@ -274,10 +279,24 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Resume { dir, quiet } => {
+        Command::Resume {
+            dir,
+            quiet,
+            set,
+            threads,
+        } => {
+            let mut overrides = set
+                .iter()
+                .map(|s| parse_override(s))
+                .collect::<Result<Vec<_>, _>>()?;
+            if let Some(t) = threads {
+                overrides.push(("threads".into(), toml::Value::Integer(t as i64)));
+            }
             install_interrupt_handler();
-            let result = resume_run(&dir, quiet);
-            if let Err(e) = plot_run(&dir) {
+            let result = crate::run::resume_with(&dir, quiet, &overrides);
+            if dir.join("summary.json").exists()
+                && let Err(e) = plot_run(&dir)
+            {
                 eprintln!("warning: no figures: {e:#}");
             }
             result.map(|_| ())

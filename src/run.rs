@@ -557,8 +557,38 @@ pub fn run_case(cfg: &CaseConfig, opts: &RunOptions) -> anyhow::Result<Summary> 
 /// Continue the run of a directory from its `checkpoint.bin` (written by `checkpoint_every`
 /// or on Ctrl-C). The outputs continue exactly as if the run had never stopped.
 pub fn resume_run(dir: &Path, quiet: bool) -> anyhow::Result<Summary> {
+    resume_with(dir, quiet, &[])
+}
+
+/// Resume with `overrides` of the duration (`t_end`, `periods`) or the thread count: extend a
+/// finished run, or continue on another machine. A completed run without a longer duration is
+/// not recomputed: it says so.
+pub fn resume_with(
+    dir: &Path,
+    quiet: bool,
+    overrides: &[(String, toml::Value)],
+) -> anyhow::Result<Summary> {
     let ckpt = Checkpoint::read(&dir.join("checkpoint.bin")).map_err(|e| anyhow::anyhow!(e))?;
-    let cfg = CaseConfig::from_toml_str(&ckpt.config_toml, "the checkpoint's configuration")?;
+    let cfg = CaseConfig::from_toml_str_with(
+        &ckpt.config_toml,
+        "the checkpoint's configuration",
+        overrides,
+    )?;
+    if let Ok(text) = std::fs::read_to_string(dir.join("summary.json"))
+        && let Ok(s) = serde_json::from_str::<serde_json::Value>(&text)
+        && s["status"] == "completed"
+    {
+        let done = s["t"].as_f64().unwrap_or(0.0);
+        let t_end = preflight_t_end(&cfg)?;
+        if t_end <= done * (1.0 + 1e-12) {
+            anyhow::bail!(
+                "the run in {} is complete (t = {done}); to extend it: deltasph resume {} --set \
+                 t_end=… (or periods=…) beyond it",
+                dir.display(),
+                dir.display()
+            );
+        }
+    }
     let opts = RunOptions {
         out: dir.to_path_buf(),
         quiet,
@@ -791,6 +821,11 @@ fn run_inner(
                 write_snapshot(&out.join(&file), &sim).map_err(LoopErr::Io)?;
                 pvd.push(sim.t, file);
                 pvd.write(&out.join("particles.pvd")).map_err(LoopErr::Io)?;
+            }
+            if done {
+                // a checkpoint of the end state (before its rows, as every checkpoint), so
+                // that `resume --set t_end=…` can extend the finished run
+                checkpoint(&sim, &probe, &energy, &probes, e_tot0, &pvd, next_ckpt)?;
             }
             if sim.step % every == 0 || done {
                 sim.evaluate()?;
@@ -1073,6 +1108,15 @@ fn available_memory() -> Option<f64> {
     let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
     let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024.0)
+}
+
+/// The end time a configuration runs to.
+fn preflight_t_end(cfg: &CaseConfig) -> anyhow::Result<f64> {
+    Ok(match cfg {
+        CaseConfig::Drop(c) => drop_times(c).1,
+        CaseConfig::Impact(c) => c.t_end.unwrap_or(3.0 * c.l / c.u),
+        other => crate::with_gravity_case!(other, |c| c.t_end.unwrap_or(0.0), 0.0),
+    })
 }
 
 /// Refuse a run of ~`particles` that would not fit in `available` bytes (90% of them).

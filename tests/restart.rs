@@ -243,3 +243,60 @@ fn sigterm_and_sighup_are_handled_like_ctrl_c() {
         );
     }
 }
+
+#[test]
+fn a_finished_run_is_extended_by_resume_and_not_recomputed() {
+    // issue 13, item 12
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let d = a.to_str().unwrap();
+    let st = Command::new(BIN)
+        .args([
+            "run",
+            "--out",
+            d,
+            "--set",
+            "resolution=10",
+            "--set",
+            "periods=1",
+            "-q",
+        ])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let o = Command::new(BIN)
+        .args(["resume", d, "-q"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("is complete") && e.contains("--set t_end"),
+        "{e}"
+    );
+    let o = Command::new(BIN)
+        .args(["resume", d, "--set", "resolution=20", "-q"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("only t_end, periods and threads"));
+    let o = Command::new(BIN)
+        .args(["resume", d, "--set", "periods=2", "--threads", "1", "-q"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "completed");
+    let period = s["period"].as_f64().unwrap();
+    assert!((s["t"].as_f64().unwrap() - 2.0 * period).abs() < 1e-9);
+    // one energy row per state: times strictly increase across the old end
+    let text = std::fs::read_to_string(a.join("energy.csv")).unwrap();
+    let t: Vec<f64> = text
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert!(t.windows(2).all(|w| w[1] > w[0]), "{t:?}");
+    assert!(t.iter().any(|&x| x > 1.5 * period));
+}

@@ -1107,6 +1107,41 @@ impl CaseConfig {
             .to_string();
         Self::from_named(&name, table, &[], None)
     }
+
+    /// A stored configuration with `overrides` applied: a resume may change only the duration
+    /// (`t_end`, `periods`) and the thread count, which do not change the trajectory so far.
+    pub fn from_toml_str_with(
+        text: &str,
+        what: &str,
+        overrides: &[(String, toml::Value)],
+    ) -> Result<Self, ConfigError> {
+        let mut table: toml::Table = toml::from_str(text)
+            .map_err(|e| ConfigError(format!("{what}: {}", e.to_string().trim())))?;
+        for (k, _) in overrides {
+            match k.as_str() {
+                // the duration is given one way: the new key replaces the other
+                "t_end" => {
+                    table.remove("periods");
+                }
+                "periods" => {
+                    table.remove("t_end");
+                }
+                "threads" => {}
+                other => {
+                    return err(format!(
+                        "--set {other}: a resumed run can change only t_end, periods and threads \
+                         (the rest would change the run it continues)"
+                    ));
+                }
+            }
+        }
+        let name = table
+            .get("case")
+            .and_then(|v| v.as_str())
+            .ok_or_else(|| ConfigError(format!("{what}: missing key `case`")))?
+            .to_string();
+        Self::from_named(&name, table, overrides, None)
+    }
 }
 
 /// Every key of a built-in case with its default (from the resolved default configuration;
