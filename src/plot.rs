@@ -108,7 +108,11 @@ pub fn line_chart(
         .label_style(("sans-serif", 16))
         .axis_desc_style(("sans-serif", 19))
         .y_label_formatter(&|v| {
-            if sci {
+            // a tick at zero is zero (not -4.24e-22 from the tick arithmetic)
+            let v = if v.abs() < 1e-9 * (y1 - y0) { 0.0 } else { *v };
+            if v == 0.0 {
+                "0".to_string()
+            } else if sci {
                 format!("{v:.2e}")
             } else {
                 format!("{v:.3}")
@@ -153,11 +157,44 @@ pub fn line_chart(
         .label_font(("sans-serif", 16))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
+        .position(legend_corner(series, (x0, x1), (y0, y1)))
         .draw()?;
     root.present()
         .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
+}
+
+/// The corner of the plot where the legend covers the fewest data points (the legend box is
+/// taken as 40% of the width and 35% of the height).
+fn legend_corner(
+    series: &[Series],
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+) -> SeriesLabelPosition {
+    let corners = [
+        (SeriesLabelPosition::UpperRight, true, true),
+        (SeriesLabelPosition::UpperLeft, false, true),
+        (SeriesLabelPosition::LowerRight, true, false),
+        (SeriesLabelPosition::LowerLeft, false, false),
+    ];
+    let (w, h) = ((x1 - x0).max(1e-300), (y1 - y0).max(1e-300));
+    let mut best = (usize::MAX, SeriesLabelPosition::UpperRight);
+    for (pos, right, upper) in corners {
+        let n = series
+            .iter()
+            .flat_map(|s| s.x.iter().zip(&s.y))
+            .filter(|&(&x, &y)| {
+                let (u, v) = ((x - x0) / w, (y - y0) / h);
+                let inx = if right { u > 0.6 } else { u < 0.4 };
+                let iny = if upper { v > 0.65 } else { v < 0.35 };
+                inx && iny
+            })
+            .count();
+        if n < best.0 {
+            best = (n, pos);
+        }
+    }
+    best.1
 }
 
 /// A CSV table with named columns.
@@ -218,6 +255,32 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         None => (1.0, "t".to_string()),
     };
     let tlabel = tlabel.as_str();
+    // what every figure says about its run: case, resolution, scheme, N, and the time unit
+    let about = summary.as_ref().map_or(String::new(), |v| {
+        let p = &v["parameters"];
+        let scheme = match p["scheme"].as_str() {
+            Some("delta") => "δ-SPH",
+            Some("standard") => "standard SPH",
+            Some("alpha") => "α-SPH",
+            _ => "",
+        };
+        let integ = match p["integrator"].as_str() {
+            Some("rk4") => "RK4",
+            Some("symplectic") => "symplectic",
+            _ => "",
+        };
+        let unit = match (v["time_unit_name"].as_str(), v["time_unit"].as_f64()) {
+            (Some("T"), Some(u)) => format!("; T = {u:.4} (the period)"),
+            (Some(n), Some(u)) => format!("; {n} = {u:.4}"),
+            _ => String::new(),
+        };
+        format!(
+            " — {}, resolution {}, {scheme} {integ}, N = {}{unit}",
+            v["case"].as_str().unwrap_or(""),
+            p["resolution"],
+            v["particles"]
+        )
+    });
     let t: Vec<f64> = energy.col("t")?.iter().map(|x| x * tscale).collect();
     let e_m = energy.col("E_m")?;
     let e_c = energy.col("E_c")?;
@@ -228,29 +291,42 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let norm = |v: &[f64], off: f64| v.iter().map(|x| (x - off) / e_m0).collect::<Vec<_>>();
     let mut written = Vec::new();
     let p = figs.join("energy.png");
+    let mut series = vec![
+        Series::new("E_M/E_M0 − 1", t.clone(), norm(&e_m, e_m0), COLORS[0]),
+        Series::new("(E_C − E_C0)/E_M0", t.clone(), norm(&e_c, e_c0), COLORS[1]),
+        Series::new("Q_δ/E_M0", t.clone(), norm(&q_d, 0.0), COLORS[2]),
+    ];
+    // the heats that are not zero throughout (Q_ν with viscosity, Q_s and Q̂_s with walls)
+    for (col, label, color) in [
+        ("Q_nu", "Q_ν/E_M0", COLORS[4]),
+        ("Q_s", "Q_s/E_M0", COLORS[3]),
+        ("Q_s_hat", "Q̂_s/E_M0", RGBColor(0, 170, 200)),
+    ] {
+        if let Ok(q) = energy.col(col)
+            && q.iter().any(|&x| x != 0.0)
+        {
+            series.push(Series::new(label, t.clone(), norm(&q, 0.0), color));
+        }
+    }
+    let _ = &q_n;
+    series.push(Series::new(
+        "(E_tot − E_tot0)/E_M0",
+        t.clone(),
+        norm(&e_tot, e_tot0),
+        COLORS[5],
+    ));
     line_chart(
         &p,
-        "Energy budget",
+        &format!("Energy budget{about}"),
         tlabel,
         "energy / E_M0",
-        &[
-            Series::new("E_M/E_M0 − 1", t.clone(), norm(&e_m, e_m0), COLORS[0]),
-            Series::new("(E_C − E_C0)/E_M0", t.clone(), norm(&e_c, e_c0), COLORS[1]),
-            Series::new("Q_δ/E_M0", t.clone(), norm(&q_d, 0.0), COLORS[2]),
-            Series::new("Q_ν/E_M0", t.clone(), norm(&q_n, 0.0), COLORS[4]),
-            Series::new(
-                "(E_tot − E_tot0)/E_M0",
-                t.clone(),
-                norm(&e_tot, e_tot0),
-                COLORS[5],
-            ),
-        ],
+        &series,
     )?;
     written.push(p);
     let p = figs.join("energy_total.png");
     line_chart(
         &p,
-        "Total energy (time-integration error)",
+        &format!("Total energy (time-integration error){about}"),
         tlabel,
         "(E_tot − E_tot0) / E_M0",
         &[Series::new(
@@ -270,7 +346,7 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
             let p = figs.join("mechanical_energy.png");
             line_chart(
                 &p,
-                "Mechanical energy",
+                &format!("Mechanical energy{about}"),
                 tlabel,
                 "E_M / E_M0",
                 &[
@@ -294,15 +370,20 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         let pr = Table::read(&probes)?;
         if let (Ok(a), Ok(ae)) = (pr.col("a"), pr.col("a_exact")) {
             let tp: Vec<f64> = pr.col("t")?.iter().map(|x| x * tscale).collect();
+            let r = summary
+                .as_ref()
+                .and_then(|v| v["parameters"]["R"].as_f64())
+                .unwrap_or(1.0);
+            let by_r = |v: Vec<f64>| v.into_iter().map(|x| x / r).collect::<Vec<_>>();
             let p = figs.join("semi_axis.png");
             line_chart(
                 &p,
-                "Semi-axis a(t)",
+                &format!("Semi-axis a(t){about}"),
                 tlabel,
-                "a",
+                "a / R",
                 &[
-                    Series::new("SPH (second moment)", tp.clone(), a, COLORS[0]),
-                    Series::new("analytic", tp, ae, BLACK).dashed(),
+                    Series::new("SPH (second moment)", tp.clone(), by_r(a), COLORS[0]),
+                    Series::new("analytic", tp, by_r(ae), BLACK).dashed(),
                 ],
             )?;
             written.push(p);
