@@ -570,3 +570,18 @@ pub fn field_panels(
         .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(())
 }
+
+#[cfg(test)]
+mod legend_tests {
+    use super::*;
+
+    #[test]
+    fn the_legend_avoids_the_data() {
+        // data rising to the upper right: the legend goes elsewhere (issue 13, item 16)
+        let x: Vec<f64> = (0..100).map(|i| i as f64).collect();
+        let y: Vec<f64> = x.iter().map(|v| v * v).collect();
+        let s = [Series::new("rising", x, y, COLORS[0])];
+        let pos = legend_corner(&s, (0.0, 99.0), (0.0, 9801.0));
+        assert!(!matches!(pos, SeriesLabelPosition::UpperRight));
+    }
+}
