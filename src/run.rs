@@ -720,7 +720,6 @@ fn run_inner(
             .with_context(|| format!("cannot create {}", out.join("particles").display()))?;
     }
     let start = Instant::now();
-    let mut progress = Progress::new(quiet, t_end, sim.t);
     let every = numerics.energy_every;
     // the resolved configuration of a new run, and run.log (what the terminal shows, also when
     // it is quiet or not a terminal)
@@ -754,6 +753,8 @@ fn run_inner(
         );
     }
     let mut last_log = Instant::now();
+    // (the bar after the header: the header never prints into it)
+    let mut progress = Progress::new(quiet, t_end, sim.t);
     let checkpoint = |sim: &Simulation<2>,
                       probe: &Probe,
                       energy: &CsvWriter,
