@@ -225,6 +225,11 @@ pub(crate) fn estimated_steps(cfg: &CaseConfig) -> f64 {
             let phys = impact_physics(c);
             c.t_end.unwrap_or(3.0) / (c.cfl.unwrap_or(0.5) * phys.h() / (phys.c0 + c.u))
         }
+        CaseConfig::UserTank(c) => {
+            let h = c.h_over_dx * c.dx;
+            let speed = c.c0.unwrap_or(1.0) + (2.0 * c.g() * c.depth()).sqrt();
+            c.t_end / (c.cfl.unwrap_or(2.0) * h / speed)
+        }
         other => crate::with_gravity_case!(other, |c| c.estimated_steps(), unreachable!()),
     }
 }
@@ -234,6 +239,7 @@ pub(crate) fn estimated_particles(cfg: &CaseConfig) -> f64 {
     match cfg {
         CaseConfig::Drop(c) => std::f64::consts::PI * (c.resolution as f64).powi(2),
         CaseConfig::Impact(c) => 2.0 * (c.resolution as f64).powi(2) * c.h / c.l,
+        CaseConfig::UserTank(c) => c.estimated_particles(),
         other => crate::with_gravity_case!(other, |c| c.estimated_particles(), unreachable!()),
     }
 }

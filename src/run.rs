@@ -245,6 +245,14 @@ enum Probe {
     Gravity {
         geo: GravityGeometry,
     },
+    /// A user-described tank: pressure probes (Shepard over fluid and images) and surface
+    /// gauges (the highest particle within Δx/2 of x, plus Δx/2).
+    User {
+        header: &'static [&'static str],
+        points: Vec<Vector<2>>,
+        gauges: Vec<f64>,
+        dx: f64,
+    },
 }
 
 /// The headers of the gravity cases' `probes.csv` (issue 18's interface).
@@ -327,6 +335,7 @@ impl Probe {
                 GravityCase::DamBreak => DAM_PROBE_HEADER,
                 GravityCase::DamBreakWall => DAM_WALL_PROBE_HEADER,
             },
+            Probe::User { header, .. } => header,
         }
     }
 
@@ -335,7 +344,7 @@ impl Probe {
         match self {
             Probe::Drop { ode, a_err_max, .. } => vec![ode.t, ode.big_a, ode.a, *a_err_max],
             Probe::Impact { last, .. } => vec![*last],
-            Probe::Gravity { .. } => vec![],
+            Probe::Gravity { .. } | Probe::User { .. } => vec![],
         }
     }
 
@@ -348,7 +357,7 @@ impl Probe {
                 *a_err_max = *err;
             }
             (Probe::Impact { last, .. }, [l]) => *last = *l,
-            (Probe::Gravity { .. }, []) => {}
+            (Probe::Gravity { .. } | Probe::User { .. }, []) => {}
             _ => anyhow::bail!("the checkpoint's probe state does not match the case"),
         }
         Ok(())
@@ -380,6 +389,20 @@ impl Probe {
                 vec![sim.t, e_m, exact]
             }
             Probe::Gravity { geo } => gravity_row(geo, sim),
+            Probe::User {
+                points, gauges, dx, ..
+            } => {
+                let mut row = vec![sim.t];
+                for &x in points.iter() {
+                    row.push(grav::pressure_probe(&sim.phys, &sim.particles, x));
+                }
+                for &x in gauges.iter() {
+                    // NaN where the column is dry
+                    let top = grav::column_top(&sim.particles, *dx, x - 0.5 * *dx);
+                    row.push(if top.is_finite() { top } else { f64::NAN });
+                }
+                row
+            }
         }
     }
 }
@@ -423,6 +446,82 @@ fn prepare_gravity<K: GravityKind>(c: &GravityConfig<K>) -> Result<Prepared, Sim
             t_end / unit
         ),
         probe: Probe::Gravity { geo },
+        sim,
+    })
+}
+
+/// A tank the user described: its blocks on the lattice with the hydrostatic pressure of the
+/// vertical gravity below each block's surface, its walls, its probes.
+fn prepare_user_tank(c: &crate::io::config::TankConfig) -> Result<Prepared, SimError> {
+    let n = c.numerics();
+    let c0 = c.c0.expect("validated");
+    let g = Vector(c.gravity);
+    let mut phys = physics(&n, c.dx, c0, BodyForce::Gravity { g });
+    phys.walls = c.walls().expect("validated");
+    let mut p = crate::particles::Particles::default();
+    let gy = (-c.gravity[1]).max(0.0);
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for b in &c.fluid {
+        let nx = ((b.x[1] - b.x[0]) / c.dx).round().max(1.0) as usize;
+        let ny = ((b.y[1] - b.y[0]) / c.dx).round().max(1.0) as usize;
+        let surface = b.surface.unwrap_or(b.y[1]);
+        for i in 0..nx {
+            for j in 0..ny {
+                let (x, y) = (
+                    b.x[0] + (i as f64 + 0.5) * c.dx,
+                    b.y[0] + (j as f64 + 0.5) * c.dx,
+                );
+                let pr = if surface > y {
+                    hydrostatic_pressure(y, surface, gy, c.rho0, c0)
+                } else {
+                    0.0
+                };
+                let rho = c.rho0 + pr / (c0 * c0);
+                p.push(Vector([x, y]), Vector(b.velocity), rho, rho * c.dx * c.dx);
+            }
+        }
+        lo = [lo[0].min(b.x[0]), lo[1].min(b.y[0])];
+        hi = [hi[0].max(b.x[1]), hi[1].max(b.y[1])];
+    }
+    let span = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    let domain = (
+        Vector([lo[0] - 10.0 * span, lo[1] - 10.0 * span]),
+        Vector([hi[0] + 10.0 * span, hi[1] + 10.0 * span]),
+    );
+    let ts = TimeStep {
+        cfl: n.cfl,
+        fixed: n.dt,
+    };
+    let sim = Simulation::new(phys, p, n.integrator, ts, n.skin_over_h, Some(domain))?;
+    let depth = c.depth().max(c.dx);
+    let unit = (depth / c.g().max(1e-300)).sqrt();
+    let mut header: Vec<&'static str> = vec!["t"];
+    for pr in &c.probe {
+        header.push(Box::leak(pr.name.clone().into_boxed_str()));
+    }
+    for gg in &c.gauge {
+        header.push(Box::leak(gg.name.clone().into_boxed_str()));
+    }
+    Ok(Prepared {
+        t_end: c.t_end,
+        time_unit: unit,
+        time_unit_name: "√(d/g)",
+        description: format!(
+            "tank, {} particles in {} blocks, dx = {}, c0 = {c0:.4}, {} walls, {}, {}, t_end = {}",
+            sim.particles.len(),
+            c.fluid.len(),
+            c.dx,
+            c.wall.len(),
+            c.scheme.label(),
+            crate::io::config::integrator_label(c.integrator),
+            c.t_end
+        ),
+        probe: Probe::User {
+            header: Box::leak(header.into_boxed_slice()),
+            points: c.probe.iter().map(|p| Vector(p.at)).collect(),
+            gauges: c.gauge.iter().map(|g| g.x).collect(),
+            dx: c.dx,
+        },
         sim,
     })
 }
@@ -483,6 +582,7 @@ fn prepare(cfg: &CaseConfig) -> Result<Prepared, SimError> {
                 sim,
             })
         }
+        CaseConfig::UserTank(c) => prepare_user_tank(c),
         _ => unreachable!("the gravity cases are prepared above"),
     }
 }
@@ -1116,6 +1216,7 @@ fn preflight_t_end(cfg: &CaseConfig) -> anyhow::Result<f64> {
     Ok(match cfg {
         CaseConfig::Drop(c) => drop_times(c).1,
         CaseConfig::Impact(c) => c.t_end.unwrap_or(3.0 * c.l / c.u),
+        CaseConfig::UserTank(c) => c.t_end,
         other => crate::with_gravity_case!(other, |c| c.t_end.unwrap_or(0.0), 0.0),
     })
 }

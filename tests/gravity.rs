@@ -284,3 +284,58 @@ fn bad_gravity_case_input_names_the_key() {
     let e = load(f.to_str().unwrap(), &[]).unwrap_err().0;
     assert!(e.contains("tank.toml:3") && e.contains("`width`"), "{e}");
 }
+
+#[test]
+fn a_tank_described_by_the_user_reproduces_the_built_in_wall_impact() {
+    // issue 18, item 5: cases/tank.toml is dam_break_wall at H/Δx = 20 written by hand
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let file = concat!(env!("CARGO_MANIFEST_DIR"), "/cases/tank.toml");
+    run(file, &["t_end=1.5"], a.path());
+    run("dam_break_wall", &["resolution=20", "t_end=1.5"], b.path());
+    let (x, y) = (
+        std::fs::read(a.path().join("energy.csv")).unwrap(),
+        std::fs::read(b.path().join("energy.csv")).unwrap(),
+    );
+    assert!(x == y, "the described tank differs from the built-in case");
+    let pr = table(&a.path().join("probes.csv"));
+    assert!(pr.contains_key("p_P1") && pr.contains_key("eta_x3"));
+}
+
+#[test]
+fn bad_tank_descriptions_name_the_file_the_line_and_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let head = "case = \"tank\"\ndx = 0.1\n";
+    let floor = "[[wall]]\nnormal = [0.0, -1.0]\nat = 0.0\n";
+    for (body, needle, line) in [
+        // a block below the floor
+        (
+            format!(
+                "{head}{floor}[[fluid]]\nx = [0.0, 1.0]\ny = [0.0, 1.0]\n[[fluid]]\nx = [2.0, 3.0]\ny = [-0.5, 1.0]\n"
+            ),
+            "behind `wall` 1",
+            9,
+        ),
+        // a zero normal
+        (
+            format!(
+                "{head}[[fluid]]\nx = [0.0, 1.0]\ny = [0.0, 1.0]\n[[wall]]\nnormal = [0.0, 0.0]\nat = 0.0\n"
+            ),
+            "normal = [0.0, 0.0]",
+            6,
+        ),
+        // overlapping blocks
+        (
+            format!(
+                "{head}[[fluid]]\nx = [0.0, 1.0]\ny = [0.0, 1.0]\n[[fluid]]\nx = [0.5, 1.5]\ny = [0.5, 1.5]\n"
+            ),
+            "overlap",
+            3,
+        ),
+    ] {
+        let f = dir.path().join("t.toml");
+        std::fs::write(&f, &body).unwrap();
+        let e = load(f.to_str().unwrap(), &[]).unwrap_err().0;
+        assert!(e.contains(needle), "{e}");
+        assert!(e.contains(&format!("t.toml:{line}:")), "{e}\n{body}");
+    }
+}

@@ -61,13 +61,12 @@ fn a_previous_run_is_refused_unless_forced_and_force_clears_it() {
         "--force",
     ]);
     assert!(o.status.success(), "{}", err(&o));
-    assert!(
-        !a.join("checkpoint.bin").exists(),
-        "a stale checkpoint survived --force"
-    );
-    // so resume cannot continue the old run onto the new files
+    // the checkpoint there is the new run's (its end at t = 0.3), not the old one (t_end 0.5):
+    // a resume can no longer continue the old run onto the new files
     let o = deltasph(&["resume", a.to_str().unwrap(), "-q"]);
     assert!(!o.status.success());
+    let e = err(&o);
+    assert!(e.contains("is complete (t = 0.3"), "{e}");
 }
 
 #[test]
@@ -137,7 +136,9 @@ fn resume_refuses_csvs_that_are_not_the_checkpoints_and_a_failed_resume_changes_
     let energy = std::fs::read(a.join("energy.csv")).unwrap();
     std::fs::write(a.join("energy.csv"), &energy[..energy.len() / 4]).unwrap();
     let probes = std::fs::read(a.join("probes.csv")).unwrap();
-    let o = deltasph(&["resume", a.to_str().unwrap(), "-q"]);
+    // (an extension: a complete run is not resumed at all)
+    let extend = ["resume", a.to_str().unwrap(), "--set", "t_end=0.7", "-q"];
+    let o = deltasph(&extend);
     assert!(!o.status.success());
     assert!(err(&o).contains("shorter"), "{}", err(&o));
     assert_eq!(
@@ -159,16 +160,23 @@ fn resume_refuses_csvs_that_are_not_the_checkpoints_and_a_failed_resume_changes_
     let k = energy.len() / 3;
     other[k] = if other[k] == b'1' { b'2' } else { b'1' };
     std::fs::write(a.join("energy.csv"), &other).unwrap();
-    let o = deltasph(&["resume", a.to_str().unwrap(), "-q"]);
+    let o = deltasph(&extend);
     assert!(!o.status.success());
     assert!(
         err(&o).contains("not the file this checkpoint"),
         "{}",
         err(&o)
     );
-    // the intact files resume (the completed run's tail is recomputed: a checkpoint at 0.4)
+    // the intact files extend: the old rows are kept, new ones follow
     std::fs::write(a.join("energy.csv"), &energy).unwrap();
-    let o = deltasph(&["resume", a.to_str().unwrap(), "-q"]);
+    let o = deltasph(&extend);
     assert!(o.status.success(), "{}", err(&o));
-    assert_eq!(std::fs::read(a.join("energy.csv")).unwrap(), energy);
+    let now = std::fs::read(a.join("energy.csv")).unwrap();
+    let last_row = energy[..energy.len() - 1]
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .unwrap()
+        + 1;
+    assert_eq!(&now[..last_row], &energy[..last_row]);
+    assert!(now.len() > energy.len());
 }

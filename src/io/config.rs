@@ -307,7 +307,23 @@ fn locate(e: ConfigError, path: &Path, text: &str, table: &toml::Table) -> Confi
                 .is_some_and(|r| r.trim_start().starts_with('='))
         })
         .map(|n| n + 1)
-        .filter(|_| !key.is_empty() && table.contains_key(&key));
+        .filter(|_| !key.is_empty() && table.contains_key(&key))
+        .or_else(|| {
+            // an array of tables (`[[fluid]]`, `[[wall]]`): the header of the entry the message
+            // numbers ("`fluid` block 2", "`wall` 3")
+            let after = e.0.split('`').nth(2)?;
+            let k: usize = after
+                .split(|c: char| !c.is_ascii_digit())
+                .find(|t| !t.is_empty())?
+                .parse()
+                .ok()?;
+            let header = format!("[[{key}]]");
+            text.lines()
+                .enumerate()
+                .filter(|(_, l)| l.trim() == header)
+                .nth(k.checked_sub(1)?)
+                .map(|(n, _)| n + 1)
+        });
     match line {
         Some(n) => ConfigError(format!(
             "{} (line {n})",
@@ -951,6 +967,285 @@ impl<K: GravityKind> GravityConfig<K> {
     }
 }
 
+/// Every key of the user-defined `tank` case.
+const TANK_KEYS: &[(&str, &str)] = &[
+    ("case", "\"tank\""),
+    ("dx", "a number > 0 (particle spacing)"),
+    ("gravity", "a vector [gx, gy] (default [0, -1])"),
+    (
+        "c0",
+        "a number > 0 (sound speed; default 10·√(|g|·depth), depth = the highest surface)",
+    ),
+    ("nu", "a number >= 0 (kinematic viscosity; μ = mu + ρ0ν)"),
+    ("t_end", "a number > 0"),
+    (
+        "fluid",
+        "[[fluid]] blocks: x = [x0, x1], y = [y0, y1], surface (default y1), velocity",
+    ),
+    (
+        "wall",
+        "[[wall]] planes: normal = [nx, ny] (± a unit axis, pointing into the wall), at, slip",
+    ),
+    (
+        "probe",
+        "[[probe]] pressure points: name, at = [x, y] (a Shepard average over fluid and images)",
+    ),
+    ("gauge", "[[gauge]] free-surface gauges: name, x"),
+];
+
+/// A fluid block of the `tank` case: a box filled on the lattice (i+½)dx from its corner, at
+/// rest or moving, with the hydrostatic pressure below `surface`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FluidBlock {
+    pub x: [f64; 2],
+    pub y: [f64; 2],
+    /// The free-surface height of the hydrostatic pressure (default: the block's top).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub surface: Option<f64>,
+    #[serde(default)]
+    pub velocity: [f64; 2],
+}
+
+/// A wall of the `tank` case: a plane through `at` (its coordinate on the normal's axis) with
+/// the unit normal pointing into the wall.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallSpec {
+    pub normal: [f64; 2],
+    pub at: f64,
+    #[serde(default = "free_slip")]
+    pub slip: Slip,
+}
+
+fn free_slip() -> Slip {
+    Slip::Free
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProbeSpec {
+    pub name: String,
+    pub at: [f64; 2],
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GaugeSpec {
+    pub name: String,
+    pub x: f64,
+}
+
+/// A tank the user describes (docs/physics.md §9–10): fluid blocks, walls, gravity, probes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TankConfig {
+    pub case: String,
+    pub dx: f64,
+    pub gravity: [f64; 2],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub c0: Option<f64>,
+    pub nu: f64,
+    pub t_end: f64,
+    pub rho0: f64,
+    pub h_over_dx: f64,
+    pub scheme: SchemeKind,
+    pub delta: f64,
+    pub alpha: f64,
+    pub mu: f64,
+    pub integrator: IntegratorKind,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cfl: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
+    pub threads: usize,
+    pub energy_every: u64,
+    pub skin_over_h: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub checkpoint_every: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub snapshot_every: Option<f64>,
+    pub fluid: Vec<FluidBlock>,
+    pub wall: Vec<WallSpec>,
+    pub probe: Vec<ProbeSpec>,
+    pub gauge: Vec<GaugeSpec>,
+}
+
+impl Default for TankConfig {
+    fn default() -> Self {
+        Self {
+            case: "tank".into(),
+            dx: 0.05,
+            gravity: [0.0, -1.0],
+            c0: None,
+            nu: 0.0,
+            t_end: 1.0,
+            rho0: 1.0,
+            h_over_dx: 2.0,
+            scheme: SchemeKind::Delta,
+            delta: 0.1,
+            alpha: 0.01,
+            mu: 0.0,
+            integrator: IntegratorKind::Rk4,
+            cfl: None,
+            dt: None,
+            threads: 0,
+            energy_every: 10,
+            skin_over_h: 0.3,
+            checkpoint_every: None,
+            snapshot_every: None,
+            fluid: Vec::new(),
+            wall: Vec::new(),
+            probe: Vec::new(),
+            gauge: Vec::new(),
+        }
+    }
+}
+
+impl CaseSettings for TankConfig {
+    const NAME: &'static str = "tank";
+    const KEYS: &'static [(&'static str, &'static str)] = TANK_KEYS;
+
+    fn validated(mut self) -> Result<Self, ConfigError> {
+        type T = TankConfig;
+        check_case::<T>(&self.case)?;
+        positive::<T>("dx", self.dx)?;
+        positive::<T>("t_end", self.t_end)?;
+        nonneg::<T>("nu", self.nu)?;
+        if !self.gravity.iter().all(|g| g.is_finite()) {
+            return err("invalid value for `gravity`: not finite (allowed: a vector [gx, gy])");
+        }
+        if self.fluid.is_empty() {
+            return err(
+                "no [[fluid]] block: a tank needs fluid (allowed: [[fluid]] with x = \
+                 [x0, x1], y = [y0, y1])",
+            );
+        }
+        let walls = self.walls()?;
+        for (k, b) in self.fluid.iter().enumerate() {
+            let n = k + 1;
+            let finite = b.x.iter().chain(&b.y).all(|v| v.is_finite());
+            if !(b.x[0] < b.x[1] && b.y[0] < b.y[1] && finite) {
+                return err(format!(
+                    "invalid value for `fluid` block {n}: x = {:?}, y = {:?} (allowed: x0 < x1, \
+                     y0 < y1)",
+                    b.x, b.y
+                ));
+            }
+            if b.x[1] - b.x[0] < self.dx || b.y[1] - b.y[0] < self.dx {
+                return err(format!(
+                    "invalid value for `fluid` block {n}: smaller than dx = {} (allowed: at least \
+                     one particle spacing per side)",
+                    self.dx
+                ));
+            }
+            for (w, wall) in walls.walls.iter().enumerate() {
+                for x in [b.x[0], b.x[1]] {
+                    for y in [b.y[0], b.y[1]] {
+                        if wall.distance(&[x, y]) < -1e-12 * self.dx {
+                            return err(format!(
+                                "invalid value for `fluid` block {n}: its corner ({x}, {y}) is \
+                                 behind `wall` {} (allowed: fluid on the open side of every wall)",
+                                w + 1
+                            ));
+                        }
+                    }
+                }
+            }
+            for (m, o) in self.fluid.iter().enumerate().skip(k + 1) {
+                let overlap =
+                    b.x[0] < o.x[1] && o.x[0] < b.x[1] && b.y[0] < o.y[1] && o.y[0] < b.y[1];
+                if overlap {
+                    return err(format!(
+                        "invalid value for `fluid` blocks {n} and {}: they overlap (allowed: \
+                         disjoint blocks)",
+                        m + 1
+                    ));
+                }
+            }
+        }
+        let c0 = *self.c0.get_or_insert_with(|| {
+            let g = (self.gravity[0].powi(2) + self.gravity[1].powi(2)).sqrt();
+            let depth = self
+                .fluid
+                .iter()
+                .map(|b| b.surface.unwrap_or(b.y[1]) - b.y[0])
+                .fold(0.0, f64::max);
+            10.0 * (g * depth).sqrt().max(1e-12)
+        });
+        positive::<T>("c0", c0)?;
+        self.cfl = Some(validate_numerics::<T>(&self.numerics(), self.cfl, 2.0)?);
+        Ok(self)
+    }
+}
+
+impl TankConfig {
+    /// The depth of c0's default: the deepest block below its surface.
+    pub fn depth(&self) -> f64 {
+        self.fluid
+            .iter()
+            .map(|b| b.surface.unwrap_or(b.y[1]) - b.y[0])
+            .fold(0.0, f64::max)
+    }
+
+    /// |g|.
+    pub fn g(&self) -> f64 {
+        (self.gravity[0].powi(2) + self.gravity[1].powi(2)).sqrt()
+    }
+
+    /// Particles of the blocks (before allocating them).
+    pub fn estimated_particles(&self) -> f64 {
+        self.fluid
+            .iter()
+            .map(|b| ((b.x[1] - b.x[0]) / self.dx).round() * ((b.y[1] - b.y[0]) / self.dx).round())
+            .sum()
+    }
+
+    pub fn numerics(&self) -> Numerics {
+        let mut n = numerics_of!(self, 2.0);
+        n.mu = self.mu + self.rho0 * self.nu;
+        n
+    }
+
+    /// The walls of the description (an error names a wall whose normal is not ± a unit axis).
+    pub fn walls(&self) -> Result<crate::walls::Walls, ConfigError> {
+        use crate::walls::Wall;
+        let mut v = Vec::new();
+        for (k, w) in self.wall.iter().enumerate() {
+            let axis = match w.normal {
+                [a, 0.0] if a.abs() == 1.0 => 0,
+                [0.0, b] if b.abs() == 1.0 => 1,
+                n => {
+                    return err(format!(
+                        "invalid value for `wall` {}: normal = {n:?} (allowed: [1, 0], [-1, 0], \
+                         [0, 1] or [0, -1]: a unit axis pointing into the wall; oblique walls \
+                         are not supported)",
+                        k + 1
+                    ));
+                }
+            };
+            if !w.at.is_finite() {
+                return err(format!("invalid value for `wall` {}: at = {}", k + 1, w.at));
+            }
+            let into_wall = w.normal[axis];
+            // the normal points into the wall: fluid on the side of smaller coordinates if +1
+            v.push(if into_wall > 0.0 {
+                Wall::high(axis, w.at, w.slip)
+            } else {
+                Wall::low(axis, w.at, w.slip)
+            });
+        }
+        if v.len() > crate::walls::MAX_WALLS {
+            return err(format!(
+                "too many walls: {} (allowed: at most {})",
+                v.len(),
+                crate::walls::MAX_WALLS
+            ));
+        }
+        Ok(crate::walls::Walls::new(v))
+    }
+}
+
 /// A validated configuration of any built-in case.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(untagged)]
@@ -961,6 +1256,7 @@ pub enum CaseConfig {
     Wave(GravityConfig<WaveKind>),
     DamBreak(GravityConfig<DamKind>),
     DamBreakWall(GravityConfig<DamWallKind>),
+    UserTank(TankConfig),
 }
 
 /// Apply `$f` to the configuration of any gravity case (`$c` bound to it), or `$other`.
@@ -986,6 +1282,7 @@ impl CaseConfig {
             CaseConfig::Wave(_) => WaveKind::NAME,
             CaseConfig::DamBreak(_) => DamKind::NAME,
             CaseConfig::DamBreakWall(_) => DamWallKind::NAME,
+            CaseConfig::UserTank(_) => TankConfig::NAME,
         }
     }
 
@@ -993,6 +1290,7 @@ impl CaseConfig {
         match self {
             CaseConfig::Drop(c) => c.numerics(),
             CaseConfig::Impact(c) => c.numerics(),
+            CaseConfig::UserTank(c) => c.numerics(),
             other => with_gravity_case!(other, |c| c.numerics(), unreachable!()),
         }
     }
@@ -1002,6 +1300,7 @@ impl CaseConfig {
         match self {
             CaseConfig::Drop(c) => toml::to_string(c),
             CaseConfig::Impact(c) => toml::to_string(c),
+            CaseConfig::UserTank(c) => toml::to_string(c),
             other => with_gravity_case!(other, |c| toml::to_string(c), unreachable!()),
         }
         .expect("a config always serializes")
@@ -1020,6 +1319,7 @@ impl CaseConfig {
             WaveKind::NAME => from_table(table, overrides, file).map(CaseConfig::Wave),
             DamKind::NAME => from_table(table, overrides, file).map(CaseConfig::DamBreak),
             DamWallKind::NAME => from_table(table, overrides, file).map(CaseConfig::DamBreakWall),
+            TankConfig::NAME => from_table(table, overrides, file).map(CaseConfig::UserTank),
             other => err(format!(
                 "{}: invalid value for `case`: \"{other}\" (allowed: {})",
                 describe_source(file),
@@ -1154,6 +1454,7 @@ pub fn describe_keys(case: &str) -> Result<Vec<(String, String, String)>, Config
         WaveKind::NAME => WaveKind::KEYS.to_vec(),
         DamKind::NAME => DamKind::KEYS.to_vec(),
         DamWallKind::NAME => DamWallKind::KEYS.to_vec(),
+        TankConfig::NAME => TANK_KEYS.to_vec(),
         other => {
             return err(format!(
                 "unknown case `{other}`{} (allowed: {})",
@@ -1162,7 +1463,13 @@ pub fn describe_keys(case: &str) -> Result<Vec<(String, String, String)>, Config
             ));
         }
     };
-    let resolved: toml::Table = toml::from_str(&load(case, &[])?.to_toml()).expect("own TOML");
+    let text = if case == TankConfig::NAME {
+        // (a tank needs its fluid blocks: show the defaults of the other keys)
+        toml::to_string(&TankConfig::default()).expect("a config always serializes")
+    } else {
+        load(case, &[])?.to_toml()
+    };
+    let resolved: toml::Table = toml::from_str(&text).expect("own TOML");
     Ok(keys
         .into_iter()
         .chain(NUMERICS_KEYS.iter().copied())
