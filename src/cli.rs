@@ -164,13 +164,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             force,
             dry_run,
         } => {
-            let mut overrides = set
-                .iter()
-                .map(|s| parse_override(s))
-                .collect::<Result<Vec<_>, _>>()?;
-            if let Some(t) = threads {
-                overrides.push(("threads".into(), toml::Value::Integer(t as i64)));
-            }
+            let overrides = overrides(&set, threads)?;
             let cfg = load(&case, &overrides)?;
             if print_config {
                 print!("{}", cfg.to_toml());
@@ -285,13 +279,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             set,
             threads,
         } => {
-            let mut overrides = set
-                .iter()
-                .map(|s| parse_override(s))
-                .collect::<Result<Vec<_>, _>>()?;
-            if let Some(t) = threads {
-                overrides.push(("threads".into(), toml::Value::Integer(t as i64)));
-            }
+            let overrides = overrides(&set, threads)?;
             install_interrupt_handler();
             let result = crate::run::resume_with(&dir, quiet, &overrides);
             if dir.join("summary.json").exists()
@@ -325,6 +313,18 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// The `--set KEY=VALUE` arguments and `--threads N` as configuration overrides.
+fn overrides(set: &[String], threads: Option<usize>) -> anyhow::Result<Vec<(String, toml::Value)>> {
+    let mut o = set
+        .iter()
+        .map(|s| parse_override(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    if let Some(t) = threads {
+        o.push(("threads".into(), toml::Value::Integer(t as i64)));
+    }
+    Ok(o)
 }
 
 /// SIGINT (Ctrl-C), SIGTERM and SIGHUP (what batch schedulers send): the run finishes its step,
