@@ -1,6 +1,6 @@
 //! Command-line interface: raw arguments become a validated configuration here, once.
 
-use crate::io::config::{BUILTIN_CASES, load, parse_override};
+use crate::io::config::{BUILTIN_CASES, load, parse_overrides};
 use crate::plot::plot_run;
 use crate::reproduce::{ReproduceOptions, Study, reproduce};
 use crate::run::{RunOptions, VERSION, run_case};
@@ -164,7 +164,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             force,
             dry_run,
         } => {
-            let overrides = overrides(&set, threads)?;
+            let overrides = parse_overrides(&set, threads)?;
             let cfg = load(&case, &overrides)?;
             if print_config {
                 print!("{}", cfg.to_toml());
@@ -279,7 +279,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             set,
             threads,
         } => {
-            let overrides = overrides(&set, threads)?;
+            let overrides = parse_overrides(&set, threads)?;
             install_interrupt_handler();
             let result = crate::run::resume_with(&dir, quiet, &overrides);
             if dir.join("summary.json").exists()
@@ -313,18 +313,6 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
     }
-}
-
-/// The `--set KEY=VALUE` arguments and `--threads N` as configuration overrides.
-fn overrides(set: &[String], threads: Option<usize>) -> anyhow::Result<Vec<(String, toml::Value)>> {
-    let mut o = set
-        .iter()
-        .map(|s| parse_override(s))
-        .collect::<Result<Vec<_>, _>>()?;
-    if let Some(t) = threads {
-        o.push(("threads".into(), toml::Value::Integer(t as i64)));
-    }
-    Ok(o)
 }
 
 /// SIGINT (Ctrl-C), SIGTERM and SIGHUP (what batch schedulers send): the run finishes its step,

@@ -14,8 +14,7 @@ use crate::particles::Particles;
 use crate::scheme::Physics;
 use rayon::prelude::*;
 
-/// Powers of the budget at one state (eq 15–17, 9, 13). The wall powers are zero until a
-/// boundary module fills them.
+/// Powers of the budget at one state (eq 15–17, 9, 13); the wall powers are zero without walls.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Powers {
     pub p_delta: Real,
@@ -34,9 +33,7 @@ impl Powers {
             p_s_hat: s * self.p_s_hat,
         }
     }
-}
 
-impl Powers {
     /// Add particle i's shares of the four powers (from its stage output), in the order every
     /// reduction uses.
     #[inline]

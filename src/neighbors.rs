@@ -460,11 +460,6 @@ impl<const D: usize> NeighborList<D> {
         out
     }
 
-    /// The cutoff and skin of the last build.
-    pub fn cutoff_and_skin(&self) -> (Real, Real) {
-        (self.radius - self.skin, self.skin)
-    }
-
     /// True if the list still contains every pair closer than the cutoff for positions `pos`.
     ///
     /// With Δ_i the displacement since the build, a pair missing from the list was at least

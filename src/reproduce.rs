@@ -10,7 +10,7 @@
 //! resolution by 4 and every duration by 3 (CFL = 0.1: by 2, to end on a whole half-period).
 
 use crate::cases::patch_impact::energy_loss_ratio;
-use crate::io::config::{CaseConfig, load, parse_override};
+use crate::io::config::{CaseConfig, load, parse_overrides};
 use crate::plot::{
     COLORS, FieldPanel, ParticlePanel, Series, Table, field_panels, line_chart, particle_panels,
 };
@@ -200,12 +200,7 @@ pub struct ReproduceOptions {
 
 /// The configuration of a run (with an energy_every that keeps ~3000 rows).
 fn config(spec: &RunSpec, threads: usize) -> anyhow::Result<CaseConfig> {
-    let mut o: Vec<_> = spec
-        .sets
-        .iter()
-        .map(|s| parse_override(s))
-        .collect::<Result<_, _>>()?;
-    o.push(("threads".into(), toml::Value::Integer(threads as i64)));
+    let mut o = parse_overrides(&spec.sets, Some(threads))?;
     let cfg = load(spec.case, &o)?;
     let steps = estimated_steps(&cfg);
     let every = (steps / 3000.0).ceil().max(1.0) as i64;

@@ -248,7 +248,7 @@ enum Probe {
     /// A user-described tank: pressure probes (Shepard over fluid and images) and surface
     /// gauges (the highest particle within Δx/2 of x, plus Δx/2).
     User {
-        header: &'static [&'static str],
+        header: Vec<String>,
         points: Vec<Vector<2>>,
         gauges: Vec<f64>,
         dx: f64,
@@ -325,8 +325,8 @@ fn gravity_reference(geo: &GravityGeometry) -> serde_json::Value {
 }
 
 impl Probe {
-    fn header(&self) -> &'static [&'static str] {
-        match self {
+    fn header(&self) -> Vec<&str> {
+        let fixed: &[&str] = match self {
             Probe::Drop { .. } => DROP_PROBE_HEADER,
             Probe::Impact { .. } => IMPACT_PROBE_HEADER,
             Probe::Gravity { geo } => match geo.case {
@@ -335,8 +335,9 @@ impl Probe {
                 GravityCase::DamBreak => DAM_PROBE_HEADER,
                 GravityCase::DamBreakWall => DAM_WALL_PROBE_HEADER,
             },
-            Probe::User { header, .. } => header,
-        }
+            Probe::User { header, .. } => return header.iter().map(|s| s.as_str()).collect(),
+        };
+        fixed.to_vec()
     }
 
     /// The internal state, for checkpoints.
@@ -459,27 +460,20 @@ fn prepare_user_tank(c: &crate::io::config::TankConfig) -> Result<Prepared, SimE
     let mut phys = physics(&n, c.dx, c0, BodyForce::Gravity { g });
     phys.walls = c.walls().expect("validated");
     let mut p = crate::particles::Particles::default();
-    let gy = (-c.gravity[1]).max(0.0);
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
     for b in &c.fluid {
-        let nx = ((b.x[1] - b.x[0]) / c.dx).round().max(1.0) as usize;
-        let ny = ((b.y[1] - b.y[0]) / c.dx).round().max(1.0) as usize;
-        let surface = b.surface.unwrap_or(b.y[1]);
-        for i in 0..nx {
-            for j in 0..ny {
-                let (x, y) = (
-                    b.x[0] + (i as f64 + 0.5) * c.dx,
-                    b.y[0] + (j as f64 + 0.5) * c.dx,
-                );
-                let pr = if surface > y {
-                    hydrostatic_pressure(y, surface, gy, c.rho0, c0)
-                } else {
-                    0.0
-                };
-                let rho = c.rho0 + pr / (c0 * c0);
-                p.push(Vector([x, y]), Vector(b.velocity), rho, rho * c.dx * c.dx);
-            }
-        }
+        let cells = |a: [f64; 2]| ((a[1] - a[0]) / c.dx).round().max(1.0) as usize;
+        let block = grav::HydrostaticBlock {
+            origin: [b.x[0], b.y[0]],
+            cells: [cells(b.x), cells(b.y)],
+            dx: c.dx,
+            surface: b.surface.unwrap_or(b.y[1]),
+            // the hydrostatic pressure of the vertical gravity (none if it points up)
+            g: (-c.gravity[1]).max(0.0),
+            rho0: c.rho0,
+            c0,
+        };
+        block.fill(&mut p, |_, _| Vector(b.velocity));
         lo = [lo[0].min(b.x[0]), lo[1].min(b.y[0])];
         hi = [hi[0].max(b.x[1]), hi[1].max(b.y[1])];
     }
@@ -495,13 +489,10 @@ fn prepare_user_tank(c: &crate::io::config::TankConfig) -> Result<Prepared, SimE
     let sim = Simulation::new(phys, p, n.integrator, ts, n.skin_over_h, Some(domain))?;
     let depth = c.depth().max(c.dx);
     let unit = (depth / c.g().max(1e-300)).sqrt();
-    let mut header: Vec<&'static str> = vec!["t"];
-    for pr in &c.probe {
-        header.push(Box::leak(pr.name.clone().into_boxed_str()));
-    }
-    for gg in &c.gauge {
-        header.push(Box::leak(gg.name.clone().into_boxed_str()));
-    }
+    let header: Vec<String> = std::iter::once("t".to_string())
+        .chain(c.probe.iter().map(|p| p.name.clone()))
+        .chain(c.gauge.iter().map(|g| g.name.clone()))
+        .collect();
     Ok(Prepared {
         t_end: c.t_end,
         time_unit: unit,
@@ -517,7 +508,7 @@ fn prepare_user_tank(c: &crate::io::config::TankConfig) -> Result<Prepared, SimE
             c.t_end
         ),
         probe: Probe::User {
-            header: Box::leak(header.into_boxed_slice()),
+            header,
             points: c.probe.iter().map(|p| Vector(p.at)).collect(),
             gauges: c.gauge.iter().map(|g| g.x).collect(),
             dx: c.dx,
@@ -743,7 +734,7 @@ fn run_inner(
         None => {
             energy = CsvWriter::create(&energy_path, ENERGY_HEADER)
                 .with_context(|| format!("cannot write {}", energy_path.display()))?;
-            probes = CsvWriter::create(&probes_path, probe.header())
+            probes = CsvWriter::create(&probes_path, &probe.header())
                 .with_context(|| format!("cannot write {}", probes_path.display()))?;
             e_m0 = sim.ledger.energies.e_m();
             e_c0 = sim.ledger.energies.e_c;
@@ -784,14 +775,14 @@ fn run_inner(
             // check both files before cutting either: a failed resume leaves them as they are
             for (path, header, k) in [
                 (&energy_path, ENERGY_HEADER, 0),
-                (&probes_path, probe.header(), 1),
+                (&probes_path, &probe.header()[..], 1),
             ] {
                 CsvWriter::check_resumable(path, header, c.file_lengths[k], c.file_hashes[k])
                     .with_context(|| format!("cannot resume {}", out.display()))?;
             }
             energy = CsvWriter::resume(&energy_path, ENERGY_HEADER, c.file_lengths[0])
                 .with_context(|| format!("cannot resume {}", energy_path.display()))?;
-            probes = CsvWriter::resume(&probes_path, probe.header(), c.file_lengths[1])
+            probes = CsvWriter::resume(&probes_path, &probe.header(), c.file_lengths[1])
                 .with_context(|| format!("cannot resume {}", probes_path.display()))?;
             e_m0 = c.run[0];
             e_c0 = c.run[1];

@@ -62,7 +62,7 @@ pub struct RunStats {
     pub list_builds: u64,
     pub mid_step_rebuilds: u64,
     /// Fluid particles found behind a wall after a step and reflected back (docs/physics.md
-    /// §9: the safety net; 0 in every test case).
+    /// §9: the safety net; 0 in the tank and the standing wave, not in the dam breaks).
     pub wall_reflections: u64,
 }
 
@@ -284,15 +284,6 @@ impl<const D: usize> Simulation<D> {
                 id: p.id[index],
                 reason,
             }),
-        }
-    }
-
-    /// Make the next evaluation re-sort the particles and rebuild the neighbour list. Called
-    /// when a checkpoint is written: a resumed run starts with a fresh list, so the uninterrupted
-    /// run must rebuild at the same state to stay bit-identical.
-    pub fn require_rebuild(&mut self) {
-        if self.pending.is_none() {
-            self.force_rebuild = true;
         }
     }
 

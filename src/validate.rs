@@ -4,7 +4,7 @@
 //! completed runs with the same configuration are not recomputed.
 
 use crate::cases::gravity::{MARTIN_MOYCE, hydrostatic_pressure, standing_wave_omega};
-use crate::io::config::{CaseConfig, load, parse_override};
+use crate::io::config::{CaseConfig, load, parse_overrides};
 use crate::io::write_atomic;
 use crate::plot::{COLORS, Series, Table, line_chart};
 use crate::run::{RunOptions, run_case};
@@ -67,12 +67,7 @@ fn specs(case: &'static str, quick: bool) -> Vec<Spec> {
 }
 
 fn config(spec: &Spec, threads: usize) -> anyhow::Result<CaseConfig> {
-    let mut o: Vec<_> = spec
-        .sets
-        .iter()
-        .map(|s| parse_override(s))
-        .collect::<Result<_, _>>()?;
-    o.push(("threads".into(), toml::Value::Integer(threads as i64)));
+    let o = parse_overrides(&spec.sets, Some(threads))?;
     Ok(load(spec.case, &o)?)
 }
 

@@ -254,9 +254,12 @@ fn one_patch_against_a_wall_reproduces_the_two_patch_impact() {
         );
         let de = (two["E_m"][k] / m2 - one["E_m"][k] / m1).abs();
         let dq = (two["Q_delta"][k] / m2 - one["Q_delta"][k] / m1).abs();
-        // round-off over the first steps; measured ≤ 4e-14 up to tU/L = 1 at L/Δx = 20
-        let tol = if k < 20 { 1e-13 } else { 2e-3 };
-        assert!(de < tol && dq < tol, "row {k}: ΔE_m {de:e}, ΔQ_δ {dq:e}");
+        // the issue allows 2e-3 (the growth of the two-patch run's own round-off asymmetry);
+        // measured ≤ 4e-14 on every row up to tU/L = 1 at L/Δx = 20, so round-off is asserted
+        assert!(
+            de < 1e-11 && dq < 1e-11,
+            "row {k}: ΔE_m {de:e}, ΔQ_δ {dq:e}"
+        );
         let qs = (one["Q_s"][k] + one["Q_s_hat"][k]) / m1;
         assert!(qs.abs() < 1e-12, "row {k}: Q_s + Q̂_s = {qs:e}");
     }

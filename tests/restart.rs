@@ -5,6 +5,8 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+mod common;
+
 const BIN: &str = env!("CARGO_BIN_EXE_deltasph");
 
 fn args(out: &Path) -> Vec<String> {
@@ -155,14 +157,7 @@ fn run_and_signal(a: &std::path::Path, signal: &str) -> i32 {
         .spawn()
         .unwrap();
     // wait until the run is stepping (energy rows appear), then send the signal
-    let t0 = Instant::now();
-    while std::fs::read_to_string(a.join("energy.csv")).map_or(0, |s| s.lines().count()) < 3 {
-        assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "the run did not start"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    common::wait_for_rows(a, 3);
     let st = Command::new("kill")
         .args([&format!("-{signal}"), &child.id().to_string()])
         .status()

@@ -4,7 +4,8 @@
 
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
-use std::time::{Duration, Instant};
+
+mod common;
 
 const BIN: &str = env!("CARGO_BIN_EXE_deltasph");
 
@@ -110,14 +111,7 @@ fn two_runs_into_one_directory_at_once_are_refused() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let t0 = Instant::now();
-    while std::fs::read_to_string(a.join("energy.csv")).map_or(0, |s| s.lines().count()) < 2 {
-        assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "the run did not start"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    common::wait_for_rows(&a, 2);
     let o = short_run(&a, &["--force"]);
     let e = err(&o);
     let _ = child.kill();

@@ -102,27 +102,30 @@ impl GravityGeometry {
 
     /// The initial particles (hydrostatic density; the standing wave's linear velocity field).
     pub fn particles(&self) -> Particles<2> {
-        let (dx, d) = (self.dx, self.height);
+        let d = self.height;
         let mut p = Particles::default();
         let (k, omega) = (PI / d, standing_wave_omega(d, self.g));
         let ku = self.epsilon * self.g * d * k / (2.0 * omega * (k * d).cosh());
-        for i in 0..self.nx() {
-            for j in 0..self.ny() {
-                let (x, y) = ((i as Real + 0.5) * dx, (j as Real + 0.5) * dx);
-                let pr = hydrostatic_pressure(y, d, self.g, self.rho0, self.c0);
-                let rho = self.rho0 + pr / (self.c0 * self.c0);
-                let vel = if self.case == GravityCase::StandingWave {
-                    // u = k_u sin(kx) cosh(ky), v = −k_u cos(kx) sinh(ky), floor at y = 0
-                    Vector([
-                        ku * (k * x).sin() * (k * y).cosh(),
-                        -ku * (k * x).cos() * (k * y).sinh(),
-                    ])
-                } else {
-                    Vector::ZERO
-                };
-                p.push(Vector([x, y]), vel, rho, rho * dx * dx);
+        let block = HydrostaticBlock {
+            origin: [0.0, 0.0],
+            cells: [self.nx(), self.ny()],
+            dx: self.dx,
+            surface: d,
+            g: self.g,
+            rho0: self.rho0,
+            c0: self.c0,
+        };
+        block.fill(&mut p, |x, y| {
+            if self.case == GravityCase::StandingWave {
+                // u = k_u sin(kx) cosh(ky), v = −k_u cos(kx) sinh(ky), floor at y = 0
+                Vector([
+                    ku * (k * x).sin() * (k * y).cosh(),
+                    -ku * (k * x).cos() * (k * y).sinh(),
+                ])
+            } else {
+                Vector::ZERO
             }
-        }
+        });
         p
     }
 
@@ -146,6 +149,40 @@ impl GravityGeometry {
                     .collect()
             })
             .collect()
+    }
+}
+
+/// A box of fluid on the lattice (i + ½)Δx from its lower-left corner with the hydrostatic
+/// density of the linear EOS under a free surface at `surface` (ρ0 above it), m = ρΔx².
+#[derive(Clone, Copy, Debug)]
+pub struct HydrostaticBlock {
+    pub origin: [Real; 2],
+    pub cells: [usize; 2],
+    pub dx: Real,
+    pub surface: Real,
+    /// Gravity pointing −y.
+    pub g: Real,
+    pub rho0: Real,
+    pub c0: Real,
+}
+
+impl HydrostaticBlock {
+    /// Append the block's particles, with the velocity `vel(x, y)`.
+    pub fn fill(&self, p: &mut Particles<2>, vel: impl Fn(Real, Real) -> Vector<2>) {
+        let dx = self.dx;
+        for i in 0..self.cells[0] {
+            for j in 0..self.cells[1] {
+                let x = self.origin[0] + (i as Real + 0.5) * dx;
+                let y = self.origin[1] + (j as Real + 0.5) * dx;
+                let pr = if self.surface > y {
+                    hydrostatic_pressure(y, self.surface, self.g, self.rho0, self.c0)
+                } else {
+                    0.0
+                };
+                let rho = self.rho0 + pr / (self.c0 * self.c0);
+                p.push(Vector([x, y]), vel(x, y), rho, rho * dx * dx);
+            }
+        }
     }
 }
 

@@ -185,6 +185,21 @@ pub fn parse_override(s: &str) -> Result<(String, toml::Value), ConfigError> {
     Ok((k.to_string(), value))
 }
 
+/// `--set KEY=VALUE` arguments (and a thread count) as overrides, in order.
+pub fn parse_overrides(
+    sets: &[String],
+    threads: Option<usize>,
+) -> Result<Vec<(String, toml::Value)>, ConfigError> {
+    let mut o = sets
+        .iter()
+        .map(|s| parse_override(s))
+        .collect::<Result<Vec<_>, _>>()?;
+    if let Some(t) = threads {
+        o.push(("threads".into(), toml::Value::Integer(t as i64)));
+    }
+    Ok(o)
+}
+
 /// Where a configuration table came from (for messages).
 fn describe_source(file: Option<&Path>) -> String {
     match file {
@@ -260,7 +275,6 @@ fn users_terms(msg: &str) -> String {
         ("expected usize", "expected an integer >= 0"),
         ("expected f64", "expected a number"),
         ("expected a boolean", "expected true or false"),
-        ("integer `", "the integer `"),
     ] {
         m = m.replace(rust, ours);
     }

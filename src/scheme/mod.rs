@@ -383,20 +383,20 @@ impl<const D: usize> Physics<D> {
             cfl_time: Real::INFINITY,
             ..Default::default()
         };
+        let walls = !self.walls.is_empty();
         let parts: Vec<StageSummary> = out
             .par_chunks(SUM_BLOCK)
             .enumerate()
             .map(|(c, block)| {
                 let mut s = empty;
+                let mut pw = Powers::default();
                 for (k, o) in block.iter().enumerate() {
                     let i = c * SUM_BLOCK + k;
-                    s.p_delta += self.power_delta(st.mass[i], st.rho[i], o);
-                    s.p_nu += self.power_nu(st.mass[i], st.vel[i], o);
-                    let (ps, psh) = self.power_wall(st.mass[i], st.rho[i], st.vel[i], o);
-                    s.p_s += ps;
-                    s.p_s_hat += psh;
-                    for k in 0..D {
-                        s.wall_force[k] += st.mass[i] * o.acc_wall[k];
+                    pw.add_particle(self, st.mass[i], st.rho[i], st.vel[i], o);
+                    if walls {
+                        for k in 0..D {
+                            s.wall_force[k] += st.mass[i] * o.acc_wall[k];
+                        }
                     }
                     s.p_body += st.mass[i] * st.vel[i].dot(self.body.force(st.pos[i]));
                     s.max_acc = s.max_acc.max(o.acc.norm());
@@ -404,6 +404,8 @@ impl<const D: usize> Physics<D> {
                     let visc = if self.mu > 0.0 { h * o.max_pi } else { 0.0 };
                     s.cfl_time = s.cfl_time.min(h / (self.c0 + st.vel[i].norm() + visc));
                 }
+                // the powers exactly as `summarize_powers` sums them
+                (s.p_delta, s.p_nu, s.p_s, s.p_s_hat) = (pw.p_delta, pw.p_nu, pw.p_s, pw.p_s_hat);
                 s
             })
             .collect();

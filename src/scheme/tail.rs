@@ -14,7 +14,7 @@
 
 use super::lanes::Rec;
 use crate::math::{Real, Vector};
-use crate::neighbors::{NeighborList, Neighbours};
+use crate::neighbors::NeighborList;
 use crate::walls::{ImageParams, Walls};
 use rayon::prelude::*;
 
@@ -160,17 +160,8 @@ impl<const D: usize> Tail<D> {
                         }
                     };
                     visit(i);
-                    match nb.of(i) {
-                        Neighbours::Narrow { base, list } => {
-                            for &o in list {
-                                visit((base + o as u32) as usize);
-                            }
-                        }
-                        Neighbours::Wide(list) => {
-                            for &j in list {
-                                visit(j as usize);
-                            }
-                        }
+                    for j in nb.of(i) {
+                        visit(j as usize);
                     }
                     counts.push((list.len() - start) as u32);
                 }

@@ -145,3 +145,16 @@ pub fn run_drop_samples(set: &[&str]) -> (DropConfig, Vec<Sample>) {
 pub fn drift(s: &[Sample]) -> f64 {
     (s.last().unwrap().e_tot - s[0].e_tot) / s[0].e_m
 }
+
+/// Wait (at most a minute) until the run writing `dir` has `rows` lines in its energy.csv
+/// (header included): the run is stepping.
+pub fn wait_for_rows(dir: &std::path::Path, rows: usize) {
+    let t0 = std::time::Instant::now();
+    while std::fs::read_to_string(dir.join("energy.csv")).map_or(0, |s| s.lines().count()) < rows {
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(60),
+            "the run did not start"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}
