@@ -101,6 +101,9 @@ pub enum Command {
         /// Worker threads (0 = all cores).
         #[arg(long, default_value_t = 0)]
         threads: usize,
+        /// List the runs (done or to do, estimated cost) and run nothing.
+        #[arg(long)]
+        dry_run: bool,
     },
     /// Validate the gravity cases with walls against their references (hydrostatic tank,
     /// standing wave, dam break, dam break against a wall): a figure and a CSV per case and
@@ -232,6 +235,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             out,
             figure,
             threads,
+            dry_run,
         } => {
             let study = Study::parse(&study)?;
             let out = out.unwrap_or_else(|| {
@@ -247,7 +251,9 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
                 quick,
                 figure,
                 threads,
+                dry_run,
             };
+            install_interrupt_handler();
             for f in reproduce(&opts)? {
                 println!("wrote {}", f.display());
             }
@@ -268,6 +274,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
                 case,
                 threads,
             };
+            install_interrupt_handler();
             for f in crate::validate::validate(&opts)? {
                 println!("wrote {}", f.display());
             }

@@ -14,7 +14,9 @@ use crate::io::config::{CaseConfig, load, parse_overrides};
 use crate::plot::{
     COLORS, FieldPanel, ParticlePanel, Series, Table, field_panels, line_chart, particle_panels,
 };
-use crate::run::{RunOptions, Summary, drop_physics, drop_times, impact_physics, run_case};
+use crate::run::{
+    RunOptions, Summary, drop_physics, drop_times, impact_physics, resume_into, run_case,
+};
 use anyhow::{Context, bail};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -196,16 +198,50 @@ pub struct ReproduceOptions {
     pub quick: bool,
     pub figure: Option<u32>,
     pub threads: usize,
+    /// List the plan (runs, done or not, estimated cost) and run nothing.
+    pub dry_run: bool,
 }
 
-/// The configuration of a run (with an energy_every that keeps ~3000 rows).
+/// Rows of energy.csv and probes.csv a study run aims at (from the estimated step count; the
+/// outputs are committed under docs/reproduction/, so they stay small without thinning).
+pub(crate) const STUDY_ROWS: f64 = 2000.0;
+
+/// Checkpoints per study run: an interrupted run (a stopped session, a lost machine) resumes
+/// from the last one and loses at most this fraction of its time.
+const STUDY_CHECKPOINTS: f64 = 24.0;
+
+/// The configuration of a run: an energy_every that keeps ≤ ~`STUDY_ROWS` rows and a
+/// checkpoint every 1/`STUDY_CHECKPOINTS` of its duration.
 fn config(spec: &RunSpec, threads: usize) -> anyhow::Result<CaseConfig> {
     let mut o = parse_overrides(&spec.sets, Some(threads))?;
     let cfg = load(spec.case, &o)?;
     let steps = estimated_steps(&cfg);
-    let every = (steps / 3000.0).ceil().max(1.0) as i64;
+    let every = (steps / STUDY_ROWS).ceil().max(1.0) as i64;
     o.push(("energy_every".into(), toml::Value::Integer(every)));
+    let t_end = crate::run::preflight_t_end(&cfg)?;
+    o.push((
+        "checkpoint_every".into(),
+        toml::Value::Float(t_end / STUDY_CHECKPOINTS),
+    ));
     Ok(load(spec.case, &o)?)
+}
+
+/// The parameters of a configuration without its thread count (which does not change a result).
+fn parameters(cfg: &CaseConfig) -> Option<serde_json::Value> {
+    let mut v = serde_json::to_value(cfg).ok()?;
+    v.as_object_mut()?.remove("threads");
+    Some(v)
+}
+
+/// True if `dir` holds an interrupted run of `cfg` that can continue from its checkpoint.
+fn resumable(dir: &Path, cfg: &CaseConfig) -> bool {
+    let Ok(ckpt) = crate::io::checkpoint::Checkpoint::read(&dir.join("checkpoint.bin")) else {
+        return false;
+    };
+    let Ok(theirs) = CaseConfig::from_toml_str_with(&ckpt.config_toml, "checkpoint", &[]) else {
+        return false;
+    };
+    parameters(&theirs).is_some() && parameters(&theirs) == parameters(cfg)
 }
 
 /// Steps of a run, estimated from the CFL bound at the initial velocity scale.
@@ -247,17 +283,11 @@ pub(crate) fn completed(dir: &Path, cfg: &CaseConfig) -> bool {
     let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
         return false;
     };
-    let Ok(mine) = serde_json::to_value(cfg) else {
-        return false;
-    };
-    // the thread count does not change the result
-    let strip = |mut p: serde_json::Value| {
-        if let Some(o) = p.as_object_mut() {
-            o.remove("threads");
-        }
-        p
-    };
-    v["status"] == "completed" && strip(v["parameters"].clone()) == strip(mine)
+    let mut theirs = v["parameters"].clone();
+    if let Some(o) = theirs.as_object_mut() {
+        o.remove("threads");
+    }
+    v["status"] == "completed" && parameters(cfg) == Some(theirs)
 }
 
 /// Run a study (all figures or one) and draw the figures.
@@ -282,8 +312,6 @@ pub fn reproduce(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
         }
     }
     let runs_dir = opts.out.join("runs");
-    std::fs::create_dir_all(&runs_dir)
-        .with_context(|| format!("cannot create {}", runs_dir.display()))?;
     let specs: Vec<(RunSpec, CaseConfig)> = names
         .iter()
         .map(|n| {
@@ -293,10 +321,35 @@ pub fn reproduce(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
         })
         .collect::<anyhow::Result<_>>()?;
     let cost = |c: &CaseConfig| estimated_particles(c) * estimated_steps(c);
-    let todo: Vec<&(RunSpec, CaseConfig)> = specs
+    // cheapest first: an interrupted study has finished (and can commit) the most runs
+    let mut todo: Vec<&(RunSpec, CaseConfig)> = specs
         .iter()
         .filter(|(s, c)| !completed(&runs_dir.join(&s.name), c))
         .collect();
+    todo.sort_by(|a, b| cost(&a.1).total_cmp(&cost(&b.1)));
+    if opts.dry_run {
+        println!("run,state,particles,steps,particle_steps");
+        for (s, c) in &specs {
+            let dir = runs_dir.join(&s.name);
+            let state = if completed(&dir, c) {
+                "done"
+            } else if resumable(&dir, c) {
+                "interrupted"
+            } else {
+                "to do"
+            };
+            println!(
+                "{},{state},{:.0},{:.0},{:.3e}",
+                s.name,
+                estimated_particles(c),
+                estimated_steps(c),
+                cost(c)
+            );
+        }
+        return Ok(Vec::new());
+    }
+    std::fs::create_dir_all(&runs_dir)
+        .with_context(|| format!("cannot create {}", runs_dir.display()))?;
     let total_cost: f64 = todo.iter().map(|(_, c)| cost(c)).sum();
     // a conservative first guess of the speed, replaced by the measured one
     let mut rate = 4.0e5;
@@ -329,7 +382,26 @@ pub fn reproduce(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
             particles_csv: spec.particles_csv,
             snapshot_times: spec.snapshots.clone(),
         };
-        let s: Summary = run_case(cfg, &ro).with_context(|| format!("run {}", spec.name))?;
+        let s: Summary = if resumable(&dir, cfg) {
+            eprintln!(
+                "      resuming from {}",
+                dir.join("checkpoint.bin").display()
+            );
+            let threads = [(
+                "threads".to_string(),
+                toml::Value::Integer(opts.threads as i64),
+            )];
+            resume_into(&ro, &threads)
+        } else {
+            run_case(cfg, &ro)
+        }
+        .with_context(|| {
+            format!(
+                "run {} (the same `deltasph reproduce` command continues the study from its \
+                 last checkpoint)",
+                spec.name
+            )
+        })?;
         done_cost += cost(cfg);
         rate = done_cost / start.elapsed().as_secs_f64().max(1e-3);
         eprintln!(

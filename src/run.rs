@@ -659,6 +659,22 @@ pub fn resume_with(
     quiet: bool,
     overrides: &[(String, toml::Value)],
 ) -> anyhow::Result<Summary> {
+    let opts = RunOptions {
+        out: dir.to_path_buf(),
+        quiet,
+        particles_csv: false,
+        snapshot_times: Vec::new(),
+    };
+    resume_into(&opts, overrides)
+}
+
+/// Resume the run in `opts.out` with the extra outputs of `opts` (the particle CSVs and
+/// snapshots a study asks for: those written before the checkpoint are kept).
+pub fn resume_into(
+    opts: &RunOptions,
+    overrides: &[(String, toml::Value)],
+) -> anyhow::Result<Summary> {
+    let dir = &opts.out;
     let ckpt = Checkpoint::read(&dir.join("checkpoint.bin")).map_err(|e| anyhow::anyhow!(e))?;
     let cfg = CaseConfig::from_toml_str_with(
         &ckpt.config_toml,
@@ -680,13 +696,7 @@ pub fn resume_with(
             );
         }
     }
-    let opts = RunOptions {
-        out: dir.to_path_buf(),
-        quiet,
-        particles_csv: false,
-        snapshot_times: Vec::new(),
-    };
-    run_with(&cfg, &opts, Some(ckpt))
+    run_with(&cfg, opts, Some(ckpt))
 }
 
 fn run_with(
@@ -789,7 +799,15 @@ fn run_inner(
             e_tot0 = (!c.run[2].is_nan()).then_some(c.run[2]);
             wall_before = c.run[3];
             next_ckpt = c.run[4];
-            snaps = Vec::new();
+            // the snapshots written before the checkpoint (their times, from snapshots.csv)
+            snaps = std::fs::read_to_string(out.join("snapshots.csv"))
+                .unwrap_or_default()
+                .lines()
+                .skip(1)
+                .filter_map(|l| l.split(',').nth(1)?.parse::<f64>().ok())
+                .filter(|&t| t <= c.t)
+                .take(opts.snapshot_times.len())
+                .collect();
         }
     }
     // the set-up succeeded: a summary of an earlier run (or of the interrupted part) is stale
@@ -894,6 +912,21 @@ fn run_inner(
     let result: Result<(), LoopErr> = (|| {
         loop {
             let done = sim.t >= t_end * (1.0 - 1e-12);
+            // an interrupt checkpoints the state before this step's rows and snapshot (as every
+            // checkpoint): the resumed run writes them, once
+            if !done && interrupted() {
+                let sig = match INTERRUPT_SIGNAL.load(Ordering::SeqCst) {
+                    15 => "SIGTERM",
+                    1 => "SIGHUP",
+                    _ => "interrupt",
+                };
+                log.line(
+                    quiet,
+                    &format!("{sig}: step finished, writing a checkpoint"),
+                );
+                checkpoint(&sim, &probe, &energy, &probes, e_tot0, &pvd, next_ckpt)?;
+                return Err(LoopErr::Interrupted);
+            }
             // a checkpoint of the state before its rows are written: a resumed run writes them
             if !done && sim.t >= next_ckpt * (1.0 - 1e-12) {
                 let mut next = next_ckpt;
@@ -949,19 +982,6 @@ fn run_inner(
             }
             if done {
                 return Ok(());
-            }
-            if interrupted() {
-                let sig = match INTERRUPT_SIGNAL.load(Ordering::SeqCst) {
-                    15 => "SIGTERM",
-                    1 => "SIGHUP",
-                    _ => "interrupt",
-                };
-                log.line(
-                    quiet,
-                    &format!("{sig}: step finished, writing a checkpoint"),
-                );
-                checkpoint(&sim, &probe, &energy, &probes, e_tot0, &pvd, next_ckpt)?;
-                return Err(LoopErr::Interrupted);
             }
             // land exactly on the next snapshot or checkpoint time, if any
             let mut target = t_end.min(next_ckpt).min(pvd.len() as f64 * vtu_every);
@@ -1203,7 +1223,7 @@ fn available_memory() -> Option<f64> {
 }
 
 /// The end time a configuration runs to.
-fn preflight_t_end(cfg: &CaseConfig) -> anyhow::Result<f64> {
+pub(crate) fn preflight_t_end(cfg: &CaseConfig) -> anyhow::Result<f64> {
     Ok(match cfg {
         CaseConfig::Drop(c) => drop_times(c).1,
         CaseConfig::Impact(c) => c.t_end.unwrap_or(3.0 * c.l / c.u),

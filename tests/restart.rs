@@ -150,6 +150,10 @@ fn run_and_signal(a: &std::path::Path, signal: &str) -> i32 {
             "resolution=30",
             "--set",
             "t_end=6",
+            // a row every step: the interrupt lands on a step with rows (the case that
+            // once wrote a row twice)
+            "--set",
+            "energy_every=1",
             "-q",
         ])
         .stdout(Stdio::null())
@@ -189,6 +193,10 @@ fn ctrl_c_checkpoints_and_the_resumed_run_equals_the_uninterrupted_one() {
             "resolution=30",
             "--set",
             "t_end=6",
+            // a row every step: the interrupt lands on a step with rows (the case that
+            // once wrote a row twice)
+            "--set",
+            "energy_every=1",
             "-q",
         ])
         .status()
