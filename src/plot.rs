@@ -376,15 +376,31 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
                 .unwrap_or(1.0);
             let by_r = |v: Vec<f64>| v.into_iter().map(|x| x / r).collect::<Vec<_>>();
             let p = figs.join("semi_axis.png");
+            // 3D: the stretched axis c (z) beside a (x; b = a by symmetry)
+            let (title, series) = match (pr.col("c"), pr.col("c_exact")) {
+                (Ok(c), Ok(ce)) => (
+                    "Semi-axes a(t) (x) and c(t) (z)",
+                    vec![
+                        Series::new("a, SPH (second moment)", tp.clone(), by_r(a), COLORS[0]),
+                        Series::new("a, analytic", tp.clone(), by_r(ae), BLACK).dashed(),
+                        Series::new("c, SPH (second moment)", tp.clone(), by_r(c), COLORS[1]),
+                        Series::new("c, analytic", tp, by_r(ce), COLORS[5]).dashed(),
+                    ],
+                ),
+                _ => (
+                    "Semi-axis a(t)",
+                    vec![
+                        Series::new("SPH (second moment)", tp.clone(), by_r(a), COLORS[0]),
+                        Series::new("analytic", tp, by_r(ae), BLACK).dashed(),
+                    ],
+                ),
+            };
             line_chart(
                 &p,
-                &format!("Semi-axis a(t){about}"),
+                &format!("{title}{about}"),
                 tlabel,
-                "a / R",
-                &[
-                    Series::new("SPH (second moment)", tp.clone(), by_r(a), COLORS[0]),
-                    Series::new("analytic", tp, by_r(ae), BLACK).dashed(),
-                ],
+                "semi-axis / R",
+                &series,
             )?;
             written.push(p);
         }

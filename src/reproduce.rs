@@ -256,6 +256,15 @@ pub(crate) fn estimated_steps(cfg: &CaseConfig) -> f64 {
             let phys = impact_physics(c);
             c.t_end.unwrap_or(3.0) / (c.cfl.unwrap_or(0.5) * phys.h() / (phys.c0 + c.u))
         }
+        CaseConfig::Drop3d(c) => {
+            let phys = crate::run::drop3d_physics(c);
+            let (_, t_end) = crate::run::drop3d_times(c);
+            t_end / (c.cfl.unwrap_or(2.0) * phys.h() / (phys.c0 + 1.5 * c.a0 * c.r))
+        }
+        CaseConfig::Impact3d(c) => {
+            let h = c.h_over_dx * c.l / c.resolution as f64;
+            c.t_end.unwrap_or(3.0) / (c.cfl.unwrap_or(0.5) * h / (c.c0() + c.u))
+        }
         CaseConfig::UserTank(c) => {
             let h = c.h_over_dx * c.dx;
             let speed = c.c0.unwrap_or(1.0) + (2.0 * c.g() * c.depth()).sqrt();
@@ -270,9 +279,22 @@ pub(crate) fn estimated_particles(cfg: &CaseConfig) -> f64 {
     match cfg {
         CaseConfig::Drop(c) => std::f64::consts::PI * (c.resolution as f64).powi(2),
         CaseConfig::Impact(c) => 2.0 * (c.resolution as f64).powi(2) * c.h / c.l,
+        CaseConfig::Drop3d(c) => 4.0 / 3.0 * std::f64::consts::PI * (c.resolution as f64).powi(3),
+        CaseConfig::Impact3d(c) => {
+            let w = c.w.unwrap_or(1.0);
+            2.0 * (c.resolution as f64).powi(3) * c.h / c.l * w / c.l
+        }
         CaseConfig::UserTank(c) => c.estimated_particles(),
         other => crate::with_gravity_case!(other, |c| c.estimated_particles(), unreachable!()),
     }
+}
+
+/// True if `dir` holds a completed run of `spec` with the particle files it asks for (those are
+/// not committed with the study's reduced outputs: a run whose figure needs them runs again).
+fn done(dir: &Path, spec: &RunSpec, cfg: &CaseConfig) -> bool {
+    completed(dir, cfg)
+        && (!spec.particles_csv || dir.join("particles_final.csv").exists())
+        && (0..spec.snapshots.len()).all(|k| dir.join(format!("particles_snap{k:03}.csv")).exists())
 }
 
 /// True if `dir` holds a completed run of `cfg` (any thread count).
@@ -324,14 +346,14 @@ pub fn reproduce(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
     // cheapest first: an interrupted study has finished (and can commit) the most runs
     let mut todo: Vec<&(RunSpec, CaseConfig)> = specs
         .iter()
-        .filter(|(s, c)| !completed(&runs_dir.join(&s.name), c))
+        .filter(|(s, c)| !done(&runs_dir.join(&s.name), s, c))
         .collect();
     todo.sort_by(|a, b| cost(&a.1).total_cmp(&cost(&b.1)));
     if opts.dry_run {
         println!("run,state,particles,steps,particle_steps");
         for (s, c) in &specs {
             let dir = runs_dir.join(&s.name);
-            let state = if completed(&dir, c) {
+            let state = if done(&dir, s, c) {
                 "done"
             } else if resumable(&dir, c) {
                 "interrupted"

@@ -6,10 +6,13 @@ use crate::cases::gravity::{
     standing_wave_omega,
 };
 use crate::cases::oscillating_drop::{DropGeometry, DropOde, semi_axes};
+use crate::cases::oscillating_drop_3d::{Drop3dGeometry, Drop3dOde, semi_axes_3d};
 use crate::cases::patch_impact::{ImpactGeometry, energy_loss_ratio};
+use crate::cases::patch_impact_3d::{Impact3dGeometry, energy_loss_ratio_3d};
 use crate::io::checkpoint::Checkpoint;
 use crate::io::config::{
-    CaseConfig, DropConfig, GravityConfig, GravityKind, ImpactConfig, Numerics, SchemeKind,
+    CaseConfig, Drop3dConfig, DropConfig, GravityConfig, GravityKind, Impact3dConfig, ImpactConfig,
+    Numerics, SchemeKind,
 };
 use crate::io::vtk::{PointField, PvdCollection, VtuExtras, write_vtu_with};
 use crate::io::{CsvWriter, write_atomic};
@@ -75,7 +78,7 @@ pub const IMPACT_PROBE_HEADER: &[&str] = &["t", "E_m", "E_m_exact"];
 pub const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (", env!("DELTASPH_GIT"), ")");
 
 /// The physics of a case: scheme, δ, μ (α-SPH: μ = αρ0hc0/K, docs/physics.md §3) from the numerics.
-pub fn physics(n: &Numerics, dx: f64, c0: f64, body: BodyForce<2>) -> Physics<2> {
+pub fn physics<const D: usize>(n: &Numerics, dx: f64, c0: f64, body: BodyForce<D>) -> Physics<D> {
     let h = n.h_over_dx * dx;
     let (form, delta, mu) = match n.scheme {
         SchemeKind::Standard => (Form::Standard, 0.0, n.mu),
@@ -83,7 +86,7 @@ pub fn physics(n: &Numerics, dx: f64, c0: f64, body: BodyForce<2>) -> Physics<2>
         SchemeKind::Alpha => (
             Form::Standard,
             0.0,
-            n.mu + n.alpha * n.rho0 * h * c0 / viscous_k(2),
+            n.mu + n.alpha * n.rho0 * h * c0 / viscous_k(D),
         ),
     };
     Physics {
@@ -229,22 +232,237 @@ pub fn impact_simulation(cfg: &ImpactConfig) -> Result<Simulation<2>, SimError> 
     )
 }
 
-/// Case-specific observables written to `probes.csv`.
+/// The 3D drop's physics: the central force, its numerics (K = 10 in α-SPH's μ).
+pub fn drop3d_physics(cfg: &Drop3dConfig) -> Physics<3> {
+    physics(
+        &cfg.numerics(),
+        cfg.r / cfg.resolution as f64,
+        cfg.c0(),
+        BodyForce::Central { b2: cfg.b * cfg.b },
+    )
+}
+
+pub fn drop3d_geometry(cfg: &Drop3dConfig) -> Drop3dGeometry {
+    Drop3dGeometry {
+        r: cfg.r,
+        b: cfg.b,
+        a0: cfg.a0,
+        rho0: cfg.rho0,
+        c0: cfg.c0(),
+        resolution: cfg.resolution,
+    }
+}
+
+/// The 3D drop's period T (from its ODE) and the run's end time.
+pub fn drop3d_times(cfg: &Drop3dConfig) -> (f64, f64) {
+    let period = Drop3dOde::period(cfg.r, cfg.b, cfg.a0);
+    let t_end = match (cfg.t_end, cfg.periods) {
+        (Some(t), _) => t,
+        (None, Some(p)) => p * period,
+        (None, None) => 12.0 * period,
+    };
+    (period, t_end)
+}
+
+/// A ready-to-run 3D drop.
+pub fn drop3d_simulation(cfg: &Drop3dConfig) -> Result<Simulation<3>, SimError> {
+    let phys = drop3d_physics(cfg);
+    let geo = drop3d_geometry(cfg);
+    let domain = geo.domain_bound(phys.h());
+    let n = cfg.numerics();
+    let ts = TimeStep {
+        cfl: n.cfl,
+        fixed: n.dt,
+    };
+    Simulation::new(
+        phys,
+        geo.particles(),
+        n.integrator,
+        ts,
+        n.skin_over_h,
+        Some(domain),
+    )
+}
+
+pub fn impact3d_geometry(cfg: &Impact3dConfig) -> Impact3dGeometry {
+    Impact3dGeometry {
+        l: cfg.l,
+        h: cfg.h,
+        w: cfg.w.expect("validated"),
+        u: cfg.u,
+        rho0: cfg.rho0,
+        resolution: cfg.resolution,
+        wall: cfg.wall,
+    }
+}
+
+/// The 3D impact's physics (no body force, c0 = U/mach; the wall of the one-box variant).
+pub fn impact3d_physics(cfg: &Impact3dConfig) -> Physics<3> {
+    let mut phys = physics(
+        &cfg.numerics(),
+        cfg.l / cfg.resolution as f64,
+        cfg.c0(),
+        BodyForce::None,
+    );
+    phys.walls = impact3d_geometry(cfg).walls();
+    phys
+}
+
+/// A ready-to-run 3D impact.
+pub fn impact3d_simulation(cfg: &Impact3dConfig) -> Result<Simulation<3>, SimError> {
+    let phys = impact3d_physics(cfg);
+    let geo = impact3d_geometry(cfg);
+    let t_end = cfg.t_end.unwrap_or(3.0 * cfg.l / cfg.u);
+    let domain = geo.domain_bound(t_end, phys.h());
+    let n = cfg.numerics();
+    let ts = TimeStep {
+        cfl: n.cfl,
+        fixed: n.dt,
+    };
+    Simulation::new(
+        phys,
+        geo.particles(),
+        n.integrator,
+        ts,
+        n.skin_over_h,
+        Some(domain),
+    )
+}
+
+/// Case-specific observables written to `probes.csv`, with the numbers they add to
+/// `summary.json`.
+trait CaseProbe<const D: usize> {
+    fn header(&self) -> Vec<String>;
+    /// The internal state, for checkpoints.
+    fn state(&self) -> Vec<f64> {
+        Vec::new()
+    }
+    fn restore(&mut self, v: &[f64]) -> anyhow::Result<()> {
+        if !v.is_empty() {
+            anyhow::bail!("the checkpoint's probe state does not match the case");
+        }
+        Ok(())
+    }
+    /// The row of the current state.
+    fn row(&mut self, sim: &Simulation<D>) -> Vec<f64>;
+    /// The case's numbers in the summary (its time unit is set).
+    fn summarize(&self, _s: &mut Summary) {}
+}
+
+fn strings(h: &[&str]) -> Vec<String> {
+    h.iter().map(|s| s.to_string()).collect()
+}
+
+/// The impact's probe (2D and 3D): E_m and the analytic plateau E_m0(1 − ΔE/E0).
+struct ImpactProbe {
+    loss: f64,
+    e_m0: f64,
+    last: f64,
+}
+
+impl<const D: usize> CaseProbe<D> for ImpactProbe {
+    fn header(&self) -> Vec<String> {
+        strings(IMPACT_PROBE_HEADER)
+    }
+
+    fn state(&self) -> Vec<f64> {
+        vec![self.last]
+    }
+
+    fn restore(&mut self, v: &[f64]) -> anyhow::Result<()> {
+        let [l] = v else {
+            anyhow::bail!("the checkpoint's probe state does not match the case");
+        };
+        self.last = *l;
+        Ok(())
+    }
+
+    fn row(&mut self, sim: &Simulation<D>) -> Vec<f64> {
+        let e_m = sim.ledger.energies.e_m();
+        self.last = e_m / self.e_m0;
+        // the incompressible loss is instantaneous at t = 0⁺
+        let exact = if sim.t > 0.0 {
+            self.e_m0 * (1.0 - self.loss)
+        } else {
+            self.e_m0
+        };
+        vec![sim.t, e_m, exact]
+    }
+
+    fn summarize(&self, s: &mut Summary) {
+        s.e_m_final_over_e_m0 = Some(self.last);
+        s.e_m_plateau_over_e_m0 = Some(1.0 - self.loss);
+    }
+}
+
+/// The header of the 3D drop's `probes.csv` (issue 17's interface).
+pub const DROP3D_PROBE_HEADER: &[&str] = &["t", "a", "b", "c", "a_exact", "b_exact", "c_exact"];
+
+/// The 3D drop's probe: the second-moment semi-axes and the ODE's.
+struct Drop3dProbe {
+    ode: Drop3dOde,
+    r: f64,
+    a_err_max: f64,
+}
+
+impl CaseProbe<3> for Drop3dProbe {
+    fn header(&self) -> Vec<String> {
+        strings(DROP3D_PROBE_HEADER)
+    }
+
+    fn state(&self) -> Vec<f64> {
+        let o = &self.ode;
+        let mut v = vec![o.t];
+        v.extend(o.a);
+        v.extend(o.rates);
+        v.push(self.a_err_max);
+        v
+    }
+
+    fn restore(&mut self, v: &[f64]) -> anyhow::Result<()> {
+        let [t, a0, a1, a2, r0, r1, r2, err] = v else {
+            anyhow::bail!("the checkpoint's probe state does not match the case");
+        };
+        self.ode.t = *t;
+        self.ode.a = [*a0, *a1, *a2];
+        self.ode.rates = [*r0, *r1, *r2];
+        self.a_err_max = *err;
+        Ok(())
+    }
+
+    fn row(&mut self, sim: &Simulation<3>) -> Vec<f64> {
+        self.ode.advance_to(sim.t);
+        let a = semi_axes_3d(&sim.particles);
+        // the largest error of the three axes, NaN-propagating
+        for k in 0..3 {
+            let e = (a[k] - self.ode.a[k]).abs() / self.r;
+            self.a_err_max = if e.is_nan() || self.a_err_max.is_nan() {
+                f64::NAN
+            } else {
+                self.a_err_max.max(e)
+            };
+        }
+        let mut row = vec![sim.t];
+        row.extend(a);
+        row.extend(self.ode.a);
+        row
+    }
+
+    fn summarize(&self, s: &mut Summary) {
+        s.period = Some(s.time_unit);
+        s.a_error_max = Some(self.a_err_max);
+    }
+}
+
+/// The 2D cases' probes.
 enum Probe {
     Drop {
         ode: DropOde,
         r: f64,
         a_err_max: f64,
     },
-    Impact {
-        loss: f64,
-        e_m0: f64,
-        last: f64,
-    },
     /// The gravity cases (docs/physics.md §10): stateless probes of the current state.
-    Gravity {
-        geo: GravityGeometry,
-    },
+    Gravity { geo: GravityGeometry },
     /// A user-described tank: pressure probes (Shepard over fluid and images) and surface
     /// gauges (the highest particle within Δx/2 of x, plus Δx/2).
     User {
@@ -324,27 +542,25 @@ fn gravity_reference(geo: &GravityGeometry) -> serde_json::Value {
     }
 }
 
-impl Probe {
-    fn header(&self) -> Vec<&str> {
+impl CaseProbe<2> for Probe {
+    fn header(&self) -> Vec<String> {
         let fixed: &[&str] = match self {
             Probe::Drop { .. } => DROP_PROBE_HEADER,
-            Probe::Impact { .. } => IMPACT_PROBE_HEADER,
             Probe::Gravity { geo } => match geo.case {
                 GravityCase::HydrostaticTank => TANK_PROBE_HEADER,
                 GravityCase::StandingWave => WAVE_PROBE_HEADER,
                 GravityCase::DamBreak => DAM_PROBE_HEADER,
                 GravityCase::DamBreakWall => DAM_WALL_PROBE_HEADER,
             },
-            Probe::User { header, .. } => return header.iter().map(|s| s.as_str()).collect(),
+            Probe::User { header, .. } => return header.clone(),
         };
-        fixed.to_vec()
+        strings(fixed)
     }
 
     /// The internal state, for checkpoints.
     fn state(&self) -> Vec<f64> {
         match self {
             Probe::Drop { ode, a_err_max, .. } => vec![ode.t, ode.big_a, ode.a, *a_err_max],
-            Probe::Impact { last, .. } => vec![*last],
             Probe::Gravity { .. } | Probe::User { .. } => vec![],
         }
     }
@@ -357,7 +573,6 @@ impl Probe {
                 ode.a = *a;
                 *a_err_max = *err;
             }
-            (Probe::Impact { last, .. }, [l]) => *last = *l,
             (Probe::Gravity { .. } | Probe::User { .. }, []) => {}
             _ => anyhow::bail!("the checkpoint's probe state does not match the case"),
         }
@@ -378,17 +593,6 @@ impl Probe {
                 };
                 vec![sim.t, a, b, ode.a, ode.b(), ea, eb]
             }
-            Probe::Impact { loss, e_m0, last } => {
-                let e_m = sim.ledger.energies.e_m();
-                *last = e_m / *e_m0;
-                // the incompressible loss is instantaneous at t = 0⁺
-                let exact = if sim.t > 0.0 {
-                    *e_m0 * (1.0 - *loss)
-                } else {
-                    *e_m0
-                };
-                vec![sim.t, e_m, exact]
-            }
             Probe::Gravity { geo } => gravity_row(geo, sim),
             Probe::User {
                 points, gauges, dx, ..
@@ -406,20 +610,37 @@ impl Probe {
             }
         }
     }
+
+    fn summarize(&self, s: &mut Summary) {
+        match self {
+            Probe::Drop { a_err_max, .. } => {
+                s.period = Some(s.time_unit);
+                s.a_error_max = Some(*a_err_max);
+            }
+            Probe::Gravity { geo } => s.reference = Some(gravity_reference(geo)),
+            Probe::User { .. } => {}
+        }
+    }
 }
 
 /// A case ready to run.
-struct Prepared {
-    sim: Simulation<2>,
+struct Prepared<const D: usize> {
+    sim: Simulation<D>,
     t_end: f64,
     /// The time unit of the figures: the period T (drop) or L/U (impact).
     time_unit: f64,
     time_unit_name: &'static str,
-    probe: Probe,
+    probe: Box<dyn CaseProbe<D>>,
     description: String,
 }
 
-fn prepare_gravity<K: GravityKind>(c: &GravityConfig<K>) -> Result<Prepared, SimError> {
+/// A prepared case of either dimension.
+enum AnyPrepared {
+    Two(Prepared<2>),
+    Three(Prepared<3>),
+}
+
+fn prepare_gravity<K: GravityKind>(c: &GravityConfig<K>) -> Result<Prepared<2>, SimError> {
     let sim = gravity_simulation(c)?;
     let geo = c.geometry();
     let t_end = c.t_end.expect("validated");
@@ -446,14 +667,14 @@ fn prepare_gravity<K: GravityKind>(c: &GravityConfig<K>) -> Result<Prepared, Sim
             crate::io::config::integrator_label(c.integrator),
             t_end / unit
         ),
-        probe: Probe::Gravity { geo },
+        probe: Box::new(Probe::Gravity { geo }),
         sim,
     })
 }
 
 /// A tank the user described: its blocks on the lattice with the hydrostatic pressure of the
 /// vertical gravity below each block's surface, its walls, its probes.
-fn prepare_user_tank(c: &crate::io::config::TankConfig) -> Result<Prepared, SimError> {
+fn prepare_user_tank(c: &crate::io::config::TankConfig) -> Result<Prepared<2>, SimError> {
     let n = c.numerics();
     let c0 = c.c0.expect("validated");
     let g = Vector(c.gravity);
@@ -507,35 +728,59 @@ fn prepare_user_tank(c: &crate::io::config::TankConfig) -> Result<Prepared, SimE
             crate::io::config::integrator_label(c.integrator),
             c.t_end
         ),
-        probe: Probe::User {
+        probe: Box::new(Probe::User {
             header,
             points: c.probe.iter().map(|p| Vector(p.at)).collect(),
             gauges: c.gauge.iter().map(|g| g.x).collect(),
             dx: c.dx,
-        },
+        }),
         sim,
     })
 }
 
-fn prepare(cfg: &CaseConfig) -> Result<Prepared, SimError> {
+fn prepare(cfg: &CaseConfig) -> Result<AnyPrepared, SimError> {
     if let Some(p) = crate::with_gravity_case!(cfg, |c| Some(prepare_gravity(c)), None) {
-        return p;
+        return p.map(AnyPrepared::Two);
     }
-    match cfg {
+    Ok(match cfg {
         CaseConfig::Drop(c) => {
             let (period, t_end) = drop_times(c);
             let sim = drop_simulation(c)?;
-            Ok(Prepared {
+            AnyPrepared::Two(Prepared {
                 t_end,
                 time_unit: period,
                 time_unit_name: "T",
-                probe: Probe::Drop {
+                probe: Box::new(Probe::Drop {
                     ode: DropOde::new(c.r, c.b, c.a0),
                     r: c.r,
                     a_err_max: 0.0,
-                },
+                }),
                 description: format!(
                     "oscillating_drop, {} particles, R/Δx = {}, {}, {}, t_end = {t_end:.4} \
+                     ({:.2} periods)",
+                    sim.particles.len(),
+                    c.resolution,
+                    c.scheme.label(),
+                    crate::io::config::integrator_label(c.integrator),
+                    t_end / period
+                ),
+                sim,
+            })
+        }
+        CaseConfig::Drop3d(c) => {
+            let (period, t_end) = drop3d_times(c);
+            let sim = drop3d_simulation(c)?;
+            AnyPrepared::Three(Prepared {
+                t_end,
+                time_unit: period,
+                time_unit_name: "T",
+                probe: Box::new(Drop3dProbe {
+                    ode: Drop3dOde::new(c.r, c.b, c.a0),
+                    r: c.r,
+                    a_err_max: 0.0,
+                }),
+                description: format!(
+                    "oscillating_drop_3d, {} particles, R/Δx = {}, {}, {}, t_end = {t_end:.4} \
                      ({:.2} periods)",
                     sim.particles.len(),
                     c.resolution,
@@ -550,15 +795,15 @@ fn prepare(cfg: &CaseConfig) -> Result<Prepared, SimError> {
             let t_end = c.t_end.unwrap_or(3.0 * c.l / c.u);
             let sim = impact_simulation(c)?;
             let e_m0 = sim.ledger.energies.e_m();
-            Ok(Prepared {
+            AnyPrepared::Two(Prepared {
                 t_end,
                 time_unit: c.l / c.u,
                 time_unit_name: "L/U",
-                probe: Probe::Impact {
+                probe: Box::new(ImpactProbe {
                     loss: energy_loss_ratio(c.l / c.h),
                     e_m0,
                     last: 1.0,
-                },
+                }),
                 description: format!(
                     "patch_impact, {} particles, L/Δx = {}, L/H = {}, Ma = {}, {}, {}, \
                      t_end = {t_end:.4} ({:.2} L/U)",
@@ -573,9 +818,38 @@ fn prepare(cfg: &CaseConfig) -> Result<Prepared, SimError> {
                 sim,
             })
         }
-        CaseConfig::UserTank(c) => prepare_user_tank(c),
+        CaseConfig::Impact3d(c) => {
+            let t_end = c.t_end.unwrap_or(3.0 * c.l / c.u);
+            let sim = impact3d_simulation(c)?;
+            let e_m0 = sim.ledger.energies.e_m();
+            let w = c.w.expect("validated");
+            AnyPrepared::Three(Prepared {
+                t_end,
+                time_unit: c.l / c.u,
+                time_unit_name: "L/U",
+                probe: Box::new(ImpactProbe {
+                    loss: energy_loss_ratio_3d(c.l, c.h, w),
+                    e_m0,
+                    last: 1.0,
+                }),
+                description: format!(
+                    "patch_impact_3d, {} particles, L/Δx = {}, L × H × W = {} × {} × {w}, Ma = {}, \
+                     {}, {}, t_end = {t_end:.4} ({:.2} L/U)",
+                    sim.particles.len(),
+                    c.resolution,
+                    c.l,
+                    c.h,
+                    c.mach,
+                    c.scheme.label(),
+                    crate::io::config::integrator_label(c.integrator),
+                    t_end * c.u / c.l
+                ),
+                sim,
+            })
+        }
+        CaseConfig::UserTank(c) => AnyPrepared::Two(prepare_user_tank(c)?),
         _ => unreachable!("the gravity cases are prepared above"),
-    }
+    })
 }
 
 #[derive(Serialize, Debug, Clone)]
@@ -717,11 +991,15 @@ fn run_with(
         .num_threads(threads)
         .build()
         .context("cannot start the thread pool")?;
-    pool.install(|| run_inner(cfg, out, threads, opts, resume))
+    pool.install(|| match prepare(cfg).map_err(|e| anyhow::anyhow!("{e}"))? {
+        AnyPrepared::Two(p) => run_inner(cfg, p, out, threads, opts, resume),
+        AnyPrepared::Three(p) => run_inner(cfg, p, out, threads, opts, resume),
+    })
 }
 
-fn run_inner(
+fn run_inner<const D: usize>(
     cfg: &CaseConfig,
+    prepared: Prepared<D>,
     out: &Path,
     threads: usize,
     opts: &RunOptions,
@@ -735,7 +1013,9 @@ fn run_inner(
         time_unit_name,
         mut probe,
         description,
-    } = prepare(cfg).map_err(|e| anyhow::anyhow!("{e}"))?;
+    } = prepared;
+    let probe_header = probe.header();
+    let probe_header: Vec<&str> = probe_header.iter().map(|s| s.as_str()).collect();
     let numerics = cfg.numerics();
     let (energy_path, probes_path) = (out.join("energy.csv"), out.join("probes.csv"));
     let ckpt_path = out.join("checkpoint.bin");
@@ -744,7 +1024,7 @@ fn run_inner(
         None => {
             energy = CsvWriter::create(&energy_path, ENERGY_HEADER)
                 .with_context(|| format!("cannot write {}", energy_path.display()))?;
-            probes = CsvWriter::create(&probes_path, &probe.header())
+            probes = CsvWriter::create(&probes_path, &probe_header)
                 .with_context(|| format!("cannot write {}", probes_path.display()))?;
             e_m0 = sim.ledger.energies.e_m();
             e_c0 = sim.ledger.energies.e_c;
@@ -765,34 +1045,30 @@ fn run_inner(
                 mid_step_rebuilds: c.stats[4],
                 wall_reflections: c.stats[5],
             };
-            let list: Vec<Vector<2>> = c
+            let list: Vec<Vector<D>> = c
                 .list_positions
-                .chunks_exact(2)
-                .map(|x| Vector([x[0], x[1]]))
+                .chunks_exact(D)
+                .map(|x| Vector(std::array::from_fn(|k| x[k])))
                 .collect();
             let list = (!list.is_empty()).then_some(&list[..]);
-            sim.restore(
-                c.particles.clone(),
-                c.t,
-                c.step,
-                c.last_dt,
-                c.heats,
-                stats,
-                list,
-            )
-            .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?;
+            let particles = c
+                .particles
+                .to_particles::<D>()
+                .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?;
+            sim.restore(particles, c.t, c.step, c.last_dt, c.heats, stats, list)
+                .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?;
             probe.restore(&c.probe)?;
             // check both files before cutting either: a failed resume leaves them as they are
             for (path, header, k) in [
                 (&energy_path, ENERGY_HEADER, 0),
-                (&probes_path, &probe.header()[..], 1),
+                (&probes_path, &probe_header[..], 1),
             ] {
                 CsvWriter::check_resumable(path, header, c.file_lengths[k], c.file_hashes[k])
                     .with_context(|| format!("cannot resume {}", out.display()))?;
             }
             energy = CsvWriter::resume(&energy_path, ENERGY_HEADER, c.file_lengths[0])
                 .with_context(|| format!("cannot resume {}", energy_path.display()))?;
-            probes = CsvWriter::resume(&probes_path, &probe.header(), c.file_lengths[1])
+            probes = CsvWriter::resume(&probes_path, &probe_header, c.file_lengths[1])
                 .with_context(|| format!("cannot resume {}", probes_path.display()))?;
             e_m0 = c.run[0];
             e_c0 = c.run[1];
@@ -864,8 +1140,8 @@ fn run_inner(
     let mut last_log = Instant::now();
     // (the bar after the header: the header never prints into it)
     let mut progress = Progress::new(quiet, t_end, sim.t);
-    let checkpoint = |sim: &Simulation<2>,
-                      probe: &Probe,
+    let checkpoint = |sim: &Simulation<D>,
+                      probe: &dyn CaseProbe<D>,
                       energy: &CsvWriter,
                       probes: &CsvWriter,
                       e_tot0: Option<f64>,
@@ -892,7 +1168,7 @@ fn run_inner(
                 s.mid_step_rebuilds,
                 s.wall_reflections,
             ],
-            particles: sim.particles.clone(),
+            particles: crate::io::checkpoint::StoredParticles::from_particles(&sim.particles),
             run: [
                 e_m0,
                 e_c0,
@@ -924,7 +1200,7 @@ fn run_inner(
                     quiet,
                     &format!("{sig}: step finished, writing a checkpoint"),
                 );
-                checkpoint(&sim, &probe, &energy, &probes, e_tot0, &pvd, next_ckpt)?;
+                checkpoint(&sim, &*probe, &energy, &probes, e_tot0, &pvd, next_ckpt)?;
                 return Err(LoopErr::Interrupted);
             }
             // a checkpoint of the state before its rows are written: a resumed run writes them
@@ -935,7 +1211,7 @@ fn run_inner(
                 }
                 // (the checkpoint holds the list's build positions: a resumed run rebuilds the
                 // same list, so this run need not rebuild here)
-                checkpoint(&sim, &probe, &energy, &probes, e_tot0, &pvd, next)?;
+                checkpoint(&sim, &*probe, &energy, &probes, e_tot0, &pvd, next)?;
                 next_ckpt = next;
             }
             let next_vtu = pvd.len() as f64 * vtu_every;
@@ -950,7 +1226,7 @@ fn run_inner(
             if done {
                 // a checkpoint of the end state (before its rows, as every checkpoint), so
                 // that `resume --set t_end=…` can extend the finished run
-                checkpoint(&sim, &probe, &energy, &probes, e_tot0, &pvd, next_ckpt)?;
+                checkpoint(&sim, &*probe, &energy, &probes, e_tot0, &pvd, next_ckpt)?;
             }
             if sim.step % every == 0 || done {
                 sim.evaluate()?;
@@ -1069,7 +1345,7 @@ fn run_inner(
         steps: sim.step,
         t: sim.t,
         t_end,
-        period: matches!(probe, Probe::Drop { .. }).then_some(time_unit),
+        period: None,
         time_unit,
         time_unit_name: time_unit_name.into(),
         wall_s: wall,
@@ -1085,26 +1361,15 @@ fn run_inner(
         e_tot_drift_over_e_m0: (l.e_tot() - e_tot0.unwrap_or(l.e_tot())) / e_m0,
         q_delta_over_e_m0: l.q_delta / e_m0,
         e_c_change_over_e_m0: (l.energies.e_c - e_c0) / e_m0,
-        a_error_max: match probe {
-            Probe::Drop { a_err_max, .. } => Some(a_err_max),
-            _ => None,
-        },
-        e_m_final_over_e_m0: match probe {
-            Probe::Impact { last, .. } => Some(last),
-            _ => None,
-        },
-        e_m_plateau_over_e_m0: match probe {
-            Probe::Impact { loss, .. } => Some(1.0 - loss),
-            _ => None,
-        },
+        a_error_max: None,
+        e_m_final_over_e_m0: None,
+        e_m_plateau_over_e_m0: None,
         heap_bytes_per_particle: sim.heap_bytes() as f64 / sim.particles.len() as f64,
-        reference: match &probe {
-            Probe::Gravity { geo } => Some(gravity_reference(geo)),
-            _ => None,
-        },
+        reference: None,
         q_s_over_e_m0: l.q_s / e_m0,
         q_s_hat_over_e_m0: l.q_s_hat / e_m0,
     };
+    probe.summarize(&mut summary);
     // a completed run whose energy budget did not close, or with a non-finite headline, is
     // "suspect": reported as such, never as a plain success
     if summary.status == "completed"
@@ -1227,6 +1492,8 @@ pub(crate) fn preflight_t_end(cfg: &CaseConfig) -> anyhow::Result<f64> {
     Ok(match cfg {
         CaseConfig::Drop(c) => drop_times(c).1,
         CaseConfig::Impact(c) => c.t_end.unwrap_or(3.0 * c.l / c.u),
+        CaseConfig::Drop3d(c) => drop3d_times(c).1,
+        CaseConfig::Impact3d(c) => c.t_end.unwrap_or(3.0 * c.l / c.u),
         CaseConfig::UserTank(c) => c.t_end,
         other => crate::with_gravity_case!(other, |c| c.t_end.unwrap_or(0.0), 0.0),
     })
@@ -1255,7 +1522,13 @@ pub fn preflight(cfg: &CaseConfig) -> anyhow::Result<Preflight> {
     if let Some(avail) = available_memory() {
         check_memory(cfg.name(), est, avail)?;
     }
-    let p = prepare(cfg).map_err(|e| anyhow::anyhow!("{e}"))?;
+    match prepare(cfg).map_err(|e| anyhow::anyhow!("{e}"))? {
+        AnyPrepared::Two(p) => preflight_of(cfg, p),
+        AnyPrepared::Three(p) => preflight_of(cfg, p),
+    }
+}
+
+fn preflight_of<const D: usize>(cfg: &CaseConfig, p: Prepared<D>) -> anyhow::Result<Preflight> {
     let mut sim = p.sim;
     let (phys, parts) = (&sim.phys, &sim.particles);
     let (mmin, mmax) = parts
@@ -1345,12 +1618,15 @@ impl std::error::Error for SuspectRun {}
 
 /// A ParaView snapshot of the current state (call after `evaluate`): velocity, density,
 /// pressure, mass, id, and the particle's diffusive and viscous powers.
-fn write_snapshot(path: &Path, sim: &Simulation<2>) -> std::io::Result<()> {
+fn write_snapshot<const D: usize>(path: &Path, sim: &Simulation<D>) -> std::io::Result<()> {
     let p = &sim.particles;
     let out = sim.stage_outputs();
     let n = p.len();
-    let points: Vec<[f64; 3]> = p.pos.iter().map(|r| [r[0], r[1], 0.0]).collect();
-    let vel: Vec<f64> = p.vel.iter().flat_map(|u| [u[0], u[1], 0.0]).collect();
+    // points and vectors in 3 components (z = 0 in 2D)
+    let three =
+        |v: &Vector<D>| -> [f64; 3] { std::array::from_fn(|k| if k < D { v[k] } else { 0.0 }) };
+    let points: Vec<[f64; 3]> = p.pos.iter().map(three).collect();
+    let vel: Vec<f64> = p.vel.iter().flat_map(three).collect();
     let pressure: Vec<f64> = p.rho.iter().map(|&r| sim.phys.pressure(r)).collect();
     let h = vec![sim.phys.h(); n];
     let pd: Vec<f64> = (0..n)
@@ -1391,23 +1667,30 @@ fn write_snapshot(path: &Path, sim: &Simulation<2>) -> std::io::Result<()> {
     )
 }
 
-/// The particle state as CSV: x, y, u, v, rho, p, m, id.
-pub fn write_particles(path: &Path, sim: &Simulation<2>) -> anyhow::Result<()> {
-    let mut w = CsvWriter::create(path, &["x", "y", "u", "v", "rho", "p", "m", "id"])
+/// The particle state as CSV: x, y, u, v, rho, p, m, id (2D) or x, y, z, u, v, w, rho, p, m,
+/// id (3D).
+pub fn write_particles<const D: usize>(path: &Path, sim: &Simulation<D>) -> anyhow::Result<()> {
+    let header: &[&str] = if D == 3 {
+        &["x", "y", "z", "u", "v", "w", "rho", "p", "m", "id"]
+    } else {
+        &["x", "y", "u", "v", "rho", "p", "m", "id"]
+    };
+    let mut w = CsvWriter::create(path, header)
         .with_context(|| format!("cannot write {}", path.display()))?;
     let p = &sim.particles;
+    let mut row = Vec::with_capacity(2 * D + 4);
     for i in 0..p.len() {
-        w.row(&[
-            p.pos[i][0],
-            p.pos[i][1],
-            p.vel[i][0],
-            p.vel[i][1],
+        row.clear();
+        row.extend(p.pos[i].0);
+        row.extend(p.vel[i].0);
+        row.extend([
             p.rho[i],
             sim.phys.pressure(p.rho[i]),
             p.mass[i],
             p.id[i] as f64,
-        ])
-        .with_context(|| format!("cannot write {}", path.display()))?;
+        ]);
+        w.row(&row)
+            .with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
 }
@@ -1441,7 +1724,7 @@ impl Progress {
         }
     }
 
-    fn update(&mut self, sim: &Simulation<2>, t_end: f64, start: Instant) {
+    fn update<const D: usize>(&mut self, sim: &Simulation<D>, t_end: f64, start: Instant) {
         let wall = start.elapsed().as_secs_f64().max(1e-9);
         let frac = (sim.t / t_end).clamp(0.0, 1.0);
         let rate = sim.stats.particle_steps as f64 / wall;
@@ -1510,7 +1793,7 @@ impl RunLog {
 }
 
 /// One progress line (the non-terminal form of the progress bar).
-fn progress_line(sim: &Simulation<2>, t_end: f64, start: Instant) -> String {
+fn progress_line<const D: usize>(sim: &Simulation<D>, t_end: f64, start: Instant) -> String {
     let wall = start.elapsed().as_secs_f64().max(1e-9);
     format!(
         "  t = {:.4} / {t_end:.4} ({:.1}%), step {}, {:.3e} particle-steps/s",

@@ -11,7 +11,8 @@ use crate::particles::Particles;
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"DSPHCKPT";
-const VERSION: u32 = 3;
+/// Version 4 stores the dimension (2 or 3); version 3 files (2D only) are still read.
+const VERSION: u32 = 4;
 
 /// Everything a resumed run needs to continue exactly as if it had never stopped.
 #[derive(Clone, Debug, PartialEq)]
@@ -26,7 +27,8 @@ pub struct Checkpoint {
     /// steps, particle-steps, pair interactions, list builds, mid-step rebuilds, wall
     /// reflections (format version 2).
     pub stats: [u64; 6],
-    pub particles: Particles<2>,
+    /// The particles, in any dimension.
+    pub particles: StoredParticles,
     /// Run-level numbers: E_m0, E_C0, E_tot0 (NaN if not set yet), wall seconds so far,
     /// the next checkpoint time.
     pub run: [f64; 5],
@@ -39,11 +41,65 @@ pub struct Checkpoint {
     pub snapshots: Vec<f64>,
     /// The probe's internal state (case-specific numbers).
     pub probe: Vec<f64>,
-    /// The positions (x0, y0, x1, y1, …, in particle order) the neighbour list in use was built
+    /// The positions (x0, y0[, z0], x1, …, in particle order) the neighbour list in use was built
     /// from, so that a resumed run rebuilds the very same list and continues bit for bit from
     /// any state, not only from one where the list was fresh (format version 3). Empty: build
     /// a fresh list at the saved state.
     pub list_positions: Vec<f64>,
+}
+
+/// Particles of either dimension, as stored: `dim` components per particle in `pos` and `vel`.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct StoredParticles {
+    pub dim: usize,
+    pub pos: Vec<f64>,
+    pub vel: Vec<f64>,
+    pub rho: Vec<f64>,
+    pub mass: Vec<f64>,
+    pub id: Vec<u32>,
+}
+
+impl StoredParticles {
+    pub fn from_particles<const D: usize>(p: &Particles<D>) -> Self {
+        Self {
+            dim: D,
+            pos: p.pos.iter().flat_map(|x| x.0).collect(),
+            vel: p.vel.iter().flat_map(|x| x.0).collect(),
+            rho: p.rho.clone(),
+            mass: p.mass.clone(),
+            id: p.id.clone(),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.rho.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.rho.is_empty()
+    }
+
+    /// The particles in `D` dimensions (an error if they were stored in another).
+    pub fn to_particles<const D: usize>(&self) -> Result<Particles<D>, String> {
+        if self.dim != D {
+            return Err(format!(
+                "the checkpoint holds {}D particles, the case is {D}D",
+                self.dim
+            ));
+        }
+        let vectors = |v: &[f64]| -> Vec<Vector<D>> {
+            v.chunks_exact(D)
+                .map(|c| Vector(std::array::from_fn(|k| c[k])))
+                .collect()
+        };
+        Ok(Particles {
+            pos: vectors(&self.pos),
+            vel: vectors(&self.vel),
+            rho: self.rho.clone(),
+            mass: self.mass.clone(),
+            id: self.id.clone(),
+        })
+    }
 }
 
 /// FNV-1a 64 of `bytes`.
@@ -128,12 +184,16 @@ impl Checkpoint {
             w.u64(s);
         }
         let p = &self.particles;
+        let d = p.dim;
+        w.u64(d as u64);
         w.u64(p.len() as u64);
         for i in 0..p.len() {
-            w.f64(p.pos[i][0]);
-            w.f64(p.pos[i][1]);
-            w.f64(p.vel[i][0]);
-            w.f64(p.vel[i][1]);
+            for k in 0..d {
+                w.f64(p.pos[d * i + k]);
+            }
+            for k in 0..d {
+                w.f64(p.vel[d * i + k]);
+            }
             w.f64(p.rho[i]);
             w.f64(p.mass[i]);
             w.u64(p.id[i] as u64);
@@ -166,9 +226,9 @@ impl Checkpoint {
             return Err("not a deltasph checkpoint (bad magic or too short)".into());
         }
         let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
-        if version != VERSION {
+        if version != VERSION && version != 3 {
             return Err(format!(
-                "checkpoint format version {version}, this build reads {VERSION}"
+                "checkpoint format version {version}, this build reads 3 and {VERSION}"
             ));
         }
         let len = u64::from_le_bytes(bytes[12..20].try_into().unwrap()) as usize;
@@ -199,15 +259,24 @@ impl Checkpoint {
         for s in &mut stats {
             *s = r.u64()?;
         }
-        let np = r.len(56)?;
-        let mut particles = Particles::default();
+        let dim = if version == 3 { 2 } else { r.u64()? as usize };
+        if !(dim == 2 || dim == 3) {
+            return Err(format!("dimension {dim} (allowed: 2, 3)"));
+        }
+        let np = r.len(8 * (2 * dim + 3))?;
+        let mut particles = StoredParticles {
+            dim,
+            ..Default::default()
+        };
         for _ in 0..np {
-            let pos = Vector([r.f64()?, r.f64()?]);
-            let vel = Vector([r.f64()?, r.f64()?]);
+            for _ in 0..dim {
+                particles.pos.push(r.f64()?);
+            }
+            for _ in 0..dim {
+                particles.vel.push(r.f64()?);
+            }
             let (rho, mass) = (r.f64()?, r.f64()?);
             let id = r.u64()?;
-            particles.pos.push(pos);
-            particles.vel.push(vel);
             particles.rho.push(rho);
             particles.mass.push(mass);
             particles
@@ -223,7 +292,7 @@ impl Checkpoint {
         let snapshots = r.f64s()?;
         let probe = r.f64s()?;
         let list_positions = r.f64s()?;
-        if !list_positions.is_empty() && list_positions.len() != 2 * np {
+        if !list_positions.is_empty() && list_positions.len() != dim * np {
             return Err(format!(
                 "{} list positions for {np} particles",
                 list_positions.len()
@@ -275,7 +344,7 @@ mod tests {
             last_dt: 0.01,
             heats: [1e-3, 0.0, 0.0, 0.0],
             stats: [42, 84, 1000, 43, 0, 0],
-            particles: p,
+            particles: StoredParticles::from_particles(&p),
             run: [1.5, 2e-3, f64::NAN, 3.5, 2.0],
             file_lengths: [1234, 567],
             file_hashes: [0xdead_beef, 42],
@@ -291,7 +360,57 @@ mod tests {
         let d = Checkpoint::decode(&c.encode()).unwrap();
         assert_eq!(d.encode(), c.encode());
         assert_eq!(d.particles, c.particles);
+        assert_eq!(
+            d.particles.to_particles::<2>().unwrap().pos[1].0,
+            [-0.0, 1e-300]
+        );
+        assert!(d.particles.to_particles::<3>().is_err());
         assert!(d.run[2].is_nan());
+    }
+
+    #[test]
+    fn version_3_files_are_read_as_2d() {
+        // a version-3 file is version 4 without the dimension (after the stats)
+        let c = sample();
+        let v4 = c.encode();
+        let payload = &v4[20..v4.len() - 8];
+        let at = 8 + c.config_toml.len() + 3 * 8 + 4 * 8 + 6 * 8;
+        assert_eq!(&payload[at..at + 8], &2u64.to_le_bytes());
+        let p3: Vec<u8> = [&payload[..at], &payload[at + 8..]].concat();
+        let mut v3 = Vec::new();
+        v3.extend_from_slice(MAGIC);
+        v3.extend_from_slice(&3u32.to_le_bytes());
+        v3.extend_from_slice(&(p3.len() as u64).to_le_bytes());
+        v3.extend_from_slice(&p3);
+        v3.extend_from_slice(&fnv1a(&p3).to_le_bytes());
+        let d = Checkpoint::decode(&v3).unwrap();
+        assert_eq!(d.encode(), v4);
+    }
+
+    #[test]
+    fn three_dimensions_round_trip() {
+        let mut c = sample();
+        let mut p = Particles::<3>::default();
+        p.push(
+            Vector([0.1, -0.2, 0.3]),
+            Vector([1.0, 2.0, -3.0]),
+            1.001,
+            0.01,
+        );
+        p.push(
+            Vector([-0.0, 1e-300, 5.0]),
+            Vector([f64::MAX, 3.0, 0.0]),
+            0.999,
+            0.02,
+        );
+        c.particles = StoredParticles::from_particles(&p);
+        c.list_positions = vec![0.0; 6];
+        let d = Checkpoint::decode(&c.encode()).unwrap();
+        assert_eq!(d.encode(), c.encode());
+        assert_eq!(d.particles.to_particles::<3>().unwrap(), p);
+        // 3D particles with a 2D list: refused
+        c.list_positions = vec![0.0; 4];
+        assert!(Checkpoint::decode(&c.encode()).is_err());
     }
 
     #[test]

@@ -68,6 +68,14 @@ pub const BUILTIN_CASES: &[(&str, &str)] = &[
         "2D impact of two fluid patches at ±U (paper Sec. VI), analytic incompressible energy loss",
     ),
     (
+        "oscillating_drop_3d",
+        "3D drop under a central force -B²r oscillating as an ellipsoid (our extension), analytic semi-axes",
+    ),
+    (
+        "patch_impact_3d",
+        "3D impact of two fluid boxes at ±U (our extension), analytic incompressible energy loss",
+    ),
+    (
         "hydrostatic_tank",
         "2D tank at rest under gravity (walls by mirror images), exact hydrostatic p(y)",
     ),
@@ -126,6 +134,87 @@ const DROP_KEYS: &[(&str, &str)] = &[
     ("periods", "a number > 0 (not together with t_end)"),
     ("t_end", "a number > 0 (not together with periods)"),
 ];
+
+/// Every key of the 3D drop: the 2D drop's (A0 along z).
+const DROP3D_KEYS: &[(&str, &str)] = &[
+    ("case", "\"oscillating_drop_3d\""),
+    ("R", "a number > 0 (sphere radius)"),
+    ("B", "a number > 0 (central force −B²r)"),
+    (
+        "A0",
+        "a number > 0 (initial strain rate along z; −A0/2 along x and y)",
+    ),
+    ("c0_factor", "a number > 0 (c0 = c0_factor·A0·R)"),
+    ("resolution", "an integer in [2, 400] (R/Δx)"),
+    ("periods", "a number > 0 (not together with t_end)"),
+    ("t_end", "a number > 0 (not together with periods)"),
+];
+
+/// Every key of the 3D impact: the 2D impact's plus the width W.
+const IMPACT3D_KEYS: &[(&str, &str)] = &[
+    ("case", "\"patch_impact_3d\""),
+    ("L", "a number > 0 (box length along the impact)"),
+    ("H", "a number > 0 (box height, y)"),
+    ("W", "a number > 0 (box width, z)"),
+    ("U", "a number > 0 (speed of each box)"),
+    ("mach", "a number in (0, 0.3] (U/c0)"),
+    ("resolution", "an integer in [2, 400] (L/Δx)"),
+    ("t_end", "a number > 0 (physical time; default 3 L/U)"),
+    (
+        "wall",
+        "true or false (true: ONE box against a free-slip wall at x = 0)",
+    ),
+];
+
+/// The dimension of a paper case: its name, keys and default resolution in 2D and 3D (the
+/// drop and the impact have the same keys in both, the 3D impact adds the width W).
+pub trait CaseDim:
+    Clone + Copy + std::fmt::Debug + PartialEq + Default + Send + Sync + 'static
+{
+    const D: usize;
+    const DROP_NAME: &'static str;
+    const DROP_KEYS: &'static [(&'static str, &'static str)];
+    const IMPACT_NAME: &'static str;
+    const IMPACT_KEYS: &'static [(&'static str, &'static str)];
+    /// The default resolution (R/Δx, L/Δx): 50 in 2D (the paper's lowest), 20 in 3D (34k
+    /// drop particles, 16k impact particles: minutes on a laptop).
+    const RESOLUTION: u32;
+    /// The largest resolution accepted.
+    const MAX_RESOLUTION: f64;
+}
+
+/// The plane (the paper's cases).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Two;
+
+/// Space (our extension of the paper's cases).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Three;
+
+impl CaseDim for Two {
+    const D: usize = 2;
+    const DROP_NAME: &'static str = "oscillating_drop";
+    const DROP_KEYS: &'static [(&'static str, &'static str)] = DROP_KEYS;
+    const IMPACT_NAME: &'static str = "patch_impact";
+    const IMPACT_KEYS: &'static [(&'static str, &'static str)] = IMPACT_KEYS;
+    const RESOLUTION: u32 = 50;
+    const MAX_RESOLUTION: f64 = 4000.0;
+}
+
+impl CaseDim for Three {
+    const D: usize = 3;
+    const DROP_NAME: &'static str = "oscillating_drop_3d";
+    const DROP_KEYS: &'static [(&'static str, &'static str)] = DROP3D_KEYS;
+    const IMPACT_NAME: &'static str = "patch_impact_3d";
+    const IMPACT_KEYS: &'static [(&'static str, &'static str)] = IMPACT3D_KEYS;
+    const RESOLUTION: u32 = 20;
+    const MAX_RESOLUTION: f64 = 400.0;
+}
+
+/// The 3D drop's configuration.
+pub type Drop3dConfig = DropConfig<Three>;
+/// The 3D impact's configuration.
+pub type Impact3dConfig = ImpactConfig<Three>;
 
 /// Every key of the impact case with the values it allows.
 const IMPACT_KEYS: &[(&str, &str)] = &[
@@ -208,6 +297,31 @@ fn describe_source(file: Option<&Path>) -> String {
     }
 }
 
+/// " (`key` is a key of CASE, …)" when other built-in cases have the key this one lacks.
+fn key_of_other_cases(key: &str, this: &str) -> String {
+    let cases: [(&str, &[(&str, &str)]); 9] = [
+        (<DropConfig>::NAME, DROP_KEYS),
+        (<ImpactConfig>::NAME, IMPACT_KEYS),
+        (Drop3dConfig::NAME, DROP3D_KEYS),
+        (Impact3dConfig::NAME, IMPACT3D_KEYS),
+        (TankKind::NAME, TankKind::KEYS),
+        (WaveKind::NAME, WaveKind::KEYS),
+        (DamKind::NAME, DamKind::KEYS),
+        (DamWallKind::NAME, DamWallKind::KEYS),
+        (TankConfig::NAME, TANK_KEYS),
+    ];
+    let owners: Vec<&str> = cases
+        .iter()
+        .filter(|(n, keys)| *n != this && keys.iter().any(|(k, _)| *k == key))
+        .map(|(n, _)| *n)
+        .collect();
+    if owners.is_empty() {
+        String::new()
+    } else {
+        format!(" (`{key}` is a key of {})", owners.join(", "))
+    }
+}
+
 /// Deserialize a case from a table with `overrides` applied; `file` names the source in errors.
 pub fn from_table<T: CaseSettings>(
     mut table: toml::Table,
@@ -217,8 +331,9 @@ pub fn from_table<T: CaseSettings>(
     for (k, v) in overrides {
         if !T::KEYS.iter().chain(NUMERICS_KEYS).any(|(key, _)| key == k) {
             return err(format!(
-                "--set {k}: unknown key for case {}{} (known keys: {})",
+                "--set {k}: unknown key for case {}{}{} (known keys: {})",
                 T::NAME,
+                key_of_other_cases(k, T::NAME),
                 did_you_mean(k, T::KEYS.iter().chain(NUMERICS_KEYS).map(|(k, _)| *k)),
                 known_keys::<T>()
             ));
@@ -238,8 +353,9 @@ pub fn from_table<T: CaseSettings>(
         let inner = users_terms(inner.lines().next().unwrap_or("").trim());
         if inner.starts_with("unknown field") {
             ConfigError(format!(
-                "{src}: unknown key `{key}` for case {}{} (known keys: {})",
+                "{src}: unknown key `{key}` for case {}{}{} (known keys: {})",
                 T::NAME,
+                key_of_other_cases(&key, T::NAME),
                 did_you_mean(&key, T::KEYS.iter().chain(NUMERICS_KEYS).map(|(k, _)| *k)),
                 known_keys::<T>()
             ))
@@ -476,8 +592,8 @@ fn validate_numerics<T: CaseSettings>(
 
 /// The oscillating-drop case (docs/physics.md §6) with the numerics of the run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DropConfig {
+#[serde(deny_unknown_fields, default, bound = "")]
+pub struct DropConfig<K: CaseDim = Two> {
     pub case: String,
     #[serde(rename = "R")]
     pub r: f64,
@@ -510,18 +626,20 @@ pub struct DropConfig {
     pub checkpoint_every: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub snapshot_every: Option<f64>,
+    #[serde(skip)]
+    pub dim: std::marker::PhantomData<K>,
 }
 
-impl Default for DropConfig {
+impl<K: CaseDim> Default for DropConfig<K> {
     fn default() -> Self {
         Self {
-            case: "oscillating_drop".into(),
+            case: K::DROP_NAME.into(),
             r: 1.0,
             b: 1.0,
             a0: 1.0,
             rho0: 1.0,
             c0_factor: 15.0,
-            resolution: 50,
+            resolution: K::RESOLUTION,
             h_over_dx: 2.0,
             periods: None,
             t_end: None,
@@ -537,37 +655,38 @@ impl Default for DropConfig {
             skin_over_h: 0.3,
             checkpoint_every: None,
             snapshot_every: None,
+            dim: std::marker::PhantomData,
         }
     }
 }
 
-impl CaseSettings for DropConfig {
-    const NAME: &'static str = "oscillating_drop";
-    const KEYS: &'static [(&'static str, &'static str)] = DROP_KEYS;
+impl<K: CaseDim> CaseSettings for DropConfig<K> {
+    const NAME: &'static str = K::DROP_NAME;
+    const KEYS: &'static [(&'static str, &'static str)] = K::DROP_KEYS;
 
     fn validated(mut self) -> Result<Self, ConfigError> {
-        type T = DropConfig;
-        check_case::<T>(&self.case)?;
-        positive::<T>("R", self.r)?;
-        positive::<T>("B", self.b)?;
-        positive::<T>("A0", self.a0)?;
-        positive::<T>("c0_factor", self.c0_factor)?;
-        within::<T>("resolution", self.resolution as f64, 2.0, 4000.0)?;
+        type T<K> = DropConfig<K>;
+        check_case::<T<K>>(&self.case)?;
+        positive::<T<K>>("R", self.r)?;
+        positive::<T<K>>("B", self.b)?;
+        positive::<T<K>>("A0", self.a0)?;
+        positive::<T<K>>("c0_factor", self.c0_factor)?;
+        within::<T<K>>("resolution", self.resolution as f64, 2.0, K::MAX_RESOLUTION)?;
         match (self.periods, self.t_end) {
             (Some(_), Some(_)) => {
                 return err("`periods` and `t_end` both given: choose one (allowed: \
                      periods = a number > 0, or t_end = a number > 0)");
             }
-            (Some(p), None) => positive::<T>("periods", p)?,
-            (None, Some(t)) => positive::<T>("t_end", t)?,
+            (Some(p), None) => positive::<T<K>>("periods", p)?,
+            (None, Some(t)) => positive::<T<K>>("t_end", t)?,
             (None, None) => self.periods = Some(12.0),
         }
-        self.cfl = Some(validate_numerics::<T>(&self.numerics(), self.cfl, 2.0)?);
+        self.cfl = Some(validate_numerics::<T<K>>(&self.numerics(), self.cfl, 2.0)?);
         Ok(self)
     }
 }
 
-impl DropConfig {
+impl<K: CaseDim> DropConfig<K> {
     pub fn c0(&self) -> f64 {
         self.c0_factor * self.a0 * self.r
     }
@@ -579,13 +698,16 @@ impl DropConfig {
 
 /// The impact of two fluid patches (docs/physics.md §7) with the numerics of the run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ImpactConfig {
+#[serde(deny_unknown_fields, default, bound = "")]
+pub struct ImpactConfig<K: CaseDim = Two> {
     pub case: String,
     #[serde(rename = "L")]
     pub l: f64,
     #[serde(rename = "H")]
     pub h: f64,
+    /// The boxes' width (3D only; 1 by default there).
+    #[serde(rename = "W", skip_serializing_if = "Option::is_none")]
+    pub w: Option<f64>,
     #[serde(rename = "U")]
     pub u: f64,
     pub mach: f64,
@@ -614,19 +736,22 @@ pub struct ImpactConfig {
     pub checkpoint_every: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub snapshot_every: Option<f64>,
+    #[serde(skip)]
+    pub dim: std::marker::PhantomData<K>,
 }
 
-impl Default for ImpactConfig {
+impl<K: CaseDim> Default for ImpactConfig<K> {
     fn default() -> Self {
         Self {
-            case: "patch_impact".into(),
+            case: K::IMPACT_NAME.into(),
             l: 1.0,
             h: 1.0,
+            w: None,
             u: 1.0,
             mach: 0.01,
             wall: false,
             rho0: 1.0,
-            resolution: 50,
+            resolution: K::RESOLUTION,
             h_over_dx: 2.0,
             t_end: None,
             scheme: SchemeKind::Delta,
@@ -641,37 +766,53 @@ impl Default for ImpactConfig {
             skin_over_h: 0.3,
             checkpoint_every: None,
             snapshot_every: None,
+            dim: std::marker::PhantomData,
         }
     }
 }
 
-impl CaseSettings for ImpactConfig {
-    const NAME: &'static str = "patch_impact";
-    const KEYS: &'static [(&'static str, &'static str)] = IMPACT_KEYS;
+impl<K: CaseDim> CaseSettings for ImpactConfig<K> {
+    const NAME: &'static str = K::IMPACT_NAME;
+    const KEYS: &'static [(&'static str, &'static str)] = K::IMPACT_KEYS;
 
     fn validated(mut self) -> Result<Self, ConfigError> {
-        type T = ImpactConfig;
-        check_case::<T>(&self.case)?;
-        positive::<T>("L", self.l)?;
-        positive::<T>("H", self.h)?;
-        positive::<T>("U", self.u)?;
+        type T<K> = ImpactConfig<K>;
+        check_case::<T<K>>(&self.case)?;
+        positive::<T<K>>("L", self.l)?;
+        positive::<T<K>>("H", self.h)?;
+        positive::<T<K>>("U", self.u)?;
         if !(self.mach > 0.0 && self.mach <= 0.3) {
             return err(format!(
                 "invalid value for `mach`: {} (allowed: {})",
                 self.mach,
-                allowed::<T>("mach")
+                allowed::<T<K>>("mach")
             ));
         }
-        within::<T>("resolution", self.resolution as f64, 2.0, 4000.0)?;
+        within::<T<K>>("resolution", self.resolution as f64, 2.0, K::MAX_RESOLUTION)?;
+        match (K::D, self.w) {
+            (2, Some(_)) => {
+                return err(format!(
+                    "unknown key `W` in {}: the width is a key of patch_impact_3d (known keys: {})",
+                    K::IMPACT_NAME,
+                    known_keys::<T<K>>()
+                ));
+            }
+            (2, None) => {}
+            (_, w) => {
+                let w = w.unwrap_or(1.0);
+                positive::<T<K>>("W", w)?;
+                self.w = Some(w);
+            }
+        }
         let t_end = self.t_end.unwrap_or(3.0 * self.l / self.u);
-        positive::<T>("t_end", t_end)?;
+        positive::<T<K>>("t_end", t_end)?;
         self.t_end = Some(t_end);
-        self.cfl = Some(validate_numerics::<T>(&self.numerics(), self.cfl, 0.5)?);
+        self.cfl = Some(validate_numerics::<T<K>>(&self.numerics(), self.cfl, 0.5)?);
         Ok(self)
     }
 }
 
-impl ImpactConfig {
+impl<K: CaseDim> ImpactConfig<K> {
     pub fn c0(&self) -> f64 {
         self.u / self.mach
     }
@@ -1266,6 +1407,8 @@ impl TankConfig {
 pub enum CaseConfig {
     Drop(DropConfig),
     Impact(ImpactConfig),
+    Drop3d(Drop3dConfig),
+    Impact3d(Impact3dConfig),
     Tank(GravityConfig<TankKind>),
     Wave(GravityConfig<WaveKind>),
     DamBreak(GravityConfig<DamKind>),
@@ -1288,10 +1431,20 @@ macro_rules! with_gravity_case {
 }
 
 impl CaseConfig {
+    /// The dimension of the case's space (2 or 3).
+    pub fn dimension(&self) -> usize {
+        match self {
+            CaseConfig::Drop3d(_) | CaseConfig::Impact3d(_) => 3,
+            _ => 2,
+        }
+    }
+
     pub fn name(&self) -> &str {
         match self {
-            CaseConfig::Drop(_) => DropConfig::NAME,
-            CaseConfig::Impact(_) => ImpactConfig::NAME,
+            CaseConfig::Drop(_) => <DropConfig>::NAME,
+            CaseConfig::Impact(_) => <ImpactConfig>::NAME,
+            CaseConfig::Drop3d(_) => Drop3dConfig::NAME,
+            CaseConfig::Impact3d(_) => Impact3dConfig::NAME,
             CaseConfig::Tank(_) => TankKind::NAME,
             CaseConfig::Wave(_) => WaveKind::NAME,
             CaseConfig::DamBreak(_) => DamKind::NAME,
@@ -1304,6 +1457,8 @@ impl CaseConfig {
         match self {
             CaseConfig::Drop(c) => c.numerics(),
             CaseConfig::Impact(c) => c.numerics(),
+            CaseConfig::Drop3d(c) => c.numerics(),
+            CaseConfig::Impact3d(c) => c.numerics(),
             CaseConfig::UserTank(c) => c.numerics(),
             other => with_gravity_case!(other, |c| c.numerics(), unreachable!()),
         }
@@ -1314,6 +1469,8 @@ impl CaseConfig {
         match self {
             CaseConfig::Drop(c) => toml::to_string(c),
             CaseConfig::Impact(c) => toml::to_string(c),
+            CaseConfig::Drop3d(c) => toml::to_string(c),
+            CaseConfig::Impact3d(c) => toml::to_string(c),
             CaseConfig::UserTank(c) => toml::to_string(c),
             other => with_gravity_case!(other, |c| toml::to_string(c), unreachable!()),
         }
@@ -1327,8 +1484,10 @@ impl CaseConfig {
         file: Option<&Path>,
     ) -> Result<Self, ConfigError> {
         match name {
-            DropConfig::NAME => from_table(table, overrides, file).map(CaseConfig::Drop),
-            ImpactConfig::NAME => from_table(table, overrides, file).map(CaseConfig::Impact),
+            <DropConfig>::NAME => from_table(table, overrides, file).map(CaseConfig::Drop),
+            <ImpactConfig>::NAME => from_table(table, overrides, file).map(CaseConfig::Impact),
+            Drop3dConfig::NAME => from_table(table, overrides, file).map(CaseConfig::Drop3d),
+            Impact3dConfig::NAME => from_table(table, overrides, file).map(CaseConfig::Impact3d),
             TankKind::NAME => from_table(table, overrides, file).map(CaseConfig::Tank),
             WaveKind::NAME => from_table(table, overrides, file).map(CaseConfig::Wave),
             DamKind::NAME => from_table(table, overrides, file).map(CaseConfig::DamBreak),
@@ -1462,8 +1621,10 @@ impl CaseConfig {
 /// "unset" where it has none) and what it allows: `deltasph cases --keys`.
 pub fn describe_keys(case: &str) -> Result<Vec<(String, String, String)>, ConfigError> {
     let keys: Vec<(&str, &str)> = match case {
-        DropConfig::NAME => DROP_KEYS.to_vec(),
-        ImpactConfig::NAME => IMPACT_KEYS.to_vec(),
+        <DropConfig>::NAME => DROP_KEYS.to_vec(),
+        <ImpactConfig>::NAME => IMPACT_KEYS.to_vec(),
+        Drop3dConfig::NAME => DROP3D_KEYS.to_vec(),
+        Impact3dConfig::NAME => IMPACT3D_KEYS.to_vec(),
         TankKind::NAME => TankKind::KEYS.to_vec(),
         WaveKind::NAME => WaveKind::KEYS.to_vec(),
         DamKind::NAME => DamKind::KEYS.to_vec(),
