@@ -18,9 +18,10 @@ use std::f64::consts::PI;
 fn loss_partial(l: Real, h: Real, w: Real, n: u64) -> Real {
     let mut sum = 0.0;
     // small terms first (from the largest m, n), so that they are not lost against the sum
-    let mut m = if n % 2 == 0 { n - 1 } else { n };
+    let top = if n.is_multiple_of(2) { n - 1 } else { n };
+    let mut m = top;
     while m >= 1 {
-        let mut k = if n % 2 == 0 { n - 1 } else { n };
+        let mut k = top;
         let mf = m as Real;
         while k >= 1 {
             let kf = k as Real;

@@ -534,6 +534,16 @@ impl<const D: usize> GradientKernel<'_, D> {
                 return std::mem::transmute_copy::<GradAcc<2>, GradAcc<D>>(&a);
             }
         }
+        #[cfg(target_arch = "x86_64")]
+        if D == 3 && self.level == Level::Avx2 {
+            // SAFETY: D == 3, so the records are `Rec<3>` and the accumulators `GradAcc<3>`;
+            // the level is Avx2 only on CPUs with AVX2.
+            unsafe {
+                let pack = &*(self.pack as *const [Rec<D>] as *const [Rec<3>]);
+                let a = avx2_3d::gradient(&self.c, self.nb.of(i), pack, i);
+                return std::mem::transmute_copy::<GradAcc<3>, GradAcc<D>>(&a);
+            }
+        }
         let mut a = GradAcc::zero();
         let me = &self.pack[i];
         for_each_block!(self.nb.of(i), i, |idx, n, pad| {
@@ -750,6 +760,16 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool>
                 let pack = &*(self.pack as *const [Rec<D>] as *const [Rec<2>]);
                 let a = avx2::stage::<DIFF, VISC>(&self.c, self.nb.of(i), pack, i);
                 return std::mem::transmute_copy::<StageAcc<2>, StageAcc<D>>(&a);
+            }
+        }
+        #[cfg(target_arch = "x86_64")]
+        if D == 3 && DELTA_FORM && self.level == Level::Avx2 {
+            // SAFETY: D == 3, so the records are `Rec<3>` and the accumulators `StageAcc<3>`;
+            // the level is Avx2 only on CPUs with AVX2.
+            unsafe {
+                let pack = &*(self.pack as *const [Rec<D>] as *const [Rec<3>]);
+                let a = avx2_3d::stage::<DIFF, VISC>(&self.c, self.nb.of(i), pack, i);
+                return std::mem::transmute_copy::<StageAcc<3>, StageAcc<D>>(&a);
             }
         }
         let mut a = StageAcc::<D>::zero();
@@ -1101,6 +1121,254 @@ mod avx2 {
             div: store(div),
             ap: [store(apx), store(apy)],
             av: [store(avx), store(avy)],
+            dsum: store(dsum),
+            max_pi: store(mpi),
+            cnt: store(cnt),
+        }
+    }
+}
+
+/// The 3D δ-form blocks with AVX2 intrinsics: op for op the lane-array code above (as the 2D
+/// module; a 3D record is 16 f64, of which 11 are fields).
+#[cfg(target_arch = "x86_64")]
+mod avx2_3d {
+    use super::{Consts, DIFF_COMPUTE, GradAcc, LANES, Lane, Neighbours, Rec, StageAcc};
+    use std::arch::x86_64::*;
+
+    /// f64 slots of one 3D record.
+    const SLOTS: usize = std::mem::size_of::<Rec<3>>() / 8;
+
+    /// The neighbours `idx` of particle i as lanes: r (3) and u (3) relative to i, then
+    /// ρ − ρ0, V and ½g (3); lanes `n..` are padding at r = (far, 0, 0).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn load(
+        pack: &[Rec<3>],
+        idx: &[u32; LANES],
+        n: usize,
+        me: &[__m256d; 6],
+        far: __m256d,
+    ) -> ([__m256d; 6], [__m256d; 5]) {
+        let p = pack.as_ptr() as *const f64;
+        // 128-bit halves of records (l, l + 2) side by side, unpacked into fields w, w + 1
+        // (w = 9 reads ½g_y, ½g_z: every slot read is a field, none is padding)
+        let mut f = [_mm256_setzero_pd(); 12];
+        for (k, w) in [0usize, 2, 4, 6, 8, 9].into_iter().enumerate() {
+            let (ja, jb) = (idx[0] as usize, idx[1] as usize);
+            let (jc, jd) = (idx[2] as usize, idx[3] as usize);
+            debug_assert!(ja.max(jb).max(jc).max(jd) < pack.len());
+            // SAFETY: every index of a neighbour list (and the padding index i) is
+            // < pack.len(), and slots w, w + 1 ≤ 10 are fields of the record
+            let (ac, bd) = unsafe {
+                (
+                    _mm256_loadu2_m128d(p.add(SLOTS * jc + w), p.add(SLOTS * ja + w)),
+                    _mm256_loadu2_m128d(p.add(SLOTS * jd + w), p.add(SLOTS * jb + w)),
+                )
+            };
+            f[2 * k] = _mm256_unpacklo_pd(ac, bd);
+            f[2 * k + 1] = _mm256_unpackhi_pd(ac, bd);
+        }
+        // fields 0..10 are f[0..10]; f[10] (w = 9's low half) repeats field 9, f[11] is 10
+        let mut r = [
+            _mm256_sub_pd(f[0], me[0]),
+            _mm256_sub_pd(f[1], me[1]),
+            _mm256_sub_pd(f[2], me[2]),
+            _mm256_sub_pd(f[3], me[3]),
+            _mm256_sub_pd(f[4], me[4]),
+            _mm256_sub_pd(f[5], me[5]),
+        ];
+        if n < LANES {
+            let lane = _mm256_set_pd(3.0, 2.0, 1.0, 0.0);
+            let pad = _mm256_cmp_pd::<_CMP_GE_OQ>(lane, _mm256_set1_pd(n as f64));
+            r[0] = _mm256_blendv_pd(r[0], far, pad);
+            r[1] = _mm256_blendv_pd(r[1], _mm256_setzero_pd(), pad);
+            r[2] = _mm256_blendv_pd(r[2], _mm256_setzero_pd(), pad);
+        }
+        (r, [f[6], f[7], f[8], f[9], f[11]])
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn store(v: __m256d) -> Lane {
+        let mut a = [0.0; LANES];
+        // SAFETY: `a` holds 4 f64
+        unsafe { _mm256_storeu_pd(a.as_mut_ptr(), v) };
+        a
+    }
+
+    /// r² = (x² + y²) + z² and the inside mask, or None if every lane is outside the support
+    /// (see the 2D module's `support`).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn support(c: &Consts, r: &[__m256d; 6]) -> Option<(__m256d, __m256d)> {
+        let r2 = _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(r[0], r[0]), _mm256_mul_pd(r[1], r[1])),
+            _mm256_mul_pd(r[2], r[2]),
+        );
+        let ok = _mm256_cmp_pd::<_CMP_LT_OQ>(r2, _mm256_set1_pd(c.s2));
+        if _mm256_movemask_pd(ok) == 0 {
+            None
+        } else {
+            Some((r2, ok))
+        }
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn kernel_f(c: &Consts, r2: __m256d, ok: __m256d) -> (__m256d, __m256d) {
+        let q = _mm256_mul_pd(_mm256_sqrt_pd(r2), _mm256_set1_pd(c.half_inv_h));
+        let t = _mm256_sub_pd(_mm256_set1_pd(1.0), q);
+        let fl = _mm256_mul_pd(_mm256_mul_pd(t, t), t);
+        (
+            _mm256_and_pd(fl, ok),
+            _mm256_and_pd(_mm256_set1_pd(1.0), ok),
+        )
+    }
+
+    /// (a0 b0 + a1 b1) + a2 b2, the order of `dot_lanes`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn dot(a: [__m256d; 3], b: [__m256d; 3]) -> __m256d {
+        _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(a[0], b[0]), _mm256_mul_pd(a[1], b[1])),
+            _mm256_mul_pd(a[2], b[2]),
+        )
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn me_of(pack: &[Rec<3>], i: usize) -> [__m256d; 6] {
+        let m = &pack[i];
+        [
+            _mm256_set1_pd(m.x[0]),
+            _mm256_set1_pd(m.x[1]),
+            _mm256_set1_pd(m.x[2]),
+            _mm256_set1_pd(m.u[0]),
+            _mm256_set1_pd(m.u[1]),
+            _mm256_set1_pd(m.u[2]),
+        ]
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn blocks(list: Neighbours<'_>, i: usize, mut f: impl FnMut(&[u32; LANES], usize)) {
+        for_each_block!(list, i, |idx, n, _pad| { f(idx, n) });
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn gradient(
+        c: &Consts,
+        list: Neighbours<'_>,
+        pack: &[Rec<3>],
+        i: usize,
+    ) -> GradAcc<3> {
+        let me = me_of(pack, i);
+        let far = _mm256_set1_pd(c.far);
+        let dri = _mm256_set1_pd(pack[i].dr);
+        let z = _mm256_setzero_pd();
+        // L⁻¹ upper triangle (xx, xy, xz, yy, yz, zz), raw (3), count
+        let mut l = [z; 6];
+        let mut raw = [z; 3];
+        let mut cnt = z;
+        blocks(list, i, |idx, n| {
+            // SAFETY: indices of the list are valid (see `load`)
+            let (r, b) = unsafe { load(pack, idx, n, &me, far) };
+            let Some((r2, ok)) = support(c, &r) else {
+                return;
+            };
+            let (f, inside) = kernel_f(c, r2, ok);
+            let fv = _mm256_mul_pd(f, b[1]);
+            let rf = [
+                _mm256_mul_pd(r[0], fv),
+                _mm256_mul_pd(r[1], fv),
+                _mm256_mul_pd(r[2], fv),
+            ];
+            let dj = _mm256_sub_pd(b[0], dri);
+            l[0] = _mm256_add_pd(l[0], _mm256_mul_pd(r[0], rf[0]));
+            l[1] = _mm256_add_pd(l[1], _mm256_mul_pd(r[1], rf[0]));
+            l[2] = _mm256_add_pd(l[2], _mm256_mul_pd(r[2], rf[0]));
+            l[3] = _mm256_add_pd(l[3], _mm256_mul_pd(r[1], rf[1]));
+            l[4] = _mm256_add_pd(l[4], _mm256_mul_pd(r[2], rf[1]));
+            l[5] = _mm256_add_pd(l[5], _mm256_mul_pd(r[2], rf[2]));
+            for k in 0..3 {
+                raw[k] = _mm256_add_pd(raw[k], _mm256_mul_pd(rf[k], dj));
+            }
+            cnt = _mm256_add_pd(cnt, inside);
+        });
+        let zero = [0.0; LANES];
+        GradAcc {
+            linv: [
+                [store(l[0]), store(l[1]), store(l[2])],
+                [zero, store(l[3]), store(l[4])],
+                [zero, zero, store(l[5])],
+            ],
+            raw: [store(raw[0]), store(raw[1]), store(raw[2])],
+            cnt: store(cnt),
+        }
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn stage<const DIFF: u8, const VISC: bool>(
+        c: &Consts,
+        list: Neighbours<'_>,
+        pack: &[Rec<3>],
+        i: usize,
+    ) -> StageAcc<3> {
+        let me = me_of(pack, i);
+        let far = _mm256_set1_pd(c.far);
+        let dri = _mm256_set1_pd(pack[i].dr);
+        let (kv, eta2) = (_mm256_set1_pd(c.k_visc), _mm256_set1_pd(c.eta2));
+        let gi = pack[i].gh.map(|g| _mm256_set1_pd(g));
+        let sign = _mm256_set1_pd(-0.0);
+        let z = _mm256_setzero_pd();
+        let (mut div, mut dsum, mut mpi, mut cnt) = (z, z, z, z);
+        let (mut ap, mut av) = ([z; 3], [z; 3]);
+        blocks(list, i, |idx, n| {
+            // SAFETY: indices of the list are valid (see `load`)
+            let (r, b) = unsafe { load(pack, idx, n, &me, far) };
+            let Some((r2, ok)) = support(c, &r) else {
+                return;
+            };
+            let (f, inside) = kernel_f(c, r2, ok);
+            let rr = [r[0], r[1], r[2]];
+            let fv = _mm256_mul_pd(f, b[1]);
+            let ur = dot([r[3], r[4], r[5]], rr);
+            div = _mm256_add_pd(div, _mm256_mul_pd(ur, fv));
+            let coef = _mm256_mul_pd(_mm256_add_pd(b[0], dri), fv);
+            for k in 0..3 {
+                ap[k] = _mm256_add_pd(ap[k], _mm256_mul_pd(rr[k], coef));
+            }
+            if VISC {
+                let cv = _mm256_mul_pd(_mm256_div_pd(ur, r2), fv);
+                let m = _mm256_mul_pd(
+                    _mm256_div_pd(
+                        _mm256_mul_pd(kv, _mm256_andnot_pd(sign, ur)),
+                        _mm256_add_pd(r2, eta2),
+                    ),
+                    inside,
+                );
+                mpi = _mm256_max_pd(m, mpi);
+                for k in 0..3 {
+                    av[k] = _mm256_add_pd(av[k], _mm256_mul_pd(rr[k], cv));
+                }
+            }
+            if DIFF == DIFF_COMPUTE {
+                let gs = [
+                    _mm256_add_pd(gi[0], b[2]),
+                    _mm256_add_pd(gi[1], b[3]),
+                    _mm256_add_pd(gi[2], b[4]),
+                ];
+                let psi = _mm256_sub_pd(_mm256_sub_pd(b[0], dri), dot(gs, rr));
+                dsum = _mm256_add_pd(dsum, _mm256_mul_pd(psi, fv));
+            }
+            cnt = _mm256_add_pd(cnt, inside);
+        });
+        StageAcc {
+            div: store(div),
+            ap: [store(ap[0]), store(ap[1]), store(ap[2])],
+            av: [store(av[0]), store(av[1]), store(av[2])],
             dsum: store(dsum),
             max_pi: store(mpi),
             cnt: store(cnt),
