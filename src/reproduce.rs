@@ -146,6 +146,13 @@ impl Plan {
                     format!("scheme={scheme}"),
                     "t_end=3".into(),
                 ]);
+                // standard SPH at CFL 0.1, as the paper's drop: at the default 0.5 its
+                // particle-scale pressure noise is damped by RK4 itself (E_tot −9% by tU/L = 3 at
+                // L/Δx = 25, −8.5% at 100), which hides the E_m → E_C transfer of Fig. 15; at
+                // 0.1 E_tot closes to 5e-5 and the lost E_m is found in E_C, as the paper says
+                if scheme == "standard" {
+                    sets.push("cfl=0.1".into());
+                }
                 if parts[1] == "mid" && scheme != "alpha" {
                     snapshots = IMPACT_SNAPSHOTS.to_vec();
                 }
