@@ -304,7 +304,7 @@ fn done(dir: &Path, spec: &RunSpec, cfg: &CaseConfig) -> bool {
         && (0..spec.snapshots.len()).all(|k| dir.join(format!("particles_snap{k:03}.csv")).exists())
 }
 
-/// True if `dir` holds a completed run of `cfg` (any thread count).
+/// True if `dir` holds a finished run (completed or suspect) of `cfg` (any thread count).
 pub(crate) fn completed(dir: &Path, cfg: &CaseConfig) -> bool {
     let Ok(text) = std::fs::read_to_string(dir.join("summary.json")) else {
         return false;
@@ -316,7 +316,8 @@ pub(crate) fn completed(dir: &Path, cfg: &CaseConfig) -> bool {
     if let Some(o) = theirs.as_object_mut() {
         o.remove("threads");
     }
-    v["status"] == "completed" && parameters(cfg) == Some(theirs)
+    // a suspect run finished too (its budget did not close: what figs 7-8 and 15 are about)
+    (v["status"] == "completed" || v["status"] == "suspect") && parameters(cfg) == Some(theirs)
 }
 
 /// Run a study (all figures or one) and draw the figures.
