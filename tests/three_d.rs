@@ -283,3 +283,52 @@ fn the_width_is_a_key_of_the_3d_impact_only() {
     let e = load("oscillating_drop_3d", &o).unwrap_err().to_string();
     assert!(e.contains("`resolution`") && e.contains("400"), "{e}");
 }
+
+#[test]
+fn one_box_against_a_wall_is_the_two_box_impact() {
+    // the mirror image of §9 in 3D: one box at −U against a free-slip wall at x = 0 is the
+    // two-box run (measured: 4e-15 in E_m/E_m0 at L/Δx = 8 to tU/L = 0.5)
+    let dir = tempfile::tempdir().unwrap();
+    let mut curves = Vec::new();
+    for wall in ["false", "true"] {
+        let out = dir.path().join(wall);
+        run_cli(&[
+            "run",
+            "patch_impact_3d",
+            "--out",
+            out.to_str().unwrap(),
+            "--set",
+            "resolution=8",
+            "--set",
+            "t_end=0.5",
+            "--set",
+            &format!("wall={wall}"),
+            "--threads",
+            "2",
+            "-q",
+        ]);
+        let probes = read(&out, "probes.csv");
+        let e: Vec<f64> = probes
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+            .collect();
+        let s: serde_json::Value = serde_json::from_str(&read(&out, "summary.json")).unwrap();
+        let (qs, qsh) = (
+            s["q_s_over_e_m0"].as_f64().unwrap(),
+            s["q_s_hat_over_e_m0"].as_f64().unwrap(),
+        );
+        if wall == "true" {
+            // the wall does work on the box (Q_s ≈ E_m0 here) and P_s + P̂_s = 0 (free slip)
+            assert!(qs > 0.1 && (qs + qsh).abs() < 1e-12, "Q_s {qs}, Q̂_s {qsh}");
+        }
+        curves.push(e.iter().map(|x| x / e[0]).collect::<Vec<f64>>());
+    }
+    assert_eq!(curves[0].len(), curves[1].len());
+    let d = curves[0]
+        .iter()
+        .zip(&curves[1])
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(d < 1e-12, "max |ΔE_m/E_m0| = {d:e}");
+}
