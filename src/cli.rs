@@ -87,7 +87,7 @@ pub enum Command {
     /// Reproduce the paper's studies: `drop` (Sec. V, figures 1–10; 0 = RK4 vs symplectic) or
     /// `impact` (Sec. VI, figures 11–16; 0 = the aspect-ratio study).
     Reproduce {
-        /// Which study: `drop` or `impact`.
+        /// Which study: `drop` or `impact` (the paper's), `drop3d` or `impact3d` (our 3D extension).
         study: String,
         /// Resolutions / 4 and durations / 3: minutes instead of hours.
         #[arg(long)]

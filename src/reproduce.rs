@@ -39,6 +39,10 @@ pub enum Study {
     Drop,
     /// Sec. VI: the impact of two patches, figures 11–16 (+ the aspect-ratio study).
     Impact,
+    /// Our 3D extension of Sec. V: figures 2, 3 and 5 for the 3D drop.
+    Drop3d,
+    /// Our 3D extension of Sec. VI: figures 12 and 13 for the impact of two cubes.
+    Impact3d,
 }
 
 impl Study {
@@ -46,7 +50,9 @@ impl Study {
         match s {
             "drop" => Ok(Study::Drop),
             "impact" => Ok(Study::Impact),
-            other => bail!("unknown study `{other}` (allowed: drop, impact)"),
+            "drop3d" => Ok(Study::Drop3d),
+            "impact3d" => Ok(Study::Impact3d),
+            other => bail!("unknown study `{other}` (allowed: drop, impact, drop3d, impact3d)"),
         }
     }
 
@@ -54,7 +60,21 @@ impl Study {
         match self {
             Study::Drop => "drop",
             Study::Impact => "impact",
+            Study::Drop3d => "drop3d",
+            Study::Impact3d => "impact3d",
         }
+    }
+
+    /// The 2D study whose figures a 3D study redraws.
+    fn plane(self) -> Study {
+        match self {
+            Study::Drop | Study::Drop3d => Study::Drop,
+            Study::Impact | Study::Impact3d => Study::Impact,
+        }
+    }
+
+    fn is_3d(self) -> bool {
+        matches!(self, Study::Drop3d | Study::Impact3d)
     }
 
     /// The figure ids of the study (0 is our own addition).
@@ -62,6 +82,8 @@ impl Study {
         match self {
             Study::Drop => (0..=10).collect(),
             Study::Impact => std::iter::once(0).chain(11..=16).collect(),
+            Study::Drop3d => vec![2, 3, 5],
+            Study::Impact3d => vec![12, 13],
         }
     }
 }
@@ -79,14 +101,32 @@ struct Plan {
 
 impl Plan {
     fn new(study: Study, quick: bool) -> Self {
-        let res = if quick { [12, 25, 50] } else { [50, 100, 200] };
+        // 3D: N grows as the cube of the resolution (R/Δx = 30: 113k particles)
+        let res = match (study.is_3d(), quick) {
+            (false, true) => [12, 25, 50],
+            (false, false) => [50, 100, 200],
+            (true, true) => [6, 8, 10],
+            (true, false) => [10, 20, 30],
+        };
         Self { study, quick, res }
     }
 
     /// The duration in periods, full and `--quick` (a third, but whole half-periods: E_C
     /// oscillates with period T/2, so its growth is read at multiples of T/2).
     fn periods(&self, full: f64, quick: f64) -> String {
-        format!("periods={}", if self.quick { quick } else { full })
+        let p = match (self.study.is_3d(), self.quick) {
+            (false, q) => {
+                if q {
+                    quick
+                } else {
+                    full
+                }
+            }
+            // 3D: 3 periods (1 with --quick)
+            (true, false) => 3.0,
+            (true, true) => 1.0,
+        };
+        format!("periods={p}")
     }
 
     fn run(&self, name: &str) -> RunSpec {
@@ -166,6 +206,19 @@ impl Plan {
             }
             _ => unreachable!("unknown run {name}"),
         }
+        if self.study.is_3d() {
+            case = match case {
+                "oscillating_drop" => "oscillating_drop_3d",
+                _ => "patch_impact_3d",
+            };
+            // the impact of cubes to tU/L = 3 (1 with --quick)
+            if self.quick && case == "patch_impact_3d" {
+                sets.retain(|s| s != "t_end=3");
+                sets.push("t_end=1".into());
+            }
+            snapshots.clear();
+            particles_csv = false;
+        }
         RunSpec {
             name: name.into(),
             case,
@@ -178,7 +231,10 @@ impl Plan {
 
 /// The runs each figure needs.
 fn runs_for(study: Study, fig: u32) -> &'static [&'static str] {
-    match (study, fig) {
+    if study.is_3d() && !study.figures().contains(&fig) {
+        return &[];
+    }
+    match (study.plane(), fig) {
         (Study::Drop, 0) => &["std01_lo", "sym01_lo"],
         (Study::Drop, 1) => &["delta_mid"],
         (Study::Drop, 2 | 3) => &["delta_hi"],
@@ -469,6 +525,9 @@ enum Quantity {
     EmRatio,
     /// The impact's analytic E_m/E_m0 (probes.csv).
     EmExact,
+    /// The 3D drop's stretched semi-axis c (z) and its ODE value.
+    C,
+    CExact,
 }
 
 impl Quantity {
@@ -482,6 +541,8 @@ impl Quantity {
             Quantity::AExact => ("a_exact", true),
             Quantity::EmRatio => ("E_m", false),
             Quantity::EmExact => ("E_m_exact", true),
+            Quantity::C => ("c", true),
+            Quantity::CExact => ("c_exact", true),
         }
     }
 }
@@ -513,7 +574,7 @@ fn series(dir: &Path, q: Quantity) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
         Quantity::EmRel => v.iter().map(|x| x / e_m0 - 1.0).collect(),
         Quantity::EcRel | Quantity::EtotRel => v.iter().map(|x| (x - v0) / e_m0).collect(),
         Quantity::QDelta => v.iter().map(|x| x / e_m0).collect(),
-        Quantity::A | Quantity::AExact => v,
+        Quantity::A | Quantity::AExact | Quantity::C | Quantity::CExact => v,
         Quantity::EmRatio | Quantity::EmExact => v.iter().map(|x| x / e_m0).collect(),
     };
     Ok((t, y))
@@ -545,19 +606,67 @@ fn draw(
 ) -> anyhow::Result<Vec<PathBuf>> {
     use Quantity::*;
     let [lo, mid, hi] = plan.res;
-    let rl = |r: u32| match plan.study {
-        Study::Drop => format!("R/Δx = {r}"),
+    let rl = |r: u32| match plan.study.plane() {
         Study::Impact => format!("L/Δx = {r}"),
+        _ => format!("R/Δx = {r}"),
     };
-    let q = if plan.quick { " (quick)" } else { "" };
+    let q = match (plan.study.is_3d(), plan.quick) {
+        (false, false) => "",
+        (false, true) => " (quick)",
+        (true, false) => " (3D)",
+        (true, true) => " (3D, quick)",
+    };
     let exact = |run: &'static str| Curve {
         dashed: true,
         ..curve("incompressible (pressure impulse)", run, EmExact)
     };
+    if plan.study.is_3d() && !plan.study.figures().contains(&fig) {
+        bail!("no figure {fig} in the {} study", plan.study.name());
+    }
     let (file, title, ylabel, curves): (&str, String, &str, Vec<Curve>) = match (plan.study, fig) {
+        (Study::Drop3d, 2) => (
+            "fig02_semi_axes_3d",
+            format!("Fig. 2 in 3D: semi-axes a(t) (x) and c(t) (z), δ-SPH, R/Δx = {hi}{q}"),
+            "semi-axis / R",
+            vec![
+                curve("a, δ-SPH", "delta_hi", A),
+                Curve {
+                    dashed: true,
+                    ..curve("a, analytic", "delta_hi", AExact)
+                },
+                curve("c, δ-SPH", "delta_hi", C),
+                Curve {
+                    dashed: true,
+                    ..curve("c, analytic", "delta_hi", CExact)
+                },
+            ],
+        ),
         (Study::Drop, 1) => return draw_particles(plan, runs, out, report),
         (Study::Impact, 11) => return draw_pressure(plan, runs, out, report),
         (Study::Impact, 0) => return draw_aspect(plan, runs, out, report),
+        (Study::Impact3d, f) => match f {
+            12 => (
+                "fig12_impact3d_e_m_delta",
+                format!("Fig. 12 in 3D: mechanical energy, δ-SPH, cubes{q}"),
+                "E_M / E_M0",
+                vec![
+                    curve(&rl(lo), "idelta_lo", EmRatio),
+                    curve(&rl(mid), "idelta_mid", EmRatio),
+                    curve(&rl(hi), "idelta_hi", EmRatio),
+                    exact("idelta_hi"),
+                ],
+            ),
+            _ => (
+                "fig13_impact3d_q_delta",
+                format!("Fig. 13 in 3D: Q_δ, δ-SPH, cubes{q}"),
+                "Q_δ / E_M0",
+                vec![
+                    curve(&rl(lo), "idelta_lo", QDelta),
+                    curve(&rl(mid), "idelta_mid", QDelta),
+                    curve(&rl(hi), "idelta_hi", QDelta),
+                ],
+            ),
+        },
         (Study::Impact, 12) => (
             "fig12_impact_e_m_delta",
             format!("Fig. 12: mechanical energy, δ-SPH{q}"),
@@ -762,9 +871,9 @@ fn draw(
         series_list.push(s);
     }
     let png = out.join(format!("{file}.png"));
-    let xlabel = match plan.study {
+    let xlabel = match plan.study.plane() {
         Study::Drop => "t / T",
-        Study::Impact => "t U / L",
+        _ => "t U / L",
     };
     line_chart(&png, &title, xlabel, ylabel, &series_list)?;
     let csv_path = out.join(format!("{file}.csv"));
