@@ -7,11 +7,12 @@
 //! second, pair interactions per second and ns per pair per core.
 
 use crate::integrate::particle_state;
-use crate::io::config::{load_case, parse_override};
+use crate::io::config::{CaseConfig, load, load_case, parse_override};
 use crate::math::Vector;
 use crate::neighbors::{CellGrid, NeighborList};
-use crate::run::drop_simulation;
+use crate::run::{drop_simulation, drop3d_simulation};
 use crate::scheme::{Diffusion, StageOut, Workspace};
+use crate::sim::Simulation;
 use serde::Serialize;
 use std::time::Instant;
 
@@ -26,6 +27,8 @@ pub struct Phase {
 
 #[derive(Serialize, Debug, Clone)]
 pub struct BenchReport {
+    /// 2 (the paper's drop) or 3 (the 3D drop).
+    pub dimension: usize,
     pub resolution: u32,
     pub particles: usize,
     pub threads: usize,
@@ -53,7 +56,13 @@ fn time<F: FnMut()>(reps: usize, mut f: F) -> f64 {
     s[s.len() / 2]
 }
 
-pub fn bench(resolution: u32, steps: usize, threads: usize) -> anyhow::Result<BenchReport> {
+/// Time the phases of the drop at R/Δx = `resolution` in `dimension` 2 or 3.
+pub fn bench(
+    resolution: u32,
+    steps: usize,
+    threads: usize,
+    dimension: usize,
+) -> anyhow::Result<BenchReport> {
     let threads = if threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
     } else {
@@ -67,15 +76,39 @@ pub fn bench(resolution: u32, steps: usize, threads: usize) -> anyhow::Result<Be
             .iter()
             .map(|s| parse_override(s))
             .collect::<Result<_, _>>()?;
-        let cfg = load_case("oscillating_drop", &set)?;
-        let mut sim = drop_simulation(&cfg).map_err(|e| anyhow::anyhow!("{e}"))?;
+        match dimension {
+            2 => {
+                let cfg = load_case("oscillating_drop", &set)?;
+                let sim = drop_simulation(&cfg).map_err(|e| anyhow::anyhow!("{e}"))?;
+                phases(sim, cfg.skin_over_h, resolution, steps, threads)
+            }
+            3 => {
+                let CaseConfig::Drop3d(cfg) = load("oscillating_drop_3d", &set)? else {
+                    unreachable!("the 3D drop's configuration")
+                };
+                let sim = drop3d_simulation(&cfg).map_err(|e| anyhow::anyhow!("{e}"))?;
+                phases(sim, cfg.skin_over_h, resolution, steps, threads)
+            }
+            d => anyhow::bail!("--dimension {d}: allowed 2 or 3"),
+        }
+    })
+}
+
+fn phases<const D: usize>(
+    mut sim: Simulation<D>,
+    skin_over_h: f64,
+    resolution: u32,
+    steps: usize,
+    threads: usize,
+) -> anyhow::Result<BenchReport> {
+    {
         for _ in 0..5 {
             sim.step(None).map_err(|e| anyhow::anyhow!("{e}"))?;
         }
         let phys = sim.phys.clone();
         let n = sim.particles.len();
         let support = phys.kernel.support();
-        let skin = cfg.skin_over_h * phys.h();
+        let skin = skin_over_h * phys.h();
         // sort once so the passes see the layout the run uses
         let grid = CellGrid::new(&sim.particles.pos, support + skin)?;
         sim.particles.permute(grid.order());
@@ -118,6 +151,7 @@ pub fn bench(resolution: u32, steps: usize, threads: usize) -> anyhow::Result<Be
             },
         };
         Ok(BenchReport {
+            dimension: D,
             resolution,
             particles: n,
             threads,
@@ -141,16 +175,17 @@ pub fn bench(resolution: u32, steps: usize, threads: usize) -> anyhow::Result<Be
             simd: ws.level().name().into(),
             version: crate::run::VERSION.into(),
         })
-    })
+    }
 }
 
 impl BenchReport {
     pub fn table(&self) -> String {
         let mut s = format!(
-            "deltasph bench {}: δ-SPH drop, R/Δx = {}, {} particles, {} threads, SIMD {}, \
+            "deltasph bench {}: δ-SPH drop ({}D), R/Δx = {}, {} particles, {} threads, SIMD {}, \
              {} repetitions (phases: median call; whole step: mean, with its list rebuilds), \
              {} pairs per pass, {:.0} heap bytes/particle\n",
             self.version,
+            self.dimension,
             self.resolution,
             self.particles,
             self.threads,

@@ -69,6 +69,9 @@ pub enum Command {
         /// Print JSON instead of a table.
         #[arg(long)]
         json: bool,
+        /// 2 (the paper's drop) or 3 (the 3D drop).
+        #[arg(long, default_value_t = 2)]
+        dimension: usize,
     },
     /// Continue a run from DIR/checkpoint.bin (written by `checkpoint_every` or on Ctrl-C).
     Resume {
@@ -301,11 +304,13 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             steps,
             threads,
             json,
+            dimension,
         } => {
-            if !(2..=4000).contains(&resolution) {
-                anyhow::bail!("--resolution {resolution}: allowed an integer in [2, 4000]");
+            let max = if dimension == 3 { 400 } else { 4000 };
+            if !(2..=max).contains(&resolution) {
+                anyhow::bail!("--resolution {resolution}: allowed an integer in [2, {max}]");
             }
-            let r = crate::bench::bench(resolution, steps, threads)?;
+            let r = crate::bench::bench(resolution, steps, threads, dimension)?;
             if json {
                 println!("{}", serde_json::to_string_pretty(&r)?);
             } else {
