@@ -36,7 +36,7 @@ pub struct BenchReport {
     pub pairs_per_pass: u64,
     pub phases: Vec<Phase>,
     pub heap_bytes_per_particle: f64,
-    /// The instruction set of the passes ([`crate::scheme::Level`]).
+    /// The instruction set of the passes ([`crate::simd::Level`]).
     pub simd: String,
     pub version: String,
 }

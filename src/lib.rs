@@ -19,6 +19,7 @@ pub mod reproduce;
 pub mod run;
 pub mod scheme;
 pub mod sim;
+pub mod simd;
 pub mod timestep;
 pub mod validate;
 pub mod walls;

@@ -316,14 +316,14 @@ impl<const D: usize> NeighborList<D> {
         cutoff: Real,
         skin: Real,
     ) -> Result<(), GridError> {
-        self.rebuild_at(crate::scheme::Level::detect(), pos, cutoff, skin)
+        self.rebuild_at(crate::simd::Level::detect(), pos, cutoff, skin)
     }
 
     /// [`Self::rebuild`] with the sweeps compiled for `level` (the baseline if this CPU lacks
     /// it); every level gives the same list (tested).
     pub fn rebuild_at(
         &mut self,
-        level: crate::scheme::Level,
+        level: crate::simd::Level,
         pos: &[Vector<D>],
         cutoff: Real,
         skin: Real,
@@ -354,8 +354,8 @@ impl<const D: usize> NeighborList<D> {
         let sorted = &self.sorted;
         let g = &grid;
         // 1. counts
-        let avx2 = level == crate::scheme::Level::Avx2
-            && crate::scheme::Level::available().contains(&level);
+        let avx2 =
+            level == crate::simd::Level::Avx2 && crate::simd::Level::available().contains(&level);
         self.offsets.clear();
         self.offsets.resize(n + 1, 0);
         self.base.clear();

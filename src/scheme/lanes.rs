@@ -25,8 +25,8 @@ use super::{
 };
 use crate::math::{Matrix, Real, Vector};
 use crate::neighbors::{NeighborList, Neighbours};
+use crate::simd::Level;
 use rayon::prelude::*;
-use std::sync::OnceLock;
 
 /// Neighbours processed together (4 f64 = one AVX2 register).
 pub const LANES: usize = 4;
@@ -34,52 +34,6 @@ pub const LANES: usize = 4;
 const TASK: usize = 128;
 
 type Lane = [Real; LANES];
-
-/// Which implementation of the neighbour blocks runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Level {
-    /// Plain Rust lane arrays (auto-vectorized for the target's baseline).
-    Baseline,
-    /// x86-64 AVX2 intrinsics (2D δ form; other cases use the lane arrays compiled for AVX2).
-    Avx2,
-}
-
-impl Level {
-    /// The best level this CPU supports; `DELTASPH_SIMD=baseline` forces the lane arrays (for
-    /// benchmarks and tests).
-    pub fn detect() -> Level {
-        static LEVEL: OnceLock<Level> = OnceLock::new();
-        *LEVEL.get_or_init(|| {
-            let best = Self::available()
-                .into_iter()
-                .last()
-                .unwrap_or(Level::Baseline);
-            match std::env::var("DELTASPH_SIMD").ok().as_deref() {
-                Some("baseline") => Level::Baseline,
-                _ => best,
-            }
-        })
-    }
-
-    /// Every level this CPU can run, baseline first.
-    pub fn available() -> Vec<Level> {
-        let mut v = vec![Level::Baseline];
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2")
-            && std::arch::is_x86_feature_detected!("popcnt")
-        {
-            v.push(Level::Avx2);
-        }
-        v
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Level::Baseline => "baseline",
-            Level::Avx2 => "avx2",
-        }
-    }
-}
 
 /// Records per task of the packing loops.
 const PACK_CHUNK: usize = 1024;

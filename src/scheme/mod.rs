@@ -17,9 +17,10 @@ mod lanes;
 pub mod reference;
 pub mod tail;
 
+pub use crate::simd::Level;
 pub use body_force::BodyForce;
 pub(crate) use lanes::Rec;
-pub use lanes::{LANES, Level, Workspace};
+pub use lanes::{LANES, Workspace};
 
 use crate::energy::Powers;
 use crate::kernel::Wendland;
