@@ -101,6 +101,28 @@ pub fn physics<const D: usize>(n: &Numerics, dx: f64, c0: f64, body: BodyForce<D
     }
 }
 
+/// A simulation of `phys` and `particles` with the time step, integrator and skin of `n`, whose
+/// particles must stay inside `domain` (beyond it the run has diverged).
+pub fn simulation<const D: usize>(
+    phys: Physics<D>,
+    particles: crate::particles::Particles<D>,
+    n: &Numerics,
+    domain: (Vector<D>, Vector<D>),
+) -> Result<Simulation<D>, SimError> {
+    let ts = TimeStep {
+        cfl: n.cfl,
+        fixed: n.dt,
+    };
+    Simulation::new(
+        phys,
+        particles,
+        n.integrator,
+        ts,
+        n.skin_over_h,
+        Some(domain),
+    )
+}
+
 /// The physics of a drop configuration.
 pub fn drop_physics(cfg: &DropConfig) -> Physics<2> {
     physics(
@@ -124,7 +146,11 @@ pub fn drop_geometry(cfg: &DropConfig) -> DropGeometry {
 
 /// The drop's period T (from the analytic ODE) and the run's end time.
 pub fn drop_times(cfg: &DropConfig) -> (f64, f64) {
-    let period = DropOde::period(cfg.r, cfg.b, cfg.a0);
+    period_and_end(cfg, DropOde::period(cfg.r, cfg.b, cfg.a0))
+}
+
+/// The period and the end time of a drop (`t_end`, or `periods` periods, 12 by default).
+fn period_and_end<K: crate::io::config::CaseDim>(cfg: &DropConfig<K>, period: f64) -> (f64, f64) {
     let t_end = match (cfg.t_end, cfg.periods) {
         (Some(t), _) => t,
         (None, Some(p)) => p * period,
@@ -138,18 +164,7 @@ pub fn drop_simulation(cfg: &DropConfig) -> Result<Simulation<2>, SimError> {
     let phys = drop_physics(cfg);
     let geo = drop_geometry(cfg);
     let domain = geo.domain_bound(phys.h());
-    let ts = TimeStep {
-        cfl: cfg.cfl.unwrap_or(2.0),
-        fixed: cfg.dt,
-    };
-    Simulation::new(
-        phys,
-        geo.particles(),
-        cfg.integrator,
-        ts,
-        cfg.skin_over_h,
-        Some(domain),
-    )
+    simulation(phys, geo.particles(), &cfg.numerics(), domain)
 }
 
 pub fn impact_geometry(cfg: &ImpactConfig) -> ImpactGeometry {
@@ -197,17 +212,11 @@ pub fn gravity_simulation<K: GravityKind>(
 ) -> Result<Simulation<2>, SimError> {
     let geo = cfg.geometry();
     let n = cfg.numerics();
-    let ts = TimeStep {
-        cfl: n.cfl,
-        fixed: n.dt,
-    };
-    Simulation::new(
+    simulation(
         gravity_physics(cfg),
         geo.particles(),
-        n.integrator,
-        ts,
-        n.skin_over_h,
-        Some(geo.domain_bound()),
+        &n,
+        geo.domain_bound(),
     )
 }
 
@@ -218,18 +227,7 @@ pub fn impact_simulation(cfg: &ImpactConfig) -> Result<Simulation<2>, SimError> 
     let t_end = cfg.t_end.unwrap_or(3.0 * cfg.l / cfg.u);
     let domain = geo.domain_bound(t_end, phys.h());
     let n = cfg.numerics();
-    let ts = TimeStep {
-        cfl: n.cfl,
-        fixed: n.dt,
-    };
-    Simulation::new(
-        phys,
-        geo.particles(),
-        n.integrator,
-        ts,
-        n.skin_over_h,
-        Some(domain),
-    )
+    simulation(phys, geo.particles(), &n, domain)
 }
 
 /// The 3D drop's physics: the central force, its numerics (K = 10 in α-SPH's μ).
@@ -255,13 +253,7 @@ pub fn drop3d_geometry(cfg: &Drop3dConfig) -> Drop3dGeometry {
 
 /// The 3D drop's period T (from its ODE) and the run's end time.
 pub fn drop3d_times(cfg: &Drop3dConfig) -> (f64, f64) {
-    let period = Drop3dOde::period(cfg.r, cfg.b, cfg.a0);
-    let t_end = match (cfg.t_end, cfg.periods) {
-        (Some(t), _) => t,
-        (None, Some(p)) => p * period,
-        (None, None) => 12.0 * period,
-    };
-    (period, t_end)
+    period_and_end(cfg, Drop3dOde::period(cfg.r, cfg.b, cfg.a0))
 }
 
 /// A ready-to-run 3D drop.
@@ -270,18 +262,7 @@ pub fn drop3d_simulation(cfg: &Drop3dConfig) -> Result<Simulation<3>, SimError> 
     let geo = drop3d_geometry(cfg);
     let domain = geo.domain_bound(phys.h());
     let n = cfg.numerics();
-    let ts = TimeStep {
-        cfl: n.cfl,
-        fixed: n.dt,
-    };
-    Simulation::new(
-        phys,
-        geo.particles(),
-        n.integrator,
-        ts,
-        n.skin_over_h,
-        Some(domain),
-    )
+    simulation(phys, geo.particles(), &n, domain)
 }
 
 pub fn impact3d_geometry(cfg: &Impact3dConfig) -> Impact3dGeometry {
@@ -315,18 +296,7 @@ pub fn impact3d_simulation(cfg: &Impact3dConfig) -> Result<Simulation<3>, SimErr
     let t_end = cfg.t_end.unwrap_or(3.0 * cfg.l / cfg.u);
     let domain = geo.domain_bound(t_end, phys.h());
     let n = cfg.numerics();
-    let ts = TimeStep {
-        cfl: n.cfl,
-        fixed: n.dt,
-    };
-    Simulation::new(
-        phys,
-        geo.particles(),
-        n.integrator,
-        ts,
-        n.skin_over_h,
-        Some(domain),
-    )
+    simulation(phys, geo.particles(), &n, domain)
 }
 
 /// Case-specific observables written to `probes.csv`, with the numbers they add to

@@ -926,7 +926,7 @@ mod avx2 {
 
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn store(v: __m256d) -> Lane {
+    pub(super) fn store(v: __m256d) -> Lane {
         let mut a = [0.0; LANES];
         // SAFETY: `a` holds 4 f64
         unsafe { _mm256_storeu_pd(a.as_mut_ptr(), v) };
@@ -952,7 +952,7 @@ mod avx2 {
     /// (F/α_F masked, inside as 0/1) from [`support`].
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn kernel_f(c: &Consts, r2: __m256d, ok: __m256d) -> (__m256d, __m256d) {
+    pub(super) fn kernel_f(c: &Consts, r2: __m256d, ok: __m256d) -> (__m256d, __m256d) {
         let q = _mm256_mul_pd(_mm256_sqrt_pd(r2), _mm256_set1_pd(c.half_inv_h));
         let t = _mm256_sub_pd(_mm256_set1_pd(1.0), q);
         let fl = _mm256_mul_pd(_mm256_mul_pd(t, t), t);
@@ -976,7 +976,7 @@ mod avx2 {
     /// Visit `list` in blocks with padding index `i`.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn blocks(list: Neighbours<'_>, i: usize, mut f: impl FnMut(&[u32; LANES], usize)) {
+    pub(super) fn blocks(list: Neighbours<'_>, i: usize, mut f: impl FnMut(&[u32; LANES], usize)) {
         for_each_block!(list, i, |idx, n, _pad| { f(idx, n) });
     }
 
@@ -1086,7 +1086,8 @@ mod avx2 {
 /// module; a 3D record is 16 f64, of which 11 are fields).
 #[cfg(target_arch = "x86_64")]
 mod avx2_3d {
-    use super::{Consts, DIFF_COMPUTE, GradAcc, LANES, Lane, Neighbours, Rec, StageAcc};
+    use super::avx2::{blocks, kernel_f, store};
+    use super::{Consts, DIFF_COMPUTE, GradAcc, LANES, Neighbours, Rec, StageAcc};
     use std::arch::x86_64::*;
 
     /// f64 slots of one 3D record.
@@ -1141,15 +1142,6 @@ mod avx2_3d {
         (r, [f[6], f[7], f[8], f[9], f[11]])
     }
 
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    fn store(v: __m256d) -> Lane {
-        let mut a = [0.0; LANES];
-        // SAFETY: `a` holds 4 f64
-        unsafe { _mm256_storeu_pd(a.as_mut_ptr(), v) };
-        a
-    }
-
     /// r² = (x² + y²) + z² and the inside mask, or None if every lane is outside the support
     /// (see the 2D module's `support`).
     #[inline]
@@ -1165,18 +1157,6 @@ mod avx2_3d {
         } else {
             Some((r2, ok))
         }
-    }
-
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    fn kernel_f(c: &Consts, r2: __m256d, ok: __m256d) -> (__m256d, __m256d) {
-        let q = _mm256_mul_pd(_mm256_sqrt_pd(r2), _mm256_set1_pd(c.half_inv_h));
-        let t = _mm256_sub_pd(_mm256_set1_pd(1.0), q);
-        let fl = _mm256_mul_pd(_mm256_mul_pd(t, t), t);
-        (
-            _mm256_and_pd(fl, ok),
-            _mm256_and_pd(_mm256_set1_pd(1.0), ok),
-        )
     }
 
     /// (a0 b0 + a1 b1) + a2 b2, the order of `dot_lanes`.
@@ -1201,12 +1181,6 @@ mod avx2_3d {
             _mm256_set1_pd(m.u[1]),
             _mm256_set1_pd(m.u[2]),
         ]
-    }
-
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    fn blocks(list: Neighbours<'_>, i: usize, mut f: impl FnMut(&[u32; LANES], usize)) {
-        for_each_block!(list, i, |idx, n, _pad| { f(idx, n) });
     }
 
     #[inline]
