@@ -227,40 +227,41 @@ fn drop3d_run_is_thread_independent_resumable_and_writes_3d_outputs() {
 
 #[test]
 fn impact3d_loses_the_pressure_impulse_energy() {
-    // E_m/E_m0 after the impact against 1 − ΔE/E0 = 1 − 0.170065 (cubes)
+    // E_m/E_m0 after the impact against 1 − ΔE/E0 = 1 − 0.170065 (cubes). At the resolutions a
+    // test can afford the approach to the plateau is not monotone (tU/L = 0.5: 0.754, 0.709,
+    // 0.705, 0.719 at L/Δx = 6, 8, 10, 12), so the suite checks the plateau, the budget and that
+    // the impact loses at least the incompressible energy; the approach with resolution is
+    // measured by `deltasph reproduce impact3d` (tU/L = 3: 0.318 at L/Δx = 10, 0.503 at 20;
+    // docs/reproduction/impact3d)
     let dir = tempfile::tempdir().unwrap();
-    let mut last = Vec::new();
-    for res in ["6", "10"] {
-        let out = dir.path().join(res);
-        let o = out.to_str().unwrap();
-        run_cli(&[
-            "run",
-            "patch_impact_3d",
-            "--out",
-            o,
-            "--set",
-            &format!("resolution={res}"),
-            "--set",
-            "t_end=1",
-            "--threads",
-            "2",
-            "-q",
-        ]);
-        let s: serde_json::Value = serde_json::from_str(&read(&out, "summary.json")).unwrap();
-        let plateau = s["e_m_plateau_over_e_m0"].as_f64().unwrap();
-        assert!((plateau - (1.0 - 0.170065)).abs() < 1e-6, "{plateau}");
-        let e = s["e_m_final_over_e_m0"].as_f64().unwrap();
-        // (measured −3.3e-3 at L/Δx = 6 and −1.7e-3 at 10 at CFL 0.5, as in 2D: −1.6e-3 at 10)
-        let drift = s["e_tot_drift_over_e_m0"].as_f64().unwrap();
-        assert!(drift.abs() < 5e-3, "L/Δx = {res}: E_tot drift {drift:e}");
-        last.push(e);
-    }
-    let plateau = 1.0 - 0.170065;
-    // the loss is at least the incompressible one and approaches it with resolution
+    let out = dir.path().join("i");
+    run_cli(&[
+        "run",
+        "patch_impact_3d",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "resolution=10",
+        "--set",
+        "t_end=1",
+        "--threads",
+        "2",
+        "-q",
+    ]);
+    let s: serde_json::Value = serde_json::from_str(&read(&out, "summary.json")).unwrap();
+    let plateau = s["e_m_plateau_over_e_m0"].as_f64().unwrap();
+    assert!((plateau - (1.0 - 0.170065)).abs() < 1e-6, "{plateau}");
+    // (measured −1.7e-3 at L/Δx = 10 to tU/L = 3 at CFL 0.5, as in 2D: −1.6e-3)
+    let drift = s["e_tot_drift_over_e_m0"].as_f64().unwrap();
+    assert!(drift.abs() < 5e-3, "E_tot drift {drift:e}");
+    let e = s["e_m_final_over_e_m0"].as_f64().unwrap();
     assert!(
-        last[1] < 1.0 && (last[1] - plateau).abs() < (last[0] - plateau).abs(),
-        "E_m/E_m0 at tU/L = 1: {last:?} (plateau {plateau})"
+        e < plateau && e > 0.2,
+        "E_m/E_m0 at tU/L = 1: {e} (plateau {plateau})"
     );
+    // the δ term dissipates (at least the incompressible loss less 0.1 E_m0 by tU/L = 1)
+    let q = s["q_delta_over_e_m0"].as_f64().unwrap();
+    assert!(q > 1.0 - plateau - 0.1, "Q_δ/E_m0 = {q}");
 }
 
 #[test]
