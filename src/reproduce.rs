@@ -115,13 +115,8 @@ impl Plan {
     /// oscillates with period T/2, so its growth is read at multiples of T/2).
     fn periods(&self, full: f64, quick: f64) -> String {
         let p = match (self.study.is_3d(), self.quick) {
-            (false, q) => {
-                if q {
-                    quick
-                } else {
-                    full
-                }
-            }
+            (false, false) => full,
+            (false, true) => quick,
             // 3D: 3 periods (1 with --quick)
             (true, false) => 3.0,
             (true, true) => 1.0,
@@ -291,9 +286,14 @@ fn config(spec: &RunSpec, threads: usize) -> anyhow::Result<CaseConfig> {
 
 /// The parameters of a configuration without its thread count (which does not change a result).
 fn parameters(cfg: &CaseConfig) -> Option<serde_json::Value> {
-    let mut v = serde_json::to_value(cfg).ok()?;
-    v.as_object_mut()?.remove("threads");
-    Some(v)
+    serde_json::to_value(cfg).ok().map(without_threads)
+}
+
+fn without_threads(mut v: serde_json::Value) -> serde_json::Value {
+    if let Some(o) = v.as_object_mut() {
+        o.remove("threads");
+    }
+    v
 }
 
 /// True if `dir` holds an interrupted run of `cfg` that can continue from its checkpoint.
@@ -304,7 +304,8 @@ fn resumable(dir: &Path, cfg: &CaseConfig) -> bool {
     let Ok(theirs) = CaseConfig::from_toml_str_with(&ckpt.config_toml, "checkpoint", &[]) else {
         return false;
     };
-    parameters(&theirs).is_some() && parameters(&theirs) == parameters(cfg)
+    let theirs = parameters(&theirs);
+    theirs.is_some() && theirs == parameters(cfg)
 }
 
 /// Steps of a run, estimated from the CFL bound at the initial velocity scale.
@@ -368,10 +369,7 @@ pub(crate) fn completed(dir: &Path, cfg: &CaseConfig) -> bool {
     let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
         return false;
     };
-    let mut theirs = v["parameters"].clone();
-    if let Some(o) = theirs.as_object_mut() {
-        o.remove("threads");
-    }
+    let theirs = without_threads(v["parameters"].clone());
     // a suspect run finished too (its budget did not close: what figs 7-8 and 15 are about)
     (v["status"] == "completed" || v["status"] == "suspect") && parameters(cfg) == Some(theirs)
 }

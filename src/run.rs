@@ -319,6 +319,15 @@ trait CaseProbe<const D: usize> {
     fn summarize(&self, _s: &mut Summary) {}
 }
 
+/// max(a, b), NaN if either is: a non-finite probe must not read as a small error.
+fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
 fn strings(h: &[&str]) -> Vec<String> {
     h.iter().map(|s| s.to_string()).collect()
 }
@@ -403,14 +412,9 @@ impl CaseProbe<3> for Drop3dProbe {
     fn row(&mut self, sim: &Simulation<3>) -> Vec<f64> {
         self.ode.advance_to(sim.t);
         let a = semi_axes_3d(&sim.particles);
-        // the largest error of the three axes, NaN-propagating
+        // the largest error of the three axes
         for k in 0..3 {
-            let e = (a[k] - self.ode.a[k]).abs() / self.r;
-            self.a_err_max = if e.is_nan() || self.a_err_max.is_nan() {
-                f64::NAN
-            } else {
-                self.a_err_max.max(e)
-            };
+            self.a_err_max = nan_max(self.a_err_max, (a[k] - self.ode.a[k]).abs() / self.r);
         }
         let mut row = vec![sim.t];
         row.extend(a);
@@ -554,13 +558,7 @@ impl CaseProbe<2> for Probe {
             Probe::Drop { ode, r, a_err_max } => {
                 ode.advance_to(sim.t);
                 let (a, b, ea, eb) = semi_axes(&sim.particles);
-                // NaN-propagating: a non-finite probe must not read as a small error
-                let e = (a - ode.a).abs() / *r;
-                *a_err_max = if e.is_nan() || a_err_max.is_nan() {
-                    f64::NAN
-                } else {
-                    a_err_max.max(e)
-                };
+                *a_err_max = nan_max(*a_err_max, (a - ode.a).abs() / *r);
                 vec![sim.t, a, b, ode.a, ode.b(), ea, eb]
             }
             Probe::Gravity { geo } => gravity_row(geo, sim),

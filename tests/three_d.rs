@@ -279,6 +279,12 @@ fn the_width_is_a_key_of_the_3d_impact_only() {
     let o = vec![parse_override("W=-1").unwrap()];
     let e = load("patch_impact_3d", &o).unwrap_err().to_string();
     assert!(e.contains("`W`"), "{e}");
+    // the same in a case file (the 2D struct reads `W`, its validation refuses it)
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("impact.toml");
+    std::fs::write(&f, "case = \"patch_impact\"\nW = 2.0\n").unwrap();
+    let e = load(f.to_str().unwrap(), &[]).unwrap_err().to_string();
+    assert!(e.contains("`W`") && e.contains("patch_impact_3d"), "{e}");
     assert_eq!(config("oscillating_drop", &[]).dimension(), 2);
     let o = vec![parse_override("resolution=1000").unwrap()];
     let e = load("oscillating_drop_3d", &o).unwrap_err().to_string();
