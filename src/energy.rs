@@ -9,6 +9,8 @@
 //! ([`crate::scheme::StageOut`]); the heats are integrated by the time integrator with its own
 //! stage weights ([`Heat`]), so E_tot − E_tot0 measures the time-integration error only.
 
+use crate::comm::Scope;
+use crate::exact::ExactSum;
 use crate::math::Real;
 use crate::particles::Particles;
 use crate::scheme::Physics;
@@ -68,6 +70,58 @@ impl Powers {
     }
 }
 
+/// The four powers summed exactly ([`ExactSum`]): the same bits for any order of the particles,
+/// so for any thread count, partition and rank count.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct PowerSums(pub [ExactSum; 4]);
+
+impl PowerSums {
+    /// Add particle i's shares of the four powers (from its stage output).
+    #[inline]
+    pub fn add_particle<const D: usize>(
+        &mut self,
+        phys: &Physics<D>,
+        mass: Real,
+        rho: Real,
+        vel: crate::math::Vector<D>,
+        o: &crate::scheme::StageOut<D>,
+    ) {
+        let [d, nu, s, sh] = &mut self.0;
+        d.add(phys.power_delta(mass, rho, o));
+        nu.add(phys.power_nu(mass, vel, o));
+        let (ps, psh) = phys.power_wall(mass, rho, vel, o);
+        s.add(ps);
+        sh.add(psh);
+    }
+
+    pub fn merge(&mut self, o: &PowerSums) {
+        for (a, b) in self.0.iter_mut().zip(o.0.iter()) {
+            a.merge(b);
+        }
+    }
+
+    /// The sums of blocks (in any order).
+    pub fn merged<'a>(parts: impl IntoIterator<Item = &'a PowerSums>) -> PowerSums {
+        let mut t = PowerSums::default();
+        for p in parts {
+            t.merge(p);
+        }
+        t
+    }
+
+    /// The global powers: these sums combined over the ranks of `scope`, rounded.
+    pub fn powers(mut self, scope: Scope<'_>) -> Powers {
+        scope.comm.sum_exact(&mut self.0);
+        let [d, nu, s, sh] = &self.0;
+        Powers {
+            p_delta: d.value(),
+            p_nu: nu.value(),
+            p_s: s.value(),
+            p_s_hat: sh.value(),
+        }
+    }
+}
+
 /// Heat increments of one time step: Q_x += −∫ P_x dt by the integrator's quadrature.
 pub type Heat = Powers;
 
@@ -94,29 +148,45 @@ pub fn compressible_energy_density(c0: Real, rho0: Real, rho: Real) -> Real {
     c0 * c0 * (x.ln_1p() - x / (1.0 + x))
 }
 
-/// E_k, E_p, E_C of a particle set: sums over fixed blocks of particles in index order (in
-/// parallel), then over the blocks in order, so the same bits for any thread count.
+/// E_k, E_p, E_C of a particle set, summed exactly ([`ExactSum`]): the same bits for any order
+/// of the particles and any thread count.
 pub fn measure<const D: usize>(phys: &Physics<D>, p: &Particles<D>) -> Energies {
+    measure_in(phys, p, Scope::alone(p.len()))
+}
+
+/// [`measure`] over the owned particles of `scope`, combined over its ranks.
+pub fn measure_in<const D: usize>(
+    phys: &Physics<D>,
+    p: &Particles<D>,
+    scope: Scope<'_>,
+) -> Energies {
     const BLOCK: usize = 2048;
-    let parts: Vec<Energies> = (0..p.len().div_ceil(BLOCK))
+    let n = scope.owned.min(p.len());
+    let parts: Vec<[ExactSum; 3]> = (0..n.div_ceil(BLOCK))
         .into_par_iter()
         .map(|b| {
-            let mut e = Energies::default();
-            for i in b * BLOCK..((b + 1) * BLOCK).min(p.len()) {
+            let mut e: [ExactSum; 3] = Default::default();
+            for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
                 let m = p.mass[i];
-                e.e_k += 0.5 * m * p.vel[i].norm2();
-                e.e_p -= m * phys.body.potential(p.pos[i]);
-                e.e_c += m * compressible_energy_density(phys.c0, phys.rho0, p.rho[i]);
+                e[0].add(0.5 * m * p.vel[i].norm2());
+                e[1].add(-(m * phys.body.potential(p.pos[i])));
+                e[2].add(m * compressible_energy_density(phys.c0, phys.rho0, p.rho[i]));
             }
             e
         })
         .collect();
-    parts.iter().fold(Energies::default(), |mut e, b| {
-        e.e_k += b.e_k;
-        e.e_p += b.e_p;
-        e.e_c += b.e_c;
-        e
-    })
+    let mut t: [ExactSum; 3] = Default::default();
+    for b in &parts {
+        for k in 0..3 {
+            t[k].merge(&b[k]);
+        }
+    }
+    scope.comm.sum_exact(&mut t);
+    Energies {
+        e_k: t[0].value(),
+        e_p: t[1].value(),
+        e_c: t[2].value(),
+    }
 }
 
 /// The running budget: heats integrated in time and the energies of the current state.

@@ -7,7 +7,10 @@
 pub mod bench;
 pub mod cases;
 pub mod cli;
+pub mod comm;
+pub mod dist;
 pub mod energy;
+pub mod exact;
 pub mod integrate;
 pub mod io;
 pub mod kernel;

@@ -32,8 +32,15 @@ pub struct CellGrid<const D: usize> {
 /// Error when the particle cloud cannot be binned (non-finite coordinates or an absurd extent).
 #[derive(Debug, Clone, PartialEq)]
 pub enum GridError {
-    NonFinite { index: usize },
-    TooManyCells { cells: f64, particles: usize },
+    NonFinite {
+        index: usize,
+    },
+    TooManyCells {
+        cells: f64,
+        particles: usize,
+    },
+    /// A collective build failed on another rank (which reports the particle).
+    Elsewhere,
 }
 
 impl std::fmt::Display for GridError {
@@ -42,6 +49,7 @@ impl std::fmt::Display for GridError {
             GridError::NonFinite { index } => {
                 write!(f, "particle {index} has a non-finite position")
             }
+            GridError::Elsewhere => write!(f, "another rank found a non-finite position"),
             GridError::TooManyCells { cells, particles } => write!(
                 f,
                 "the particle cloud spans {cells:.3e} cells for {particles} particles: \
@@ -53,70 +61,101 @@ impl std::fmt::Display for GridError {
 
 impl std::error::Error for GridError {}
 
-impl<const D: usize> CellGrid<D> {
-    /// Bin `pos` into cells of edge `cell` (slightly enlarged to absorb rounding in the binning).
-    pub fn new(pos: &[Vector<D>], cell: Real) -> Result<Self, GridError> {
-        let mut g = Self {
-            origin: Vector::ZERO,
-            inv_cell: 1.0,
-            dims: [1; D],
-            cell_start: Vec::new(),
-            order: Vec::new(),
-            cell_of: Vec::new(),
-        };
-        g.rebuild(pos, cell)?;
-        Ok(g)
-    }
+/// The cells of a grid: origin, cell size and counts per axis. In one process the frame of the
+/// particles' bounding box; in a distributed run the frame of the global bounding box, the same
+/// on every rank ([`Frame::global`]), so that a particle is in the same cell on every rank.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Frame<const D: usize> {
+    pub origin: Vector<D>,
+    pub inv_cell: Real,
+    pub dims: [usize; D],
+    pub cells: usize,
+}
 
-    /// [`Self::new`] in place, reusing the allocations.
-    pub fn rebuild(&mut self, pos: &[Vector<D>], cell: Real) -> Result<(), GridError> {
-        assert!(cell > 0.0);
-        let cell = cell * (1.0 + 1e-9);
+impl<const D: usize> Frame<D> {
+    /// The frame of `pos` with cells of edge ≥ `cell` (slightly enlarged to absorb rounding in
+    /// the binning).
+    pub fn local(pos: &[Vector<D>], cell: Real) -> Result<Self, GridError> {
         if let Some(i) = pos.par_iter().position_first(|p| !p.is_finite()) {
             return Err(GridError::NonFinite { index: i });
         }
-        // the bounding box (min and max are exact: any split gives the same box)
-        let empty = (
-            Vector::<D>([Real::INFINITY; D]),
-            Vector::<D>([Real::NEG_INFINITY; D]),
-        );
-        let (mut lo, mut hi) = pos
-            .par_chunks(8192)
-            .map(|c| {
-                let (mut lo, mut hi) = empty;
-                for p in c {
-                    for k in 0..D {
-                        lo[k] = lo[k].min(p[k]);
-                        hi[k] = hi[k].max(p[k]);
-                    }
-                }
-                (lo, hi)
-            })
-            .reduce(
-                || empty,
-                |(mut a, mut b), (c, d)| {
-                    for k in 0..D {
-                        a[k] = a[k].min(c[k]);
-                        b[k] = b[k].max(d[k]);
-                    }
-                    (a, b)
-                },
-            );
-        if pos.is_empty() {
-            lo = Vector::ZERO;
-            hi = Vector::ZERO;
+        let (lo, hi) = bounding_box(pos);
+        Self::of_box(lo, hi, pos.len(), cell, |k| {
+            pos.iter().map(|p| p[k]).collect()
+        })
+    }
+
+    /// The frame of the owned positions of all ranks of `scope` (collective): the same on every
+    /// rank, and the frame [`Frame::local`] gives for all particles in one process.
+    pub fn global(
+        pos: &[Vector<D>],
+        scope: crate::comm::Scope<'_>,
+        cell: Real,
+    ) -> Result<Self, GridError> {
+        let owned = &pos[..scope.owned.min(pos.len())];
+        let bad = owned.par_iter().position_first(|p| !p.is_finite());
+        if scope.comm.any(bad.is_some()) {
+            return Err(match bad {
+                Some(index) => GridError::NonFinite { index },
+                None => GridError::Elsewhere,
+            });
         }
+        let (lo, hi) = bounding_box(owned);
+        // (an empty rank adds nothing to the box)
+        let mut ext = vec![Real::NEG_INFINITY; 2 * D];
+        if !owned.is_empty() {
+            for k in 0..D {
+                ext[k] = -lo[k];
+                ext[D + k] = hi[k];
+            }
+        }
+        scope.comm.max(&mut ext);
+        let mut n = [owned.len() as u64];
+        scope.comm.sum_u64(&mut n);
+        let (mut lo, mut hi) = (Vector::<D>::ZERO, Vector::<D>::ZERO);
+        if n[0] > 0 {
+            for k in 0..D {
+                lo[k] = -ext[k];
+                hi[k] = ext[D + k];
+            }
+        }
+        Self::of_box(lo, hi, n[0] as usize, cell, |k| {
+            // every rank's coordinates along axis k (only for a cloud with far outliers)
+            let mine: Vec<u8> = owned.iter().flat_map(|p| p[k].to_le_bytes()).collect();
+            scope
+                .comm
+                .allgather(mine)
+                .iter()
+                .flat_map(|b| {
+                    b.chunks_exact(8)
+                        .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+                })
+                .collect()
+        })
+    }
+
+    /// The frame of the box [lo, hi] of `n` particles; `coords(k)` gives all coordinates along
+    /// axis k (needed only when far outliers blow the box up).
+    fn of_box(
+        mut lo: Vector<D>,
+        mut hi: Vector<D>,
+        n: usize,
+        cell: Real,
+        coords: impl Fn(usize) -> Vec<Real>,
+    ) -> Result<Self, GridError> {
+        assert!(cell > 0.0);
+        let cell = cell * (1.0 + 1e-9);
         let mut dims = [1usize; D];
-        let mut total = Self::count_cells(lo, hi, cell, &mut dims);
+        let mut total = CellGrid::<D>::count_cells(lo, hi, cell, &mut dims);
         // A few particles flung far away (splash jets) would blow the grid up: bin over the
         // bulk of the cloud (0.1%–99.9% per axis, at least 16 particles trimmed, plus one cell)
         // and clamp the outliers into
         // the edge cells. Clamping is 1-Lipschitz in cell units, so every pair closer than a
         // cell still lands in adjacent cells: the candidates stay a superset of the neighbours.
-        let cap = 16.0 * pos.len() as f64 + 4096.0;
+        let cap = 16.0 * n as f64 + 4096.0;
         if total > cap {
             for k in 0..D {
-                let mut xs: Vec<Real> = pos.iter().map(|p| p[k]).collect();
+                let mut xs = coords(k);
                 let n = xs.len();
                 let a = (n / 1000).max(16).min(n / 4);
                 let b = n - 1 - a;
@@ -125,16 +164,101 @@ impl<const D: usize> CellGrid<D> {
                 lo[k] = lo_k - cell;
                 hi[k] = hi_k + cell;
             }
-            total = Self::count_cells(lo, hi, cell, &mut dims);
+            total = CellGrid::<D>::count_cells(lo, hi, cell, &mut dims);
         }
         if total > cap {
             return Err(GridError::TooManyCells {
                 cells: total,
-                particles: pos.len(),
+                particles: n,
             });
         }
-        let ncells = total as usize;
-        let inv_cell = 1.0 / cell;
+        Ok(Self {
+            origin: lo,
+            inv_cell: 1.0 / cell,
+            dims,
+            cells: total as usize,
+        })
+    }
+
+    /// The cell coordinates of position `p` (clamped into the frame).
+    #[inline]
+    pub fn coords(&self, p: Vector<D>) -> [usize; D] {
+        CellGrid::<D>::cell_coords(p, self.origin, self.inv_cell, &self.dims)
+    }
+
+    /// The linear index of the cell of `p` (axis 0 fastest).
+    #[inline]
+    pub fn index(&self, p: Vector<D>) -> usize {
+        CellGrid::<D>::cell_index_of(p, self.origin, self.inv_cell, &self.dims)
+    }
+}
+
+/// The bounding box of `pos` (min and max are exact: any split gives the same box); the origin
+/// for an empty set.
+fn bounding_box<const D: usize>(pos: &[Vector<D>]) -> (Vector<D>, Vector<D>) {
+    let empty = (
+        Vector::<D>([Real::INFINITY; D]),
+        Vector::<D>([Real::NEG_INFINITY; D]),
+    );
+    if pos.is_empty() {
+        return (Vector::ZERO, Vector::ZERO);
+    }
+    pos.par_chunks(8192)
+        .map(|c| {
+            let (mut lo, mut hi) = empty;
+            for p in c {
+                for k in 0..D {
+                    lo[k] = lo[k].min(p[k]);
+                    hi[k] = hi[k].max(p[k]);
+                }
+            }
+            (lo, hi)
+        })
+        .reduce(
+            || empty,
+            |(mut a, mut b), (c, d)| {
+                for k in 0..D {
+                    a[k] = a[k].min(c[k]);
+                    b[k] = b[k].max(d[k]);
+                }
+                (a, b)
+            },
+        )
+}
+
+impl<const D: usize> CellGrid<D> {
+    /// Bin `pos` into cells of edge `cell` (slightly enlarged to absorb rounding in the binning).
+    pub fn new(pos: &[Vector<D>], cell: Real) -> Result<Self, GridError> {
+        let mut g = Self::empty();
+        g.rebuild(pos, cell)?;
+        Ok(g)
+    }
+
+    /// A grid of no particles (to be filled by [`Self::rebuild_in`]).
+    pub fn empty() -> Self {
+        Self {
+            origin: Vector::ZERO,
+            inv_cell: 1.0,
+            dims: [1; D],
+            cell_start: vec![0, 0],
+            order: Vec::new(),
+            cell_of: Vec::new(),
+        }
+    }
+
+    /// [`Self::new`] in place, reusing the allocations.
+    pub fn rebuild(&mut self, pos: &[Vector<D>], cell: Real) -> Result<(), GridError> {
+        let frame = Frame::local(pos, cell)?;
+        self.rebuild_in(pos, &frame, None);
+        Ok(())
+    }
+
+    /// Bin `pos` into the cells of `frame`. Within a cell the particles are in index order, or
+    /// in the order of `keys` where given (a distributed run: the global order, so that every
+    /// rank sees the candidates of a cell in the order of the single-process run).
+    pub fn rebuild_in(&mut self, pos: &[Vector<D>], frame: &Frame<D>, keys: Option<&[u64]>) {
+        let (lo, inv_cell, dims) = (frame.origin, frame.inv_cell, frame.dims);
+        let ncells = frame.cells;
         pos.par_iter()
             .map(|p| Self::cell_index_of(*p, lo, inv_cell, &dims) as u32)
             .collect_into_vec(&mut self.cell_of);
@@ -159,10 +283,18 @@ impl<const D: usize> CellGrid<D> {
             self.cell_start[c] = self.cell_start[c - 1];
         }
         self.cell_start[0] = 0;
+        if let Some(keys) = keys {
+            assert_eq!(keys.len(), pos.len(), "one key per particle");
+            for c in 0..ncells {
+                let (s, e) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
+                if e - s > 1 {
+                    self.order[s..e].sort_unstable_by_key(|&i| keys[i as usize]);
+                }
+            }
+        }
         self.origin = lo;
         self.inv_cell = inv_cell;
         self.dims = dims;
-        Ok(())
     }
 
     fn count_cells(lo: Vector<D>, hi: Vector<D>, cell: Real, dims: &mut [usize; D]) -> f64 {
@@ -295,6 +427,14 @@ pub struct NeighborList<const D: usize> {
 
 const CHUNK: usize = 256;
 
+/// The verdict of one rank's part of [`NeighborList::covers_in`].
+enum Covers {
+    /// By the global largest displacement (the same on every rank).
+    Decided(bool),
+    /// By this rank's cells (to be combined over the ranks).
+    Cells(bool),
+}
+
 impl<const D: usize> NeighborList<D> {
     /// All ordered pairs (i, j ≠ i) with |r_i − r_j| < `cutoff + skin`.
     pub fn build(pos: &[Vector<D>], cutoff: Real, skin: Real) -> Result<Self, GridError> {
@@ -328,14 +468,24 @@ impl<const D: usize> NeighborList<D> {
         cutoff: Real,
         skin: Real,
     ) -> Result<(), GridError> {
+        let frame = Frame::local(pos, cutoff + skin)?;
+        self.rebuild_in(level, pos, cutoff, skin, &frame, None)
+    }
+
+    /// [`Self::rebuild_at`] in the cells of `frame` (of edge ≥ cutoff + skin), with the
+    /// candidates of a cell in the order of `keys` where given ([`CellGrid::rebuild_in`]).
+    pub fn rebuild_in(
+        &mut self,
+        level: crate::simd::Level,
+        pos: &[Vector<D>],
+        cutoff: Real,
+        skin: Real,
+        frame: &Frame<D>,
+        keys: Option<&[u64]>,
+    ) -> Result<(), GridError> {
         let radius = cutoff + skin;
-        let grid = match self.grid.take() {
-            Some(mut g) => {
-                g.rebuild(pos, radius)?;
-                g
-            }
-            None => CellGrid::new(pos, radius)?,
-        };
+        let mut grid = self.grid.take().unwrap_or_else(CellGrid::empty);
+        grid.rebuild_in(pos, frame, keys);
         let r2max = radius * radius;
         let n = pos.len();
         self.sorted.resize(D * n, 0.0);
@@ -474,13 +624,33 @@ impl<const D: usize> NeighborList<D> {
     /// So a smooth flow (a rotating or deforming drop, a translating patch) keeps its list for
     /// many steps even where particles move fast, as long as neighbours move alike.
     pub fn covers(&mut self, pos: &[Vector<D>]) -> bool {
-        let Some(grid) = self.grid.as_ref() else {
-            return false;
-        };
-        let n = grid.order.len();
-        if pos.len() != n {
-            return false;
+        self.covers_in(pos, crate::comm::Scope::alone(pos.len()))
+    }
+
+    /// [`Self::covers`] in a distributed run (collective): true on every rank if the lists of
+    /// all ranks cover all owned particles, decided exactly as [`Self::covers`] decides for all
+    /// particles in one process. Each rank tests the cells that hold an owned particle, against
+    /// cells of the list's grid up to 2 away: the halo must hold those cells whole.
+    pub fn covers_in(&mut self, pos: &[Vector<D>], scope: crate::comm::Scope<'_>) -> bool {
+        let local = self.covers_local(pos, scope);
+        match local {
+            Covers::Decided(v) => v,
+            Covers::Cells(v) => !scope.comm.any(!v),
         }
+    }
+
+    fn covers_local(&mut self, pos: &[Vector<D>], scope: crate::comm::Scope<'_>) -> Covers {
+        let alone = scope.comm.size() == 1;
+        let ready = match self.grid.as_ref() {
+            Some(g) => g.order.len() == pos.len(),
+            None => false,
+        };
+        if scope.comm.any(!ready) {
+            return Covers::Decided(false);
+        }
+        let grid = self.grid.as_ref().expect("checked above");
+        let n = grid.order.len();
+        let owned = scope.owned.min(n) as u32;
         let sorted = &self.sorted;
         // displacement since the build of the particle in slot m of the cell order
         let disp = |m: usize| {
@@ -493,19 +663,22 @@ impl<const D: usize> NeighborList<D> {
         };
         // a hair of margin for the rounding of the sums below
         let skin = self.skin * (1.0 - 1e-9);
-        let max2 = (0..n)
+        let mut max2 = [(0..n)
             .into_par_iter()
+            .filter(|&m| grid.order[m] < owned)
             .map(|m| disp(m).norm2())
-            .reduce(|| 0.0, Real::max);
+            .reduce(|| 0.0, Real::max)];
+        scope.comm.max(&mut max2);
+        let max2 = max2[0];
         if !max2.is_finite() {
-            return false;
+            return Covers::Decided(false);
         }
         if 4.0 * max2 <= skin * skin {
-            return true;
+            return Covers::Decided(true);
         }
         let far = 2.0 * self.radius - (self.radius - self.skin);
         if 4.0 * max2 > far * far * (1.0 - 1e-9) {
-            return false;
+            return Covers::Decided(false);
         }
         // per-cell mean displacement and largest deviation from it
         let ncells = grid.cell_start.len() - 1;
@@ -536,9 +709,16 @@ impl<const D: usize> NeighborList<D> {
         let dims = grid.dims;
         let motion = &self.cell_motion;
         let n_off = 5usize.pow(D as u32);
-        (0..ncells).into_par_iter().all(|a| {
+        // (a rank tests the cells holding one of its particles; one process, every cell)
+        let tested = |a: usize| {
+            alone || {
+                let (s, e) = (grid.cell_start[a] as usize, grid.cell_start[a + 1] as usize);
+                grid.order[s..e].iter().any(|&i| i < owned)
+            }
+        };
+        Covers::Cells((0..ncells).into_par_iter().all(|a| {
             let (ma, ea) = motion[a];
-            if ea < 0.0 {
+            if ea < 0.0 || !tested(a) {
                 return true;
             }
             let coords = grid.coords(a);
@@ -561,7 +741,7 @@ impl<const D: usize> NeighborList<D> {
                 }
             }
             true
-        })
+        }))
     }
 
     /// Heap bytes held by the list (and its build scratch).

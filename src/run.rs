@@ -123,6 +123,19 @@ pub fn simulation<const D: usize>(
     )
 }
 
+/// One rank of a distributed run of [`simulation`] (collective: every rank calls it with its
+/// own `comm`; see [`Simulation::into_rank`]).
+pub fn simulation_distributed<const D: usize>(
+    phys: Physics<D>,
+    particles: crate::particles::Particles<D>,
+    n: &Numerics,
+    domain: (Vector<D>, Vector<D>),
+    comm: Box<dyn crate::comm::Comm>,
+    partition: crate::dist::Partition,
+) -> Result<Simulation<D>, SimError> {
+    simulation(phys, particles, n, domain)?.into_rank(comm, partition)
+}
+
 /// The physics of a drop configuration.
 pub fn drop_physics(cfg: &DropConfig) -> Physics<2> {
     physics(
@@ -165,6 +178,19 @@ pub fn drop_simulation(cfg: &DropConfig) -> Result<Simulation<2>, SimError> {
     let geo = drop_geometry(cfg);
     let domain = geo.domain_bound(phys.h());
     simulation(phys, geo.particles(), &cfg.numerics(), domain)
+}
+
+/// One rank of a distributed drop run.
+pub fn drop_simulation_distributed(
+    cfg: &DropConfig,
+    comm: Box<dyn crate::comm::Comm>,
+    partition: crate::dist::Partition,
+) -> Result<Simulation<2>, SimError> {
+    let phys = drop_physics(cfg);
+    let geo = drop_geometry(cfg);
+    let domain = geo.domain_bound(phys.h());
+    let n = cfg.numerics();
+    simulation_distributed(phys, geo.particles(), &n, domain, comm, partition)
 }
 
 pub fn impact_geometry(cfg: &ImpactConfig) -> ImpactGeometry {
@@ -228,6 +254,20 @@ pub fn impact_simulation(cfg: &ImpactConfig) -> Result<Simulation<2>, SimError> 
     let domain = geo.domain_bound(t_end, phys.h());
     let n = cfg.numerics();
     simulation(phys, geo.particles(), &n, domain)
+}
+
+/// One rank of a distributed impact run.
+pub fn impact_simulation_distributed(
+    cfg: &ImpactConfig,
+    comm: Box<dyn crate::comm::Comm>,
+    partition: crate::dist::Partition,
+) -> Result<Simulation<2>, SimError> {
+    let phys = impact_physics(cfg);
+    let geo = impact_geometry(cfg);
+    let t_end = cfg.t_end.unwrap_or(3.0 * cfg.l / cfg.u);
+    let domain = geo.domain_bound(t_end, phys.h());
+    let n = cfg.numerics();
+    simulation_distributed(phys, geo.particles(), &n, domain, comm, partition)
 }
 
 /// The 3D drop's physics: the central force, its numerics (K = 10 in α-SPH's μ).

@@ -1,6 +1,8 @@
 //! The time loop of one run: neighbour list, integrator, time step, energy ledger and the
 //! divergence checks. Output is the caller's business (see [`crate::io`]).
 
+use crate::comm::{Comm, Reader, Scope, Writer};
+use crate::dist::{Domain, Partition};
 use crate::energy::{self, EnergyLedger};
 use crate::integrate::{Evaluation, Integrator, IntegratorKind, Neighbors};
 use crate::math::{Real, Vector};
@@ -79,13 +81,25 @@ pub struct Simulation<const D: usize> {
     pub stats: RunStats,
     timestep: TimeStep,
     skin: Real,
-    domain: Option<(Vector<D>, Vector<D>)>,
+    /// The bound a particle must stay inside (None: unbounded).
+    bound: Option<(Vector<D>, Vector<D>)>,
     list: NeighborList<D>,
     integrator: Integrator<D>,
     /// The evaluation at the current state, if already done.
     pending: Option<Evaluation>,
     /// Re-sort and rebuild the neighbour list at the next evaluation even if it still covers.
     force_rebuild: bool,
+    /// This rank's part of a distributed run (None: one process owning every particle).
+    domain: Option<Domain<D>>,
+}
+
+/// The scope of the reductions: the owned particles and the ranks of `domain`, or all `n`
+/// particles of one process.
+fn scope_of<'a, const D: usize>(domain: &'a Option<Domain<D>>, n: usize) -> Scope<'a> {
+    match domain {
+        Some(d) => d.scope(),
+        None => Scope::alone(n),
+    }
 }
 
 impl<const D: usize> Simulation<D> {
@@ -97,8 +111,48 @@ impl<const D: usize> Simulation<D> {
         skin_over_h: Real,
         domain: Option<(Vector<D>, Vector<D>)>,
     ) -> Result<Self, SimError> {
+        let mut sim =
+            Self::new_unchecked(phys, particles, integrator, timestep, skin_over_h, domain);
+        sim.check_state()?;
+        sim.ledger.energies = energy::measure(&sim.phys, &sim.particles);
+        Ok(sim)
+    }
+
+    /// Make this new simulation one rank of a distributed run (collective: every rank calls
+    /// it on the same new simulation, with its own `comm`). The particles are the whole initial
+    /// set, in the order of the single-process run; the rank keeps its share
+    /// ([`Domain::new`]). Every rank's energy rows and probes are then those of the
+    /// single-process run, bit for bit (docs/physics.md §12).
+    pub fn into_rank(
+        mut self,
+        comm: Box<dyn Comm>,
+        partition: Partition,
+    ) -> Result<Self, SimError> {
+        assert!(
+            self.step == 0 && self.domain.is_none(),
+            "a new single-process simulation becomes a rank"
+        );
+        let all = std::mem::take(&mut self.particles);
+        let (d, mine) = Domain::new(comm, partition, all);
+        self.particles = mine;
+        self.domain = Some(d);
+        self.force_rebuild = true;
+        self.pending = None;
+        self.check_state()?;
+        self.ledger.energies = energy::measure_in(&self.phys, &self.particles, self.scope());
+        Ok(self)
+    }
+
+    fn new_unchecked(
+        phys: Physics<D>,
+        particles: Particles<D>,
+        integrator: IntegratorKind,
+        timestep: TimeStep,
+        skin_over_h: Real,
+        domain: Option<(Vector<D>, Vector<D>)>,
+    ) -> Self {
         let skin = skin_over_h * phys.h();
-        let mut sim = Self {
+        Self {
             ledger: EnergyLedger::default(),
             t: 0.0,
             step: 0,
@@ -107,23 +161,56 @@ impl<const D: usize> Simulation<D> {
             stats: RunStats::default(),
             timestep,
             skin,
-            domain,
+            bound: domain,
             list: NeighborList::default(),
             integrator: Integrator::new(integrator),
             pending: None,
             force_rebuild: true,
+            domain: None,
             phys,
             particles,
-        };
-        sim.check_state()?;
-        sim.ledger.energies = energy::measure(&sim.phys, &sim.particles);
-        Ok(sim)
+        }
+    }
+
+    /// The reductions' scope: the owned particles (all of them in one process).
+    pub fn scope(&self) -> Scope<'_> {
+        scope_of(&self.domain, self.particles.len())
+    }
+
+    /// The number of particles this process owns (all of them in one process).
+    pub fn owned(&self) -> usize {
+        self.scope().owned
+    }
+
+    /// The decomposition of a distributed run.
+    pub fn decomposition(&self) -> Option<&Domain<D>> {
+        self.domain.as_ref()
+    }
+
+    /// The owned particles of all ranks in the single-process order (collective in a
+    /// distributed run; a copy of the particles in one process).
+    pub fn gathered(&self) -> Particles<D> {
+        match &self.domain {
+            Some(d) => d.gather(&self.particles),
+            None => self.particles.clone(),
+        }
+    }
+
+    /// A grid error of a collective re-sort (the particle arrays may be partly rebuilt).
+    fn grid_error_at(&self, e: GridError) -> SimError {
+        SimError::Diverged {
+            step: self.step,
+            t: self.t,
+            index: 0,
+            id: 0,
+            reason: e.to_string(),
+        }
     }
 
     fn grid_error(&self, e: GridError) -> SimError {
         let index = match e {
             GridError::NonFinite { index } => index,
-            GridError::TooManyCells { .. } => 0,
+            GridError::TooManyCells { .. } | GridError::Elsewhere => 0,
         };
         SimError::Diverged {
             step: self.step,
@@ -144,26 +231,56 @@ impl<const D: usize> Simulation<D> {
         // relative to each other since it was built (a stage that exceeds it rebuilds the list
         // inside the step, without re-sorting); every RESORT_EVERY steps the particles are
         // re-sorted by cell for locality
-        if self.force_rebuild
-            || self.step.is_multiple_of(RESORT_EVERY)
-            || !self.list.covers(&self.particles.pos)
+        let resort_due = self.force_rebuild || self.step.is_multiple_of(RESORT_EVERY);
+        if let Some(d) = &self.domain
+            && !resort_due
         {
-            let support = self.phys.kernel.support();
-            {
-                // (dropped before the list is built: its memory is not held at the peak)
-                let grid = CellGrid::new(&self.particles.pos, support + self.skin)
-                    .map_err(|e| self.grid_error(e))?;
-                self.particles.permute(grid.order());
+            // the halo holds the previous step's garbage: its owners' state first
+            d.refresh_halo(&mut self.particles);
+        }
+        let support = self.phys.kernel.support();
+        let rebuild = resort_due || {
+            let scope = scope_of(&self.domain, self.particles.len());
+            if self.domain.is_some() {
+                !self.list.covers_in(&self.particles.pos, scope)
+            } else {
+                !self.list.covers(&self.particles.pos)
             }
-            self.list
-                .rebuild(&self.particles.pos, support, self.skin)
-                .map_err(|e| self.grid_error(e))?;
+        };
+        if rebuild {
+            if let Some(d) = self.domain.as_mut() {
+                let frame = d
+                    .resort(&mut self.particles, support + self.skin)
+                    .map_err(|e| self.grid_error_at(e))?;
+                let d = self.domain.as_ref().expect("distributed");
+                self.list
+                    .rebuild_in(
+                        crate::simd::Level::detect(),
+                        &self.particles.pos,
+                        support,
+                        self.skin,
+                        &frame,
+                        Some(&d.keys),
+                    )
+                    .map_err(|e| self.grid_error(e))?;
+            } else {
+                {
+                    // (dropped before the list is built: its memory is not held at the peak)
+                    let grid = CellGrid::new(&self.particles.pos, support + self.skin)
+                        .map_err(|e| self.grid_error(e))?;
+                    self.particles.permute(grid.order());
+                }
+                self.list
+                    .rebuild(&self.particles.pos, support, self.skin)
+                    .map_err(|e| self.grid_error(e))?;
+            }
             self.stats.list_builds += 1;
             self.force_rebuild = false;
         }
+        let scope = scope_of(&self.domain, self.particles.len());
         let ev = self
             .integrator
-            .begin(&self.phys, &self.list, &self.particles);
+            .begin(&self.phys, &self.list, &self.particles, scope);
         self.stats.pair_interactions += ev.pairs;
         self.ledger.powers = ev.powers();
         self.pending = Some(ev);
@@ -201,13 +318,15 @@ impl<const D: usize> Simulation<D> {
                 dt,
             });
         }
+        let scope = scope_of(&self.domain, self.particles.len());
         let mut nb = Neighbors {
             list: &mut self.list,
             skin: self.skin,
+            keys: self.domain.as_ref().map(|d| &d.keys[..]),
         };
         let report = self
             .integrator
-            .complete(&self.phys, &mut nb, &mut self.particles, dt)
+            .complete(&self.phys, &mut nb, &mut self.particles, dt, scope)
             .map_err(|e| SimError::Diverged {
                 step: self.step,
                 t: self.t,
@@ -221,12 +340,22 @@ impl<const D: usize> Simulation<D> {
         self.step += 1;
         self.last_dt = dt;
         self.stats.steps += 1;
-        self.stats.particle_steps += self.particles.len() as u64;
+        let owned = self.owned();
+        let mut counts = [
+            owned as u64,
+            self.phys
+                .walls
+                .reflect_behind_first(&mut self.particles, owned),
+        ];
+        if let Some(d) = &self.domain {
+            d.comm().sum_u64(&mut counts);
+        }
+        self.stats.particle_steps += counts[0];
         self.stats.pair_interactions += report.pairs;
         self.stats.mid_step_rebuilds += report.list_rebuilds as u64;
-        self.stats.wall_reflections += self.phys.walls.reflect_behind(&mut self.particles);
+        self.stats.wall_reflections += counts[1];
         self.check_state()?;
-        self.ledger.energies = energy::measure(&self.phys, &self.particles);
+        self.ledger.energies = energy::measure_in(&self.phys, &self.particles, self.scope());
         Ok(dt)
     }
 
@@ -242,8 +371,8 @@ impl<const D: usize> Simulation<D> {
     pub fn check_state(&self) -> Result<(), SimError> {
         let p = &self.particles;
         let rho0 = self.phys.rho0;
-        let domain = self.domain;
-        let bad = (0..p.len()).into_par_iter().find_map_first(|i| {
+        let domain = self.bound;
+        let bad = (0..self.owned()).into_par_iter().find_map_first(|i| {
             if !p.pos[i].is_finite() || !p.vel[i].is_finite() || !p.rho[i].is_finite() {
                 return Some((
                     i,
@@ -275,13 +404,35 @@ impl<const D: usize> Simulation<D> {
             }
             None
         });
+        let bad = bad.map(|(index, reason)| (index, p.id[index], reason));
+        // a distributed run: every rank stops with the first rank's report
+        let bad = match &self.domain {
+            None => bad,
+            Some(d) => {
+                let mut w = Writer::default();
+                if let Some((index, id, reason)) = &bad {
+                    w.u64(*index as u64);
+                    w.u32(*id);
+                    w.0.extend_from_slice(reason.as_bytes());
+                }
+                d.comm()
+                    .allgather(w.0)
+                    .into_iter()
+                    .find(|b| !b.is_empty())
+                    .map(|b| {
+                        let mut r = Reader::new(&b);
+                        let (index, id) = (r.u64() as usize, r.u32());
+                        (index, id, String::from_utf8_lossy(&b[12..]).into_owned())
+                    })
+            }
+        };
         match bad {
             None => Ok(()),
-            Some((index, reason)) => Err(SimError::Diverged {
+            Some((index, id, reason)) => Err(SimError::Diverged {
                 step: self.step,
                 t: self.t,
                 index,
-                id: p.id[index],
+                id,
                 reason,
             }),
         }

@@ -245,12 +245,18 @@ impl Walls {
     /// as r → 0, so a particle that reaches a wall feels no repulsion from its own image: this
     /// is the safety net of docs/physics.md §9, and every test case ends with the count 0.
     pub fn reflect_behind<const D: usize>(&self, p: &mut Particles<D>) -> u64 {
+        self.reflect_behind_first(p, p.len())
+    }
+
+    /// [`Self::reflect_behind`] for the first `n` particles (the owned ones of a rank).
+    pub fn reflect_behind_first<const D: usize>(&self, p: &mut Particles<D>, n: usize) -> u64 {
         if self.walls.is_empty() {
             return 0;
         }
-        p.pos
+        let n = n.min(p.len());
+        p.pos[..n]
             .par_iter_mut()
-            .zip(p.vel.par_iter_mut())
+            .zip(p.vel[..n].par_iter_mut())
             .map(|(x, u)| {
                 let mut n = 0;
                 for w in &self.walls {

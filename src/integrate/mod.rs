@@ -10,6 +10,7 @@
 mod rk4;
 mod symplectic;
 
+use crate::comm::Scope;
 use crate::energy::{Heat, Powers};
 use crate::math::{Real, Vector};
 use crate::neighbors::{GridError, NeighborList};
@@ -56,17 +57,43 @@ pub struct StepReport {
 pub struct Neighbors<'a, const D: usize> {
     pub list: &'a mut NeighborList<D>,
     pub skin: Real,
+    /// The global sort keys of the local particles (a distributed run: the order of the
+    /// candidates within a cell; None: the index order).
+    pub keys: Option<&'a [u64]>,
 }
 
 impl<const D: usize> Neighbors<'_, D> {
     /// Make sure the list covers `pos` (rebuild it there if it does not: [`NeighborList::covers`]).
-    pub fn ensure(&mut self, phys: &Physics<D>, pos: &[Vector<D>]) -> Result<u32, GridError> {
-        if self.list.covers(pos) {
-            Ok(0)
-        } else {
-            self.list.rebuild(pos, phys.kernel.support(), self.skin)?;
-            Ok(1)
+    /// In a distributed run the decision is global (every rank rebuilds if one must) and the
+    /// list is built in the global cell frame of the owned positions.
+    pub fn ensure(
+        &mut self,
+        phys: &Physics<D>,
+        pos: &[Vector<D>],
+        scope: Scope<'_>,
+    ) -> Result<u32, GridError> {
+        let support = phys.kernel.support();
+        if scope.comm.size() == 1 && scope.owned >= pos.len() {
+            if self.list.covers(pos) {
+                return Ok(0);
+            }
+            self.list.rebuild(pos, support, self.skin)?;
+            return Ok(1);
         }
+        if self.list.covers_in(pos, scope) {
+            return Ok(0);
+        }
+        let frame = crate::neighbors::Frame::global(pos, scope, support + self.skin)?;
+        let keys = self.keys;
+        self.list.rebuild_in(
+            crate::simd::Level::detect(),
+            pos,
+            support,
+            self.skin,
+            &frame,
+            keys,
+        )?;
+        Ok(1)
     }
 }
 
@@ -138,6 +165,7 @@ impl<const D: usize> Integrator<D> {
         phys: &Physics<D>,
         list: &NeighborList<D>,
         p: &Particles<D>,
+        scope: Scope<'_>,
     ) -> Evaluation {
         self.s.resize(p.len(), self.kind);
         let st = particle_state(p);
@@ -152,7 +180,7 @@ impl<const D: usize> Integrator<D> {
             let diffusion = crate::scheme::Diffusion::Off;
             pairs += phys.stage_in(&mut s.ws, list, st, diffusion, &mut s.out);
         }
-        let summary = phys.summarize(st, &self.s.out);
+        let summary = phys.summarize_in(st, &self.s.out, scope);
         let ev = Evaluation { summary, pairs };
         self.s.first = ev;
         ev
@@ -170,10 +198,11 @@ impl<const D: usize> Integrator<D> {
         nb: &mut Neighbors<'_, D>,
         p: &mut Particles<D>,
         dt: Real,
+        scope: Scope<'_>,
     ) -> Result<StepReport, GridError> {
         match self.kind {
-            IntegratorKind::Rk4 => rk4::complete(&mut self.s, phys, nb, p, dt),
-            IntegratorKind::Symplectic => symplectic::complete(&mut self.s, phys, nb, p, dt),
+            IntegratorKind::Rk4 => rk4::complete(&mut self.s, phys, nb, p, dt, scope),
+            IntegratorKind::Symplectic => symplectic::complete(&mut self.s, phys, nb, p, dt, scope),
         }
     }
 

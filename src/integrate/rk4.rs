@@ -7,7 +7,8 @@
 //! ΔQ_x = −Δt/6 (P_x¹ + 2P_x² + 2P_x³ + P_x⁴), each P_x from the arrays of its own stage.
 
 use super::{Neighbors, Scratch, StepReport};
-use crate::energy::Powers;
+use crate::comm::Scope;
+use crate::energy::{PowerSums, Powers};
 use crate::math::{Real, Vector};
 use crate::neighbors::GridError;
 use crate::particles::Particles;
@@ -27,8 +28,10 @@ pub(super) fn complete<const D: usize>(
     nb: &mut Neighbors<'_, D>,
     p: &mut Particles<D>,
     dt: Real,
+    scope: Scope<'_>,
 ) -> Result<StepReport, GridError> {
     let n = p.len();
+    let owned = scope.owned.min(n);
     assert!(
         s.ws.records().len() == n && s.out.len() == n && s.acc_pos.len() == n,
         "RK4 step completed without `begin` on this state"
@@ -56,7 +59,7 @@ pub(super) fn complete<const D: usize>(
             ..
         } = &mut *s;
         let out = &out[..];
-        let parts: Vec<Powers> = ws
+        let parts: Vec<PowerSums> = ws
             .records_mut(n)
             .par_chunks_mut(SUM_BLOCK)
             .zip(pos.par_chunks_mut(SUM_BLOCK))
@@ -67,8 +70,8 @@ pub(super) fn complete<const D: usize>(
             .enumerate()
             .map(|(b, (((((recs, xs), ap), av), ar), fr))| {
                 let i0 = b * SUM_BLOCK;
-                let pw = w.map_or(Powers::default(), |_| {
-                    block_powers(phys, recs, out, &p.mass, i0)
+                let pw = w.map_or(PowerSums::default(), |_| {
+                    block_powers(phys, recs, out, &p.mass, i0, owned)
                 });
                 for k in 0..recs.len() {
                     let i = i0 + k;
@@ -97,9 +100,9 @@ pub(super) fn complete<const D: usize>(
             })
             .collect();
         if let Some(w) = w {
-            psum = psum.plus(Powers::fold(&parts).scaled(w));
+            psum = psum.plus(PowerSums::merged(&parts).powers(scope).scaled(w));
         }
-        report.list_rebuilds += nb.ensure(phys, &s.pos)?;
+        report.list_rebuilds += nb.ensure(phys, &s.pos, scope)?;
         report.pairs += phys.stage_packed(
             &mut s.ws,
             nb.list,
@@ -126,14 +129,14 @@ pub(super) fn complete<const D: usize>(
         ..
     } = p;
     let (recs, out, mass) = (ws.records(), &out[..], &mass[..]);
-    let parts: Vec<Powers> = pos
+    let parts: Vec<PowerSums> = pos
         .par_chunks_mut(SUM_BLOCK)
         .zip(vel.par_chunks_mut(SUM_BLOCK))
         .zip(rho.par_chunks_mut(SUM_BLOCK))
         .enumerate()
         .map(|(b, ((xs, us), rs))| {
             let i0 = b * SUM_BLOCK;
-            let pw = block_powers(phys, &recs[i0..i0 + xs.len()], out, mass, i0);
+            let pw = block_powers(phys, &recs[i0..i0 + xs.len()], out, mass, i0, owned);
             for k in 0..xs.len() {
                 let i = i0 + k;
                 let o = &out[i];
@@ -144,22 +147,25 @@ pub(super) fn complete<const D: usize>(
             pw
         })
         .collect();
-    psum = psum.plus(Powers::fold(&parts));
+    psum = psum.plus(PowerSums::merged(&parts).powers(scope));
     report.heat = psum.scaled(-h6);
     Ok(report)
 }
 
 /// P_δ, P_ν, P_s, P̂_s of the stage whose state is in `recs` (the block of particles from
-/// `i0`) and whose rates are in `out`: the terms of [`Physics::summarize_powers`], in its order.
+/// `i0`) and whose rates are in `out`: the terms of [`Physics::summarize_powers`] (the owned
+/// particles, those below `owned`, only).
 fn block_powers<const D: usize>(
     phys: &Physics<D>,
     recs: &[Rec<D>],
     out: &[StageOut<D>],
     mass: &[Real],
     i0: usize,
-) -> Powers {
-    let mut p = Powers::default();
-    for (k, r) in recs.iter().enumerate() {
+    owned: usize,
+) -> PowerSums {
+    let mut p = PowerSums::default();
+    let m = recs.len().min(owned.saturating_sub(i0));
+    for (k, r) in recs[..m].iter().enumerate() {
         let (i, o) = (i0 + k, &out[i0 + k]);
         p.add_particle(phys, mass[i], r.rho(phys.rho0), Vector(r.u), o);
     }

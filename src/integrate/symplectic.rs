@@ -13,7 +13,9 @@
 //! accelerations of step 2, ΔQ̂_s = −Δt P̂_s(r½, ū, ρ½) from the pass of step 3.
 
 use super::{Neighbors, Scratch, StepReport};
+use crate::comm::Scope;
 use crate::energy::Powers;
+use crate::exact::ExactSum;
 use crate::math::Real;
 use crate::neighbors::GridError;
 use crate::particles::Particles;
@@ -26,7 +28,9 @@ pub(super) fn complete<const D: usize>(
     nb: &mut Neighbors<'_, D>,
     p: &mut Particles<D>,
     dt: Real,
+    scope: Scope<'_>,
 ) -> Result<StepReport, GridError> {
+    let owned = scope.owned.min(p.len());
     let mut report = StepReport::default();
     let half = 0.5 * dt;
     // 1. half drift of r and ρ with the rates at n (from `begin`); u* for the viscous term
@@ -44,7 +48,7 @@ pub(super) fn complete<const D: usize>(
                 *r = p.rho[i] + out[i].drho * half;
             });
     }
-    report.list_rebuilds += nb.ensure(phys, &s.pos)?;
+    report.list_rebuilds += nb.ensure(phys, &s.pos, scope)?;
     // 2. kick: F(r½, ρ½)
     {
         let st = State {
@@ -56,8 +60,7 @@ pub(super) fn complete<const D: usize>(
         report.pairs += phys.stage_in(&mut s.ws, nb.list, st, Diffusion::Off, &mut s.out);
     }
     // uⁿ⁺¹ into acc_vel, ū into vel; P_ν = Σ m ū·a_visc(u*)
-    let mut p_nu = 0.0;
-    let mut p_s = 0.0;
+    let mut sums = [ExactSum::new(), ExactSum::new()];
     {
         let Scratch {
             out, vel, acc_vel, ..
@@ -71,14 +74,14 @@ pub(super) fn complete<const D: usize>(
                 *ubar = (p.vel[i] + *u1) * 0.5;
             });
         if phys.mu > 0.0 {
-            for i in 0..p.len() {
-                p_nu += p.mass[i] * vel[i].dot(out[i].acc_visc);
+            for i in 0..owned {
+                sums[0].add(p.mass[i] * vel[i].dot(out[i].acc_visc));
             }
         }
         if !phys.walls.is_empty() {
             // P_s = Σ m ū·a^W from the same accelerations (E_k changes by Δt Σ m ū·F½)
-            for i in 0..p.len() {
-                p_s += p.mass[i] * vel[i].dot(out[i].acc_wall);
+            for i in 0..owned {
+                sums[1].add(p.mass[i] * vel[i].dot(out[i].acc_wall));
             }
         }
     }
@@ -96,7 +99,9 @@ pub(super) fn complete<const D: usize>(
         Diffusion::Off
     };
     report.pairs += phys.stage_in(&mut s.ws, nb.list, st, diffusion, &mut s.out);
-    let mid = phys.summarize_powers(st, &s.out);
+    let mid = phys.summarize_powers_in(st, &s.out, scope);
+    scope.comm.sum_exact(&mut sums);
+    let (p_nu, p_s) = (sums[0].value(), sums[1].value());
     // 3–4. ρⁿ⁺¹ and rⁿ⁺¹, uⁿ⁺¹
     p.pos
         .par_iter_mut()

@@ -22,7 +22,9 @@ pub use body_force::BodyForce;
 pub(crate) use lanes::Rec;
 pub use lanes::{LANES, Workspace};
 
-use crate::energy::Powers;
+use crate::comm::Scope;
+use crate::energy::{PowerSums, Powers};
+use crate::exact::ExactSum;
 use crate::kernel::Wendland;
 use crate::math::{Real, Vector};
 use crate::neighbors::NeighborList;
@@ -376,63 +378,94 @@ impl<const D: usize> Physics<D> {
         }
     }
 
-    /// Reductions of a stage pass: partial sums over fixed blocks of particles (in parallel),
-    /// then over the blocks in order, so the result has the same bits for any thread count.
+    /// Reductions of a stage pass: the sums exact ([`crate::exact::ExactSum`]), the extrema
+    /// exact anyway, so the result has the same bits for any thread count and any order of the
+    /// particles.
     pub fn summarize(&self, st: State<'_, D>, out: &[StageOut<D>]) -> StageSummary {
+        self.summarize_in(st, out, Scope::alone(out.len()))
+    }
+
+    /// [`Self::summarize`] over the owned particles of `scope`, combined over its ranks.
+    pub fn summarize_in(
+        &self,
+        st: State<'_, D>,
+        out: &[StageOut<D>],
+        scope: Scope<'_>,
+    ) -> StageSummary {
         let h = self.kernel.h();
-        let empty = StageSummary {
-            cfl_time: Real::INFINITY,
-            ..Default::default()
-        };
         let walls = !self.walls.is_empty();
-        let parts: Vec<StageSummary> = out
+        let n = scope.owned.min(out.len());
+        // per block: the powers, [wall force (3), body power] and [max acc, −cfl time]
+        type Part = (PowerSums, [ExactSum; 4], [Real; 2]);
+        let parts: Vec<Part> = out[..n]
             .par_chunks(SUM_BLOCK)
             .enumerate()
             .map(|(c, block)| {
-                let mut s = empty;
-                let mut pw = Powers::default();
+                let mut pw = PowerSums::default();
+                let mut f: [ExactSum; 4] = Default::default();
+                let mut ext = [0.0, Real::NEG_INFINITY];
                 for (k, o) in block.iter().enumerate() {
                     let i = c * SUM_BLOCK + k;
                     pw.add_particle(self, st.mass[i], st.rho[i], st.vel[i], o);
                     if walls {
                         for k in 0..D {
-                            s.wall_force[k] += st.mass[i] * o.acc_wall[k];
+                            f[k].add(st.mass[i] * o.acc_wall[k]);
                         }
                     }
-                    s.p_body += st.mass[i] * st.vel[i].dot(self.body.force(st.pos[i]));
-                    s.max_acc = s.max_acc.max(o.acc.norm());
+                    f[3].add(st.mass[i] * st.vel[i].dot(self.body.force(st.pos[i])));
+                    ext[0] = ext[0].max(o.acc.norm());
                     // the π_ij term is the viscous signal speed: absent when μ = 0 (timestep.rs)
                     let visc = if self.mu > 0.0 { h * o.max_pi } else { 0.0 };
-                    s.cfl_time = s.cfl_time.min(h / (self.c0 + st.vel[i].norm() + visc));
+                    ext[1] = ext[1].max(-(h / (self.c0 + st.vel[i].norm() + visc)));
                 }
-                // the powers exactly as `summarize_powers` sums them
-                (s.p_delta, s.p_nu, s.p_s, s.p_s_hat) = (pw.p_delta, pw.p_nu, pw.p_s, pw.p_s_hat);
-                s
+                (pw, f, ext)
             })
             .collect();
-        parts.iter().fold(empty, |mut s, p| {
-            s.p_delta += p.p_delta;
-            s.p_nu += p.p_nu;
-            s.p_s += p.p_s;
-            s.p_s_hat += p.p_s_hat;
-            for k in 0..3 {
-                s.wall_force[k] += p.wall_force[k];
+        let mut pw = PowerSums::default();
+        let mut f: [ExactSum; 4] = Default::default();
+        let mut ext = [0.0, Real::NEG_INFINITY];
+        for (p, g, e) in &parts {
+            pw.merge(p);
+            for k in 0..4 {
+                f[k].merge(&g[k]);
             }
-            s.p_body += p.p_body;
-            s.max_acc = s.max_acc.max(p.max_acc);
-            s.cfl_time = s.cfl_time.min(p.cfl_time);
-            s
-        })
+            ext[0] = ext[0].max(e[0]);
+            ext[1] = ext[1].max(e[1]);
+        }
+        scope.comm.sum_exact(&mut f);
+        scope.comm.max(&mut ext);
+        let powers = pw.powers(scope);
+        StageSummary {
+            p_delta: powers.p_delta,
+            p_nu: powers.p_nu,
+            p_s: powers.p_s,
+            p_s_hat: powers.p_s_hat,
+            wall_force: [f[0].value(), f[1].value(), f[2].value()],
+            p_body: f[3].value(),
+            max_acc: ext[0],
+            cfl_time: -ext[1],
+        }
     }
 
     /// P_δ, P_ν, P_s, P̂_s of a stage pass only (the inner RK4 stages need nothing else),
     /// summed like [`Self::summarize`] (the same bits as its powers).
     pub fn summarize_powers(&self, st: State<'_, D>, out: &[StageOut<D>]) -> Powers {
-        let parts: Vec<Powers> = out
+        self.summarize_powers_in(st, out, Scope::alone(out.len()))
+    }
+
+    /// [`Self::summarize_powers`] over the owned particles of `scope`, combined over its ranks.
+    pub fn summarize_powers_in(
+        &self,
+        st: State<'_, D>,
+        out: &[StageOut<D>],
+        scope: Scope<'_>,
+    ) -> Powers {
+        let n = scope.owned.min(out.len());
+        let parts: Vec<PowerSums> = out[..n]
             .par_chunks(SUM_BLOCK)
             .enumerate()
             .map(|(c, block)| {
-                let mut p = Powers::default();
+                let mut p = PowerSums::default();
                 for (k, o) in block.iter().enumerate() {
                     let i = c * SUM_BLOCK + k;
                     p.add_particle(self, st.mass[i], st.rho[i], st.vel[i], o);
@@ -440,7 +473,7 @@ impl<const D: usize> Physics<D> {
                 p
             })
             .collect();
-        Powers::fold(&parts)
+        PowerSums::merged(&parts).powers(scope)
     }
 }
 

@@ -1,0 +1,318 @@
+//! Communication between the ranks of a distributed run (docs/physics.md §12): a small trait
+//! with the collectives the solver needs, and its backends:
+//! - [`Alone`]: one process (every collective is the identity);
+//! - [`VirtualWorld`]: ranks on threads of one process, for the tests of decomposition, halos
+//!   and migration without MPI;
+//! - MPI (behind the cargo feature `mpi`; not built yet, see issue 14's notes).
+//!
+//! Everything is built on two collectives that every backend provides, [`Comm::allgather`] and
+//! [`Comm::alltoall`], on byte buffers. Reductions gather every rank's contribution and combine
+//! them in rank order (exact sums combine as integers), so their result is the same on every
+//! rank and independent of the rank count.
+
+use crate::exact::{DIGITS, ExactSum};
+use std::sync::{Arc, Barrier, Mutex};
+
+/// The collectives of a distributed run. Every method is collective: all ranks call it, in the
+/// same order.
+pub trait Comm: Send + Sync {
+    fn rank(&self) -> usize;
+    fn size(&self) -> usize;
+    /// Every rank's buffer, in rank order.
+    fn allgather(&self, bytes: Vec<u8>) -> Vec<Vec<u8>>;
+    /// `send[q]` goes to rank q; returns what every rank sent to this one, in rank order.
+    fn alltoall(&self, send: Vec<Vec<u8>>) -> Vec<Vec<u8>>;
+
+    /// The exact sums of all ranks, term by term (an integer reduction of their digits).
+    fn sum_exact(&self, sums: &mut [ExactSum]) {
+        if self.size() == 1 {
+            return;
+        }
+        let mut buf = Vec::with_capacity(sums.len() * (DIGITS + 1) * 8);
+        for s in sums.iter() {
+            let (d, special) = s.digits();
+            for x in d {
+                buf.extend_from_slice(&x.to_le_bytes());
+            }
+            buf.extend_from_slice(&special.to_le_bytes());
+        }
+        let all = self.allgather(buf);
+        for (k, s) in sums.iter_mut().enumerate() {
+            let mut d = [0i64; DIGITS];
+            let mut special = 0.0f64;
+            for b in &all {
+                let mut r = Reader::at(b, k * (DIGITS + 1) * 8);
+                for x in d.iter_mut() {
+                    *x += r.i64();
+                }
+                special += r.f64();
+            }
+            *s = ExactSum::from_digits(d, special);
+        }
+    }
+
+    /// The largest value of each entry over the ranks (NaN wins: a NaN anywhere is seen).
+    fn max(&self, xs: &mut [f64]) {
+        self.combine(xs, f64::max);
+    }
+
+    /// The smallest value of each entry over the ranks (NaN wins).
+    fn min(&self, xs: &mut [f64]) {
+        self.combine(xs, f64::min);
+    }
+
+    /// Combine each entry over the ranks in rank order with `f`.
+    fn combine(&self, xs: &mut [f64], f: fn(f64, f64) -> f64) {
+        if self.size() == 1 {
+            return;
+        }
+        let buf: Vec<u8> = xs.iter().flat_map(|x| x.to_le_bytes()).collect();
+        let all = self.allgather(buf);
+        for (k, x) in xs.iter_mut().enumerate() {
+            let mut acc: Option<f64> = None;
+            for b in &all {
+                let v = Reader::at(b, 8 * k).f64();
+                acc = Some(match acc {
+                    None => v,
+                    Some(a) if a.is_nan() => a,
+                    Some(_) if v.is_nan() => v,
+                    Some(a) => f(a, v),
+                });
+            }
+            *x = acc.unwrap_or(*x);
+        }
+    }
+
+    /// The integer sums over the ranks.
+    fn sum_u64(&self, xs: &mut [u64]) {
+        if self.size() == 1 {
+            return;
+        }
+        let buf: Vec<u8> = xs.iter().flat_map(|x| x.to_le_bytes()).collect();
+        let all = self.allgather(buf);
+        for (k, x) in xs.iter_mut().enumerate() {
+            *x = all.iter().map(|b| Reader::at(b, 8 * k).u64()).sum();
+        }
+    }
+
+    /// True on every rank if `flag` is true on some rank.
+    fn any(&self, flag: bool) -> bool {
+        if self.size() == 1 {
+            return flag;
+        }
+        self.allgather(vec![flag as u8]).iter().any(|b| b[0] != 0)
+    }
+}
+
+/// One process: rank 0 of 1.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Alone;
+
+impl Comm for Alone {
+    fn rank(&self) -> usize {
+        0
+    }
+    fn size(&self) -> usize {
+        1
+    }
+    fn allgather(&self, bytes: Vec<u8>) -> Vec<Vec<u8>> {
+        vec![bytes]
+    }
+    fn alltoall(&self, send: Vec<Vec<u8>>) -> Vec<Vec<u8>> {
+        assert_eq!(send.len(), 1, "alltoall of one rank takes one buffer");
+        send
+    }
+}
+
+/// The shared mailbox of the virtual ranks: `slot[from][to]`.
+struct Mailbox {
+    slot: Mutex<Vec<Vec<Option<Vec<u8>>>>>,
+    barrier: Barrier,
+}
+
+/// Ranks on threads of one process ([`VirtualWorld::ranks`] gives one [`VirtualRank`] per
+/// thread to start). A collective posts its buffers, waits for every rank, takes what was sent
+/// to it and waits again (so the mailbox is free for the next collective).
+pub struct VirtualWorld;
+
+impl VirtualWorld {
+    /// The communicators of `n` virtual ranks (give each to its own thread).
+    pub fn ranks(n: usize) -> Vec<VirtualRank> {
+        assert!(n >= 1);
+        let mb = Arc::new(Mailbox {
+            slot: Mutex::new(vec![vec![None; n]; n]),
+            barrier: Barrier::new(n),
+        });
+        (0..n)
+            .map(|rank| VirtualRank {
+                rank,
+                size: n,
+                mb: mb.clone(),
+            })
+            .collect()
+    }
+}
+
+/// One rank of a [`VirtualWorld`].
+pub struct VirtualRank {
+    rank: usize,
+    size: usize,
+    mb: Arc<Mailbox>,
+}
+
+impl Comm for VirtualRank {
+    fn rank(&self) -> usize {
+        self.rank
+    }
+    fn size(&self) -> usize {
+        self.size
+    }
+    fn allgather(&self, bytes: Vec<u8>) -> Vec<Vec<u8>> {
+        self.alltoall(vec![bytes; self.size])
+    }
+    fn alltoall(&self, send: Vec<Vec<u8>>) -> Vec<Vec<u8>> {
+        assert_eq!(send.len(), self.size, "alltoall takes one buffer per rank");
+        {
+            let mut s = self.mb.slot.lock().expect("mailbox");
+            for (q, b) in send.into_iter().enumerate() {
+                s[self.rank][q] = Some(b);
+            }
+        }
+        self.mb.barrier.wait();
+        let got = {
+            let mut s = self.mb.slot.lock().expect("mailbox");
+            (0..self.size)
+                .map(|q| s[q][self.rank].take().expect("every rank posts"))
+                .collect()
+        };
+        self.mb.barrier.wait();
+        got
+    }
+}
+
+static ALONE: Alone = Alone;
+
+/// Where the reductions of a pass run: over the first `owned` entries of the local arrays (the
+/// rest is the halo of a distributed run), combined over the ranks of `comm`.
+#[derive(Clone, Copy)]
+pub struct Scope<'a> {
+    pub owned: usize,
+    pub comm: &'a dyn Comm,
+}
+
+impl Scope<'static> {
+    /// One process owning all `n` particles.
+    pub fn alone(n: usize) -> Self {
+        Scope {
+            owned: n,
+            comm: &ALONE,
+        }
+    }
+}
+
+/// Little-endian writer of the messages.
+#[derive(Default)]
+pub struct Writer(pub Vec<u8>);
+
+impl Writer {
+    pub fn f64(&mut self, x: f64) {
+        self.0.extend_from_slice(&x.to_le_bytes());
+    }
+    pub fn u64(&mut self, x: u64) {
+        self.0.extend_from_slice(&x.to_le_bytes());
+    }
+    pub fn u32(&mut self, x: u32) {
+        self.0.extend_from_slice(&x.to_le_bytes());
+    }
+}
+
+/// Little-endian reader of the messages.
+pub struct Reader<'a> {
+    b: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Reader<'a> {
+    pub fn new(b: &'a [u8]) -> Self {
+        Self { b, at: 0 }
+    }
+    pub fn at(b: &'a [u8], at: usize) -> Self {
+        Self { b, at }
+    }
+    pub fn done(&self) -> bool {
+        self.at >= self.b.len()
+    }
+    fn take<const N: usize>(&mut self) -> [u8; N] {
+        let v: [u8; N] = self.b[self.at..self.at + N]
+            .try_into()
+            .expect("message length");
+        self.at += N;
+        v
+    }
+    pub fn f64(&mut self) -> f64 {
+        f64::from_le_bytes(self.take())
+    }
+    pub fn i64(&mut self) -> i64 {
+        i64::from_le_bytes(self.take())
+    }
+    pub fn u64(&mut self) -> u64 {
+        u64::from_le_bytes(self.take())
+    }
+    pub fn u32(&mut self) -> u32 {
+        u32::from_le_bytes(self.take())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn virtual_ranks_exchange_and_reduce() {
+        let ranks = VirtualWorld::ranks(3);
+        let out: Vec<_> = std::thread::scope(|s| {
+            let hs: Vec<_> = ranks
+                .iter()
+                .map(|c| {
+                    s.spawn(move || {
+                        let r = c.rank();
+                        // alltoall: rank r sends [r, q] to q
+                        let got = c.alltoall((0..3).map(|q| vec![r as u8, q as u8]).collect());
+                        for (q, b) in got.iter().enumerate() {
+                            assert_eq!(b, &vec![q as u8, r as u8]);
+                        }
+                        let mut sums = vec![ExactSum::new(), ExactSum::new()];
+                        sums[0].add(1e100 * (r as f64 - 1.0));
+                        sums[0].add(r as f64);
+                        sums[1].add(0.1);
+                        c.sum_exact(&mut sums);
+                        let mut m = [r as f64, -(r as f64)];
+                        c.max(&mut m);
+                        let mut n = [r as f64];
+                        c.min(&mut n);
+                        let mut k = [r as u64 + 1];
+                        c.sum_u64(&mut k);
+                        (
+                            sums[0].value(),
+                            sums[1].value(),
+                            m,
+                            n[0],
+                            k[0],
+                            c.any(r == 2),
+                        )
+                    })
+                })
+                .collect();
+            hs.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        let exact_03: ExactSum = [0.1, 0.1, 0.1].into_iter().collect();
+        for o in out {
+            assert_eq!(o.0, 3.0);
+            assert_eq!(o.1, exact_03.value());
+            assert_eq!(o.2, [2.0, 0.0]);
+            assert_eq!(o.3, 0.0);
+            assert_eq!(o.4, 6);
+            assert!(o.5);
+        }
+    }
+}

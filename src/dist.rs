@@ -1,0 +1,306 @@
+//! Domain decomposition of a distributed run (docs/physics.md §12): which rank owns which
+//! particles, the halo each rank holds of its neighbours' particles, and the migration of
+//! particles between ranks.
+//!
+//! The local arrays of a rank are `[ owned | halo ]`. The solver runs the single-process passes
+//! on all of them and keeps only the owned results; the halo is *deep* (`HALO_ROWS` rows of
+//! list cells on each side of the owned slab), so a whole time step, all stages included, is
+//! computed without communication inside the passes: the halo particles near its outer edge
+//! get wrong rates (their neighbourhood is cut), but the error travels one support per pass and
+//! never reaches the owned particles. One exchange per step refreshes the halo's state; the
+//! reductions (energies, powers, the time-step bounds, the list-reuse test) are collective.
+//!
+//! Bit-identity with the single-process run (for any rank count and partition) rests on three
+//! rules:
+//! 1. every rank bins in the same global cell frame ([`Frame::global`]) and orders the
+//!    candidates of a cell by a global key (the particle's index in the single-process order),
+//!    so every owned particle sees its neighbours in the single-process order;
+//! 2. the re-sort at a rebuild orders the owned particles by (cell, key), which is the
+//!    single-process counting sort restricted to the rank, and the new keys are the ranks'
+//!    offsets plus the local index (the cells of rank r all come before those of rank r + 1);
+//! 3. the global sums are exact ([`crate::exact::ExactSum`]).
+//!
+//! Decomposition: slabs of whole cell rows along the last axis (the slowest index of the cell
+//! order), cut at each re-sort so that the ranks hold equal particle counts (or given
+//! fractions). Particles migrate only at re-sorts.
+
+use crate::comm::{Comm, Reader, Scope, Writer};
+use crate::math::{Real, Vector};
+use crate::neighbors::{Frame, GridError};
+use crate::particles::Particles;
+
+/// Rows of list cells (edge 2h + skin) held as halo on each side of a rank's slab: the five
+/// passes of an RK4 δ-SPH step reach 5 supports = 4.3 rows, the list-reuse test two rows beyond
+/// the cells of the owned particles, and particles move between re-sorts; six rows cover it.
+pub const HALO_ROWS: usize = 6;
+
+/// How the slabs are cut.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub enum Partition {
+    /// Equal particle counts.
+    #[default]
+    Balanced,
+    /// The fraction of the particles each rank gets (normalized; for tests of uneven cuts).
+    Fractions(Vec<f64>),
+}
+
+/// One rank's part of the decomposition.
+pub struct Domain<const D: usize> {
+    comm: Box<dyn Comm>,
+    partition: Partition,
+    /// Number of owned particles (the first ones of the local arrays).
+    pub owned: usize,
+    /// The global key of every local particle (owned and halo): its index in the
+    /// single-process order.
+    pub keys: Vec<u64>,
+    /// The owned particles (local indices) each rank holds in its halo, in its halo order.
+    send: Vec<Vec<u32>>,
+    /// The number of halo particles from each rank (in rank order in the halo).
+    recv: Vec<usize>,
+}
+
+/// A particle on the wire.
+fn put<const D: usize>(w: &mut Writer, p: &Particles<D>, i: usize, key: u64) {
+    for k in 0..D {
+        w.f64(p.pos[i][k]);
+    }
+    for k in 0..D {
+        w.f64(p.vel[i][k]);
+    }
+    w.f64(p.rho[i]);
+    w.f64(p.mass[i]);
+    w.u32(p.id[i]);
+    w.u64(key);
+}
+
+fn get<const D: usize>(r: &mut Reader<'_>, p: &mut Particles<D>, keys: &mut Vec<u64>) {
+    let mut x = Vector::<D>::ZERO;
+    let mut u = Vector::<D>::ZERO;
+    for k in 0..D {
+        x[k] = r.f64();
+    }
+    for k in 0..D {
+        u[k] = r.f64();
+    }
+    p.pos.push(x);
+    p.vel.push(u);
+    p.rho.push(r.f64());
+    p.mass.push(r.f64());
+    p.id.push(r.u32());
+    keys.push(r.u64());
+}
+
+fn truncate<const D: usize>(p: &mut Particles<D>, n: usize) {
+    p.pos.truncate(n);
+    p.vel.truncate(n);
+    p.rho.truncate(n);
+    p.mass.truncate(n);
+    p.id.truncate(n);
+}
+
+impl<const D: usize> Domain<D> {
+    /// This rank's share of the initial particles `all` (the same set on every rank, in the
+    /// single-process order): the index range r·N/P .. (r+1)·N/P, until the first re-sort
+    /// moves every particle to the owner of its cell.
+    pub fn new(
+        comm: Box<dyn Comm>,
+        partition: Partition,
+        all: Particles<D>,
+    ) -> (Self, Particles<D>) {
+        let (r, size) = (comm.rank(), comm.size());
+        let n = all.len();
+        let (a, b) = (r * n / size, (r + 1) * n / size);
+        let mut p = Particles::default();
+        for i in a..b {
+            p.pos.push(all.pos[i]);
+            p.vel.push(all.vel[i]);
+            p.rho.push(all.rho[i]);
+            p.mass.push(all.mass[i]);
+            p.id.push(all.id[i]);
+        }
+        let d = Domain {
+            partition,
+            owned: b - a,
+            keys: (a as u64..b as u64).collect(),
+            send: vec![Vec::new(); size],
+            recv: vec![0; size],
+            comm,
+        };
+        (d, p)
+    }
+
+    pub fn comm(&self) -> &dyn Comm {
+        self.comm.as_ref()
+    }
+
+    pub fn scope(&self) -> Scope<'_> {
+        Scope {
+            owned: self.owned,
+            comm: self.comm.as_ref(),
+        }
+    }
+
+    /// The first row of each rank's slab and the end of the last (`size + 1` cuts) for the
+    /// per-row particle counts `rows`.
+    fn cuts(&self, rows: &[u64]) -> Vec<usize> {
+        let size = self.comm.size();
+        let total: u64 = rows.iter().sum();
+        let fractions: Vec<f64> = match &self.partition {
+            Partition::Balanced => vec![1.0; size],
+            Partition::Fractions(f) => {
+                assert_eq!(f.len(), size, "one fraction per rank");
+                f.clone()
+            }
+        };
+        let sum: f64 = fractions.iter().sum();
+        let mut cuts = vec![0usize; size + 1];
+        let (mut row, mut acc) = (0usize, 0u64);
+        let mut target = 0.0;
+        for q in 1..size {
+            target += fractions[q - 1] / sum;
+            let goal = (target * total as f64).round() as u64;
+            while row < rows.len() && acc + rows[row] <= goal {
+                acc += rows[row];
+                row += 1;
+            }
+            cuts[q] = row;
+        }
+        cuts[size] = rows.len();
+        cuts
+    }
+
+    /// Re-sort at a list rebuild (collective): drop the halo, cut the slabs in the global
+    /// frame of the owned positions, move every particle to its slab's rank, order the owned
+    /// particles by (cell, key), give them their new keys, and gather the halo. Returns the
+    /// frame (the list is then built in it).
+    pub fn resort(&mut self, p: &mut Particles<D>, cell: Real) -> Result<Frame<D>, GridError> {
+        let size = self.comm.size();
+        truncate(p, self.owned);
+        self.keys.truncate(self.owned);
+        let frame = Frame::global(&p.pos, self.scope(), cell)?;
+        let last = D - 1;
+        let n_rows = frame.dims[last];
+        // 1. slabs balanced over the global row counts
+        let row_of = |x: Vector<D>| frame.coords(x)[last];
+        let mut rows = vec![0u64; n_rows];
+        for x in &p.pos {
+            rows[row_of(*x)] += 1;
+        }
+        self.comm.sum_u64(&mut rows);
+        let cuts = self.cuts(&rows);
+        let owner = |row: usize| cuts[1..].partition_point(|&c| c <= row).min(size - 1);
+        // 2. migration
+        let mut out: Vec<Writer> = (0..size).map(|_| Writer::default()).collect();
+        for i in 0..p.len() {
+            put(&mut out[owner(row_of(p.pos[i]))], p, i, self.keys[i]);
+        }
+        let got = self.comm.alltoall(out.into_iter().map(|w| w.0).collect());
+        let mut q = Particles::default();
+        let mut keys = Vec::new();
+        for b in &got {
+            let mut r = Reader::new(b);
+            while !r.done() {
+                get(&mut r, &mut q, &mut keys);
+            }
+        }
+        // 3. the single-process order: by cell, then by key
+        let cell_of: Vec<usize> = q.pos.iter().map(|x| frame.index(*x)).collect();
+        let mut order: Vec<u32> = (0..q.len() as u32).collect();
+        order.sort_unstable_by_key(|&i| (cell_of[i as usize], keys[i as usize]));
+        q.permute(&order);
+        let mut counts = vec![0u64; size];
+        counts[self.comm.rank()] = q.len() as u64;
+        self.comm.sum_u64(&mut counts);
+        let offset: u64 = counts[..self.comm.rank()].iter().sum();
+        self.owned = q.len();
+        self.keys = (offset..offset + q.len() as u64).collect();
+        *p = q;
+        // 4. the halo: every rank's particles in the rows within HALO_ROWS of my slab
+        let me = self.comm.rank();
+        let mut out: Vec<Writer> = (0..size).map(|_| Writer::default()).collect();
+        for (t, w) in out.iter_mut().enumerate() {
+            self.send[t].clear();
+            if t == me {
+                continue;
+            }
+            let lo = cuts[t].saturating_sub(HALO_ROWS);
+            let hi = cuts[t + 1] + HALO_ROWS;
+            for i in 0..self.owned {
+                let row = row_of(p.pos[i]);
+                if row >= lo && row < hi {
+                    self.send[t].push(i as u32);
+                    put(w, p, i, self.keys[i]);
+                }
+            }
+        }
+        let got = self.comm.alltoall(out.into_iter().map(|w| w.0).collect());
+        for (s, b) in got.iter().enumerate() {
+            let before = p.len();
+            let mut r = Reader::new(b);
+            while !r.done() {
+                get(&mut r, p, &mut self.keys);
+            }
+            self.recv[s] = p.len() - before;
+        }
+        Ok(frame)
+    }
+
+    /// Refresh the halo's state (position, velocity, density) from its owners (collective).
+    pub fn refresh_halo(&self, p: &mut Particles<D>) {
+        let out: Vec<Vec<u8>> = self
+            .send
+            .iter()
+            .map(|idx| {
+                let mut w = Writer::default();
+                for &i in idx {
+                    let i = i as usize;
+                    for k in 0..D {
+                        w.f64(p.pos[i][k]);
+                    }
+                    for k in 0..D {
+                        w.f64(p.vel[i][k]);
+                    }
+                    w.f64(p.rho[i]);
+                }
+                w.0
+            })
+            .collect();
+        let got = self.comm.alltoall(out);
+        let mut j = self.owned;
+        for (s, b) in got.iter().enumerate() {
+            let mut r = Reader::new(b);
+            for _ in 0..self.recv[s] {
+                for k in 0..D {
+                    p.pos[j][k] = r.f64();
+                }
+                for k in 0..D {
+                    p.vel[j][k] = r.f64();
+                }
+                p.rho[j] = r.f64();
+                j += 1;
+            }
+        }
+    }
+
+    /// The owned particles of every rank, in the single-process order (by key) — for output
+    /// and tests (collective; every rank gets the whole set).
+    pub fn gather(&self, p: &Particles<D>) -> Particles<D> {
+        let mut w = Writer::default();
+        for i in 0..self.owned {
+            put(&mut w, p, i, self.keys[i]);
+        }
+        let got = self.comm.allgather(w.0);
+        let mut all = Particles::default();
+        let mut keys = Vec::new();
+        for b in &got {
+            let mut r = Reader::new(b);
+            while !r.done() {
+                get(&mut r, &mut all, &mut keys);
+            }
+        }
+        let mut order: Vec<u32> = (0..all.len() as u32).collect();
+        order.sort_unstable_by_key(|&i| keys[i as usize]);
+        all.permute(&order);
+        all
+    }
+}

@@ -1,0 +1,161 @@
+//! Distributed runs on virtual ranks (threads of this process, `deltasph::comm::VirtualWorld`):
+//! for P = 1–4 ranks and several partitions, every rank's energy rows and the final particle
+//! state are those of the single-process run, bit for bit (issue 14; docs/physics.md §12).
+
+use deltasph::comm::{Comm, VirtualWorld};
+use deltasph::dist::Partition;
+use deltasph::io::config::{load_case, load_impact, parse_override};
+use deltasph::particles::Particles;
+use deltasph::run::{
+    drop_simulation, drop_simulation_distributed, impact_simulation, impact_simulation_distributed,
+};
+use deltasph::sim::Simulation;
+
+/// One energy row as bits: t, Δt, E_k, E_p, E_C, the four heats and the four powers.
+type Row = [u64; 13];
+
+fn row(sim: &Simulation<2>) -> Row {
+    let l = &sim.ledger;
+    let e = &l.energies;
+    let p = &l.powers;
+    [
+        sim.t,
+        sim.last_dt,
+        e.e_k,
+        e.e_p,
+        e.e_c,
+        l.q_delta,
+        l.q_nu,
+        l.q_s,
+        l.q_s_hat,
+        p.p_delta,
+        p.p_nu,
+        p.p_s,
+        p.p_s_hat,
+    ]
+    .map(f64::to_bits)
+}
+
+fn overrides(sets: &[&str]) -> Vec<(String, toml::Value)> {
+    sets.iter().map(|s| parse_override(s).unwrap()).collect()
+}
+
+/// Rows of `steps` steps and the final state, in one process.
+fn single(mut sim: Simulation<2>, steps: usize) -> (Vec<Row>, Particles<2>, u64) {
+    let mut rows = Vec::new();
+    for _ in 0..steps {
+        sim.step(None).unwrap();
+        sim.evaluate().unwrap();
+        rows.push(row(&sim));
+    }
+    (rows, sim.particles.clone(), sim.stats.mid_step_rebuilds)
+}
+
+/// The same on `p` virtual ranks; every rank's rows, and the gathered final state.
+fn ranks(
+    p: usize,
+    build: impl Fn(Box<dyn Comm>) -> Simulation<2> + Sync,
+    steps: usize,
+) -> Vec<(Vec<Row>, Particles<2>, usize)> {
+    let world = VirtualWorld::ranks(p);
+    let build = &build;
+    std::thread::scope(|s| {
+        let hs: Vec<_> = world
+            .into_iter()
+            .map(|c| {
+                s.spawn(move || {
+                    let pool = rayon::ThreadPoolBuilder::new()
+                        .num_threads(1)
+                        .build()
+                        .unwrap();
+                    pool.install(|| {
+                        let mut sim = build(Box::new(c));
+                        let mut rows = Vec::new();
+                        for _ in 0..steps {
+                            sim.step(None).unwrap();
+                            sim.evaluate().unwrap();
+                            rows.push(row(&sim));
+                        }
+                        (rows, sim.gathered(), sim.owned())
+                    })
+                })
+            })
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    })
+}
+
+fn check(
+    what: &str,
+    reference: &(Vec<Row>, Particles<2>, u64),
+    got: &[(Vec<Row>, Particles<2>, usize)],
+) {
+    let n: usize = got.iter().map(|g| g.2).sum();
+    assert_eq!(n, reference.1.len(), "{what}: owned counts add up");
+    for (r, (rows, p, owned)) in got.iter().enumerate() {
+        assert!(
+            got.len() == 1 || *owned < reference.1.len(),
+            "{what}: rank {r} owns everything"
+        );
+        for (k, (a, b)) in rows.iter().zip(&reference.0).enumerate() {
+            assert_eq!(a, b, "{what}: rank {r}, energy row {k} differs");
+        }
+        assert_eq!(p, &reference.1, "{what}: rank {r}, final particles differ");
+    }
+}
+
+#[test]
+fn drop_on_virtual_ranks_is_the_single_process_run_bit_for_bit() {
+    // a thin skin forces list rebuilds inside the steps (between the RK4 stages)
+    for (integrator, skin) in [("rk4", "0.3"), ("symplectic", "0.3"), ("rk4", "0.01")] {
+        let sets = overrides(&[
+            "resolution=16",
+            "scheme=delta",
+            &format!("integrator={integrator}"),
+            &format!("skin_over_h={skin}"),
+        ]);
+        let cfg = load_case("oscillating_drop", &sets).unwrap();
+        let steps = 40;
+        let reference = single(drop_simulation(&cfg).unwrap(), steps);
+        if skin == "0.01" {
+            assert!(reference.2 > 5, "mid-step rebuilds: {}", reference.2);
+        }
+        let partitions = [
+            (1, Partition::Balanced),
+            (2, Partition::Balanced),
+            (3, Partition::Balanced),
+            (3, Partition::Fractions(vec![0.2, 0.5, 0.3])),
+            (4, Partition::Fractions(vec![0.4, 0.1, 0.1, 0.4])),
+        ];
+        for (p, part) in partitions {
+            let got = ranks(
+                p,
+                |c| drop_simulation_distributed(&cfg, c, part.clone()).unwrap(),
+                steps,
+            );
+            let what = format!("drop {integrator} skin {skin}, {p} ranks, {part:?}");
+            check(&what, &reference, &got);
+        }
+    }
+}
+
+#[test]
+fn impact_on_virtual_ranks_migrates_across_the_cut_bit_for_bit() {
+    // the slabs are cut along y: the patches meet at x = 0 and squirt out along ±y, across the
+    // cuts (particles migrate at every re-sort)
+    let sets = overrides(&["resolution=16", "scheme=delta"]);
+    let cfg = load_impact("patch_impact", &sets).unwrap();
+    let steps = 60;
+    let reference = single(impact_simulation(&cfg).unwrap(), steps);
+    for (p, part) in [
+        (2, Partition::Balanced),
+        (4, Partition::Fractions(vec![0.1, 0.4, 0.4, 0.1])),
+    ] {
+        let got = ranks(
+            p,
+            |c| impact_simulation_distributed(&cfg, c, part.clone()).unwrap(),
+            steps,
+        );
+        check(&format!("impact, {p} ranks, {part:?}"), &reference, &got);
+    }
+}
