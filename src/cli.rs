@@ -134,6 +134,13 @@ pub enum Command {
 
 /// Run the CLI; returns the process exit code.
 pub fn main_with(cli: Cli) -> anyhow::Result<()> {
+    // P copies of a one-process command under mpirun would each run the whole case into the
+    // same directory: refuse, and say where the distributed solver is
+    if let Some(n) = crate::comm::launcher_ranks().filter(|&n| n > 1) {
+        anyhow::bail!(
+            "started by an MPI launcher with {n} ranks, but the deltasph command line runs              in one process (it would run the case {n} times into one directory): run it              without mpirun (threads: --threads), or use the distributed solver of the library              (docs/physics.md §12; `cargo build --release --features mpi --example mpi_check`)"
+        );
+    }
     match cli.command {
         Command::Cases { keys, case } => {
             let names: Vec<&str> = match &case {

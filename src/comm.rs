@@ -3,7 +3,8 @@
 //! - [`Alone`]: one process (every collective is the identity);
 //! - [`VirtualWorld`]: ranks on threads of one process, for the tests of decomposition, halos
 //!   and migration without MPI;
-//! - MPI (behind the cargo feature `mpi`; not built yet, see issue 14's notes).
+//! - [`mpi_world`] (behind the cargo feature `mpi`): the ranks of an `mpirun`, through the `mpi`
+//!   crate (rsmpi) on the system's Open MPI.
 //!
 //! Everything is built on two collectives that every backend provides, [`Comm::allgather`] and
 //! [`Comm::alltoall`], on byte buffers. Reductions gather every rank's contribution and combine
@@ -208,6 +209,126 @@ impl Scope<'static> {
             comm: &ALONE,
         }
     }
+}
+
+#[cfg(feature = "mpi")]
+pub use self::mpi_backend::{MpiComm, mpi_world};
+
+#[cfg(feature = "mpi")]
+mod mpi_backend {
+    use super::Comm;
+    use mpi::Count;
+    use mpi::datatype::{Partition, PartitionMut};
+    use mpi::traits::*;
+
+    /// The world communicator of an `mpirun` (MPI is finalized when it is dropped).
+    pub struct MpiComm {
+        world: mpi::topology::SimpleCommunicator,
+        _universe: mpi::environment::Universe,
+    }
+
+    // SAFETY: the solver calls the collectives from the one thread that drives the run (never
+    // from the worker threads), so the MPI handles are only used by one thread at a time, which
+    // MPI_THREAD_FUNNELED-style use of the default initialization allows.
+    unsafe impl Send for MpiComm {}
+    unsafe impl Sync for MpiComm {}
+
+    /// Initialize MPI and return the world communicator (None if MPI was initialized already).
+    pub fn mpi_world() -> Option<MpiComm> {
+        let universe = mpi::initialize()?;
+        Some(MpiComm {
+            world: universe.world(),
+            _universe: universe,
+        })
+    }
+
+    fn displs(counts: &[Count]) -> Vec<Count> {
+        counts
+            .iter()
+            .scan(0, |a, &c| {
+                let d = *a;
+                *a += c;
+                Some(d)
+            })
+            .collect()
+    }
+
+    /// The buffers of `buf` (each with its leading pad byte dropped).
+    fn split(buf: &[u8], counts: &[Count]) -> Vec<Vec<u8>> {
+        let mut at = 0usize;
+        counts
+            .iter()
+            .map(|&c| {
+                let v = buf[at + 1..at + c as usize].to_vec();
+                at += c as usize;
+                v
+            })
+            .collect()
+    }
+
+    /// `b` behind one pad byte: Open MPI refuses (MPI_ERR_ARG) the dangling pointer of an
+    /// empty Rust buffer, so no buffer on the wire is empty.
+    fn padded(b: &[u8]) -> Vec<u8> {
+        let mut v = Vec::with_capacity(b.len() + 1);
+        v.push(0);
+        v.extend_from_slice(b);
+        v
+    }
+
+    impl Comm for MpiComm {
+        fn rank(&self) -> usize {
+            self.world.rank() as usize
+        }
+        fn size(&self) -> usize {
+            self.world.size() as usize
+        }
+        fn allgather(&self, bytes: Vec<u8>) -> Vec<Vec<u8>> {
+            let bytes = padded(&bytes);
+            let n = self.size();
+            let mut counts = vec![0 as Count; n];
+            self.world
+                .all_gather_into(&(bytes.len() as Count), &mut counts[..]);
+            let total: usize = counts.iter().map(|&c| c as usize).sum();
+            let mut buf = vec![0u8; total];
+            {
+                let d = displs(&counts);
+                let mut part = PartitionMut::new(&mut buf[..], counts.clone(), &d[..]);
+                self.world.all_gather_varcount_into(&bytes[..], &mut part);
+            }
+            split(&buf, &counts)
+        }
+        fn alltoall(&self, send: Vec<Vec<u8>>) -> Vec<Vec<u8>> {
+            let n = self.size();
+            assert_eq!(send.len(), n, "alltoall takes one buffer per rank");
+            let send: Vec<Vec<u8>> = send.iter().map(|b| padded(b)).collect();
+            let scounts: Vec<Count> = send.iter().map(|b| b.len() as Count).collect();
+            let mut rcounts = vec![0 as Count; n];
+            self.world.all_to_all_into(&scounts[..], &mut rcounts[..]);
+            let flat: Vec<u8> = send.concat();
+            let total: usize = rcounts.iter().map(|&c| c as usize).sum();
+            let mut buf = vec![0u8; total];
+            {
+                let (sd, rd) = (displs(&scounts), displs(&rcounts));
+                let part = Partition::new(&flat[..], scounts.clone(), &sd[..]);
+                let mut rpart = PartitionMut::new(&mut buf[..], rcounts.clone(), &rd[..]);
+                self.world.all_to_all_varcount_into(&part, &mut rpart);
+            }
+            split(&buf, &rcounts)
+        }
+    }
+}
+
+/// The rank count of the `mpirun` (or other MPI launcher) this process was started by, from
+/// the launcher's environment (Open MPI, MPICH/PMI, Slurm), if any.
+pub fn launcher_ranks() -> Option<usize> {
+    [
+        "OMPI_COMM_WORLD_SIZE",
+        "PMI_SIZE",
+        "PMIX_SIZE",
+        "MPI_LOCALNRANKS",
+    ]
+    .iter()
+    .find_map(|k| std::env::var(k).ok()?.parse().ok())
 }
 
 /// Little-endian writer of the messages.

@@ -28,6 +28,7 @@ use crate::comm::{Comm, Reader, Scope, Writer};
 use crate::math::{Real, Vector};
 use crate::neighbors::{Frame, GridError};
 use crate::particles::Particles;
+use std::sync::Arc;
 
 /// Rows of list cells (edge 2h + skin) held as halo on each side of a rank's slab: the five
 /// passes of an RK4 δ-SPH step reach 5 supports = 4.3 rows, the list-reuse test two rows beyond
@@ -46,7 +47,7 @@ pub enum Partition {
 
 /// One rank's part of the decomposition.
 pub struct Domain<const D: usize> {
-    comm: Box<dyn Comm>,
+    comm: Arc<dyn Comm>,
     partition: Partition,
     /// Number of owned particles (the first ones of the local arrays).
     pub owned: usize,
@@ -103,7 +104,7 @@ impl<const D: usize> Domain<D> {
     /// single-process order): the index range r·N/P .. (r+1)·N/P, until the first re-sort
     /// moves every particle to the owner of its cell.
     pub fn new(
-        comm: Box<dyn Comm>,
+        comm: Arc<dyn Comm>,
         partition: Partition,
         all: Particles<D>,
     ) -> (Self, Particles<D>) {

@@ -130,7 +130,7 @@ pub fn simulation_distributed<const D: usize>(
     particles: crate::particles::Particles<D>,
     n: &Numerics,
     domain: (Vector<D>, Vector<D>),
-    comm: Box<dyn crate::comm::Comm>,
+    comm: std::sync::Arc<dyn crate::comm::Comm>,
     partition: crate::dist::Partition,
 ) -> Result<Simulation<D>, SimError> {
     simulation(phys, particles, n, domain)?.into_rank(comm, partition)
@@ -183,7 +183,7 @@ pub fn drop_simulation(cfg: &DropConfig) -> Result<Simulation<2>, SimError> {
 /// One rank of a distributed drop run.
 pub fn drop_simulation_distributed(
     cfg: &DropConfig,
-    comm: Box<dyn crate::comm::Comm>,
+    comm: std::sync::Arc<dyn crate::comm::Comm>,
     partition: crate::dist::Partition,
 ) -> Result<Simulation<2>, SimError> {
     let phys = drop_physics(cfg);
@@ -259,7 +259,7 @@ pub fn impact_simulation(cfg: &ImpactConfig) -> Result<Simulation<2>, SimError> 
 /// One rank of a distributed impact run.
 pub fn impact_simulation_distributed(
     cfg: &ImpactConfig,
-    comm: Box<dyn crate::comm::Comm>,
+    comm: std::sync::Arc<dyn crate::comm::Comm>,
     partition: crate::dist::Partition,
 ) -> Result<Simulation<2>, SimError> {
     let phys = impact_physics(cfg);

@@ -11,6 +11,7 @@ use crate::particles::Particles;
 use crate::scheme::{Physics, StageOut};
 use crate::timestep::TimeStep;
 use rayon::prelude::*;
+use std::sync::Arc;
 
 /// Steps between re-sorts of the particles by cell (and fresh neighbour lists).
 pub const RESORT_EVERY: u64 = 16;
@@ -125,7 +126,7 @@ impl<const D: usize> Simulation<D> {
     /// single-process run, bit for bit (docs/physics.md §12).
     pub fn into_rank(
         mut self,
-        comm: Box<dyn Comm>,
+        comm: Arc<dyn Comm>,
         partition: Partition,
     ) -> Result<Self, SimError> {
         assert!(

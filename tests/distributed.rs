@@ -10,6 +10,7 @@ use deltasph::run::{
     drop_simulation, drop_simulation_distributed, impact_simulation, impact_simulation_distributed,
 };
 use deltasph::sim::Simulation;
+use std::sync::Arc;
 
 /// One energy row as bits: t, Δt, E_k, E_p, E_C, the four heats and the four powers.
 type Row = [u64; 13];
@@ -54,7 +55,7 @@ fn single(mut sim: Simulation<2>, steps: usize) -> (Vec<Row>, Particles<2>, u64)
 /// The same on `p` virtual ranks; every rank's rows, and the gathered final state.
 fn ranks(
     p: usize,
-    build: impl Fn(Box<dyn Comm>) -> Simulation<2> + Sync,
+    build: impl Fn(Arc<dyn Comm>) -> Simulation<2> + Sync,
     steps: usize,
 ) -> Vec<(Vec<Row>, Particles<2>, usize)> {
     let world = VirtualWorld::ranks(p);
@@ -69,7 +70,7 @@ fn ranks(
                         .build()
                         .unwrap();
                     pool.install(|| {
-                        let mut sim = build(Box::new(c));
+                        let mut sim = build(Arc::new(c));
                         let mut rows = Vec::new();
                         for _ in 0..steps {
                             sim.step(None).unwrap();
@@ -158,4 +159,25 @@ fn impact_on_virtual_ranks_migrates_across_the_cut_bit_for_bit() {
         );
         check(&format!("impact, {p} ranks, {part:?}"), &reference, &got);
     }
+}
+
+#[test]
+fn the_command_line_refuses_to_run_as_several_mpi_ranks() {
+    for var in ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE"] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_deltasph"))
+            .args(["cases"])
+            .env(var, "2")
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(1), "{var}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("MPI launcher with 2 ranks"), "{var}: {err}");
+    }
+    // one rank is one process: allowed
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_deltasph"))
+        .args(["cases"])
+        .env("OMPI_COMM_WORLD_SIZE", "1")
+        .output()
+        .unwrap();
+    assert!(out.status.success());
 }
