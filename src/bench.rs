@@ -211,3 +211,157 @@ impl BenchReport {
         s
     }
 }
+
+/// `deltasph bench --ranks N`: whole RK4 steps of the δ-SPH drop on N virtual ranks × 1 thread
+/// against 1 process × N threads (the same bits: checked here too).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct RanksBench {
+    pub resolution: u32,
+    pub particles: usize,
+    pub ranks: usize,
+    pub steps: usize,
+    /// Particle-steps per second: one process with `ranks` threads, and the ranks.
+    pub threads_rate: f64,
+    pub ranks_rate: f64,
+    /// ranks_rate / threads_rate.
+    pub efficiency: f64,
+    /// Halo particles per rank (mean) at the end, and the owned ones.
+    pub halo_per_rank: f64,
+    pub owned_per_rank: f64,
+    /// Bytes sent per rank and step (mean): halo refreshes, and re-sorts (migration + halo).
+    pub refresh_bytes_per_step: f64,
+    pub resort_bytes_per_step: f64,
+    pub identical: bool,
+}
+
+impl RanksBench {
+    pub fn table(&self) -> String {
+        format!(
+            "deltasph bench --ranks {}: δ-SPH drop (2D), R/Δx = {}, {} particles, {} steps \
+             (after 5 warm-up steps)\n\
+             1 process × {} threads: {:.3e} particle-steps/s\n\
+             {} ranks × 1 thread:    {:.3e} particle-steps/s ({:.1}% of the threads)\n\
+             per rank: {:.0} owned, {:.0} halo particles ({:.1}% extra); sent per step \
+             {:.0} B (halo refresh) + {:.0} B (re-sorts, averaged)\n\
+             energy rows and final state identical: {}\n",
+            self.ranks,
+            self.resolution,
+            self.particles,
+            self.steps,
+            self.ranks,
+            self.threads_rate,
+            self.ranks,
+            self.ranks_rate,
+            100.0 * self.efficiency,
+            self.owned_per_rank,
+            self.halo_per_rank,
+            100.0 * self.halo_per_rank / self.owned_per_rank.max(1.0),
+            self.refresh_bytes_per_step,
+            self.resort_bytes_per_step,
+            self.identical
+        )
+    }
+}
+
+pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Result<RanksBench> {
+    use crate::comm::{Comm, VirtualWorld};
+    use std::sync::Arc;
+    let sets = vec![
+        (
+            "resolution".to_string(),
+            toml::Value::Integer(resolution as i64),
+        ),
+        ("scheme".to_string(), toml::Value::String("delta".into())),
+    ];
+    let cfg = crate::io::config::load_case("oscillating_drop", &sets)?;
+    let warm = 5;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(ranks).build()?;
+    let (threads_rate, reference, particles) = pool.install(|| -> anyhow::Result<_> {
+        let mut sim = crate::run::drop_simulation(&cfg)?;
+        for _ in 0..warm {
+            sim.step(None)?;
+        }
+        let t0 = std::time::Instant::now();
+        for _ in 0..steps {
+            sim.step(None)?;
+        }
+        let rate = (sim.particles.len() * steps) as f64 / t0.elapsed().as_secs_f64();
+        Ok((
+            rate,
+            (sim.ledger, sim.particles.clone()),
+            sim.particles.len(),
+        ))
+    })?;
+    let world = VirtualWorld::ranks(ranks);
+    type Out = (
+        f64,
+        crate::energy::EnergyLedger,
+        crate::particles::Particles<2>,
+        [f64; 4],
+    );
+    let outs: Vec<anyhow::Result<Out>> = std::thread::scope(|s| {
+        let hs: Vec<_> = world
+            .into_iter()
+            .map(|c| {
+                let cfg = &cfg;
+                s.spawn(move || -> anyhow::Result<Out> {
+                    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+                    pool.install(|| {
+                        let comm: Arc<dyn Comm> = Arc::new(c);
+                        let mut sim = crate::run::drop_simulation_distributed(
+                            cfg,
+                            comm.clone(),
+                            crate::dist::Partition::Balanced,
+                        )?;
+                        for _ in 0..warm {
+                            sim.step(None)?;
+                        }
+                        let (r0, s0) = {
+                            let d = sim.decomposition().expect("distributed");
+                            (d.bytes_refresh, d.bytes_resort)
+                        };
+                        comm.any(false); // start together
+                        let t0 = std::time::Instant::now();
+                        for _ in 0..steps {
+                            sim.step(None)?;
+                        }
+                        let mut wall = [t0.elapsed().as_secs_f64()];
+                        comm.max(&mut wall);
+                        let d = sim.decomposition().expect("distributed");
+                        let stats = [
+                            d.owned as f64,
+                            d.halo() as f64,
+                            (d.bytes_refresh - r0) as f64 / steps as f64,
+                            (d.bytes_resort - s0) as f64 / steps as f64,
+                        ];
+                        Ok((wall[0], sim.ledger, sim.gathered(), stats))
+                    })
+                })
+            })
+            .collect();
+        hs.into_iter()
+            .map(|h| h.join().expect("rank thread"))
+            .collect()
+    });
+    let outs: Vec<Out> = outs.into_iter().collect::<anyhow::Result<_>>()?;
+    let wall = outs[0].0;
+    let mean = |k: usize| outs.iter().map(|o| o.3[k]).sum::<f64>() / ranks as f64;
+    let identical = outs
+        .iter()
+        .all(|o| o.1 == reference.0 && o.2 == reference.1);
+    let ranks_rate = (particles * steps) as f64 / wall;
+    Ok(RanksBench {
+        resolution,
+        particles,
+        ranks,
+        steps,
+        threads_rate,
+        ranks_rate,
+        efficiency: ranks_rate / threads_rate,
+        owned_per_rank: mean(0),
+        halo_per_rank: mean(1),
+        refresh_bytes_per_step: mean(2),
+        resort_bytes_per_step: mean(3),
+        identical,
+    })
+}

@@ -72,6 +72,10 @@ pub enum Command {
         /// 2 (the paper's drop) or 3 (the 3D drop).
         #[arg(long, default_value_t = 2)]
         dimension: usize,
+        /// Compare N virtual ranks × 1 thread (the distributed solver on threads of this
+        /// process) with 1 process × N threads, whole RK4 steps of the 2D drop.
+        #[arg(long)]
+        ranks: Option<usize>,
     },
     /// Continue a run from DIR/checkpoint.bin (written by `checkpoint_every` or on Ctrl-C).
     Resume {
@@ -312,10 +316,23 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             threads,
             json,
             dimension,
+            ranks,
         } => {
             let max = if dimension == 3 { 400 } else { 4000 };
             if !(2..=max).contains(&resolution) {
                 anyhow::bail!("--resolution {resolution}: allowed an integer in [2, {max}]");
+            }
+            if let Some(n) = ranks {
+                if !(1..=64).contains(&n) || dimension != 2 {
+                    anyhow::bail!("--ranks {n}: allowed an integer in [1, 64], with --dimension 2");
+                }
+                let r = crate::bench::bench_ranks(resolution, steps, n)?;
+                if json {
+                    println!("{}", serde_json::to_string_pretty(&r)?);
+                } else {
+                    print!("{}", r.table());
+                }
+                return Ok(());
             }
             let r = crate::bench::bench(resolution, steps, threads, dimension)?;
             if json {

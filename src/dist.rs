@@ -58,6 +58,9 @@ pub struct Domain<const D: usize> {
     send: Vec<Vec<u32>>,
     /// The number of halo particles from each rank (in rank order in the halo).
     recv: Vec<usize>,
+    /// Bytes this rank sent: in halo refreshes, and in re-sorts (migration and halo gather).
+    pub bytes_refresh: u64,
+    pub bytes_resort: u64,
 }
 
 /// A particle on the wire.
@@ -89,6 +92,15 @@ fn get<const D: usize>(r: &mut Reader<'_>, p: &mut Particles<D>, keys: &mut Vec<
     p.mass.push(r.f64());
     p.id.push(r.u32());
     keys.push(r.u64());
+}
+
+/// Bytes of the buffers for the other ranks.
+fn sent(out: &[Writer], me: usize) -> u64 {
+    out.iter()
+        .enumerate()
+        .filter(|(q, _)| *q != me)
+        .map(|(_, w)| w.0.len() as u64)
+        .sum()
 }
 
 fn truncate<const D: usize>(p: &mut Particles<D>, n: usize) {
@@ -125,6 +137,8 @@ impl<const D: usize> Domain<D> {
             keys: (a as u64..b as u64).collect(),
             send: vec![Vec::new(); size],
             recv: vec![0; size],
+            bytes_refresh: 0,
+            bytes_resort: 0,
             comm,
         };
         (d, p)
@@ -195,6 +209,8 @@ impl<const D: usize> Domain<D> {
         for i in 0..p.len() {
             put(&mut out[owner(row_of(p.pos[i]))], p, i, self.keys[i]);
         }
+        let me = self.comm.rank();
+        self.bytes_resort += sent(&out, me);
         let got = self.comm.alltoall(out.into_iter().map(|w| w.0).collect());
         let mut q = Particles::default();
         let mut keys = Vec::new();
@@ -217,7 +233,6 @@ impl<const D: usize> Domain<D> {
         self.keys = (offset..offset + q.len() as u64).collect();
         *p = q;
         // 4. the halo: every rank's particles in the rows within HALO_ROWS of my slab
-        let me = self.comm.rank();
         let mut out: Vec<Writer> = (0..size).map(|_| Writer::default()).collect();
         for (t, w) in out.iter_mut().enumerate() {
             self.send[t].clear();
@@ -234,6 +249,7 @@ impl<const D: usize> Domain<D> {
                 }
             }
         }
+        self.bytes_resort += sent(&out, me);
         let got = self.comm.alltoall(out.into_iter().map(|w| w.0).collect());
         for (s, b) in got.iter().enumerate() {
             let before = p.len();
@@ -246,8 +262,13 @@ impl<const D: usize> Domain<D> {
         Ok(frame)
     }
 
+    /// The number of halo particles.
+    pub fn halo(&self) -> usize {
+        self.recv.iter().sum()
+    }
+
     /// Refresh the halo's state (position, velocity, density) from its owners (collective).
-    pub fn refresh_halo(&self, p: &mut Particles<D>) {
+    pub fn refresh_halo(&mut self, p: &mut Particles<D>) {
         let out: Vec<Vec<u8>> = self
             .send
             .iter()
@@ -266,6 +287,7 @@ impl<const D: usize> Domain<D> {
                 w.0
             })
             .collect();
+        self.bytes_refresh += out.iter().map(|b| b.len() as u64).sum::<u64>();
         let got = self.comm.alltoall(out);
         let mut j = self.owned;
         for (s, b) in got.iter().enumerate() {

@@ -233,7 +233,7 @@ impl<const D: usize> Simulation<D> {
         // inside the step, without re-sorting); every RESORT_EVERY steps the particles are
         // re-sorted by cell for locality
         let resort_due = self.force_rebuild || self.step.is_multiple_of(RESORT_EVERY);
-        if let Some(d) = &self.domain
+        if let Some(d) = self.domain.as_mut()
             && !resort_due
         {
             // the halo holds the previous step's garbage: its owners' state first
@@ -412,7 +412,8 @@ impl<const D: usize> Simulation<D> {
             Some(d) => {
                 let mut w = Writer::default();
                 if let Some((index, id, reason)) = &bad {
-                    w.u64(*index as u64);
+                    // (the index of the one-process run: the global key)
+                    w.u64(d.keys[*index]);
                     w.u32(*id);
                     w.0.extend_from_slice(reason.as_bytes());
                 }

@@ -181,3 +181,35 @@ fn the_command_line_refuses_to_run_as_several_mpi_ranks() {
         .unwrap();
     assert!(out.status.success());
 }
+
+#[test]
+fn a_divergence_on_one_rank_stops_every_rank_with_the_single_process_message() {
+    // a time step 30× the stable one: the drop blows up within a few steps
+    let sets = overrides(&["resolution=16", "scheme=delta", "dt=0.05"]);
+    let cfg = load_case("oscillating_drop", &sets).unwrap();
+    let run = |mut sim: Simulation<2>| -> (u64, String) {
+        for _ in 0..200 {
+            if let Err(e) = sim.step(None) {
+                return (sim.step, e.to_string());
+            }
+        }
+        panic!("the run did not diverge");
+    };
+    let reference = run(drop_simulation(&cfg).unwrap());
+    let world = VirtualWorld::ranks(3);
+    let got: Vec<(u64, String)> = std::thread::scope(|s| {
+        let hs: Vec<_> = world
+            .into_iter()
+            .map(|c| {
+                let cfg = &cfg;
+                s.spawn(move || {
+                    run(drop_simulation_distributed(cfg, Arc::new(c), Partition::Balanced).unwrap())
+                })
+            })
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (r, g) in got.iter().enumerate() {
+        assert_eq!(g, &reference, "rank {r}");
+    }
+}
