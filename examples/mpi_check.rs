@@ -85,7 +85,7 @@ fn main() {
             drop_simulation_distributed(&drop_cfg, world.clone(), Partition::Balanced).unwrap();
         let got = rows(&mut sim, steps);
         let same_rows = got == reference;
-        let same_state = sim.gathered() == reference_final;
+        let same_state = *sim.gathered() == reference_final;
         if !(same_rows && same_state) {
             eprintln!("rank {rank}: drop differs (rows {same_rows}, state {same_state})");
             ok = false;

@@ -334,7 +334,7 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
                             (d.bytes_refresh - r0) as f64 / steps as f64,
                             (d.bytes_resort - s0) as f64 / steps as f64,
                         ];
-                        Ok((wall[0], sim.ledger, sim.gathered(), stats))
+                        Ok((wall[0], sim.ledger, sim.gathered().into_owned(), stats))
                     })
                 })
             })

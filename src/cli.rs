@@ -139,11 +139,30 @@ pub enum Command {
 /// Run the CLI; returns the process exit code.
 pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     // P copies of a one-process command under mpirun would each run the whole case into the
-    // same directory: refuse, and say where the distributed solver is
+    // same directory: only `run` (built with the `mpi` feature) runs as ranks of one run
     if let Some(n) = crate::comm::launcher_ranks().filter(|&n| n > 1) {
-        anyhow::bail!(
-            "started by an MPI launcher with {n} ranks, but the deltasph command line runs              in one process (it would run the case {n} times into one directory): run it              without mpirun (threads: --threads), or use the distributed solver of the library              (docs/physics.md §12; `cargo build --release --features mpi --example mpi_check`)"
+        let distributed_run = matches!(
+            cli.command,
+            Command::Run {
+                print_config: false,
+                dry_run: false,
+                ..
+            }
         );
+        if !cfg!(feature = "mpi") {
+            anyhow::bail!(
+                "started by an MPI launcher with {n} ranks, but this deltasph was built without \
+                 the `mpi` feature (it would run the case {n} times into one directory): run it \
+                 without mpirun (threads: --threads), or build it with `cargo build --release \
+                 --features mpi` (Open MPI: libopenmpi-dev openmpi-bin libclang-dev)"
+            );
+        }
+        if !distributed_run {
+            anyhow::bail!(
+                "started by an MPI launcher with {n} ranks: only `deltasph run` runs as the ranks \
+                 of one run; run this command without mpirun"
+            );
+        }
     }
     match cli.command {
         Command::Cases { keys, case } => {
@@ -208,7 +227,24 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
                 return Ok(());
             }
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(cfg.name()));
-            crate::io::rundir::prepare_new(&out, force)?;
+            // under mpirun (the `mpi` feature): this process is one rank of the run
+            let comm = distributed_comm()?;
+            let root = comm.as_ref().is_none_or(|c| c.rank() == 0);
+            let prepared = if root {
+                crate::io::rundir::prepare_new(&out, force)
+            } else {
+                Ok(())
+            };
+            if let Some(c) = &comm
+                && c.any(prepared.is_err())
+                && prepared.is_ok()
+            {
+                anyhow::bail!(
+                    "rank 0 could not prepare {} (its message says why)",
+                    out.display()
+                );
+            }
+            prepared?;
             let opts = RunOptions {
                 out: out.clone(),
                 quiet,
@@ -216,7 +252,13 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
                 snapshot_times: Vec::new(),
             };
             install_interrupt_handler();
-            let result = run_case(&cfg, &opts);
+            let result = match comm {
+                Some(c) => crate::run::run_case_on(&cfg, &opts, c),
+                None => run_case(&cfg, &opts),
+            };
+            if !root {
+                return result.map(|_| ());
+            }
             // figures of whatever was computed, also for a diverged run (not after an error
             // that left no summary: its message is the one that matters)
             let figures = if out.join("summary.json").exists() {
@@ -363,5 +405,23 @@ fn install_interrupt_handler() {
         let _ = flag::register_conditional_shutdown(sig, 128 + sig, &ARMED);
         let _ = flag::register_usize(sig, &crate::run::INTERRUPT_SIGNAL, sig as usize);
         let _ = flag::register(sig, &ARMED);
+    }
+}
+
+/// The communicator of this process when an MPI launcher started it with several ranks (and
+/// the binary has the `mpi` feature); None for a one-process run.
+fn distributed_comm() -> anyhow::Result<Option<std::sync::Arc<dyn crate::comm::Comm>>> {
+    if crate::comm::launcher_ranks().is_none_or(|n| n <= 1) {
+        return Ok(None);
+    }
+    #[cfg(feature = "mpi")]
+    {
+        let world = crate::comm::mpi_world()
+            .ok_or_else(|| anyhow::anyhow!("MPI could not be initialized"))?;
+        Ok(Some(std::sync::Arc::new(world)))
+    }
+    #[cfg(not(feature = "mpi"))]
+    {
+        anyhow::bail!("this deltasph was built without the `mpi` feature")
     }
 }

@@ -9,6 +9,7 @@ use crate::cases::oscillating_drop::{DropGeometry, DropOde, semi_axes};
 use crate::cases::oscillating_drop_3d::{Drop3dGeometry, Drop3dOde, semi_axes_3d};
 use crate::cases::patch_impact::{ImpactGeometry, energy_loss_ratio};
 use crate::cases::patch_impact_3d::{Impact3dGeometry, energy_loss_ratio_3d};
+use crate::comm::Comm;
 use crate::io::checkpoint::Checkpoint;
 use crate::io::config::{
     CaseConfig, Drop3dConfig, DropConfig, GravityConfig, GravityKind, Impact3dConfig, ImpactConfig,
@@ -18,12 +19,14 @@ use crate::io::vtk::{PointField, PvdCollection, VtuExtras, write_vtu_with};
 use crate::io::{CsvWriter, write_atomic};
 use crate::kernel::Wendland;
 use crate::math::Vector;
+use crate::particles::Particles;
 use crate::scheme::{BodyForce, Form, Physics, viscous_k};
 use crate::sim::{RunStats, SimError, Simulation};
 use crate::timestep::TimeStep;
 use anyhow::Context;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
@@ -353,8 +356,9 @@ trait CaseProbe<const D: usize> {
         }
         Ok(())
     }
-    /// The row of the current state.
-    fn row(&mut self, sim: &Simulation<D>) -> Vec<f64>;
+    /// The row of the current state; `p` holds the particles of all ranks in the one-process
+    /// order (the simulation's own particles in one process).
+    fn row(&mut self, sim: &Simulation<D>, p: &Particles<D>) -> Vec<f64>;
     /// The case's numbers in the summary (its time unit is set).
     fn summarize(&self, _s: &mut Summary) {}
 }
@@ -396,7 +400,7 @@ impl<const D: usize> CaseProbe<D> for ImpactProbe {
         Ok(())
     }
 
-    fn row(&mut self, sim: &Simulation<D>) -> Vec<f64> {
+    fn row(&mut self, sim: &Simulation<D>, _p: &Particles<D>) -> Vec<f64> {
         let e_m = sim.ledger.energies.e_m();
         self.last = e_m / self.e_m0;
         // the incompressible loss is instantaneous at t = 0⁺
@@ -449,9 +453,9 @@ impl CaseProbe<3> for Drop3dProbe {
         Ok(())
     }
 
-    fn row(&mut self, sim: &Simulation<3>) -> Vec<f64> {
+    fn row(&mut self, sim: &Simulation<3>, p: &Particles<3>) -> Vec<f64> {
         self.ode.advance_to(sim.t);
-        let a = semi_axes_3d(&sim.particles);
+        let a = semi_axes_3d(p);
         // the largest error of the three axes
         for k in 0..3 {
             self.a_err_max = nan_max(self.a_err_max, (a[k] - self.ode.a[k]).abs() / self.r);
@@ -494,8 +498,8 @@ pub const DAM_PROBE_HEADER: &[&str] = &["t", "front_x", "column_height_now"];
 pub const DAM_WALL_PROBE_HEADER: &[&str] = &["t", "p_P1", "p_P2"];
 
 /// The probes of a gravity case at the current state.
-fn gravity_row(geo: &GravityGeometry, sim: &Simulation<2>) -> Vec<f64> {
-    let (p, phys, dx) = (&sim.particles, &sim.phys, geo.dx);
+fn gravity_row(geo: &GravityGeometry, sim: &Simulation<2>, p: &Particles<2>) -> Vec<f64> {
+    let (phys, dx) = (&sim.phys, geo.dx);
     match geo.case {
         GravityCase::HydrostaticTank => {
             let floor = Vector([0.5 * geo.tank_length, 0.0]);
@@ -593,25 +597,25 @@ impl CaseProbe<2> for Probe {
         Ok(())
     }
 
-    fn row(&mut self, sim: &Simulation<2>) -> Vec<f64> {
+    fn row(&mut self, sim: &Simulation<2>, p: &Particles<2>) -> Vec<f64> {
         match self {
             Probe::Drop { ode, r, a_err_max } => {
                 ode.advance_to(sim.t);
-                let (a, b, ea, eb) = semi_axes(&sim.particles);
+                let (a, b, ea, eb) = semi_axes(p);
                 *a_err_max = nan_max(*a_err_max, (a - ode.a).abs() / *r);
                 vec![sim.t, a, b, ode.a, ode.b(), ea, eb]
             }
-            Probe::Gravity { geo } => gravity_row(geo, sim),
+            Probe::Gravity { geo } => gravity_row(geo, sim, p),
             Probe::User {
                 points, gauges, dx, ..
             } => {
                 let mut row = vec![sim.t];
                 for &x in points.iter() {
-                    row.push(grav::pressure_probe(&sim.phys, &sim.particles, x));
+                    row.push(grav::pressure_probe(&sim.phys, p, x));
                 }
                 for &x in gauges.iter() {
                     // NaN where the column is dry
-                    let top = grav::column_top(&sim.particles, *dx, x - 0.5 * *dx);
+                    let top = grav::column_top(p, *dx, x - 0.5 * *dx);
                     row.push(if top.is_finite() { top } else { f64::NAN });
                 }
                 row
@@ -887,6 +891,8 @@ pub struct Summary {
     /// Particles found behind a wall and reflected back (the safety net; 0 in a sound run).
     pub wall_reflections: u64,
     pub threads: usize,
+    /// Ranks of a distributed run (1: one process).
+    pub ranks: usize,
     pub version: String,
     pub e_m0: f64,
     pub e_tot_drift_over_e_m0: f64,
@@ -924,7 +930,31 @@ pub struct RunOptions {
 /// Run a configuration, writing its outputs into `opts.out`. A diverged run still writes
 /// `summary.json` (status "diverged") and returns an error.
 pub fn run_case(cfg: &CaseConfig, opts: &RunOptions) -> anyhow::Result<Summary> {
-    run_with(cfg, opts, None)
+    run_with(cfg, opts, None, None)
+}
+
+/// [`run_case`] as one rank of a distributed run (collective: every rank calls it with the
+/// same configuration and options and its own `comm`). Rank 0 writes the outputs, which are
+/// those of the one-process run byte for byte (energy.csv, probes.csv, checkpoints; summary.json
+/// records the ranks). Not yet in distributed runs: ParaView snapshots, particle CSV files and
+/// resuming (a checkpoint of a distributed run resumes in one process).
+pub fn run_case_on(
+    cfg: &CaseConfig,
+    opts: &RunOptions,
+    comm: Arc<dyn Comm>,
+) -> anyhow::Result<Summary> {
+    if comm.size() > 1 {
+        if cfg.numerics().snapshot_every.is_some() {
+            anyhow::bail!(
+                "snapshot_every: ParaView snapshots are not written by distributed runs yet \
+                 (run without mpirun, or unset snapshot_every)"
+            );
+        }
+        if opts.particles_csv || !opts.snapshot_times.is_empty() {
+            anyhow::bail!("particle CSV files are not written by distributed runs yet");
+        }
+    }
+    run_with(cfg, opts, None, Some(comm))
 }
 
 /// Continue the run of a directory from its `checkpoint.bin` (written by `checkpoint_every`
@@ -978,19 +1008,39 @@ pub fn resume_into(
             );
         }
     }
-    run_with(&cfg, opts, Some(ckpt))
+    run_with(&cfg, opts, Some(ckpt), None)
 }
 
 fn run_with(
     cfg: &CaseConfig,
     opts: &RunOptions,
     resume: Option<Checkpoint>,
+    comm: Option<Arc<dyn Comm>>,
 ) -> anyhow::Result<Summary> {
     let out = &opts.out;
-    std::fs::create_dir_all(out)
-        .with_context(|| format!("cannot create output directory {}", out.display()))?;
-    // one run at a time in a directory (held until the run returns)
-    let _lock = crate::io::rundir::lock(out)?;
+    let root = comm.as_ref().is_none_or(|c| c.rank() == 0);
+    // one run at a time in a directory (held until the run returns; by rank 0)
+    let lock = if root {
+        (|| {
+            std::fs::create_dir_all(out)
+                .with_context(|| format!("cannot create output directory {}", out.display()))?;
+            crate::io::rundir::lock(out)
+        })()
+    } else {
+        Err(anyhow::anyhow!("(not rank 0)"))
+    };
+    if let Some(c) = &comm
+        && c.any(root && lock.is_err())
+    {
+        return match lock {
+            Err(e) if root => Err(e),
+            _ => Err(anyhow::anyhow!(
+                "rank 0 could not set up {} (its message says why)",
+                out.display()
+            )),
+        };
+    }
+    let _lock = if root { Some(lock?) } else { None };
     let threads = match cfg.numerics().threads {
         0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
         t => t,
@@ -1000,8 +1050,8 @@ fn run_with(
         .build()
         .context("cannot start the thread pool")?;
     pool.install(|| match prepare(cfg).map_err(|e| anyhow::anyhow!("{e}"))? {
-        AnyPrepared::Two(p) => run_inner(cfg, p, out, threads, opts, resume),
-        AnyPrepared::Three(p) => run_inner(cfg, p, out, threads, opts, resume),
+        AnyPrepared::Two(p) => run_inner(cfg, p, out, threads, opts, resume, comm),
+        AnyPrepared::Three(p) => run_inner(cfg, p, out, threads, opts, resume, comm),
     })
 }
 
@@ -1012,8 +1062,12 @@ fn run_inner<const D: usize>(
     threads: usize,
     opts: &RunOptions,
     resume: Option<Checkpoint>,
+    comm: Option<Arc<dyn Comm>>,
 ) -> anyhow::Result<Summary> {
-    let quiet = opts.quiet;
+    let root = comm.as_ref().is_none_or(|c| c.rank() == 0);
+    let ranks = comm.as_ref().map_or(1, |c| c.size());
+    // the ranks but the first write nothing (and say nothing)
+    let quiet = opts.quiet || !root;
     let Prepared {
         mut sim,
         t_end,
@@ -1022,6 +1076,16 @@ fn run_inner<const D: usize>(
         mut probe,
         description,
     } = prepared;
+    if let Some(c) = comm.clone() {
+        if resume.is_some() && ranks > 1 {
+            anyhow::bail!(
+                "resuming a run on several ranks is not supported yet: resume it in one process"
+            );
+        }
+        sim = sim
+            .into_rank(c, crate::dist::Partition::Balanced)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+    }
     let probe_header = probe.header();
     let probe_header: Vec<&str> = probe_header.iter().map(|s| s.as_str()).collect();
     let numerics = cfg.numerics();
@@ -1029,6 +1093,16 @@ fn run_inner<const D: usize>(
     let ckpt_path = out.join("checkpoint.bin");
     let (mut energy, mut probes, e_m0, e_c0, mut e_tot0, mut snaps, mut next_ckpt, wall_before);
     match &resume {
+        None if !root => {
+            energy = CsvWriter::sink(ENERGY_HEADER);
+            probes = CsvWriter::sink(&probe_header);
+            e_m0 = sim.ledger.energies.e_m();
+            e_c0 = sim.ledger.energies.e_c;
+            e_tot0 = None;
+            snaps = Vec::new();
+            next_ckpt = numerics.checkpoint_every.unwrap_or(f64::INFINITY);
+            wall_before = 0.0;
+        }
         None => {
             energy = CsvWriter::create(&energy_path, ENERGY_HEADER)
                 .with_context(|| format!("cannot write {}", energy_path.display()))?;
@@ -1096,7 +1170,7 @@ fn run_inner<const D: usize>(
     }
     // the set-up succeeded: a summary of an earlier run (or of the interrupted part) is stale
     let summary_path = out.join("summary.json");
-    if summary_path.exists() {
+    if root && summary_path.exists() {
         std::fs::remove_file(&summary_path)
             .with_context(|| format!("cannot remove stale {}", summary_path.display()))?;
     }
@@ -1116,12 +1190,16 @@ fn run_inner<const D: usize>(
     let every = numerics.energy_every;
     // the resolved configuration of a new run, and run.log (what the terminal shows, also when
     // it is quiet or not a terminal)
-    if resume.is_none() {
+    if resume.is_none() && root {
         let p = out.join("config.toml");
         write_atomic(&p, cfg.to_toml().as_bytes())
             .with_context(|| format!("cannot write {}", p.display()))?;
     }
-    let mut log = RunLog::open(&out.join("run.log"), resume.is_some())?;
+    let mut log = if root {
+        RunLog::open(&out.join("run.log"), resume.is_some())?
+    } else {
+        RunLog(None)
+    };
     {
         let what = if resume.is_some() {
             "resuming"
@@ -1132,10 +1210,10 @@ fn run_inner<const D: usize>(
             quiet,
             &format!(
                 "deltasph {VERSION}: {what} {description}, {}{}",
-                if threads == 1 {
-                    "1 thread".to_string()
-                } else {
-                    format!("{threads} threads")
+                match (ranks, threads) {
+                    (1, 1) => "1 thread".to_string(),
+                    (1, t) => format!("{t} threads"),
+                    (r, t) => format!("{r} ranks × {t} thread{}", if t == 1 { "" } else { "s" }),
                 },
                 if resume.is_some() {
                     format!(" from t = {:.6}, step {}", sim.t, sim.step)
@@ -1157,7 +1235,7 @@ fn run_inner<const D: usize>(
                       next: f64|
      -> Result<(), LoopErr> {
         let s = sim.stats;
-        Checkpoint {
+        let c = Checkpoint {
             config_toml: cfg.to_toml(),
             t: sim.t,
             step: sim.step,
@@ -1176,7 +1254,7 @@ fn run_inner<const D: usize>(
                 s.mid_step_rebuilds,
                 s.wall_reflections,
             ],
-            particles: crate::io::checkpoint::StoredParticles::from_particles(&sim.particles),
+            particles: crate::io::checkpoint::StoredParticles::from_particles(&sim.gathered()),
             run: [
                 e_m0,
                 e_c0,
@@ -1189,16 +1267,24 @@ fn run_inner<const D: usize>(
             snapshots: vtu.entries().iter().map(|(t, _)| *t).collect(),
             probe: probe.state(),
             list_positions: sim.list_positions().iter().flat_map(|x| x.0).collect(),
+        };
+        // (every rank builds it: gathering is collective; rank 0 writes it)
+        if root {
+            c.write(&ckpt_path).map_err(LoopErr::Io)
+        } else {
+            Ok(())
         }
-        .write(&ckpt_path)
-        .map_err(LoopErr::Io)
     };
     let result: Result<(), LoopErr> = (|| {
         loop {
             let done = sim.t >= t_end * (1.0 - 1e-12);
             // an interrupt checkpoints the state before this step's rows and snapshot (as every
-            // checkpoint): the resumed run writes them, once
-            if !done && interrupted() {
+            // checkpoint): the resumed run writes them, once (all ranks stop at the same step)
+            let stop = match &comm {
+                Some(c) => c.any(interrupted()),
+                None => interrupted(),
+            };
+            if !done && stop {
                 let sig = match INTERRUPT_SIGNAL.load(Ordering::SeqCst) {
                     15 => "SIGTERM",
                     1 => "SIGHUP",
@@ -1262,7 +1348,9 @@ fn run_inner<const D: usize>(
                         l.powers.p_s_hat,
                     ])
                     .map_err(LoopErr::Io)?;
-                probes.row(&probe.row(&sim)).map_err(LoopErr::Io)?;
+                let all = sim.gathered();
+                let row = probe.row(&sim, &all);
+                probes.row(&row).map_err(LoopErr::Io)?;
             }
             if done {
                 return Ok(());
@@ -1297,6 +1385,10 @@ fn run_inner<const D: usize>(
     // the last state in ParaView: the bad state of a diverged run (always), the end state of
     // a run with snapshots when t_end is not a snapshot time
     match &result {
+        Err(LoopErr::Sim(_)) if ranks > 1 => log.line(
+            quiet,
+            "(a distributed run does not write particles_diverged.vtu yet)",
+        ),
         Err(LoopErr::Sim(_)) => {
             let p = out.join("particles_diverged.vtu");
             if let Err(e) = write_snapshot(&p, &sim) {
@@ -1349,7 +1441,7 @@ fn run_inner<const D: usize>(
         parameters: serde_json::to_value(cfg)?,
         status,
         message,
-        particles: sim.particles.len(),
+        particles: sim.global_len(),
         steps: sim.step,
         t: sim.t,
         t_end,
@@ -1364,6 +1456,7 @@ fn run_inner<const D: usize>(
         mid_step_rebuilds: sim.stats.mid_step_rebuilds,
         wall_reflections: sim.stats.wall_reflections,
         threads,
+        ranks,
         version: VERSION.into(),
         e_m0,
         e_tot_drift_over_e_m0: (l.e_tot() - e_tot0.unwrap_or(l.e_tot())) / e_m0,
@@ -1372,7 +1465,7 @@ fn run_inner<const D: usize>(
         a_error_max: None,
         e_m_final_over_e_m0: None,
         e_m_plateau_over_e_m0: None,
-        heap_bytes_per_particle: sim.heap_bytes() as f64 / sim.particles.len() as f64,
+        heap_bytes_per_particle: sim.heap_bytes() as f64 / sim.owned().max(1) as f64,
         reference: None,
         q_s_over_e_m0: l.q_s / e_m0,
         q_s_hat_over_e_m0: l.q_s_hat / e_m0,
@@ -1390,8 +1483,10 @@ fn run_inner<const D: usize>(
         write_particles(&out.join("particles_final.csv"), &sim)?;
     }
     let json = serde_json::to_string_pretty(&summary)?;
-    write_atomic(&out.join("summary.json"), json.as_bytes())
-        .with_context(|| format!("cannot write {}", out.join("summary.json").display()))?;
+    if root {
+        write_atomic(&out.join("summary.json"), json.as_bytes())
+            .with_context(|| format!("cannot write {}", out.join("summary.json").display()))?;
+    }
     {
         let line = format!(
             "{}: {} steps in {wall:.2} s ({:.3e} particle-steps/s, {:.3e} pairs/s); \
@@ -1771,7 +1866,8 @@ impl Progress {
 
 /// `run.log`: every line the terminal shows (header, progress every ~10 s, the final line,
 /// warnings), written also when the terminal is quiet or not a terminal.
-struct RunLog(std::fs::File);
+/// run.log (None: a rank but the first of a distributed run).
+struct RunLog(Option<std::fs::File>);
 
 impl RunLog {
     fn open(path: &Path, append: bool) -> anyhow::Result<Self> {
@@ -1782,13 +1878,15 @@ impl RunLog {
             .truncate(!append)
             .open(path)
             .with_context(|| format!("cannot write {}", path.display()))?;
-        Ok(RunLog(f))
+        Ok(RunLog(Some(f)))
     }
 
     /// Append a line to run.log (a failure to log never stops the run).
     fn write(&mut self, line: &str) {
         use std::io::Write;
-        let _ = writeln!(self.0, "{line}");
+        if let Some(f) = &mut self.0 {
+            let _ = writeln!(f, "{line}");
+        }
     }
 
     /// Show a line on the terminal (unless quiet) and log it.

@@ -189,12 +189,29 @@ impl<const D: usize> Simulation<D> {
     }
 
     /// The owned particles of all ranks in the single-process order (collective in a
-    /// distributed run; a copy of the particles in one process).
-    pub fn gathered(&self) -> Particles<D> {
+    /// distributed run; the particles themselves in one process).
+    pub fn gathered(&self) -> std::borrow::Cow<'_, Particles<D>> {
         match &self.domain {
-            Some(d) => d.gather(&self.particles),
-            None => self.particles.clone(),
+            Some(d) => std::borrow::Cow::Owned(d.gather(&self.particles)),
+            None => std::borrow::Cow::Borrowed(&self.particles),
         }
+    }
+
+    /// The number of particles of the run (of all ranks; collective in a distributed run).
+    pub fn global_len(&self) -> usize {
+        match &self.domain {
+            Some(d) => {
+                let mut n = [d.owned as u64];
+                d.comm().sum_u64(&mut n);
+                n[0] as usize
+            }
+            None => self.particles.len(),
+        }
+    }
+
+    /// The rank of this process (0 in one process).
+    pub fn rank(&self) -> usize {
+        self.domain.as_ref().map_or(0, |d| d.comm().rank())
     }
 
     /// A grid error of a collective re-sort (the particle arrays may be partly rebuilt).
@@ -442,8 +459,37 @@ impl<const D: usize> Simulation<D> {
 
     /// The positions the current neighbour list was built from (particle order; empty before
     /// the first evaluation), for a checkpoint.
+    /// In a distributed run (collective) those of the owned particles of all ranks, in the
+    /// single-process order: the list a one-process resume rebuilds from them is the ranks'.
     pub fn list_positions(&self) -> Vec<Vector<D>> {
-        self.list.build_positions()
+        let x = self.list.build_positions();
+        let Some(d) = &self.domain else {
+            return x;
+        };
+        if x.len() < d.owned {
+            return Vec::new();
+        }
+        let mut w = Writer::default();
+        for i in 0..d.owned {
+            w.u64(d.keys[i]);
+            for k in 0..D {
+                w.f64(x[i][k]);
+            }
+        }
+        let mut all: Vec<(u64, Vector<D>)> = Vec::new();
+        for b in d.comm().allgather(w.0) {
+            let mut r = Reader::new(&b);
+            while !r.done() {
+                let key = r.u64();
+                let mut v = Vector::<D>::ZERO;
+                for k in 0..D {
+                    v[k] = r.f64();
+                }
+                all.push((key, v));
+            }
+        }
+        all.sort_unstable_by_key(|e| e.0);
+        all.into_iter().map(|e| e.1).collect()
     }
 
     /// Replace the state by a saved one (a checkpoint): particles, time, step, heats, counters,

@@ -77,7 +77,7 @@ fn ranks(
                             sim.evaluate().unwrap();
                             rows.push(row(&sim));
                         }
-                        (rows, sim.gathered(), sim.owned())
+                        (rows, sim.gathered().into_owned(), sim.owned())
                     })
                 })
             })
@@ -211,5 +211,52 @@ fn a_divergence_on_one_rank_stops_every_rank_with_the_single_process_message() {
     });
     for (r, g) in got.iter().enumerate() {
         assert_eq!(g, &reference, "rank {r}");
+    }
+}
+
+#[test]
+fn a_distributed_run_writes_the_files_of_the_one_process_run() {
+    use deltasph::run::{RunOptions, resume_with, run_case, run_case_on};
+    let sets = overrides(&["resolution=14", "periods=0.25", "threads=1"]);
+    let cfg = deltasph::io::config::load("oscillating_drop", &sets).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let opts = |d: &str| RunOptions {
+        out: tmp.path().join(d),
+        quiet: true,
+        particles_csv: false,
+        snapshot_times: Vec::new(),
+    };
+    let one = run_case(&cfg, &opts("one")).unwrap();
+    let world = VirtualWorld::ranks(3);
+    let sums: Vec<_> = std::thread::scope(|s| {
+        let hs: Vec<_> = world
+            .into_iter()
+            .map(|c| {
+                let (cfg, o) = (&cfg, opts("three"));
+                s.spawn(move || run_case_on(cfg, &o, Arc::new(c)).unwrap())
+            })
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    let read = |d: &str, f: &str| std::fs::read(tmp.path().join(d).join(f)).unwrap();
+    for f in ["energy.csv", "probes.csv", "config.toml"] {
+        assert!(read("one", f) == read("three", f), "{f} differs");
+    }
+    let json: serde_json::Value = serde_json::from_slice(&read("three", "summary.json")).unwrap();
+    assert_eq!(json["ranks"], 3);
+    assert_eq!(json["particles"], one.particles);
+    assert_eq!(json["status"], "completed");
+    for s in &sums {
+        assert_eq!(s.steps, one.steps);
+    }
+    // the checkpoint of the distributed run resumes in one process as the one-process run's
+    let longer = overrides(&["periods=0.4"]);
+    resume_with(&tmp.path().join("one"), true, &longer).unwrap();
+    resume_with(&tmp.path().join("three"), true, &longer).unwrap();
+    for f in ["energy.csv", "probes.csv"] {
+        assert!(
+            read("one", f) == read("three", f),
+            "{f} differs after the resume"
+        );
     }
 }

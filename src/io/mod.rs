@@ -11,7 +11,9 @@ use std::path::Path;
 
 /// A CSV table written row by row and flushed after every row, so a killed run keeps its rows.
 pub struct CsvWriter {
-    w: BufWriter<File>,
+    /// None: a sink (the ranks but the first of a distributed run keep the counts and hashes
+    /// of the table rank 0 writes).
+    w: Option<BufWriter<File>>,
     columns: usize,
     bytes: u64,
     /// FNV-1a of everything written (header included): checkpoints record it.
@@ -25,11 +27,22 @@ impl CsvWriter {
         w.write_all(head.as_bytes())?;
         w.flush()?;
         Ok(Self {
-            w,
+            w: Some(w),
             columns: header.len(),
             bytes: head.len() as u64,
             hash: checkpoint::fnv1a(head.as_bytes()),
         })
+    }
+
+    /// A table that is not written: its length and hash follow the rows as if it were.
+    pub fn sink(header: &[&str]) -> Self {
+        let head = format!("{}\n", header.join(","));
+        Self {
+            w: None,
+            columns: header.len(),
+            bytes: head.len() as u64,
+            hash: checkpoint::fnv1a(head.as_bytes()),
+        }
     }
 
     /// Check that `path` can be continued from a checkpoint (its header, at least `keep` bytes,
@@ -100,7 +113,7 @@ impl CsvWriter {
             checkpoint::fnv1a(&prefix)
         };
         Ok(Self {
-            w: BufWriter::new(f),
+            w: Some(BufWriter::new(f)),
             columns: header.len(),
             bytes: keep,
             hash,
@@ -132,10 +145,15 @@ impl CsvWriter {
             }
         }
         line.push('\n');
-        self.w.write_all(line.as_bytes())?;
         self.bytes += line.len() as u64;
         self.hash = checkpoint::fnv1a_extend(self.hash, line.as_bytes());
-        self.w.flush()
+        match &mut self.w {
+            Some(w) => {
+                w.write_all(line.as_bytes())?;
+                w.flush()
+            }
+            None => Ok(()),
+        }
     }
 }
 
