@@ -147,7 +147,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
                 print_config: false,
                 dry_run: false,
                 ..
-            }
+            } | Command::Resume { .. }
         );
         if !cfg!(feature = "mpi") {
             anyhow::bail!(
@@ -159,8 +159,8 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
         }
         if !distributed_run {
             anyhow::bail!(
-                "started by an MPI launcher with {n} ranks: only `deltasph run` runs as the ranks \
-                 of one run; run this command without mpirun"
+                "started by an MPI launcher with {n} ranks: only `deltasph run` and `deltasph \
+                 resume` run as the ranks of one run; run this command without mpirun"
             );
         }
     }
@@ -344,7 +344,13 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
         } => {
             let overrides = parse_overrides(&set, threads)?;
             install_interrupt_handler();
-            let result = crate::run::resume_with(&dir, quiet, &overrides);
+            // under mpirun (the `mpi` feature): this process is one rank of the resumed run
+            let comm = distributed_comm()?;
+            let root = comm.as_ref().is_none_or(|c| c.rank() == 0);
+            let result = crate::run::resume_on(&dir, quiet, &overrides, comm);
+            if !root {
+                return result.map(|_| ());
+            }
             if dir.join("summary.json").exists()
                 && let Err(e) = plot_run(&dir)
             {

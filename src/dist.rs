@@ -144,6 +144,90 @@ impl<const D: usize> Domain<D> {
         (d, p)
     }
 
+    /// This rank's part of a run resumed from a checkpoint (collective): `all` is the whole
+    /// state in the one-process order and `built` the positions the neighbour list was built
+    /// from. The slabs are cut in the frame of `built`, a rank owns the particles whose build
+    /// position is in its slab (kept in the one-process order, which between re-sorts is the
+    /// order of the keys) and holds those within `HALO_ROWS` rows as halo, so that the list it
+    /// builds from `built` gives its particles the one-process neighbours in the one-process
+    /// order: the run continues as if it had never stopped, on any number of ranks. Returns the
+    /// domain, the local particles and their build positions, and the frame of the list.
+    #[allow(clippy::type_complexity)]
+    pub fn adopt(
+        comm: Arc<dyn Comm>,
+        partition: Partition,
+        all: &Particles<D>,
+        built: &[Vector<D>],
+        cell: Real,
+    ) -> Result<(Self, Particles<D>, Vec<Vector<D>>, Frame<D>), GridError> {
+        let (me, size) = (comm.rank(), comm.size());
+        let frame = Frame::local(built, cell)?;
+        let last = D - 1;
+        let row_of = |x: Vector<D>| frame.coords(x)[last];
+        let mut rows = vec![0u64; frame.dims[last]];
+        for x in built {
+            rows[row_of(*x)] += 1;
+        }
+        let mut d = Domain {
+            partition,
+            owned: 0,
+            keys: Vec::new(),
+            send: vec![Vec::new(); size],
+            recv: vec![0; size],
+            bytes_refresh: 0,
+            bytes_resort: 0,
+            comm,
+        };
+        let cuts = d.cuts(&rows);
+        let owner = |row: usize| cuts[1..].partition_point(|&c| c <= row).min(size - 1);
+        let in_halo = |t: usize, row: usize| {
+            row >= cuts[t].saturating_sub(HALO_ROWS) && row < cuts[t + 1] + HALO_ROWS
+        };
+        let mut p = Particles::default();
+        let mut x = Vec::new();
+        let take = |i: usize, p: &mut Particles<D>, x: &mut Vec<Vector<D>>, keys: &mut Vec<u64>| {
+            p.pos.push(all.pos[i]);
+            p.vel.push(all.vel[i]);
+            p.rho.push(all.rho[i]);
+            p.mass.push(all.mass[i]);
+            p.id.push(all.id[i]);
+            x.push(built[i]);
+            keys.push(i as u64);
+        };
+        let owners: Vec<usize> = built.iter().map(|b| owner(row_of(*b))).collect();
+        for i in 0..all.len() {
+            if owners[i] == me {
+                take(i, &mut p, &mut x, &mut d.keys);
+            }
+        }
+        d.owned = p.len();
+        // the halo in the order of its owners, each owner's particles in key order (as the
+        // refresh sends them), and what this rank sends to whom
+        for s in 0..size {
+            if s == me {
+                continue;
+            }
+            let before = p.len();
+            for i in 0..all.len() {
+                if owners[i] == s && in_halo(me, row_of(built[i])) {
+                    take(i, &mut p, &mut x, &mut d.keys);
+                }
+            }
+            d.recv[s] = p.len() - before;
+        }
+        for t in 0..size {
+            if t == me {
+                continue;
+            }
+            for (k, &key) in d.keys[..d.owned].iter().enumerate() {
+                if in_halo(t, row_of(built[key as usize])) {
+                    d.send[t].push(k as u32);
+                }
+            }
+        }
+        Ok((d, p, x, frame))
+    }
+
     pub fn comm(&self) -> &dyn Comm {
         self.comm.as_ref()
     }

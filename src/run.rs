@@ -971,13 +971,25 @@ pub fn resume_with(
     quiet: bool,
     overrides: &[(String, toml::Value)],
 ) -> anyhow::Result<Summary> {
+    resume_on(dir, quiet, overrides, None)
+}
+
+/// [`resume_with`] on the ranks of `comm` (collective; None: one process): a checkpoint of a
+/// run on any number of ranks, or of a one-process run, continues on any number of ranks
+/// with the same bits.
+pub fn resume_on(
+    dir: &Path,
+    quiet: bool,
+    overrides: &[(String, toml::Value)],
+    comm: Option<Arc<dyn Comm>>,
+) -> anyhow::Result<Summary> {
     let opts = RunOptions {
         out: dir.to_path_buf(),
         quiet,
         particles_csv: false,
         snapshot_times: Vec::new(),
     };
-    resume_into(&opts, overrides)
+    resume_into_on(&opts, overrides, comm)
 }
 
 /// Resume the run in `opts.out` with the extra outputs of `opts` (the particle CSVs and
@@ -985,6 +997,14 @@ pub fn resume_with(
 pub fn resume_into(
     opts: &RunOptions,
     overrides: &[(String, toml::Value)],
+) -> anyhow::Result<Summary> {
+    resume_into_on(opts, overrides, None)
+}
+
+fn resume_into_on(
+    opts: &RunOptions,
+    overrides: &[(String, toml::Value)],
+    comm: Option<Arc<dyn Comm>>,
 ) -> anyhow::Result<Summary> {
     let dir = &opts.out;
     let ckpt = Checkpoint::read(&dir.join("checkpoint.bin")).map_err(|e| anyhow::anyhow!(e))?;
@@ -1008,7 +1028,7 @@ pub fn resume_into(
             );
         }
     }
-    run_with(&cfg, opts, Some(ckpt), None)
+    run_with(&cfg, opts, Some(ckpt), comm)
 }
 
 fn run_with(
@@ -1076,12 +1096,9 @@ fn run_inner<const D: usize>(
         mut probe,
         description,
     } = prepared;
-    if let Some(c) = comm.clone() {
-        if resume.is_some() && ranks > 1 {
-            anyhow::bail!(
-                "resuming a run on several ranks is not supported yet: resume it in one process"
-            );
-        }
+    if let Some(c) = comm.clone()
+        && resume.is_none()
+    {
         sim = sim
             .into_rank(c, crate::dist::Partition::Balanced)
             .map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -1139,19 +1156,47 @@ fn run_inner<const D: usize>(
                 .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?;
             sim.restore(particles, c.t, c.step, c.last_dt, c.heats, stats, list)
                 .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?;
+            if let Some(comm) = comm.clone() {
+                // the one-process state of the checkpoint, continued by the ranks
+                sim = sim
+                    .into_rank_resumed(comm, crate::dist::Partition::Balanced)
+                    .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?;
+            }
             probe.restore(&c.probe)?;
             // check both files before cutting either: a failed resume leaves them as they are
-            for (path, header, k) in [
-                (&energy_path, ENERGY_HEADER, 0),
-                (&probes_path, &probe_header[..], 1),
-            ] {
-                CsvWriter::check_resumable(path, header, c.file_lengths[k], c.file_hashes[k])
-                    .with_context(|| format!("cannot resume {}", out.display()))?;
+            // (rank 0's files: the other ranks follow their lengths and hashes)
+            let checked: anyhow::Result<()> = if root {
+                [
+                    (&energy_path, ENERGY_HEADER, 0),
+                    (&probes_path, &probe_header[..], 1),
+                ]
+                .into_iter()
+                .try_for_each(|(path, header, k)| {
+                    CsvWriter::check_resumable(path, header, c.file_lengths[k], c.file_hashes[k])
+                        .with_context(|| format!("cannot resume {}", out.display()))
+                })
+            } else {
+                Ok(())
+            };
+            if let Some(comm) = &comm
+                && comm.any(checked.is_err())
+                && checked.is_ok()
+            {
+                anyhow::bail!(
+                    "rank 0 cannot resume {} (its message says why)",
+                    out.display()
+                );
             }
-            energy = CsvWriter::resume(&energy_path, ENERGY_HEADER, c.file_lengths[0])
-                .with_context(|| format!("cannot resume {}", energy_path.display()))?;
-            probes = CsvWriter::resume(&probes_path, &probe_header, c.file_lengths[1])
-                .with_context(|| format!("cannot resume {}", probes_path.display()))?;
+            checked?;
+            if root {
+                energy = CsvWriter::resume(&energy_path, ENERGY_HEADER, c.file_lengths[0])
+                    .with_context(|| format!("cannot resume {}", energy_path.display()))?;
+                probes = CsvWriter::resume(&probes_path, &probe_header, c.file_lengths[1])
+                    .with_context(|| format!("cannot resume {}", probes_path.display()))?;
+            } else {
+                energy = CsvWriter::sink_at(ENERGY_HEADER, c.file_lengths[0], c.file_hashes[0]);
+                probes = CsvWriter::sink_at(&probe_header, c.file_lengths[1], c.file_hashes[1]);
+            }
             e_m0 = c.run[0];
             e_c0 = c.run[1];
             e_tot0 = (!c.run[2].is_nan()).then_some(c.run[2]);

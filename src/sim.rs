@@ -144,6 +144,52 @@ impl<const D: usize> Simulation<D> {
         Ok(self)
     }
 
+    /// Make this simulation, just restored from a checkpoint with its list positions
+    /// ([`Self::restore`]), one rank of a distributed run that continues it (collective; see
+    /// [`Domain::adopt`]): the same bits as the run that wrote the checkpoint, on any number of
+    /// ranks.
+    pub fn into_rank_resumed(
+        mut self,
+        comm: Arc<dyn Comm>,
+        partition: Partition,
+    ) -> Result<Self, SimError> {
+        assert!(
+            self.domain.is_none(),
+            "a one-process simulation becomes a rank"
+        );
+        if self.force_rebuild {
+            // no list positions in the checkpoint: a fresh start of the list
+            return self.into_rank(comm, partition);
+        }
+        let built = self.list.build_positions();
+        let support = self.phys.kernel.support();
+        let (d, mine, x, frame) = Domain::adopt(
+            comm,
+            partition,
+            &self.particles,
+            &built,
+            support + self.skin,
+        )
+        .map_err(|e| self.grid_error(e))?;
+        self.particles = mine;
+        self.list = NeighborList::default();
+        self.list
+            .rebuild_in(
+                crate::simd::Level::detect(),
+                &x,
+                support,
+                self.skin,
+                &frame,
+                Some(&d.keys),
+            )
+            .map_err(|e| self.grid_error(e))?;
+        self.domain = Some(d);
+        self.pending = None;
+        self.check_state()?;
+        self.ledger.energies = energy::measure_in(&self.phys, &self.particles, self.scope());
+        Ok(self)
+    }
+
     fn new_unchecked(
         phys: Physics<D>,
         particles: Particles<D>,

@@ -260,3 +260,56 @@ fn a_distributed_run_writes_the_files_of_the_one_process_run() {
         );
     }
 }
+
+#[test]
+fn a_checkpoint_written_on_two_ranks_resumes_on_three_as_the_uninterrupted_run() {
+    use deltasph::run::{RunOptions, resume_on, run_case, run_case_on};
+    // the uninterrupted run lands on the checkpoint time t = 1.2 as the stopped one does
+    let base = [
+        "resolution=14",
+        "threads=1",
+        "checkpoint_every=1.2",
+        "scheme=delta",
+    ];
+    let load = |extra: &str| {
+        let mut sets = base.to_vec();
+        sets.push(extra);
+        deltasph::io::config::load("oscillating_drop", &overrides(&sets)).unwrap()
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let opts = |d: &str| RunOptions {
+        out: tmp.path().join(d),
+        quiet: true,
+        particles_csv: false,
+        snapshot_times: Vec::new(),
+    };
+    run_case(&load("t_end=2"), &opts("uninterrupted")).unwrap();
+    let on_ranks = |n: usize, f: &(dyn Fn(Arc<dyn Comm>) + Sync)| {
+        let world = VirtualWorld::ranks(n);
+        std::thread::scope(|s| {
+            let hs: Vec<_> = world
+                .into_iter()
+                .map(|c| s.spawn(move || f(Arc::new(c))))
+                .collect();
+            for h in hs {
+                h.join().unwrap();
+            }
+        });
+    };
+    let stopped = load("t_end=1.2");
+    on_ranks(2, &|c| {
+        run_case_on(&stopped, &opts("resumed"), c).unwrap();
+    });
+    let longer = overrides(&["t_end=2"]);
+    let dir = tmp.path().join("resumed");
+    on_ranks(3, &|c| {
+        resume_on(&dir, true, &longer, Some(c)).unwrap();
+    });
+    let read = |d: &str, f: &str| std::fs::read(tmp.path().join(d).join(f)).unwrap();
+    for f in ["energy.csv", "probes.csv"] {
+        assert!(
+            read("uninterrupted", f) == read("resumed", f),
+            "{f}: 2 ranks, then resumed on 3, differs from the uninterrupted run"
+        );
+    }
+}

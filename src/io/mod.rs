@@ -34,6 +34,16 @@ impl CsvWriter {
         })
     }
 
+    /// A sink that continues a table of `bytes` bytes whose hash is `hash` (a resumed run).
+    pub fn sink_at(header: &[&str], bytes: u64, hash: u64) -> Self {
+        Self {
+            w: None,
+            columns: header.len(),
+            bytes,
+            hash,
+        }
+    }
+
     /// A table that is not written: its length and hash follow the rows as if it were.
     pub fn sink(header: &[&str]) -> Self {
         let head = format!("{}\n", header.join(","));
