@@ -36,24 +36,6 @@ impl Powers {
         }
     }
 
-    /// Add particle i's shares of the four powers (from its stage output), in the order every
-    /// reduction uses.
-    #[inline]
-    pub fn add_particle<const D: usize>(
-        &mut self,
-        phys: &Physics<D>,
-        mass: Real,
-        rho: Real,
-        vel: crate::math::Vector<D>,
-        o: &crate::scheme::StageOut<D>,
-    ) {
-        self.p_delta += phys.power_delta(mass, rho, o);
-        self.p_nu += phys.power_nu(mass, vel, o);
-        let (ps, psh) = phys.power_wall(mass, rho, vel, o);
-        self.p_s += ps;
-        self.p_s_hat += psh;
-    }
-
     /// self + o, component-wise.
     pub fn plus(self, o: Powers) -> Powers {
         Powers {

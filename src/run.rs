@@ -126,19 +126,6 @@ pub fn simulation<const D: usize>(
     )
 }
 
-/// One rank of a distributed run of [`simulation`] (collective: every rank calls it with its
-/// own `comm`; see [`Simulation::into_rank`]).
-pub fn simulation_distributed<const D: usize>(
-    phys: Physics<D>,
-    particles: crate::particles::Particles<D>,
-    n: &Numerics,
-    domain: (Vector<D>, Vector<D>),
-    comm: std::sync::Arc<dyn crate::comm::Comm>,
-    partition: crate::dist::Partition,
-) -> Result<Simulation<D>, SimError> {
-    simulation(phys, particles, n, domain)?.into_rank(comm, partition)
-}
-
 /// The physics of a drop configuration.
 pub fn drop_physics(cfg: &DropConfig) -> Physics<2> {
     physics(
@@ -183,17 +170,13 @@ pub fn drop_simulation(cfg: &DropConfig) -> Result<Simulation<2>, SimError> {
     simulation(phys, geo.particles(), &cfg.numerics(), domain)
 }
 
-/// One rank of a distributed drop run.
+/// One rank of a distributed drop run (collective; see [`Simulation::into_rank`]).
 pub fn drop_simulation_distributed(
     cfg: &DropConfig,
-    comm: std::sync::Arc<dyn crate::comm::Comm>,
+    comm: Arc<dyn Comm>,
     partition: crate::dist::Partition,
 ) -> Result<Simulation<2>, SimError> {
-    let phys = drop_physics(cfg);
-    let geo = drop_geometry(cfg);
-    let domain = geo.domain_bound(phys.h());
-    let n = cfg.numerics();
-    simulation_distributed(phys, geo.particles(), &n, domain, comm, partition)
+    drop_simulation(cfg)?.into_rank(comm, partition)
 }
 
 pub fn impact_geometry(cfg: &ImpactConfig) -> ImpactGeometry {
@@ -259,18 +242,13 @@ pub fn impact_simulation(cfg: &ImpactConfig) -> Result<Simulation<2>, SimError> 
     simulation(phys, geo.particles(), &n, domain)
 }
 
-/// One rank of a distributed impact run.
+/// One rank of a distributed impact run (collective; see [`Simulation::into_rank`]).
 pub fn impact_simulation_distributed(
     cfg: &ImpactConfig,
-    comm: std::sync::Arc<dyn crate::comm::Comm>,
+    comm: Arc<dyn Comm>,
     partition: crate::dist::Partition,
 ) -> Result<Simulation<2>, SimError> {
-    let phys = impact_physics(cfg);
-    let geo = impact_geometry(cfg);
-    let t_end = cfg.t_end.unwrap_or(3.0 * cfg.l / cfg.u);
-    let domain = geo.domain_bound(t_end, phys.h());
-    let n = cfg.numerics();
-    simulation_distributed(phys, geo.particles(), &n, domain, comm, partition)
+    impact_simulation(cfg)?.into_rank(comm, partition)
 }
 
 /// The 3D drop's physics: the central force, its numerics (K = 10 in α-SPH's μ).
