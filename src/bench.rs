@@ -231,6 +231,11 @@ pub struct RanksBench {
     /// Bytes sent per rank and step (mean): halo refreshes, and re-sorts (migration + halo).
     pub refresh_bytes_per_step: f64,
     pub resort_bytes_per_step: f64,
+    /// Milliseconds per step and rank (mean) in halo refreshes and in re-sorts (waits for the
+    /// slower rank included), and the whole step.
+    pub refresh_ms_per_step: f64,
+    pub resort_ms_per_step: f64,
+    pub step_ms: f64,
     pub identical: bool,
 }
 
@@ -243,6 +248,8 @@ impl RanksBench {
              {} ranks × 1 thread:    {:.3e} particle-steps/s ({:.1}% of the threads)\n\
              per rank: {:.0} owned, {:.0} halo particles ({:.1}% extra); sent per step \
              {:.0} B (halo refresh) + {:.0} B (re-sorts, averaged)\n\
+             time per step and rank: {:.3} ms halo refresh + {:.3} ms re-sorts (averaged) of \
+             {:.2} ms\n\
              energy rows and final state identical: {}\n",
             self.ranks,
             self.resolution,
@@ -258,6 +265,9 @@ impl RanksBench {
             100.0 * self.halo_per_rank / self.owned_per_rank.max(1.0),
             self.refresh_bytes_per_step,
             self.resort_bytes_per_step,
+            self.refresh_ms_per_step,
+            self.resort_ms_per_step,
+            self.step_ms,
             self.identical
         )
     }
@@ -297,7 +307,7 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
         f64,
         crate::energy::EnergyLedger,
         crate::particles::Particles<2>,
-        [f64; 4],
+        [f64; 6],
     );
     let outs: Vec<anyhow::Result<Out>> = std::thread::scope(|s| {
         let hs: Vec<_> = world
@@ -316,9 +326,14 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
                         for _ in 0..warm {
                             sim.step(None)?;
                         }
-                        let (r0, s0) = {
+                        let (r0, s0, tr0, ts0) = {
                             let d = sim.decomposition().expect("distributed");
-                            (d.bytes_refresh, d.bytes_resort)
+                            (
+                                d.bytes_refresh,
+                                d.bytes_resort,
+                                d.seconds_refresh,
+                                d.seconds_resort,
+                            )
                         };
                         comm.any(false); // start together
                         let t0 = std::time::Instant::now();
@@ -333,6 +348,8 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
                             d.halo() as f64,
                             (d.bytes_refresh - r0) as f64 / steps as f64,
                             (d.bytes_resort - s0) as f64 / steps as f64,
+                            1e3 * (d.seconds_refresh - tr0) / steps as f64,
+                            1e3 * (d.seconds_resort - ts0) / steps as f64,
                         ];
                         Ok((wall[0], sim.ledger, sim.gathered().into_owned(), stats))
                     })
@@ -362,6 +379,9 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
         halo_per_rank: mean(1),
         refresh_bytes_per_step: mean(2),
         resort_bytes_per_step: mean(3),
+        refresh_ms_per_step: mean(4),
+        resort_ms_per_step: mean(5),
+        step_ms: 1e3 * wall / steps as f64,
         identical,
     })
 }

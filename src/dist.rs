@@ -61,6 +61,10 @@ pub struct Domain<const D: usize> {
     /// Bytes this rank sent: in halo refreshes, and in re-sorts (migration and halo gather).
     pub bytes_refresh: u64,
     pub bytes_resort: u64,
+    /// Seconds spent in halo refreshes and re-sorts (communication and packing, waits for the
+    /// slower ranks included).
+    pub seconds_refresh: f64,
+    pub seconds_resort: f64,
 }
 
 /// A particle on the wire.
@@ -139,6 +143,8 @@ impl<const D: usize> Domain<D> {
             recv: vec![0; size],
             bytes_refresh: 0,
             bytes_resort: 0,
+            seconds_refresh: 0.0,
+            seconds_resort: 0.0,
             comm,
         };
         (d, p)
@@ -176,6 +182,8 @@ impl<const D: usize> Domain<D> {
             recv: vec![0; size],
             bytes_refresh: 0,
             bytes_resort: 0,
+            seconds_refresh: 0.0,
+            seconds_resort: 0.0,
             comm,
         };
         let cuts = d.cuts(&rows);
@@ -273,6 +281,13 @@ impl<const D: usize> Domain<D> {
     /// particles by (cell, key), give them their new keys, and gather the halo. Returns the
     /// frame (the list is then built in it).
     pub fn resort(&mut self, p: &mut Particles<D>, cell: Real) -> Result<Frame<D>, GridError> {
+        let t0 = std::time::Instant::now();
+        let r = self.resort_timed(p, cell);
+        self.seconds_resort += t0.elapsed().as_secs_f64();
+        r
+    }
+
+    fn resort_timed(&mut self, p: &mut Particles<D>, cell: Real) -> Result<Frame<D>, GridError> {
         let size = self.comm.size();
         truncate(p, self.owned);
         self.keys.truncate(self.owned);
@@ -353,6 +368,7 @@ impl<const D: usize> Domain<D> {
 
     /// Refresh the halo's state (position, velocity, density) from its owners (collective).
     pub fn refresh_halo(&mut self, p: &mut Particles<D>) {
+        let t0 = std::time::Instant::now();
         let out: Vec<Vec<u8>> = self
             .send
             .iter()
@@ -387,6 +403,7 @@ impl<const D: usize> Domain<D> {
                 j += 1;
             }
         }
+        self.seconds_refresh += t0.elapsed().as_secs_f64();
     }
 
     /// The owned particles of every rank, in the single-process order (by key) — for output

@@ -313,3 +313,91 @@ fn a_checkpoint_written_on_two_ranks_resumes_on_three_as_the_uninterrupted_run()
         );
     }
 }
+
+#[test]
+fn every_cell_has_one_owner_and_every_halo_is_complete() {
+    use deltasph::dist::Domain;
+    use deltasph::math::Vector;
+    // a jittered lattice with a hole and a far cluster (empty rows between slabs)
+    let mut all = Particles::<2>::default();
+    let mut seed = 12345u64;
+    let mut rnd = || {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    for i in 0..40 {
+        for j in 0..60 {
+            if (15..25).contains(&i) && (20..30).contains(&j) {
+                continue;
+            }
+            let y = if j < 45 { j as f64 } else { j as f64 + 30.0 };
+            all.push(
+                Vector([i as f64 + 0.4 * rnd(), y + 0.4 * rnd()]),
+                Vector::ZERO,
+                1.0,
+                1.0,
+            );
+        }
+    }
+    let cell = 4.6;
+    for (p, part) in [
+        (2, Partition::Balanced),
+        (3, Partition::Fractions(vec![0.5, 0.2, 0.3])),
+        (4, Partition::Balanced),
+    ] {
+        let world = VirtualWorld::ranks(p);
+        let all = &all;
+        let got: Vec<(Vec<u32>, Vec<usize>, usize)> = std::thread::scope(|s| {
+            let hs: Vec<_> = world
+                .into_iter()
+                .map(|c| {
+                    let part = part.clone();
+                    s.spawn(move || {
+                        let (mut d, mut mine) = Domain::new(Arc::new(c), part, all.clone());
+                        let frame = d.resort(&mut mine, cell).unwrap();
+                        // the halo holds every particle within the list radius of an owned one
+                        // (brute force over the whole set) and within HALO_ROWS rows
+                        let local: std::collections::HashSet<u32> =
+                            mine.id.iter().copied().collect();
+                        let mut missing = 0;
+                        for i in 0..d.owned {
+                            for j in 0..all.len() {
+                                if (all.pos[j] - mine.pos[i]).norm() < 3.0 * cell
+                                    && !local.contains(&all.id[j])
+                                {
+                                    missing += 1;
+                                }
+                            }
+                        }
+                        let cells: Vec<usize> = mine.pos[..d.owned]
+                            .iter()
+                            .map(|x| frame.index(*x))
+                            .collect();
+                        (mine.id[..d.owned].to_vec(), cells, missing)
+                    })
+                })
+                .collect();
+            hs.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        let mut ids: Vec<u32> = got.iter().flat_map(|g| g.0.clone()).collect();
+        ids.sort_unstable();
+        assert_eq!(ids, all.id, "{p} ranks: every particle owned exactly once");
+        for (r, g) in got.iter().enumerate() {
+            assert_eq!(
+                g.2, 0,
+                "{p} ranks: rank {r} misses neighbours within 3 cells"
+            );
+            for (q, h) in got.iter().enumerate().skip(r + 1) {
+                let a: std::collections::HashSet<_> = g.1.iter().collect();
+                assert!(
+                    h.1.iter().all(|c| !a.contains(c)),
+                    "{p} ranks: ranks {r} and {q} own particles of the same cell"
+                );
+            }
+        }
+        assert!(
+            got.iter().all(|g| !g.0.is_empty()),
+            "{p} ranks: an empty rank"
+        );
+    }
+}
