@@ -914,20 +914,14 @@ pub fn run_case(cfg: &CaseConfig, opts: &RunOptions) -> anyhow::Result<Summary> 
 /// [`run_case`] as one rank of a distributed run (collective: every rank calls it with the
 /// same configuration and options and its own `comm`). Rank 0 writes the outputs, which are
 /// those of the one-process run byte for byte (energy.csv, probes.csv, checkpoints; summary.json
-/// records the ranks). Not yet in distributed runs: ParaView snapshots, particle CSV files and
-/// resuming (a checkpoint of a distributed run resumes in one process).
+/// records the ranks; ParaView snapshots in pieces, one per rank, with a .pvtu index). Not yet
+/// in distributed runs: the particle CSV files of the studies.
 pub fn run_case_on(
     cfg: &CaseConfig,
     opts: &RunOptions,
     comm: Arc<dyn Comm>,
 ) -> anyhow::Result<Summary> {
     if comm.size() > 1 {
-        if cfg.numerics().snapshot_every.is_some() {
-            anyhow::bail!(
-                "snapshot_every: ParaView snapshots are not written by distributed runs yet \
-                 (run without mpirun, or unset snapshot_every)"
-            );
-        }
         if opts.particles_csv || !opts.snapshot_times.is_empty() {
             anyhow::bail!("particle CSV files are not written by distributed runs yet");
         }
@@ -1201,7 +1195,14 @@ fn run_inner<const D: usize>(
     let mut pvd = PvdCollection::new();
     if let Some(c) = &resume {
         for (k, t) in c.snapshots.iter().enumerate() {
-            pvd.push(*t, format!("particles/{k:06}.vtu"));
+            // (a snapshot of a distributed run is an index of pieces)
+            let pieces = format!("particles/{k:06}.pvtu");
+            let file = if out.join(&pieces).exists() {
+                pieces
+            } else {
+                format!("particles/{k:06}.vtu")
+            };
+            pvd.push(*t, file);
         }
     }
     let vtu_every = numerics.snapshot_every.unwrap_or(f64::INFINITY);
@@ -1334,11 +1335,11 @@ fn run_inner<const D: usize>(
             let next_vtu = pvd.len() as f64 * vtu_every;
             if sim.t >= next_vtu * (1.0 - 1e-12) {
                 sim.evaluate()?;
-                let k = pvd.len();
-                let file = format!("particles/{k:06}.vtu");
-                write_snapshot(&out.join(&file), &sim).map_err(LoopErr::Io)?;
+                let file = snapshot(out, pvd.len(), &sim, ranks).map_err(LoopErr::Io)?;
                 pvd.push(sim.t, file);
-                pvd.write(&out.join("particles.pvd")).map_err(LoopErr::Io)?;
+                if root {
+                    pvd.write(&out.join("particles.pvd")).map_err(LoopErr::Io)?;
+                }
             }
             if done {
                 // a checkpoint of the end state (before its rows, as every checkpoint), so
@@ -1430,14 +1431,15 @@ fn run_inner<const D: usize>(
                     .last()
                     .is_none_or(|(t, _)| *t < sim.t * (1.0 - 1e-12)) =>
         {
-            let k = pvd.len();
-            let file = format!("particles/{k:06}.vtu");
             sim.evaluate().map_err(|e| anyhow::anyhow!("{e}"))?;
-            write_snapshot(&out.join(&file), &sim)
-                .with_context(|| format!("cannot write {}", out.join(&file).display()))?;
+            let file = snapshot(out, pvd.len(), &sim, ranks)
+                .with_context(|| format!("cannot write a snapshot into {}", out.display()))?;
             pvd.push(sim.t, file);
-            pvd.write(&out.join("particles.pvd"))
-                .with_context(|| format!("cannot write {}", out.join("particles.pvd").display()))?;
+            if root {
+                pvd.write(&out.join("particles.pvd")).with_context(|| {
+                    format!("cannot write {}", out.join("particles.pvd").display())
+                })?;
+            }
         }
         _ => {}
     }
@@ -1744,10 +1746,54 @@ impl std::error::Error for SuspectRun {}
 
 /// A ParaView snapshot of the current state (call after `evaluate`): velocity, density,
 /// pressure, mass, id, and the particle's diffusive and viscous powers.
+/// The point arrays of a snapshot (name, components), in the order [`write_snapshot`] writes.
+const SNAPSHOT_FIELDS: &[(&str, usize)] = &[
+    ("velocity", 3),
+    ("density", 1),
+    ("pressure", 1),
+    ("mass", 1),
+    ("smoothing_length", 1),
+    ("diffusive_power", 1),
+    ("viscous_power", 1),
+];
+
+/// Snapshot `k` of the run in `out`: `particles/K.vtu`, or in a distributed run one piece per
+/// rank (`particles/K_R.vtu`, each rank's own particles) and their index `particles/K.pvtu`
+/// (written by rank 0). Collective; returns the file for the .pvd.
+fn snapshot<const D: usize>(
+    out: &Path,
+    k: usize,
+    sim: &Simulation<D>,
+    ranks: usize,
+) -> std::io::Result<String> {
+    if ranks == 1 {
+        let file = format!("particles/{k:06}.vtu");
+        write_snapshot(&out.join(&file), sim)?;
+        return Ok(file);
+    }
+    let rank = sim.rank();
+    write_snapshot(&out.join(format!("particles/{k:06}_{rank}.vtu")), sim)?;
+    let file = format!("particles/{k:06}.pvtu");
+    if rank == 0 {
+        let pieces: Vec<String> = (0..ranks).map(|r| format!("{k:06}_{r}.vtu")).collect();
+        crate::io::vtk::write_pvtu(&out.join(&file), &pieces, SNAPSHOT_FIELDS, true)?;
+    }
+    Ok(file)
+}
+
+/// A ParaView file of the particles this process owns (all of them in one process).
 fn write_snapshot<const D: usize>(path: &Path, sim: &Simulation<D>) -> std::io::Result<()> {
+    let n = sim.owned();
     let p = &sim.particles;
+    let p = Particles {
+        pos: p.pos[..n].to_vec(),
+        vel: p.vel[..n].to_vec(),
+        rho: p.rho[..n].to_vec(),
+        mass: p.mass[..n].to_vec(),
+        id: p.id[..n].to_vec(),
+    };
+    let p = &p;
     let out = sim.stage_outputs();
-    let n = p.len();
     // points and vectors in 3 components (z = 0 in 2D)
     let three =
         |v: &Vector<D>| -> [f64; 3] { std::array::from_fn(|k| if k < D { v[k] } else { 0.0 }) };

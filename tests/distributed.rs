@@ -217,7 +217,12 @@ fn a_divergence_on_one_rank_stops_every_rank_with_the_single_process_message() {
 #[test]
 fn a_distributed_run_writes_the_files_of_the_one_process_run() {
     use deltasph::run::{RunOptions, resume_with, run_case, run_case_on};
-    let sets = overrides(&["resolution=14", "periods=0.25", "threads=1"]);
+    let sets = overrides(&[
+        "resolution=14",
+        "periods=0.25",
+        "threads=1",
+        "snapshot_every=0.5",
+    ]);
     let cfg = deltasph::io::config::load("oscillating_drop", &sets).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let opts = |d: &str| RunOptions {
@@ -248,6 +253,38 @@ fn a_distributed_run_writes_the_files_of_the_one_process_run() {
     assert_eq!(json["status"], "completed");
     for s in &sums {
         assert_eq!(s.steps, one.steps);
+    }
+    // ParaView: the same snapshot times, each in 3 pieces holding every particle once
+    let pvd = |d: &str| String::from_utf8(read(d, "particles.pvd")).unwrap();
+    assert_eq!(
+        pvd("one").replace(".vtu", ""),
+        pvd("three").replace(".pvtu", "")
+    );
+    let snaps = pvd("three").matches(".pvtu").count();
+    assert!(snaps >= 3, "{snaps} snapshots");
+    for k in 0..snaps {
+        let index = String::from_utf8(read("three", &format!("particles/{k:06}.pvtu"))).unwrap();
+        let mut points = 0;
+        for r in 0..3 {
+            let piece = format!("{k:06}_{r}.vtu");
+            assert!(index.contains(&piece), "{index}");
+            let v = read("three", &format!("particles/{piece}"));
+            let head = String::from_utf8_lossy(&v[..400.min(v.len())]).to_string();
+            let n: usize = head
+                .split("NumberOfPoints=\"")
+                .nth(1)
+                .unwrap()
+                .split('"')
+                .next()
+                .unwrap()
+                .parse()
+                .unwrap();
+            points += n;
+        }
+        assert_eq!(
+            points, one.particles,
+            "snapshot {k}: the pieces hold every particle"
+        );
     }
     // the checkpoint of the distributed run resumes in one process as the one-process run's
     let longer = overrides(&["periods=0.4"]);

@@ -59,6 +59,39 @@ pub struct VtuExtras<'a> {
     pub ids: Option<&'a [u32]>,
 }
 
+/// The index of a snapshot written in pieces (one .vtu per rank of a distributed run): a
+/// `.pvtu` naming the `pieces` (paths relative to it) and the point arrays they hold, the
+/// `Float64` `fields` (name, components) and, with `ids`, the `Int64` array `id`.
+pub fn write_pvtu(
+    path: &Path,
+    pieces: &[String],
+    fields: &[(&str, usize)],
+    ids: bool,
+) -> io::Result<()> {
+    let mut x = String::from("<?xml version=\"1.0\"?>\n");
+    x.push_str(
+        "<VTKFile type=\"PUnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" \
+         header_type=\"UInt64\">\n  <PUnstructuredGrid GhostLevel=\"0\">\n    <PPointData>\n",
+    );
+    for (name, c) in fields {
+        x.push_str(&format!(
+            "      <PDataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"{c}\"/>\n"
+        ));
+    }
+    if ids {
+        x.push_str("      <PDataArray type=\"Int64\" Name=\"id\" NumberOfComponents=\"1\"/>\n");
+    }
+    x.push_str(
+        "    </PPointData>\n    <PPoints>\n      <PDataArray type=\"Float64\" Name=\"Points\" \
+         NumberOfComponents=\"3\"/>\n    </PPoints>\n",
+    );
+    for p in pieces {
+        x.push_str(&format!("    <Piece Source=\"{p}\"/>\n"));
+    }
+    x.push_str("  </PUnstructuredGrid>\n</VTKFile>\n");
+    crate::io::write_atomic(path, x.as_bytes())
+}
+
 /// [`write_vtu`] with the `TIME` field data and integer ids of `extras`.
 pub fn write_vtu_with(
     path: &Path,
