@@ -921,10 +921,8 @@ pub fn run_case_on(
     opts: &RunOptions,
     comm: Arc<dyn Comm>,
 ) -> anyhow::Result<Summary> {
-    if comm.size() > 1 {
-        if opts.particles_csv || !opts.snapshot_times.is_empty() {
-            anyhow::bail!("particle CSV files are not written by distributed runs yet");
-        }
+    if comm.size() > 1 && (opts.particles_csv || !opts.snapshot_times.is_empty()) {
+        anyhow::bail!("particle CSV files are not written by distributed runs yet");
     }
     run_with(cfg, opts, None, Some(comm))
 }
