@@ -38,7 +38,8 @@ pub const HALO_ROWS: usize = 6;
 /// How the slabs are cut.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub enum Partition {
-    /// Equal particle counts.
+    /// Equal work: slabs of equal neighbour-pair counts (from the list being replaced; equal
+    /// particle counts at the first cut).
     #[default]
     Balanced,
     /// The fraction of the particles each rank gets (normalized; for tests of uneven cuts).
@@ -280,14 +281,27 @@ impl<const D: usize> Domain<D> {
     /// frame of the owned positions, move every particle to its slab's rank, order the owned
     /// particles by (cell, key), give them their new keys, and gather the halo. Returns the
     /// frame (the list is then built in it).
-    pub fn resort(&mut self, p: &mut Particles<D>, cell: Real) -> Result<Frame<D>, GridError> {
+    ///
+    /// `work` is each owned particle's share of the work (its neighbour count in the list being
+    /// replaced; None: one each), which the balanced cut equalizes.
+    pub fn resort(
+        &mut self,
+        p: &mut Particles<D>,
+        cell: Real,
+        work: Option<&[u64]>,
+    ) -> Result<Frame<D>, GridError> {
         let t0 = std::time::Instant::now();
-        let r = self.resort_timed(p, cell);
+        let r = self.resort_timed(p, cell, work);
         self.seconds_resort += t0.elapsed().as_secs_f64();
         r
     }
 
-    fn resort_timed(&mut self, p: &mut Particles<D>, cell: Real) -> Result<Frame<D>, GridError> {
+    fn resort_timed(
+        &mut self,
+        p: &mut Particles<D>,
+        cell: Real,
+        work: Option<&[u64]>,
+    ) -> Result<Frame<D>, GridError> {
         let size = self.comm.size();
         truncate(p, self.owned);
         self.keys.truncate(self.owned);
@@ -297,8 +311,8 @@ impl<const D: usize> Domain<D> {
         // 1. slabs balanced over the global row counts
         let row_of = |x: Vector<D>| frame.coords(x)[last];
         let mut rows = vec![0u64; n_rows];
-        for x in &p.pos {
-            rows[row_of(*x)] += 1;
+        for (i, x) in p.pos.iter().enumerate() {
+            rows[row_of(*x)] += work.map_or(1, |w| 1 + w[i]);
         }
         self.comm.sum_u64(&mut rows);
         let cuts = self.cuts(&rows);

@@ -313,8 +313,11 @@ impl<const D: usize> Simulation<D> {
         };
         if rebuild {
             if let Some(d) = self.domain.as_mut() {
+                // the slabs are cut to equal work: the owned particles' neighbour counts
+                let work: Option<Vec<u64>> = (self.list.len() >= d.owned && d.owned > 0)
+                    .then(|| (0..d.owned).map(|i| self.list.of(i).len() as u64).collect());
                 let frame = d
-                    .resort(&mut self.particles, support + self.skin)
+                    .resort(&mut self.particles, support + self.skin, work.as_deref())
                     .map_err(|e| self.grid_error_at(e))?;
                 let d = self.domain.as_ref().expect("distributed");
                 self.list

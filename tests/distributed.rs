@@ -391,7 +391,7 @@ fn every_cell_has_one_owner_and_every_halo_is_complete() {
                     let part = part.clone();
                     s.spawn(move || {
                         let (mut d, mut mine) = Domain::new(Arc::new(c), part, all.clone());
-                        let frame = d.resort(&mut mine, cell).unwrap();
+                        let frame = d.resort(&mut mine, cell, None).unwrap();
                         // the halo holds every particle within the list radius of an owned one
                         // (brute force over the whole set) and within HALO_ROWS rows
                         let local: std::collections::HashSet<u32> =
