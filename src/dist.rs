@@ -136,18 +136,9 @@ impl<const D: usize> Domain<D> {
             p.mass.push(all.mass[i]);
             p.id.push(all.id[i]);
         }
-        let d = Domain {
-            partition,
-            owned: b - a,
-            keys: (a as u64..b as u64).collect(),
-            send: vec![Vec::new(); size],
-            recv: vec![0; size],
-            bytes_refresh: 0,
-            bytes_resort: 0,
-            seconds_refresh: 0.0,
-            seconds_resort: 0.0,
-            comm,
-        };
+        let mut d = Domain::empty(comm, partition);
+        d.owned = b - a;
+        d.keys = (a as u64..b as u64).collect();
         (d, p)
     }
 
@@ -175,18 +166,7 @@ impl<const D: usize> Domain<D> {
         for x in built {
             rows[row_of(*x)] += 1;
         }
-        let mut d = Domain {
-            partition,
-            owned: 0,
-            keys: Vec::new(),
-            send: vec![Vec::new(); size],
-            recv: vec![0; size],
-            bytes_refresh: 0,
-            bytes_resort: 0,
-            seconds_refresh: 0.0,
-            seconds_resort: 0.0,
-            comm,
-        };
+        let mut d = Domain::empty(comm, partition);
         let cuts = d.cuts(&rows);
         let owner = |row: usize| cuts[1..].partition_point(|&c| c <= row).min(size - 1);
         let in_halo = |t: usize, row: usize| {
@@ -235,6 +215,23 @@ impl<const D: usize> Domain<D> {
             }
         }
         Ok((d, p, x, frame))
+    }
+
+    /// A domain owning nothing yet.
+    fn empty(comm: Arc<dyn Comm>, partition: Partition) -> Self {
+        let size = comm.size();
+        Domain {
+            partition,
+            owned: 0,
+            keys: Vec::new(),
+            send: vec![Vec::new(); size],
+            recv: vec![0; size],
+            bytes_refresh: 0,
+            bytes_resort: 0,
+            seconds_refresh: 0.0,
+            seconds_resort: 0.0,
+            comm,
+        }
     }
 
     pub fn comm(&self) -> &dyn Comm {
