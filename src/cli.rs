@@ -230,21 +230,11 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             // under mpirun (the `mpi` feature): this process is one rank of the run
             let comm = distributed_comm()?;
             let root = comm.as_ref().is_none_or(|c| c.rank() == 0);
-            let prepared = if root {
-                crate::io::rundir::prepare_new(&out, force)
-            } else {
-                Ok(())
-            };
-            if let Some(c) = &comm
-                && c.any(prepared.is_err())
-                && prepared.is_ok()
-            {
-                anyhow::bail!(
-                    "rank 0 could not prepare {} (its message says why)",
-                    out.display()
-                );
-            }
-            prepared?;
+            crate::comm::on_root(
+                comm.as_deref(),
+                || format!("prepare {}", out.display()),
+                || crate::io::rundir::prepare_new(&out, force),
+            )?;
             let opts = RunOptions {
                 out: out.clone(),
                 quiet,

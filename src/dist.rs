@@ -108,12 +108,15 @@ fn sent(out: &[Writer], me: usize) -> u64 {
         .sum()
 }
 
-fn truncate<const D: usize>(p: &mut Particles<D>, n: usize) {
-    p.pos.truncate(n);
-    p.vel.truncate(n);
-    p.rho.truncate(n);
-    p.mass.truncate(n);
-    p.id.truncate(n);
+/// The rank owning cell row `row` for the slab starts `cuts` (`size + 1` entries).
+fn owner_of(cuts: &[usize], row: usize) -> usize {
+    let size = cuts.len() - 1;
+    cuts[1..].partition_point(|&c| c <= row).min(size - 1)
+}
+
+/// True if cell row `row` is in the halo rows of rank `t`'s slab (or in the slab).
+fn in_halo(cuts: &[usize], t: usize, row: usize) -> bool {
+    row >= cuts[t].saturating_sub(HALO_ROWS) && row < cuts[t + 1] + HALO_ROWS
 }
 
 impl<const D: usize> Domain<D> {
@@ -130,11 +133,7 @@ impl<const D: usize> Domain<D> {
         let (a, b) = (r * n / size, (r + 1) * n / size);
         let mut p = Particles::default();
         for i in a..b {
-            p.pos.push(all.pos[i]);
-            p.vel.push(all.vel[i]);
-            p.rho.push(all.rho[i]);
-            p.mass.push(all.mass[i]);
-            p.id.push(all.id[i]);
+            p.push_from(&all, i);
         }
         let mut d = Domain::empty(comm, partition);
         d.owned = b - a;
@@ -168,22 +167,14 @@ impl<const D: usize> Domain<D> {
         }
         let mut d = Domain::empty(comm, partition);
         let cuts = d.cuts(&rows);
-        let owner = |row: usize| cuts[1..].partition_point(|&c| c <= row).min(size - 1);
-        let in_halo = |t: usize, row: usize| {
-            row >= cuts[t].saturating_sub(HALO_ROWS) && row < cuts[t + 1] + HALO_ROWS
-        };
         let mut p = Particles::default();
         let mut x = Vec::new();
         let take = |i: usize, p: &mut Particles<D>, x: &mut Vec<Vector<D>>, keys: &mut Vec<u64>| {
-            p.pos.push(all.pos[i]);
-            p.vel.push(all.vel[i]);
-            p.rho.push(all.rho[i]);
-            p.mass.push(all.mass[i]);
-            p.id.push(all.id[i]);
+            p.push_from(all, i);
             x.push(built[i]);
             keys.push(i as u64);
         };
-        let owners: Vec<usize> = built.iter().map(|b| owner(row_of(*b))).collect();
+        let owners: Vec<usize> = built.iter().map(|b| owner_of(&cuts, row_of(*b))).collect();
         for i in 0..all.len() {
             if owners[i] == me {
                 take(i, &mut p, &mut x, &mut d.keys);
@@ -198,7 +189,7 @@ impl<const D: usize> Domain<D> {
             }
             let before = p.len();
             for i in 0..all.len() {
-                if owners[i] == s && in_halo(me, row_of(built[i])) {
+                if owners[i] == s && in_halo(&cuts, me, row_of(built[i])) {
                     take(i, &mut p, &mut x, &mut d.keys);
                 }
             }
@@ -209,7 +200,7 @@ impl<const D: usize> Domain<D> {
                 continue;
             }
             for (k, &key) in d.keys[..d.owned].iter().enumerate() {
-                if in_halo(t, row_of(built[key as usize])) {
+                if in_halo(&cuts, t, row_of(built[key as usize])) {
                     d.send[t].push(k as u32);
                 }
             }
@@ -300,7 +291,7 @@ impl<const D: usize> Domain<D> {
         work: Option<&[u64]>,
     ) -> Result<Frame<D>, GridError> {
         let size = self.comm.size();
-        truncate(p, self.owned);
+        p.truncate(self.owned);
         self.keys.truncate(self.owned);
         let frame = Frame::global(&p.pos, self.scope(), cell)?;
         let last = D - 1;
@@ -313,11 +304,15 @@ impl<const D: usize> Domain<D> {
         }
         self.comm.sum_u64(&mut rows);
         let cuts = self.cuts(&rows);
-        let owner = |row: usize| cuts[1..].partition_point(|&c| c <= row).min(size - 1);
         // 2. migration
         let mut out: Vec<Writer> = (0..size).map(|_| Writer::default()).collect();
         for i in 0..p.len() {
-            put(&mut out[owner(row_of(p.pos[i]))], p, i, self.keys[i]);
+            put(
+                &mut out[owner_of(&cuts, row_of(p.pos[i]))],
+                p,
+                i,
+                self.keys[i],
+            );
         }
         let me = self.comm.rank();
         self.bytes_resort += sent(&out, me);
@@ -349,11 +344,8 @@ impl<const D: usize> Domain<D> {
             if t == me {
                 continue;
             }
-            let lo = cuts[t].saturating_sub(HALO_ROWS);
-            let hi = cuts[t + 1] + HALO_ROWS;
             for i in 0..self.owned {
-                let row = row_of(p.pos[i]);
-                if row >= lo && row < hi {
+                if in_halo(&cuts, t, row_of(p.pos[i])) {
                     self.send[t].push(i as u32);
                     put(w, p, i, self.keys[i]);
                 }

@@ -150,19 +150,10 @@ impl ExactSum {
         s
     }
 
-    /// True if no finite non-zero or non-finite term was added (or they cancelled exactly).
-    pub fn is_zero(&self) -> bool {
-        self.to_f64() == 0.0
-    }
-
     /// The sum as an `f64`: within one ulp of the exact value (the digits are added from the
     /// most significant one), and a function of the exact value only, so of the terms but not
     /// of their order.
     pub fn value(&self) -> f64 {
-        self.to_f64()
-    }
-
-    fn to_f64(&self) -> f64 {
         if self.special != 0 {
             return f64::from_bits(self.special);
         }

@@ -32,6 +32,24 @@ impl<const D: usize> Particles<D> {
         self.mass.push(mass);
     }
 
+    /// Append a copy of particle `i` of `other` (its id kept).
+    pub fn push_from(&mut self, other: &Particles<D>, i: usize) {
+        self.pos.push(other.pos[i]);
+        self.vel.push(other.vel[i]);
+        self.rho.push(other.rho[i]);
+        self.mass.push(other.mass[i]);
+        self.id.push(other.id[i]);
+    }
+
+    /// Keep the first `n` particles.
+    pub fn truncate(&mut self, n: usize) {
+        self.pos.truncate(n);
+        self.vel.truncate(n);
+        self.rho.truncate(n);
+        self.mass.truncate(n);
+        self.id.truncate(n);
+    }
+
     /// Reorder all arrays so that new index `k` holds old particle `order[k]`.
     pub fn permute(&mut self, order: &[u32]) {
         assert_eq!(order.len(), self.len());

@@ -1008,29 +1008,16 @@ fn run_with(
     comm: Option<Arc<dyn Comm>>,
 ) -> anyhow::Result<Summary> {
     let out = &opts.out;
-    let root = comm.as_ref().is_none_or(|c| c.rank() == 0);
     // one run at a time in a directory (held until the run returns; by rank 0)
-    let lock = if root {
-        (|| {
+    let _lock = crate::comm::on_root(
+        comm.as_deref(),
+        || format!("set up {}", out.display()),
+        || {
             std::fs::create_dir_all(out)
                 .with_context(|| format!("cannot create output directory {}", out.display()))?;
             crate::io::rundir::lock(out)
-        })()
-    } else {
-        Err(anyhow::anyhow!("(not rank 0)"))
-    };
-    if let Some(c) = &comm
-        && c.any(root && lock.is_err())
-    {
-        return match lock {
-            Err(e) if root => Err(e),
-            _ => Err(anyhow::anyhow!(
-                "rank 0 could not set up {} (its message says why)",
-                out.display()
-            )),
-        };
-    }
-    let _lock = if root { Some(lock?) } else { None };
+        },
+    )?;
     let threads = match cfg.numerics().threads {
         0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
         t => t,
@@ -1135,29 +1122,26 @@ fn run_inner<const D: usize>(
             probe.restore(&c.probe)?;
             // check both files before cutting either: a failed resume leaves them as they are
             // (rank 0's files: the other ranks follow their lengths and hashes)
-            let checked: anyhow::Result<()> = if root {
-                [
-                    (&energy_path, ENERGY_HEADER, 0),
-                    (&probes_path, &probe_header[..], 1),
-                ]
-                .into_iter()
-                .try_for_each(|(path, header, k)| {
-                    CsvWriter::check_resumable(path, header, c.file_lengths[k], c.file_hashes[k])
+            crate::comm::on_root(
+                comm.as_deref(),
+                || format!("resume {}", out.display()),
+                || {
+                    [
+                        (&energy_path, ENERGY_HEADER, 0),
+                        (&probes_path, &probe_header[..], 1),
+                    ]
+                    .into_iter()
+                    .try_for_each(|(path, header, k)| {
+                        CsvWriter::check_resumable(
+                            path,
+                            header,
+                            c.file_lengths[k],
+                            c.file_hashes[k],
+                        )
                         .with_context(|| format!("cannot resume {}", out.display()))
-                })
-            } else {
-                Ok(())
-            };
-            if let Some(comm) = &comm
-                && comm.any(checked.is_err())
-                && checked.is_ok()
-            {
-                anyhow::bail!(
-                    "rank 0 cannot resume {} (its message says why)",
-                    out.display()
-                );
-            }
-            checked?;
+                    })
+                },
+            )?;
             if root {
                 energy = CsvWriter::resume(&energy_path, ENERGY_HEADER, c.file_lengths[0])
                     .with_context(|| format!("cannot resume {}", energy_path.display()))?;
@@ -1781,58 +1765,50 @@ fn snapshot<const D: usize>(
 
 /// A ParaView file of the particles this process owns (all of them in one process).
 fn write_snapshot<const D: usize>(path: &Path, sim: &Simulation<D>) -> std::io::Result<()> {
+    // (the owned particles: a rank's halo belongs to the other ranks' pieces)
     let n = sim.owned();
     let p = &sim.particles;
-    let p = Particles {
-        pos: p.pos[..n].to_vec(),
-        vel: p.vel[..n].to_vec(),
-        rho: p.rho[..n].to_vec(),
-        mass: p.mass[..n].to_vec(),
-        id: p.id[..n].to_vec(),
-    };
-    let p = &p;
+    let (pos, vel, rho, mass) = (&p.pos[..n], &p.vel[..n], &p.rho[..n], &p.mass[..n]);
     let out = sim.stage_outputs();
     // points and vectors in 3 components (z = 0 in 2D)
     let three =
         |v: &Vector<D>| -> [f64; 3] { std::array::from_fn(|k| if k < D { v[k] } else { 0.0 }) };
-    let points: Vec<[f64; 3]> = p.pos.iter().map(three).collect();
-    let vel: Vec<f64> = p.vel.iter().flat_map(three).collect();
-    let pressure: Vec<f64> = p.rho.iter().map(|&r| sim.phys.pressure(r)).collect();
+    let points: Vec<[f64; 3]> = pos.iter().map(three).collect();
+    let velocity: Vec<f64> = vel.iter().flat_map(three).collect();
+    let pressure: Vec<f64> = rho.iter().map(|&r| sim.phys.pressure(r)).collect();
     let h = vec![sim.phys.h(); n];
     let pd: Vec<f64> = (0..n)
         .map(|i| {
             out.get(i)
-                .map_or(0.0, |o| sim.phys.power_delta(p.mass[i], p.rho[i], o))
+                .map_or(0.0, |o| sim.phys.power_delta(mass[i], rho[i], o))
         })
         .collect();
     let pn: Vec<f64> = (0..n)
         .map(|i| {
             out.get(i)
-                .map_or(0.0, |o| sim.phys.power_nu(p.mass[i], p.vel[i], o))
+                .map_or(0.0, |o| sim.phys.power_nu(mass[i], vel[i], o))
         })
         .collect();
-    let f = |name, components, values| PointField {
-        name,
-        components,
-        values,
-    };
+    // in the order of SNAPSHOT_FIELDS (the .pvtu index of a distributed run names them)
+    let values: [&[f64]; 7] = [&velocity, rho, &pressure, mass, &h, &pd, &pn];
+    let fields: Vec<PointField> = SNAPSHOT_FIELDS
+        .iter()
+        .zip(values)
+        .map(|(&(name, components), values)| PointField {
+            name,
+            components,
+            values,
+        })
+        .collect();
     // TIME as field data, integer ids, and the smoothing length (ParaView's Point Gaussian
     // representation scales by it)
     write_vtu_with(
         path,
         &points,
-        &[
-            f("velocity", 3, &vel),
-            f("density", 1, &p.rho),
-            f("pressure", 1, &pressure),
-            f("mass", 1, &p.mass),
-            f("smoothing_length", 1, &h),
-            f("diffusive_power", 1, &pd),
-            f("viscous_power", 1, &pn),
-        ],
+        &fields,
         &VtuExtras {
             time: Some(sim.t),
-            ids: Some(&p.id),
+            ids: Some(&p.id[..n]),
         },
     )
 }

@@ -124,20 +124,30 @@ impl<const D: usize> Simulation<D> {
     /// set, in the order of the single-process run; the rank keeps its share
     /// ([`Domain::new`]). Every rank's energy rows and probes are then those of the
     /// single-process run, bit for bit (docs/physics.md §12).
-    pub fn into_rank(
-        mut self,
-        comm: Arc<dyn Comm>,
-        partition: Partition,
-    ) -> Result<Self, SimError> {
+    pub fn into_rank(self, comm: Arc<dyn Comm>, partition: Partition) -> Result<Self, SimError> {
         assert!(
-            self.step == 0 && self.domain.is_none(),
-            "a new single-process simulation becomes a rank"
+            self.step == 0,
+            "a new simulation becomes a rank (a restored one: into_rank_resumed)"
+        );
+        self.take_share(comm, partition)
+    }
+
+    /// The rank's share of the whole set in index order, re-sorted at the next evaluation.
+    fn take_share(mut self, comm: Arc<dyn Comm>, partition: Partition) -> Result<Self, SimError> {
+        assert!(
+            self.domain.is_none(),
+            "a one-process simulation becomes a rank"
         );
         let all = std::mem::take(&mut self.particles);
         let (d, mine) = Domain::new(comm, partition, all);
         self.particles = mine;
         self.domain = Some(d);
         self.force_rebuild = true;
+        self.joined()
+    }
+
+    /// The state checks and energies of a simulation that just became a rank (collective).
+    fn joined(mut self) -> Result<Self, SimError> {
         self.pending = None;
         self.check_state()?;
         self.ledger.energies = energy::measure_in(&self.phys, &self.particles, self.scope());
@@ -158,8 +168,8 @@ impl<const D: usize> Simulation<D> {
             "a one-process simulation becomes a rank"
         );
         if self.force_rebuild {
-            // no list positions in the checkpoint: a fresh start of the list
-            return self.into_rank(comm, partition);
+            // no list positions in the checkpoint: a fresh list, as a one-process resume does
+            return self.take_share(comm, partition);
         }
         let built = self.list.build_positions();
         let support = self.phys.kernel.support();
@@ -184,10 +194,7 @@ impl<const D: usize> Simulation<D> {
             )
             .map_err(|e| self.grid_error(e))?;
         self.domain = Some(d);
-        self.pending = None;
-        self.check_state()?;
-        self.ledger.energies = energy::measure_in(&self.phys, &self.particles, self.scope());
-        Ok(self)
+        self.joined()
     }
 
     fn new_unchecked(
@@ -305,11 +312,7 @@ impl<const D: usize> Simulation<D> {
         let support = self.phys.kernel.support();
         let rebuild = resort_due || {
             let scope = scope_of(&self.domain, self.particles.len());
-            if self.domain.is_some() {
-                !self.list.covers_in(&self.particles.pos, scope)
-            } else {
-                !self.list.covers(&self.particles.pos)
-            }
+            !self.list.covers_in(&self.particles.pos, scope)
         };
         if rebuild {
             if let Some(d) = self.domain.as_mut() {
@@ -515,7 +518,8 @@ impl<const D: usize> Simulation<D> {
         let Some(d) = &self.domain else {
             return x;
         };
-        if x.len() < d.owned {
+        // (collective: every rank answers, built or not)
+        if d.comm().any(x.len() < d.owned) {
             return Vec::new();
         }
         let mut w = Writer::default();

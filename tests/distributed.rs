@@ -52,16 +52,12 @@ fn single(mut sim: Simulation<2>, steps: usize) -> (Vec<Row>, Particles<2>, u64)
     (rows, sim.particles.clone(), sim.stats.mid_step_rebuilds)
 }
 
-/// The same on `p` virtual ranks; every rank's rows, and the gathered final state.
-fn ranks(
-    p: usize,
-    build: impl Fn(Arc<dyn Comm>) -> Simulation<2> + Sync,
-    steps: usize,
-) -> Vec<(Vec<Row>, Particles<2>, usize)> {
-    let world = VirtualWorld::ranks(p);
-    let build = &build;
+/// `f` on each of `n` virtual ranks (a thread each, one worker thread per rank); the results in
+/// rank order.
+fn on_ranks<T: Send>(n: usize, f: impl Fn(Arc<dyn Comm>) -> T + Sync) -> Vec<T> {
+    let f = &f;
     std::thread::scope(|s| {
-        let hs: Vec<_> = world
+        let hs: Vec<_> = VirtualWorld::ranks(n)
             .into_iter()
             .map(|c| {
                 s.spawn(move || {
@@ -69,20 +65,30 @@ fn ranks(
                         .num_threads(1)
                         .build()
                         .unwrap();
-                    pool.install(|| {
-                        let mut sim = build(Arc::new(c));
-                        let mut rows = Vec::new();
-                        for _ in 0..steps {
-                            sim.step(None).unwrap();
-                            sim.evaluate().unwrap();
-                            rows.push(row(&sim));
-                        }
-                        (rows, sim.gathered().into_owned(), sim.owned())
-                    })
+                    pool.install(|| f(Arc::new(c)))
                 })
             })
             .collect();
         hs.into_iter().map(|h| h.join().unwrap()).collect()
+    })
+}
+
+/// [`single`] on `p` virtual ranks: every rank's rows, the gathered final state and its owned
+/// count.
+fn ranks(
+    p: usize,
+    build: impl Fn(Arc<dyn Comm>) -> Simulation<2> + Sync,
+    steps: usize,
+) -> Vec<(Vec<Row>, Particles<2>, usize)> {
+    on_ranks(p, |c| {
+        let mut sim = build(c);
+        let mut rows = Vec::new();
+        for _ in 0..steps {
+            sim.step(None).unwrap();
+            sim.evaluate().unwrap();
+            rows.push(row(&sim));
+        }
+        (rows, sim.gathered().into_owned(), sim.owned())
     })
 }
 
@@ -196,18 +202,8 @@ fn a_divergence_on_one_rank_stops_every_rank_with_the_single_process_message() {
         panic!("the run did not diverge");
     };
     let reference = run(drop_simulation(&cfg).unwrap());
-    let world = VirtualWorld::ranks(3);
-    let got: Vec<(u64, String)> = std::thread::scope(|s| {
-        let hs: Vec<_> = world
-            .into_iter()
-            .map(|c| {
-                let cfg = &cfg;
-                s.spawn(move || {
-                    run(drop_simulation_distributed(cfg, Arc::new(c), Partition::Balanced).unwrap())
-                })
-            })
-            .collect();
-        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    let got = on_ranks(3, |c| {
+        run(drop_simulation_distributed(&cfg, c, Partition::Balanced).unwrap())
     });
     for (r, g) in got.iter().enumerate() {
         assert_eq!(g, &reference, "rank {r}");
@@ -232,17 +228,7 @@ fn a_distributed_run_writes_the_files_of_the_one_process_run() {
         snapshot_times: Vec::new(),
     };
     let one = run_case(&cfg, &opts("one")).unwrap();
-    let world = VirtualWorld::ranks(3);
-    let sums: Vec<_> = std::thread::scope(|s| {
-        let hs: Vec<_> = world
-            .into_iter()
-            .map(|c| {
-                let (cfg, o) = (&cfg, opts("three"));
-                s.spawn(move || run_case_on(cfg, &o, Arc::new(c)).unwrap())
-            })
-            .collect();
-        hs.into_iter().map(|h| h.join().unwrap()).collect()
-    });
+    let sums = on_ranks(3, |c| run_case_on(&cfg, &opts("three"), c).unwrap());
     let read = |d: &str, f: &str| std::fs::read(tmp.path().join(d).join(f)).unwrap();
     for f in ["energy.csv", "probes.csv", "config.toml"] {
         assert!(read("one", f) == read("three", f), "{f} differs");
@@ -321,27 +307,11 @@ fn a_checkpoint_written_on_two_ranks_resumes_on_three_as_the_uninterrupted_run()
         snapshot_times: Vec::new(),
     };
     run_case(&load("t_end=2"), &opts("uninterrupted")).unwrap();
-    let on_ranks = |n: usize, f: &(dyn Fn(Arc<dyn Comm>) + Sync)| {
-        let world = VirtualWorld::ranks(n);
-        std::thread::scope(|s| {
-            let hs: Vec<_> = world
-                .into_iter()
-                .map(|c| s.spawn(move || f(Arc::new(c))))
-                .collect();
-            for h in hs {
-                h.join().unwrap();
-            }
-        });
-    };
     let stopped = load("t_end=1.2");
-    on_ranks(2, &|c| {
-        run_case_on(&stopped, &opts("resumed"), c).unwrap();
-    });
+    on_ranks(2, |c| run_case_on(&stopped, &opts("resumed"), c).unwrap());
     let longer = overrides(&["t_end=2"]);
     let dir = tmp.path().join("resumed");
-    on_ranks(3, &|c| {
-        resume_on(&dir, true, &longer, Some(c)).unwrap();
-    });
+    on_ranks(3, |c| resume_on(&dir, true, &longer, Some(c)).unwrap());
     let read = |d: &str, f: &str| std::fs::read(tmp.path().join(d).join(f)).unwrap();
     for f in ["energy.csv", "probes.csv"] {
         assert!(
@@ -382,39 +352,27 @@ fn every_cell_has_one_owner_and_every_halo_is_complete() {
         (3, Partition::Fractions(vec![0.5, 0.2, 0.3])),
         (4, Partition::Balanced),
     ] {
-        let world = VirtualWorld::ranks(p);
         let all = &all;
-        let got: Vec<(Vec<u32>, Vec<usize>, usize)> = std::thread::scope(|s| {
-            let hs: Vec<_> = world
-                .into_iter()
-                .map(|c| {
-                    let part = part.clone();
-                    s.spawn(move || {
-                        let (mut d, mut mine) = Domain::new(Arc::new(c), part, all.clone());
-                        let frame = d.resort(&mut mine, cell, None).unwrap();
-                        // the halo holds every particle within the list radius of an owned one
-                        // (brute force over the whole set) and within HALO_ROWS rows
-                        let local: std::collections::HashSet<u32> =
-                            mine.id.iter().copied().collect();
-                        let mut missing = 0;
-                        for i in 0..d.owned {
-                            for j in 0..all.len() {
-                                if (all.pos[j] - mine.pos[i]).norm() < 3.0 * cell
-                                    && !local.contains(&all.id[j])
-                                {
-                                    missing += 1;
-                                }
-                            }
-                        }
-                        let cells: Vec<usize> = mine.pos[..d.owned]
-                            .iter()
-                            .map(|x| frame.index(*x))
-                            .collect();
-                        (mine.id[..d.owned].to_vec(), cells, missing)
-                    })
-                })
+        let got = on_ranks(p, |c| {
+            let (mut d, mut mine) = Domain::new(c, part.clone(), all.clone());
+            let frame = d.resort(&mut mine, cell, None).unwrap();
+            // the halo holds every particle within the list radius of an owned one
+            // (brute force over the whole set) and within HALO_ROWS rows
+            let local: std::collections::HashSet<u32> = mine.id.iter().copied().collect();
+            let mut missing = 0;
+            for i in 0..d.owned {
+                for j in 0..all.len() {
+                    if (all.pos[j] - mine.pos[i]).norm() < 3.0 * cell && !local.contains(&all.id[j])
+                    {
+                        missing += 1;
+                    }
+                }
+            }
+            let cells: Vec<usize> = mine.pos[..d.owned]
+                .iter()
+                .map(|x| frame.index(*x))
                 .collect();
-            hs.into_iter().map(|h| h.join().unwrap()).collect()
+            (mine.id[..d.owned].to_vec(), cells, missing)
         });
         let mut ids: Vec<u32> = got.iter().flat_map(|g| g.0.clone()).collect();
         ids.sort_unstable();

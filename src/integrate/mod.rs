@@ -72,27 +72,15 @@ impl<const D: usize> Neighbors<'_, D> {
         pos: &[Vector<D>],
         scope: Scope<'_>,
     ) -> Result<u32, GridError> {
-        let support = phys.kernel.support();
-        if scope.comm.size() == 1 && scope.owned >= pos.len() {
-            if self.list.covers(pos) {
-                return Ok(0);
-            }
-            self.list.rebuild(pos, support, self.skin)?;
-            return Ok(1);
-        }
         if self.list.covers_in(pos, scope) {
             return Ok(0);
         }
+        // (one process: the frame of all positions, the cells in index order)
+        let support = phys.kernel.support();
         let frame = crate::neighbors::Frame::global(pos, scope, support + self.skin)?;
-        let keys = self.keys;
-        self.list.rebuild_in(
-            crate::simd::Level::detect(),
-            pos,
-            support,
-            self.skin,
-            &frame,
-            keys,
-        )?;
+        let level = crate::simd::Level::detect();
+        self.list
+            .rebuild_in(level, pos, support, self.skin, &frame, self.keys)?;
         Ok(1)
     }
 }
