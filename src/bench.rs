@@ -236,6 +236,10 @@ pub struct RanksBench {
     pub refresh_ms_per_step: f64,
     pub resort_ms_per_step: f64,
     pub step_ms: f64,
+    /// Pair interactions per step (inside the support): one process, and summed over the ranks
+    /// (the halo targets' pairs included: the redundant work of the decomposition).
+    pub pairs_one: f64,
+    pub pairs_ranks: f64,
     pub identical: bool,
 }
 
@@ -250,6 +254,8 @@ impl RanksBench {
              {:.0} B (halo refresh) + {:.0} B (re-sorts, averaged)\n\
              time per step and rank: {:.3} ms halo refresh + {:.3} ms re-sorts (averaged) of \
              {:.2} ms\n\
+             pair interactions per step: {:.4e} on one process, {:.4e} summed over the ranks \
+             ({:+.1}%: the halo targets)\n\
              energy rows and final state identical: {}\n",
             self.ranks,
             self.resolution,
@@ -268,6 +274,9 @@ impl RanksBench {
             self.refresh_ms_per_step,
             self.resort_ms_per_step,
             self.step_ms,
+            self.pairs_one,
+            self.pairs_ranks,
+            100.0 * (self.pairs_ranks / self.pairs_one - 1.0),
             self.identical
         )
     }
@@ -286,28 +295,32 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
     let cfg = crate::io::config::load_case("oscillating_drop", &sets)?;
     let warm = 5;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(ranks).build()?;
-    let (threads_rate, reference, particles) = pool.install(|| -> anyhow::Result<_> {
-        let mut sim = crate::run::drop_simulation(&cfg)?;
-        for _ in 0..warm {
-            sim.step(None)?;
-        }
-        let t0 = std::time::Instant::now();
-        for _ in 0..steps {
-            sim.step(None)?;
-        }
-        let rate = (sim.particles.len() * steps) as f64 / t0.elapsed().as_secs_f64();
-        Ok((
-            rate,
-            (sim.ledger, sim.particles.clone()),
-            sim.particles.len(),
-        ))
-    })?;
+    let per_step = |pairs: u64| pairs as f64 / steps as f64;
+    let (threads_rate, reference, particles, pairs_one) =
+        pool.install(|| -> anyhow::Result<_> {
+            let mut sim = crate::run::drop_simulation(&cfg)?;
+            for _ in 0..warm {
+                sim.step(None)?;
+            }
+            let p0 = sim.stats.pair_interactions;
+            let t0 = std::time::Instant::now();
+            for _ in 0..steps {
+                sim.step(None)?;
+            }
+            let rate = (sim.particles.len() * steps) as f64 / t0.elapsed().as_secs_f64();
+            Ok((
+                rate,
+                (sim.ledger, sim.particles.clone()),
+                sim.particles.len(),
+                per_step(sim.stats.pair_interactions - p0),
+            ))
+        })?;
     let world = VirtualWorld::ranks(ranks);
     type Out = (
         f64,
         crate::energy::EnergyLedger,
         crate::particles::Particles<2>,
-        [f64; 6],
+        [f64; 7],
     );
     let outs: Vec<anyhow::Result<Out>> = std::thread::scope(|s| {
         let hs: Vec<_> = world
@@ -335,6 +348,7 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
                                 d.seconds_resort,
                             )
                         };
+                        let p0 = sim.stats.pair_interactions;
                         comm.any(false); // start together
                         let t0 = std::time::Instant::now();
                         for _ in 0..steps {
@@ -350,6 +364,7 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
                             (d.bytes_resort - s0) as f64 / steps as f64,
                             1e3 * (d.seconds_refresh - tr0) / steps as f64,
                             1e3 * (d.seconds_resort - ts0) / steps as f64,
+                            per_step(sim.stats.pair_interactions - p0),
                         ];
                         Ok((wall[0], sim.ledger, sim.gathered().into_owned(), stats))
                     })
@@ -382,6 +397,8 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
         refresh_ms_per_step: mean(4),
         resort_ms_per_step: mean(5),
         step_ms: 1e3 * wall / steps as f64,
+        pairs_one,
+        pairs_ranks: mean(6) * ranks as f64,
         identical,
     })
 }

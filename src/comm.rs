@@ -199,6 +199,9 @@ static ALONE: Alone = Alone;
 pub struct Scope<'a> {
     pub owned: usize,
     pub comm: &'a dyn Comm,
+    /// The prefixes of the local arrays by halo depth (`crate::dist::Domain`'s; empty: every
+    /// particle is a target of every pass).
+    pub depths: &'a [usize],
 }
 
 impl Scope<'static> {
@@ -207,7 +210,20 @@ impl Scope<'static> {
         Scope {
             owned: n,
             comm: &ALONE,
+            depths: &[],
         }
+    }
+}
+
+impl Scope<'_> {
+    /// The targets of a pass with `later` passes after it in the time step, out of the `n`
+    /// local particles: a prefix of the local arrays. The last pass needs the owned particles'
+    /// rates only; each earlier pass those of the particles one support further out, so a pass
+    /// with `later` passes after it computes the halo within `later + 1` cell rows (a cell row
+    /// is a support plus the skin: one row of slack for the particles' motion since the
+    /// re-sort). One process: all `n`.
+    pub fn targets(&self, later: usize, n: usize) -> usize {
+        self.depths.get(later).map_or(n, |&m| m.min(n))
     }
 }
 

@@ -2,12 +2,14 @@
 //! particles, the halo each rank holds of its neighbours' particles, and the migration of
 //! particles between ranks.
 //!
-//! The local arrays of a rank are `[ owned | halo ]`. The solver runs the single-process passes
-//! on all of them and keeps only the owned results; the halo is *deep* (`HALO_ROWS` rows of
-//! list cells on each side of the owned slab), so a whole time step, all stages included, is
-//! computed without communication inside the passes: the halo particles near its outer edge
-//! get wrong rates (their neighbourhood is cut), but the error travels one support per pass and
-//! never reaches the owned particles. One exchange per step refreshes the halo's state; the
+//! The local arrays of a rank are `[ owned | halo ]`, the halo stored by depth (nearest cell
+//! rows first). The solver runs the single-process passes on them and keeps only the owned
+//! results; the halo is *deep* (`HALO_ROWS` rows of list cells on each side of the owned slab),
+//! so a whole time step, all stages included, is computed without communication inside the
+//! passes: the halo particles near its outer edge get wrong rates (their neighbourhood is cut),
+//! but the error travels one support per pass and never reaches the owned particles. A pass
+//! computes only the halo rows a later pass of the step still needs ([`Scope::targets`]: a
+//! prefix of the local arrays). One exchange per step refreshes the halo's state; the
 //! reductions (energies, powers, the time-step bounds, the list-reuse test) are collective.
 //!
 //! Bit-identity with the single-process run (for any rank count and partition) rests on three
@@ -57,8 +59,16 @@ pub struct Domain<const D: usize> {
     pub keys: Vec<u64>,
     /// The owned particles (local indices) each rank holds in its halo, in its halo order.
     send: Vec<Vec<u32>>,
-    /// The number of halo particles from each rank (in rank order in the halo).
+    /// The number of halo particles from each rank (in the order they arrive in a refresh:
+    /// by rank, each rank's in its `send` order).
     recv: Vec<usize>,
+    /// The local index of the k-th particle of a refresh (the halo is stored by depth).
+    slot: Vec<u32>,
+    /// The cell rows of this rank's slab (at the last re-sort or adoption).
+    slab: std::ops::Range<usize>,
+    /// `depths[d]`: the owned particles and the halo particles within `d + 1` cell rows of the
+    /// slab (`depths[0]`: the owned ones), a prefix of the local arrays ([`Scope::targets`]).
+    depths: Vec<usize>,
     /// Bytes this rank sent: in halo refreshes, and in re-sorts (migration and halo gather).
     pub bytes_refresh: u64,
     pub bytes_resort: u64,
@@ -117,6 +127,15 @@ fn owner_of(cuts: &[usize], row: usize) -> usize {
 /// True if cell row `row` is in the halo rows of rank `t`'s slab (or in the slab).
 fn in_halo(cuts: &[usize], t: usize, row: usize) -> bool {
     row >= cuts[t].saturating_sub(HALO_ROWS) && row < cuts[t + 1] + HALO_ROWS
+}
+
+/// How many cell rows `row` lies outside rank `t`'s slab (0 inside it).
+fn depth_of(cuts: &[usize], t: usize, row: usize) -> usize {
+    if row < cuts[t] {
+        cuts[t] - row
+    } else {
+        (row + 1).saturating_sub(cuts[t + 1])
+    }
 }
 
 impl<const D: usize> Domain<D> {
@@ -195,6 +214,11 @@ impl<const D: usize> Domain<D> {
             }
             d.recv[s] = p.len() - before;
         }
+        let rows: Vec<usize> = x[d.owned..].iter().map(|b| row_of(*b)).collect();
+        let order = d.order_halo(&cuts, &rows);
+        p.permute(&order);
+        x = order.iter().map(|&k| x[k as usize]).collect();
+        d.keys = order.iter().map(|&k| d.keys[k as usize]).collect();
         for t in 0..size {
             if t == me {
                 continue;
@@ -217,6 +241,9 @@ impl<const D: usize> Domain<D> {
             keys: Vec::new(),
             send: vec![Vec::new(); size],
             recv: vec![0; size],
+            slot: Vec::new(),
+            slab: 0..0,
+            depths: Vec::new(),
             bytes_refresh: 0,
             bytes_resort: 0,
             seconds_refresh: 0.0,
@@ -233,6 +260,7 @@ impl<const D: usize> Domain<D> {
         Scope {
             owned: self.owned,
             comm: self.comm.as_ref(),
+            depths: &self.depths,
         }
     }
 
@@ -361,12 +389,44 @@ impl<const D: usize> Domain<D> {
             }
             self.recv[s] = p.len() - before;
         }
+        let rows: Vec<usize> = p.pos[self.owned..].iter().map(|x| row_of(*x)).collect();
+        let order = self.order_halo(&cuts, &rows);
+        p.permute(&order);
+        self.keys = order.iter().map(|&k| self.keys[k as usize]).collect();
         Ok(frame)
+    }
+
+    /// The cell rows (along the last axis of the list's frame) of this rank's slab.
+    pub fn slab(&self) -> std::ops::Range<usize> {
+        self.slab.clone()
     }
 
     /// The number of halo particles.
     pub fn halo(&self) -> usize {
         self.recv.iter().sum()
+    }
+
+    /// Store the halo (the local particles after the owned ones, in refresh order, whose cell
+    /// rows are `rows`) by depth, nearest rows first, and record where each refreshed particle
+    /// went and the depth prefixes. Returns the local order to apply (owned first, unchanged).
+    fn order_halo(&mut self, cuts: &[usize], rows: &[usize]) -> Vec<u32> {
+        let me = self.comm.rank();
+        self.slab = cuts[me]..cuts[me + 1];
+        let depth: Vec<usize> = rows.iter().map(|&r| depth_of(cuts, me, r)).collect();
+        let mut halo: Vec<u32> = (0..rows.len() as u32).collect();
+        halo.sort_by_key(|&k| depth[k as usize]); // stable: refresh order within a depth
+        self.slot = vec![0; rows.len()];
+        for (new, &k) in halo.iter().enumerate() {
+            self.slot[k as usize] = (self.owned + new) as u32;
+        }
+        self.depths = (0..HALO_ROWS)
+            .map(|d| {
+                let within = if d == 0 { 0 } else { d + 1 };
+                self.owned + depth.iter().filter(|&&x| x <= within).count()
+            })
+            .collect();
+        let owned = self.owned as u32;
+        (0..owned).chain(halo.iter().map(|&k| owned + k)).collect()
     }
 
     /// Refresh the halo's state (position, velocity, density) from its owners (collective).
@@ -392,10 +452,11 @@ impl<const D: usize> Domain<D> {
             .collect();
         self.bytes_refresh += out.iter().map(|b| b.len() as u64).sum::<u64>();
         let got = self.comm.alltoall(out);
-        let mut j = self.owned;
+        let mut slots = self.slot.iter();
         for (s, b) in got.iter().enumerate() {
             let mut r = Reader::new(b);
             for _ in 0..self.recv[s] {
+                let j = *slots.next().expect("one slot per halo particle") as usize;
                 for k in 0..D {
                     p.pos[j][k] = r.f64();
                 }
@@ -403,7 +464,6 @@ impl<const D: usize> Domain<D> {
                     p.vel[j][k] = r.f64();
                 }
                 p.rho[j] = r.f64();
-                j += 1;
             }
         }
         self.seconds_refresh += t0.elapsed().as_secs_f64();

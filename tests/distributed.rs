@@ -368,12 +368,40 @@ fn every_cell_has_one_owner_and_every_halo_is_complete() {
                     }
                 }
             }
+            // the halo is stored by depth: the targets of a pass with k passes after it are
+            // the owned particles and (k ≥ 1) the halo within k + 1 rows of the slab, a prefix
+            let slab = d.slab();
+            let depth = |x: Vector<2>| {
+                let r = frame.coords(x)[1];
+                if r < slab.start {
+                    slab.start - r
+                } else {
+                    (r + 1).saturating_sub(slab.end)
+                }
+            };
+            let n = mine.len();
+            for k in 0..deltasph::dist::HALO_ROWS {
+                let m = d.scope().targets(k, n);
+                let within = if k == 0 { 0 } else { k + 1 };
+                for (j, x) in mine.pos.iter().enumerate() {
+                    assert_eq!(
+                        j < m,
+                        depth(*x) <= within,
+                        "{p} ranks: pass depth {k}, particle {j}"
+                    );
+                }
+            }
+            let restricted = d.scope().targets(1, n) < n;
             let cells: Vec<usize> = mine.pos[..d.owned]
                 .iter()
                 .map(|x| frame.index(*x))
                 .collect();
-            (mine.id[..d.owned].to_vec(), cells, missing)
+            (mine.id[..d.owned].to_vec(), cells, missing, restricted)
         });
+        assert!(
+            got.iter().any(|g| g.3),
+            "{p} ranks: the targets of a pass are a restriction of the local particles"
+        );
         let mut ids: Vec<u32> = got.iter().flat_map(|g| g.0.clone()).collect();
         ids.sort_unstable();
         assert_eq!(ids, all.id, "{p} ranks: every particle owned exactly once");

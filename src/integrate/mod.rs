@@ -85,6 +85,15 @@ impl<const D: usize> Neighbors<'_, D> {
     }
 }
 
+/// The outputs of a pass with `later` passes after it in the step ([`Scope::targets`]): the
+/// first ones of `v`; the others (halo particles whose rates no owned particle will need) are
+/// set to `zero`, so that they coast through the step.
+fn targets<'v, T: Copy>(v: &'v mut [T], scope: Scope<'_>, later: usize, zero: T) -> &'v mut [T] {
+    let m = scope.targets(later, v.len());
+    v[m..].fill(zero);
+    &mut v[..m]
+}
+
 /// Scratch arrays shared by both integrators (allocated once, reused every step).
 #[derive(Clone, Debug, Default)]
 struct Scratch<const D: usize> {
@@ -161,12 +170,16 @@ impl<const D: usize> Integrator<D> {
         let s = &mut self.s;
         if phys.has_diffusion() {
             // the gradient pass packs yⁿ; the stage pass adds ⟨∇ρ⟩^L to the same records
-            pairs += phys.renormalized_gradient_in(&mut s.ws, list, st, &mut s.grad);
+            // (δ-SPH: at most 4 passes follow the gradient pass in a step, 3 the first stage)
+            let grad = targets(&mut s.grad, scope, 4, Vector::ZERO);
+            pairs += phys.renormalized_gradient_in(&mut s.ws, list, st, grad);
             let diffusion = crate::scheme::Diffusion::Compute(&s.grad);
-            pairs += phys.stage_packed(&mut s.ws, list, st.mass, diffusion, &mut s.out);
+            let out = targets(&mut s.out, scope, 3, StageOut::default());
+            pairs += phys.stage_packed(&mut s.ws, list, st.mass, diffusion, out);
         } else {
             let diffusion = crate::scheme::Diffusion::Off;
-            pairs += phys.stage_in(&mut s.ws, list, st, diffusion, &mut s.out);
+            let out = targets(&mut s.out, scope, 3, StageOut::default());
+            pairs += phys.stage_in(&mut s.ws, list, st, diffusion, out);
         }
         let summary = phys.summarize_in(st, &self.s.out, scope);
         let ev = Evaluation { summary, pairs };

@@ -46,7 +46,8 @@ pub(super) fn complete<const D: usize>(
         p_s_hat: first.p_s_hat,
     };
     // (c of the stage to write, weight of the k just evaluated; None: k1 starts the sums)
-    for (c, w) in [(0.5, None), (0.5, Some(2.0)), (1.0, Some(2.0))] {
+    // (c of the stage, weight, passes after it in the step)
+    for (c, w, later) in [(0.5, None, 2), (0.5, Some(2.0), 1), (1.0, Some(2.0), 0)] {
         let cdt = c * dt;
         let Scratch {
             ws,
@@ -108,7 +109,7 @@ pub(super) fn complete<const D: usize>(
             nb.list,
             &p.mass,
             Diffusion::Frozen(&s.frozen),
-            &mut s.out,
+            super::targets(&mut s.out, scope, later, StageOut::default()),
         );
     }
     // k4 (weight 1), then yⁿ⁺¹ = yⁿ + Δt/6 (k1 + 2k2 + 2k3 + k4)

@@ -16,10 +16,10 @@ use super::{Neighbors, Scratch, StepReport};
 use crate::comm::Scope;
 use crate::energy::Powers;
 use crate::exact::ExactSum;
-use crate::math::Real;
+use crate::math::{Real, Vector};
 use crate::neighbors::GridError;
 use crate::particles::Particles;
-use crate::scheme::{Diffusion, Physics, State};
+use crate::scheme::{Diffusion, Physics, StageOut, State};
 use rayon::prelude::*;
 
 pub(super) fn complete<const D: usize>(
@@ -57,7 +57,8 @@ pub(super) fn complete<const D: usize>(
             rho: &s.rho,
             mass: &p.mass,
         };
-        report.pairs += phys.stage_in(&mut s.ws, nb.list, st, Diffusion::Off, &mut s.out);
+        let out = super::targets(&mut s.out, scope, 2, StageOut::default());
+        report.pairs += phys.stage_in(&mut s.ws, nb.list, st, Diffusion::Off, out);
     }
     // uⁿ⁺¹ into acc_vel, ū into vel; P_ν = Σ m ū·a_visc(u*)
     let mut sums = [ExactSum::new(), ExactSum::new()];
@@ -93,12 +94,14 @@ pub(super) fn complete<const D: usize>(
         mass: &p.mass,
     };
     let diffusion = if phys.has_diffusion() {
-        report.pairs += phys.renormalized_gradient_in(&mut s.ws, nb.list, st, &mut s.grad);
+        let grad = super::targets(&mut s.grad, scope, 1, Vector::ZERO);
+        report.pairs += phys.renormalized_gradient_in(&mut s.ws, nb.list, st, grad);
         Diffusion::Compute(&s.grad)
     } else {
         Diffusion::Off
     };
-    report.pairs += phys.stage_in(&mut s.ws, nb.list, st, diffusion, &mut s.out);
+    let out = super::targets(&mut s.out, scope, 0, StageOut::default());
+    report.pairs += phys.stage_in(&mut s.ws, nb.list, st, diffusion, out);
     let mid = phys.summarize_powers_in(st, &s.out, scope);
     scope.comm.sum_exact(&mut sums);
     let (p_nu, p_s) = (sums[0].value(), sums[1].value());

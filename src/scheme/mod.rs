@@ -34,12 +34,15 @@ pub use tail::Tail;
 
 /// The passes index every array by particle and by neighbour index: their lengths must agree
 /// (a mismatch is a programming error, so it panics here rather than deep inside a pass).
-fn check_lengths<const D: usize>(nb: &NeighborList<D>, st: &State<'_, D>, n: usize) {
+/// The state arrays agree with each other and with the list, and the output (the targets: a
+/// prefix of the particles, [`crate::comm::Scope::targets`]) is not longer.
+fn check_lengths<const D: usize>(nb: &NeighborList<D>, st: &State<'_, D>, targets: usize) {
     let n_st = st.pos.len();
     assert!(
-        st.vel.len() == n_st && st.rho.len() == n_st && st.mass.len() == n_st && n == n_st,
-        "state arrays and output of different lengths"
+        st.vel.len() == n_st && st.rho.len() == n_st && st.mass.len() == n_st,
+        "state arrays of different lengths"
     );
+    assert!(targets <= n_st, "more outputs than particles");
     assert_eq!(
         nb.len(),
         n_st,
@@ -247,10 +250,10 @@ impl<const D: usize> Physics<D> {
         diffusion: Diffusion<'_, D>,
         out: &mut [StageOut<D>],
     ) -> u64 {
-        let n = out.len();
+        let n = ws.records().len();
         assert!(
-            ws.records().len() == n && mass.len() == n && nb.len() == n,
-            "packed records, masses, output and neighbour list of different lengths"
+            mass.len() == n && nb.len() == n && out.len() <= n,
+            "packed records, masses and neighbour list of different lengths, or more outputs"
         );
         let visc = self.mu > 0.0;
         let diffusion = if self.has_diffusion() {
