@@ -1139,7 +1139,17 @@ fn run_inner<const D: usize>(
                             c.file_hashes[k],
                         )
                         .with_context(|| format!("cannot resume {}", out.display()))
-                    })
+                    })?;
+                    // the wall forces: a row beside every energy row
+                    let forces = out.join("wall_forces.csv");
+                    if !sim.phys.walls.is_empty() && forces.exists() {
+                        let header = sim.phys.walls.force_header(D);
+                        let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
+                        CsvWriter::rows_in(&energy_path, c.file_lengths[0])
+                            .and_then(|rows| CsvWriter::rows_length(&forces, &header, rows))
+                            .with_context(|| format!("cannot resume {}", out.display()))?;
+                    }
+                    Ok(())
                 },
             )?;
             if root {
@@ -1167,6 +1177,35 @@ fn run_inner<const D: usize>(
                 .collect();
         }
     }
+    // the force of the fluid on each wall, a row beside every energy row (cases with walls)
+    let force_header = sim.phys.walls.force_header(D);
+    let force_header: Vec<&str> = force_header.iter().map(|s| s.as_str()).collect();
+    let forces_path = out.join("wall_forces.csv");
+    let mut forces = if sim.phys.walls.is_empty() {
+        None
+    } else if !root {
+        Some(CsvWriter::sink(&force_header))
+    } else if let Some(c) = &resume
+        && forces_path.exists()
+    {
+        let rows = CsvWriter::rows_in(&energy_path, c.file_lengths[0])
+            .and_then(|rows| CsvWriter::resume_rows(&forces_path, &force_header, rows))
+            .with_context(|| format!("cannot resume {}", forces_path.display()))?;
+        Some(rows)
+    } else {
+        if resume.is_some() {
+            eprintln!(
+                "warning: {} is missing (a run begun by an older deltasph): its rows start at \
+                 t = {:.6}",
+                forces_path.display(),
+                sim.t
+            );
+        }
+        Some(
+            CsvWriter::create(&forces_path, &force_header)
+                .with_context(|| format!("cannot write {}", forces_path.display()))?,
+        )
+    };
     // the set-up succeeded: a summary of an earlier run (or of the interrupted part) is stale
     let summary_path = out.join("summary.json");
     if root && summary_path.exists() {
@@ -1357,6 +1396,13 @@ fn run_inner<const D: usize>(
                 let all = sim.gathered();
                 let row = probe.row(&sim, &all);
                 probes.row(&row).map_err(LoopErr::Io)?;
+                if let Some(w) = &mut forces {
+                    let mut row = vec![sim.t];
+                    for f in sim.wall_forces()? {
+                        row.extend_from_slice(&f.0);
+                    }
+                    w.row(&row).map_err(LoopErr::Io)?;
+                }
             }
             if done {
                 return Ok(());

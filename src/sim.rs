@@ -357,6 +357,14 @@ impl<const D: usize> Simulation<D> {
         Ok(ev)
     }
 
+    /// The force of the fluid on each wall at the current state (collective; empty without
+    /// walls): [`Physics::wall_forces`], after [`Self::evaluate`] (the list must cover).
+    pub fn wall_forces(&mut self) -> Result<Vec<Vector<D>>, SimError> {
+        self.evaluate()?;
+        let st = crate::integrate::particle_state(&self.particles);
+        Ok(self.phys.wall_forces(&self.list, st, self.scope()))
+    }
+
     /// Per-particle outputs of the evaluation at the current state (call [`Self::evaluate`]
     /// first).
     pub fn stage_outputs(&self) -> &[StageOut<D>] {

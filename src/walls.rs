@@ -138,6 +138,39 @@ impl Walls {
         self.walls.is_empty()
     }
 
+    /// The name of each wall in output files: its normal axis and side, `x0` (fluid at larger
+    /// x: a left wall), `x1` (a right wall), `y0` (a floor), `y1`, `z0`, `z1`; a second wall
+    /// with the same name gets its index appended (`y0_3`).
+    pub fn names(&self) -> Vec<String> {
+        let base: Vec<String> = self
+            .walls
+            .iter()
+            .map(|w| format!("{}{}", ["x", "y", "z"][w.axis], u8::from(!w.fluid_above)))
+            .collect();
+        base.iter()
+            .enumerate()
+            .map(|(k, b)| {
+                if base[..k].contains(b) {
+                    format!("{b}_{k}")
+                } else {
+                    b.clone()
+                }
+            })
+            .collect()
+    }
+
+    /// The columns of `wall_forces.csv` for `d` dimensions: `t`, then the force of the fluid on
+    /// each wall, `x0_Fx,x0_Fy,…`.
+    pub fn force_header(&self, d: usize) -> Vec<String> {
+        let mut h = vec!["t".to_string()];
+        for n in self.names() {
+            for c in ["Fx", "Fy", "Fz"].iter().take(d) {
+                h.push(format!("{n}_{c}"));
+            }
+        }
+        h
+    }
+
     /// True if some wall is no-slip (the images then carry a separate viscous velocity).
     pub fn any_no_slip(&self) -> bool {
         self.walls.iter().any(|w| w.slip == Slip::No)

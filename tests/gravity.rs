@@ -86,6 +86,29 @@ fn hydrostatic_tank_stays_at_rest_with_the_exact_pressure() {
     );
     let qs = s.q_s_over_e_m0 + s.q_s_hat_over_e_m0;
     assert!(qs.abs() < 0.2 * s.q_delta_over_e_m0.abs(), "{qs:e}");
+    // the wall forces at rest: the floor carries the weight Σ m g, each side wall the
+    // integral of the exact p(y), ρ0c0²[(c0²/g)(e^(gH/c0²) − 1) − H] (per unit depth)
+    let wf = table(&dir.path().join("wall_forces.csv"));
+    assert_eq!(
+        wf["t"].len(),
+        table(&dir.path().join("energy.csv"))["t"].len()
+    );
+    let weight: f64 = fin["m"].iter().sum();
+    let floor = *wf["y0_Fy"].last().unwrap();
+    assert!(
+        (floor / weight + 1.0).abs() < 1e-3,
+        "floor {floor} vs weight {weight}"
+    );
+    let side = c0 * c0 * (c0 * c0 * ((1.0 / (c0 * c0)).exp() - 1.0) - 1.0);
+    let (left, right) = (*wf["x0_Fx"].last().unwrap(), *wf["x1_Fx"].last().unwrap());
+    assert!(
+        (left / side + 1.0).abs() < 0.01,
+        "left wall {left} vs −{side}"
+    );
+    assert!(
+        (right / side - 1.0).abs() < 0.01,
+        "right wall {right} vs {side}"
+    );
 }
 
 /// Period of eta_left from its first and last zero crossings.

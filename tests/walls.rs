@@ -350,3 +350,56 @@ fn hydrostatic_consistency_at_the_floor_and_in_the_corners() {
         "floor 𝒟 without the hydrostatic images: {floor_max:e}"
     );
 }
+
+#[test]
+fn the_wall_forces_add_up_to_the_force_of_the_images_on_the_fluid() {
+    // F_W = −Σ_i m_i a_i^W(W) per wall (docs/physics.md §9): their sum is minus the images'
+    // force on the fluid that the fast passes accumulate (Σ m a^W), corners included
+    use deltasph::comm::Scope;
+    let p = random_tank();
+    for (name, phys) in cases() {
+        let (_, out) = passes(&phys, &p, Some(Level::detect()));
+        let s = phys.summarize(state(&p), &out);
+        let nl = NeighborList::build(&p.pos, phys.kernel.support(), 0.1 * DX).unwrap();
+        let f = phys.wall_forces(&nl, state(&p), Scope::alone(p.len()));
+        assert_eq!(f.len(), 3);
+        let scale: f64 = (0..p.len())
+            .map(|i| p.mass[i] * out[i].acc_wall.norm())
+            .sum();
+        for c in 0..2 {
+            let total: f64 = f.iter().map(|w| w[c]).sum();
+            assert!(
+                (total + s.wall_force[c]).abs() < 1e-12 * scale,
+                "{name}: Σ_W F_W[{c}] = {total:e}, −Σ m a^W = {:e}",
+                -s.wall_force[c]
+            );
+        }
+    }
+    // free slip, no viscosity, no gravity (images of equal pressure): the tangential pressure
+    // forces of the pairs (i, image of j) and (j, image of i) cancel, so a wall takes only its
+    // normal component; gravity's hydrostatic shift breaks that symmetry (measured 5e-3 of the
+    // floor's normal force here)
+    let w = 12.0 * DX;
+    for form in [Form::Delta, Form::Standard] {
+        let phys = physics(form, 0.1, 0.0, 0.0, tank_walls(w, Slip::Free));
+        let nl = NeighborList::build(&p.pos, phys.kernel.support(), 0.1 * DX).unwrap();
+        let f = phys.wall_forces(&nl, state(&p), Scope::alone(p.len()));
+        for (k, wall) in phys.walls.walls.iter().enumerate() {
+            let t = 1 - wall.axis;
+            assert!(
+                f[k][t].abs() < 1e-12 * f[k][wall.axis].abs(),
+                "{form:?}, wall {k}: tangential {:e} against normal {:e}",
+                f[k][t],
+                f[k][wall.axis]
+            );
+        }
+    }
+    let (_, phys) = &cases()[0];
+    let nl = NeighborList::build(&p.pos, phys.kernel.support(), 0.1 * DX).unwrap();
+    let f = phys.wall_forces(&nl, state(&p), Scope::alone(p.len()));
+    assert!(
+        f[0][0].abs() > 1e-3 * f[0][1].abs(),
+        "the test can fail: {f:?}"
+    );
+    assert_eq!(phys.walls.names(), ["y0", "x0", "x1"]);
+}

@@ -130,6 +130,51 @@ impl CsvWriter {
         })
     }
 
+    /// The length of `path`'s header and first `rows` rows (an error if it has fewer rows, or
+    /// another header), without touching it.
+    pub fn rows_length(path: &Path, header: &[&str], rows: usize) -> std::io::Result<u64> {
+        let bad = |m: String| std::io::Error::new(std::io::ErrorKind::InvalidData, m);
+        let data = std::fs::read(path)?;
+        let head = format!("{}\n", header.join(","));
+        if !data.starts_with(head.as_bytes()) {
+            return Err(bad(format!(
+                "{} does not start with the expected header",
+                path.display()
+            )));
+        }
+        let mut keep = 0usize;
+        for _ in 0..=rows {
+            match data[keep..].iter().position(|&b| b == b'\n') {
+                Some(k) => keep += k + 1,
+                None => {
+                    return Err(bad(format!(
+                        "{} has fewer than the {rows} rows it had at the checkpoint",
+                        path.display()
+                    )));
+                }
+            }
+        }
+        Ok(keep as u64)
+    }
+
+    /// Continue a table written beside another one row for row (a resumed run): keep its
+    /// header and first `rows` rows, cut the rest, append.
+    pub fn resume_rows(path: &Path, header: &[&str], rows: usize) -> std::io::Result<Self> {
+        let keep = Self::rows_length(path, header, rows)?;
+        Self::resume(path, header, keep)
+    }
+
+    /// The number of rows (lines after the header) in the first `bytes` bytes of `path`.
+    pub fn rows_in(path: &Path, bytes: u64) -> std::io::Result<usize> {
+        let data = std::fs::read(path)?;
+        let end = (bytes as usize).min(data.len());
+        Ok(data[..end]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count()
+            .saturating_sub(1))
+    }
+
     /// Bytes written so far (header included).
     pub fn bytes(&self) -> u64 {
         self.bytes

@@ -1,6 +1,7 @@
 //! The straightforward scalar form of the two passes, one neighbour at a time: the reference the
 //! vectorized passes of `scheme::lanes` are tested against (tests/scheme.rs), and the readable
-//! statement of every term. Not used by the solver.
+//! statement of every term. Not used by the solver's passes; [`Physics::wall_forces`] (the force
+//! on each wall, at output rows only) is built on its image terms.
 
 use super::{
     DIFF_COMPUTE, DIFF_FROZEN, DIFF_OFF, Diffusion, Form, Physics, RENORMALIZATION_GUARD, StageOut,
@@ -180,34 +181,19 @@ impl<const D: usize> Physics<D> {
         let mut ap_w = Vector::<D>::ZERO;
         let mut av_w = Vector::<D>::ZERO;
         self.reference_images(i, nb, st, grad, |im| {
-            let rki = im.x - ri;
-            let r2 = rki.norm2();
-            if r2 >= s2 {
+            let Some(t) = self.image_terms::<DELTA_FORM, VISC>(ri, ui, rhoi, pi, &im) else {
                 return;
-            }
+            };
             pairs += 1;
-            let f = self.kernel.f(r2.sqrt());
-            let gw = rki * f;
-            let uki = im.u - ui;
-            let (rhok, mk, vk) = (im.rho, im.rho * im.vol, im.vol);
-            let pk = self.pressure(rhok);
-            let ugw = uki.dot(gw);
-            if DELTA_FORM {
-                div_w += ugw * vk;
-                ap_w += gw * ((pk + pi) * vk);
-            } else {
-                div_w += mk * ugw;
-                ap_w += gw * (mk * (pk / (rhok * rhok) + pi_rho2));
-            }
+            div_w += t.div;
+            ap_w += t.ap;
             if VISC {
-                // π_ik with the image's viscous velocity (−u_j for a no-slip wall)
-                let ur = (im.u_visc - ui).dot(rki);
-                av_w += gw * (k_visc * ur / r2 * vk);
-                max_pi = max_pi.max(k_visc * ur.abs() / (r2 + eta2));
+                av_w += t.av;
+                max_pi = max_pi.max(t.max_pi);
             }
             if DIFF == DIFF_COMPUTE {
-                let psi = (rhok - rhoi) - 0.5 * (gi + im.grad).dot(rki);
-                dsum += psi * f * vk;
+                let psi = (im.rho - rhoi) - 0.5 * (gi + im.grad).dot(t.r);
+                dsum += psi * t.f * im.vol;
             }
         });
         let (drho_wall, acc_pw) = if DELTA_FORM {
@@ -252,6 +238,142 @@ impl<const D: usize> Physics<D> {
         )
     }
 
+    /// One image k's terms in the sums of particle i (position, velocity, density, pressure),
+    /// or None outside the support: continuity, pressure and viscous sums (eq 1 / eq 3 with
+    /// the image's volume, π_ik with its viscous velocity: −u_j for a no-slip wall), the
+    /// time-step π, and F_ik and r_ki for the diffusive term.
+    #[inline(always)]
+    fn image_terms<const DELTA_FORM: bool, const VISC: bool>(
+        &self,
+        ri: Vector<D>,
+        ui: Vector<D>,
+        rhoi: Real,
+        pi: Real,
+        im: &RefImage<D>,
+    ) -> Option<ImageTerms<D>> {
+        let rki = im.x - ri;
+        let r2 = rki.norm2();
+        if r2 >= self.kernel.support().powi(2) {
+            return None;
+        }
+        let f = self.kernel.f(r2.sqrt());
+        let gw = rki * f;
+        let uki = im.u - ui;
+        let (rhok, mk, vk) = (im.rho, im.rho * im.vol, im.vol);
+        let pk = self.pressure(rhok);
+        let ugw = uki.dot(gw);
+        let (div, ap) = if DELTA_FORM {
+            (ugw * vk, gw * ((pk + pi) * vk))
+        } else {
+            (
+                mk * ugw,
+                gw * (mk * (pk / (rhok * rhok) + pi / (rhoi * rhoi))),
+            )
+        };
+        let (av, max_pi) = if VISC {
+            let eta2 = 0.01 * self.kernel.h() * self.kernel.h();
+            let ur = (im.u_visc - ui).dot(rki);
+            (
+                gw * (viscous_k(D) * ur / r2 * vk),
+                viscous_k(D) * ur.abs() / (r2 + eta2),
+            )
+        } else {
+            (Vector::ZERO, 0.0)
+        };
+        Some(ImageTerms {
+            div,
+            ap,
+            av,
+            max_pi,
+            f,
+            r: rki,
+        })
+    }
+
+    /// The force of the fluid on each wall, F_W = −Σ_i m_i a_i^W(W), summed over the owned
+    /// particles (the first `owned` of `st`; exact sums, combined over the ranks of `comm`):
+    /// the image terms of the stage pass (pressure and viscosity; the reference formulas, one
+    /// image at a time), each image's share given to the walls of its set — a component along
+    /// the normal axis of a wall of the set to that wall, a component no wall of the set is
+    /// normal to (tangential: viscous, or the pressure of a neighbour's image along an edge)
+    /// in equal parts to the walls of the set. The walls' forces add up to −Σ_i m_i a_i^W, the
+    /// total wall force of the stage summary. `nb` must cover `st`. Only for output rows: a
+    /// scalar pass over the particles near a wall.
+    pub fn wall_forces(
+        &self,
+        nb: &NeighborList<D>,
+        st: State<'_, D>,
+        scope: crate::comm::Scope<'_>,
+    ) -> Vec<Vector<D>> {
+        use crate::exact::ExactSum;
+        let nw = self.walls.walls.len();
+        if nw == 0 {
+            return Vec::new();
+        }
+        let support = self.kernel.support();
+        let owned = scope.owned.min(st.pos.len());
+        let delta_form = self.form == Form::Delta;
+        let visc = self.mu > 0.0;
+        let parts: Vec<Vec<ExactSum>> = (0..owned)
+            .into_par_iter()
+            .chunks(4096)
+            .map(|idx| {
+                let mut sums = vec![ExactSum::new(); nw * D];
+                for i in idx {
+                    if self.walls.near(&st.pos[i].0, support) == 0 {
+                        continue; // no image within reach
+                    }
+                    let (ri, ui, rhoi) = (st.pos[i], st.vel[i], st.rho[i]);
+                    let pi = self.pressure(rhoi);
+                    let mi = st.mass[i];
+                    self.reference_images(i, nb, st, &[], |im| {
+                        let t = match (delta_form, visc) {
+                            (true, false) => self.image_terms::<true, false>(ri, ui, rhoi, pi, &im),
+                            (true, true) => self.image_terms::<true, true>(ri, ui, rhoi, pi, &im),
+                            (false, false) => {
+                                self.image_terms::<false, false>(ri, ui, rhoi, pi, &im)
+                            }
+                            (false, true) => self.image_terms::<false, true>(ri, ui, rhoi, pi, &im),
+                        };
+                        let Some(t) = t else { return };
+                        let acc_p = if delta_form {
+                            t.ap * (-1.0 / rhoi)
+                        } else {
+                            -t.ap
+                        };
+                        let acc = acc_p + t.av * (self.mu / rhoi);
+                        // the force on the walls: minus the force on the fluid
+                        let force = acc * (-mi);
+                        let walls: Vec<usize> = (0..nw).filter(|k| im.set >> k & 1 == 1).collect();
+                        for c in 0..D {
+                            let normal: Vec<usize> = walls
+                                .iter()
+                                .copied()
+                                .filter(|&k| self.walls.walls[k].axis == c)
+                                .collect();
+                            let takers = if normal.is_empty() { &walls } else { &normal };
+                            let share = force[c] / takers.len() as Real;
+                            for &k in takers {
+                                sums[k * D + c].add(share);
+                            }
+                        }
+                    });
+                }
+                sums
+            })
+            .collect();
+        let mut total = vec![ExactSum::new(); nw * D];
+        for p in &parts {
+            for (t, s) in total.iter_mut().zip(p) {
+                t.merge(s);
+            }
+        }
+        scope.comm.sum_exact(&mut total);
+        (0..nw)
+            .map(|k| Vector(std::array::from_fn(|c| total[k * D + c].value())))
+            .collect()
+    }
+
     /// Every wall image that particle i may see, one at a time: the images of i itself and of
     /// its fluid neighbours (`grad`: the parents' ⟨∇ρ⟩^L, or empty for a zero gradient).
     fn reference_images(
@@ -272,6 +394,7 @@ impl<const D: usize> Physics<D> {
                 let gj = grad.get(j).copied().unwrap_or(Vector::ZERO);
                 let im = self.walls.image(set, st.pos[j], st.vel[j], gj, &prm);
                 f(RefImage {
+                    set,
                     x: im.x,
                     u: im.u,
                     u_visc: im.u_visc,
@@ -290,10 +413,22 @@ impl<const D: usize> Physics<D> {
 
 /// One wall image as the reference passes see it.
 struct RefImage<const D: usize> {
+    /// The walls it mirrors through (bit mask).
+    set: u32,
     x: Vector<D>,
     u: Vector<D>,
     u_visc: Vector<D>,
     rho: Real,
     vol: Real,
     grad: Vector<D>,
+}
+
+/// One image's terms in a particle's sums ([`Physics::image_terms`]).
+struct ImageTerms<const D: usize> {
+    div: Real,
+    ap: Vector<D>,
+    av: Vector<D>,
+    max_pi: Real,
+    f: Real,
+    r: Vector<D>,
 }
