@@ -424,3 +424,30 @@ fn every_cell_has_one_owner_and_every_halo_is_complete() {
         );
     }
 }
+
+#[test]
+fn a_distributed_run_with_walls_writes_the_one_process_files_wall_forces_included() {
+    // the dam break against a wall: images of owned and halo particles, the wall powers and
+    // the per-wall forces summed exactly over the ranks
+    use deltasph::run::{RunOptions, run_case, run_case_on};
+    let sets = overrides(&["resolution=16", "t_end=3", "threads=1"]);
+    let cfg = deltasph::io::config::load("dam_break_wall", &sets).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let opts = |d: &str| RunOptions {
+        out: tmp.path().join(d),
+        quiet: true,
+        particles_csv: false,
+        snapshot_times: Vec::new(),
+    };
+    run_case(&cfg, &opts("one")).unwrap();
+    on_ranks(3, |c| run_case_on(&cfg, &opts("three"), c).unwrap());
+    let read = |d: &str, f: &str| std::fs::read(tmp.path().join(d).join(f)).unwrap();
+    for f in ["energy.csv", "probes.csv", "wall_forces.csv"] {
+        assert!(read("one", f) == read("three", f), "{f} differs");
+    }
+    let forces = String::from_utf8(read("three", "wall_forces.csv")).unwrap();
+    assert!(
+        forces.starts_with("t,y0_Fx,y0_Fy,x0_Fx,x0_Fy,x1_Fx,x1_Fy\n"),
+        "{forces}"
+    );
+}
