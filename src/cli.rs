@@ -141,14 +141,8 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     // P copies of a one-process command under mpirun would each run the whole case into the
     // same directory: only `run` (built with the `mpi` feature) runs as ranks of one run
     if let Some(n) = crate::comm::launcher_ranks().filter(|&n| n > 1) {
-        let distributed_run = matches!(
-            cli.command,
-            Command::Run {
-                print_config: false,
-                dry_run: false,
-                ..
-            } | Command::Resume { .. }
-        );
+        // (`run --print-config` and `run --dry-run` print once, from the first rank)
+        let distributed_run = matches!(cli.command, Command::Run { .. } | Command::Resume { .. });
         if !cfg!(feature = "mpi") {
             anyhow::bail!(
                 "started by an MPI launcher with {n} ranks, but this deltasph was built without \
@@ -203,7 +197,16 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             let overrides = parse_overrides(&set, threads)?;
             let cfg = load(&case, &overrides)?;
             if print_config {
+                // (under mpirun: one copy, from the first rank)
+                if crate::comm::launcher_rank() != 0 {
+                    return Ok(());
+                }
                 print!("{}", cfg.to_toml());
+                if let Some(n) = crate::comm::launcher_ranks().filter(|&n| n > 1) {
+                    println!(
+                        "# ranks = {n}  (this mpirun's; not a case key: summary.json records it)"
+                    );
+                }
                 // every key, the unset ones as comments
                 for (k, default, allowed) in crate::io::config::describe_keys(cfg.name())? {
                     if default == "unset" {
@@ -223,7 +226,17 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             }
             let pre = crate::run::preflight(&cfg)?;
             if dry_run {
+                if crate::comm::launcher_rank() != 0 {
+                    return Ok(());
+                }
                 print!("{}", pre.report());
+                if let Some(n) = crate::comm::launcher_ranks().filter(|&n| n > 1) {
+                    println!(
+                        "ranks: {n} (≈ {:.0} owned particles per rank, plus a halo of up to 6 \
+                         cell rows on each side of its slab)",
+                        pre.particles as f64 / n as f64
+                    );
+                }
                 return Ok(());
             }
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(cfg.name()));

@@ -365,6 +365,14 @@ pub fn launcher_ranks() -> Option<usize> {
     .find_map(|k| std::env::var(k).ok()?.parse().ok())
 }
 
+/// This process's rank in the launcher's environment (0 outside a launcher).
+pub fn launcher_rank() -> usize {
+    ["OMPI_COMM_WORLD_RANK", "PMI_RANK", "PMIX_RANK"]
+        .iter()
+        .find_map(|k| std::env::var(k).ok()?.parse().ok())
+        .unwrap_or(0)
+}
+
 /// Little-endian writer of the messages.
 #[derive(Default)]
 pub struct Writer(pub Vec<u8>);
