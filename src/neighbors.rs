@@ -423,7 +423,12 @@ pub struct NeighborList<const D: usize> {
     /// Scratch of [`Self::covers`]: per build cell, the mean displacement and the largest
     /// deviation from it (negative for an empty cell).
     cell_motion: Vec<(Vector<D>, Real)>,
+    /// A number no other build of any list in this process has (0: never built).
+    build_id: u64,
 }
+
+/// The source of [`NeighborList::build_id`].
+static BUILDS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
 
 const CHUNK: usize = 256;
 
@@ -559,7 +564,21 @@ impl<const D: usize> NeighborList<D> {
         self.radius = radius;
         self.skin = skin;
         self.grid = Some(grid);
+        self.build_id = BUILDS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         Ok(())
+    }
+
+    /// The identity of this build (a list rebuilt, or another list, has another; a clone has
+    /// the same): what a cache of per-list data compares.
+    pub fn build_id(&self) -> u64 {
+        self.build_id
+    }
+
+    /// The largest displacement from the build positions with which [`Self::covers`] can still
+    /// accept the list: (cutoff + 2·skin)/2 (its test 2; a coherent motion may take a particle
+    /// that far while its neighbours follow).
+    pub fn max_displacement(&self) -> Real {
+        0.5 * (self.radius + self.skin)
     }
 
     /// Neighbours of particle `i` (candidates within `cutoff + skin` at build time).

@@ -38,11 +38,21 @@ pub struct Tail<const D: usize> {
     /// The fluid particle each image mirrors, and the set of walls (bit mask).
     pub(crate) parent: Vec<u32>,
     pub(crate) set: Vec<u32>,
-    /// The images of fluid particle j are `first[j]..first[j + 1]`.
-    first: Vec<u32>,
-    /// The tail candidates of target i are `list[offsets[i]..offsets[i + 1]]`.
-    offsets: Vec<u32>,
+    /// The images of fluid particle j are `of_parent[j] = [first, count]` (dense over the
+    /// particles, zero but for the parents: reset at each build through `parent`).
+    of_parent: Vec<[u32; 2]>,
+    /// The tail candidates of target i are `of_target[i] = [first, count]` of `list` (dense,
+    /// zero but for the targets near a wall: reset at each build through `targets`).
+    of_target: Vec<[u32; 2]>,
+    targets: Vec<u32>,
     list: Vec<u32>,
+    /// The particles within the support plus twice the list's largest displacement
+    /// ([`NeighborList::max_displacement`]) of a wall at the first build for the fluid list
+    /// `near_of` (its build id): while that list is in use no other particle comes within the
+    /// support of a wall (each stays within that displacement of the list's build positions,
+    /// as the positions of the first build do), so the builds look only at these.
+    near: Vec<u32>,
+    near_of: Option<u64>,
 }
 
 impl<const D: usize> Tail<D> {
@@ -58,9 +68,9 @@ impl<const D: usize> Tail<D> {
     /// The tail candidates of target i (empty if the tail was not built for it).
     #[inline(always)]
     pub fn of(&self, i: usize) -> &[u32] {
-        match (self.offsets.get(i), self.offsets.get(i + 1)) {
-            (Some(&a), Some(&b)) => &self.list[a as usize..b as usize],
-            _ => &[],
+        match self.of_target.get(i) {
+            Some(&[a, c]) => &self.list[a as usize..(a + c) as usize],
+            None => &[],
         }
     }
 
@@ -83,17 +93,19 @@ impl<const D: usize> Tail<D> {
         self.recs.capacity() * std::mem::size_of::<Rec<D>>()
             + (self.mass.capacity()) * 8
             + self.u_visc.capacity() * 8 * D
+            + (self.of_parent.capacity() + self.of_target.capacity()) * 8
             + (self.parent.capacity()
                 + self.set.capacity()
-                + self.first.capacity()
-                + self.offsets.capacity()
-                + self.list.capacity())
+                + self.targets.capacity()
+                + self.list.capacity()
+                + self.near.capacity())
                 * 4
     }
 
     /// Build the images of `pack` through `walls` and the tail list of every target. Two
-    /// parallel sweeps (each a fixed chunking, concatenated in order): the images and the
-    /// targets near a wall, then the lists of those targets only.
+    /// parallel sweeps (each a fixed chunking, concatenated in order) over the particles that
+    /// can be near a wall while `nb` is in use: the images and the targets near a wall, then
+    /// the lists of those targets only.
     pub(crate) fn fill(
         &mut self,
         walls: &Walls,
@@ -102,17 +114,45 @@ impl<const D: usize> Tail<D> {
         nb: &NeighborList<D>,
     ) {
         let n = pack.len();
+        // 0. the particles that may come near a wall with this fluid list (once per list)
+        if self.near_of != Some(nb.build_id()) || self.of_parent.len() != n {
+            let reach = prm.support + 2.0 * nb.max_displacement();
+            let chunks: Vec<Vec<u32>> = pack
+                .par_chunks(CHUNK)
+                .enumerate()
+                .map(|(c, recs)| {
+                    (0..recs.len())
+                        .filter(|&m| walls.near(&recs[m].x, reach) != 0)
+                        .map(|m| (c * CHUNK + m) as u32)
+                        .collect()
+                })
+                .collect();
+            self.near = chunks.concat();
+            self.near_of = Some(nb.build_id());
+        }
+        if self.of_parent.len() != n {
+            self.of_parent.clear();
+            self.of_parent.resize(n, [0, 0]);
+            self.of_target.clear();
+            self.of_target.resize(n, [0, 0]);
+        } else {
+            for &p in &self.parent {
+                self.of_parent[p as usize] = [0, 0];
+            }
+            for &t in &self.targets {
+                self.of_target[t as usize] = [0, 0];
+            }
+        }
         // 1. which images (parent, set) in particle order then set order, and which targets
         // are closer to a wall than the support (only they can see an image)
-        let chunks: Vec<ChunkImages> = pack
+        let chunks: Vec<ChunkImages> = self
+            .near
             .par_chunks(CHUNK)
-            .enumerate()
-            .map(|(c, recs)| {
+            .map(|idx| {
                 let (mut v, mut near_targets) = (Vec::new(), Vec::new());
-                for (m, r) in recs.iter().enumerate() {
-                    let near = walls.near(&r.x, prm.support);
+                for &i in idx {
+                    let near = walls.near(&pack[i as usize].x, prm.support);
                     if near != 0 {
-                        let i = (c * CHUNK + m) as u32;
                         near_targets.push(i);
                         walls.for_each_set(near, |s| v.push((i, s)));
                     }
@@ -122,29 +162,29 @@ impl<const D: usize> Tail<D> {
             .collect();
         self.parent.clear();
         self.set.clear();
-        let mut targets = Vec::new();
+        self.targets.clear();
         for (v, t) in &chunks {
             for &(p, s) in v {
                 self.parent.push(p);
                 self.set.push(s);
             }
-            targets.extend_from_slice(t);
+            self.targets.extend_from_slice(t);
         }
-        self.first.clear();
-        self.first.resize(n + 1, 0);
-        for &p in &self.parent {
-            self.first[p as usize + 1] += 1;
-        }
-        for j in 0..n {
-            self.first[j + 1] += self.first[j];
+        for (k, &p) in self.parent.iter().enumerate() {
+            let e = &mut self.of_parent[p as usize];
+            if e[1] == 0 {
+                e[0] = k as u32;
+            }
+            e[1] += 1;
         }
         // 2. their records
         self.write_records(walls, prm, pack);
         // 3. the lists of the targets near a wall: the images of the target itself and of its
         // fluid neighbours inside the support
         let s2 = prm.support * prm.support;
-        let (recs, first) = (&self.recs, &self.first);
-        let lists: Vec<(Vec<u32>, Vec<u32>)> = targets
+        let (recs, of_parent) = (&self.recs, &self.of_parent);
+        let lists: Vec<(Vec<u32>, Vec<u32>)> = self
+            .targets
             .par_chunks(CHUNK / 8)
             .map(|ts| {
                 let (mut counts, mut list) = (Vec::with_capacity(ts.len()), Vec::new());
@@ -153,7 +193,8 @@ impl<const D: usize> Tail<D> {
                     let start = list.len();
                     let xi = Vector(pack[i].x);
                     let mut visit = |j: usize| {
-                        for k in first[j]..first[j + 1] {
+                        let [a, c] = of_parent[j];
+                        for k in a..a + c {
                             if (Vector(recs[k as usize].x) - xi).norm2() < s2 {
                                 list.push(k);
                             }
@@ -168,20 +209,17 @@ impl<const D: usize> Tail<D> {
                 (counts, list)
             })
             .collect();
-        // offsets over all targets (those far from every wall have empty lists)
-        self.offsets.clear();
-        self.offsets.resize(n + 1, 0);
+        // where each target's list starts (those far from every wall have empty lists)
         self.list.clear();
-        let mut t = targets.iter();
+        let mut t = self.targets.iter();
+        let mut start = 0u32;
         for (counts, list) in &lists {
             for &c in counts {
                 let i = *t.next().expect("one count per target") as usize;
-                self.offsets[i + 1] = c;
+                self.of_target[i] = [start, c];
+                start += c;
             }
             self.list.extend_from_slice(list);
-        }
-        for i in 0..n {
-            self.offsets[i + 1] += self.offsets[i];
         }
     }
 
@@ -246,8 +284,11 @@ impl<const D: usize> Tail<D> {
         self.u_visc.clear();
         self.parent.clear();
         self.set.clear();
-        self.first.clear();
-        self.offsets.clear();
+        self.of_parent.clear();
+        self.of_target.clear();
+        self.targets.clear();
         self.list.clear();
+        self.near.clear();
+        self.near_of = None;
     }
 }
