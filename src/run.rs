@@ -21,7 +21,7 @@ use crate::kernel::Wendland;
 use crate::math::Vector;
 use crate::particles::Particles;
 use crate::scheme::{BodyForce, Form, Physics, viscous_k};
-use crate::sim::{RunStats, SimError, Simulation};
+use crate::sim::{SimError, Simulation};
 use crate::timestep::TimeStep;
 use anyhow::Context;
 use serde::Serialize;
@@ -1093,14 +1093,6 @@ fn run_inner<const D: usize>(
             }
         }
         Some(c) => {
-            let stats = RunStats {
-                steps: c.stats[0],
-                particle_steps: c.stats[1],
-                pair_interactions: c.stats[2],
-                list_builds: c.stats[3],
-                mid_step_rebuilds: c.stats[4],
-                wall_reflections: c.stats[5],
-            };
             let list: Vec<Vector<D>> = c
                 .list_positions
                 .chunks_exact(D)
@@ -1111,7 +1103,9 @@ fn run_inner<const D: usize>(
                 .particles
                 .to_particles::<D>()
                 .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?;
-            sim.restore(particles, c.t, c.step, c.last_dt, c.heats, stats, list)
+            let h = c.heats;
+            let heats = [h.q_delta, h.q_nu, h.q_s, h.q_s_hat];
+            sim.restore(particles, c.t, c.step, c.last_dt, heats, c.stats, list)
                 .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?;
             if let Some(comm) = comm.clone() {
                 // the one-process state of the checkpoint, continued by the ranks
@@ -1127,25 +1121,20 @@ fn run_inner<const D: usize>(
                 || format!("resume {}", out.display()),
                 || {
                     [
-                        (&energy_path, ENERGY_HEADER, 0),
-                        (&probes_path, &probe_header[..], 1),
+                        (&energy_path, ENERGY_HEADER, c.energy),
+                        (&probes_path, &probe_header[..], c.probes),
                     ]
                     .into_iter()
                     .try_for_each(|(path, header, k)| {
-                        CsvWriter::check_resumable(
-                            path,
-                            header,
-                            c.file_lengths[k],
-                            c.file_hashes[k],
-                        )
-                        .with_context(|| format!("cannot resume {}", out.display()))
+                        CsvWriter::check_resumable(path, header, k.bytes, k.hash)
+                            .with_context(|| format!("cannot resume {}", out.display()))
                     })?;
                     // the wall forces: a row beside every energy row
                     let forces = out.join("wall_forces.csv");
                     if !sim.phys.walls.is_empty() && forces.exists() {
                         let header = sim.phys.walls.force_header(D);
                         let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
-                        CsvWriter::rows_in(&energy_path, c.file_lengths[0])
+                        CsvWriter::rows_in(&energy_path, c.energy.bytes)
                             .and_then(|rows| CsvWriter::rows_length(&forces, &header, rows))
                             .with_context(|| format!("cannot resume {}", out.display()))?;
                     }
@@ -1153,19 +1142,19 @@ fn run_inner<const D: usize>(
                 },
             )?;
             if root {
-                energy = CsvWriter::resume(&energy_path, ENERGY_HEADER, c.file_lengths[0])
+                energy = CsvWriter::resume(&energy_path, ENERGY_HEADER, c.energy.bytes)
                     .with_context(|| format!("cannot resume {}", energy_path.display()))?;
-                probes = CsvWriter::resume(&probes_path, &probe_header, c.file_lengths[1])
+                probes = CsvWriter::resume(&probes_path, &probe_header, c.probes.bytes)
                     .with_context(|| format!("cannot resume {}", probes_path.display()))?;
             } else {
-                energy = CsvWriter::sink_at(ENERGY_HEADER, c.file_lengths[0], c.file_hashes[0]);
-                probes = CsvWriter::sink_at(&probe_header, c.file_lengths[1], c.file_hashes[1]);
+                energy = CsvWriter::sink_at(ENERGY_HEADER, c.energy.bytes, c.energy.hash);
+                probes = CsvWriter::sink_at(&probe_header, c.probes.bytes, c.probes.hash);
             }
-            e_m0 = c.run[0];
-            e_c0 = c.run[1];
-            e_tot0 = (!c.run[2].is_nan()).then_some(c.run[2]);
-            wall_before = c.run[3];
-            next_ckpt = c.run[4];
+            e_m0 = c.run.e_m0;
+            e_c0 = c.run.e_c0;
+            e_tot0 = c.run.e_tot0;
+            wall_before = c.run.wall_s;
+            next_ckpt = c.run.next_checkpoint;
             // the snapshots written before the checkpoint (their times, from snapshots.csv)
             snaps = std::fs::read_to_string(out.join("snapshots.csv"))
                 .unwrap_or_default()
@@ -1188,7 +1177,7 @@ fn run_inner<const D: usize>(
     } else if let Some(c) = &resume
         && forces_path.exists()
     {
-        let rows = CsvWriter::rows_in(&energy_path, c.file_lengths[0])
+        let rows = CsvWriter::rows_in(&energy_path, c.energy.bytes)
             .and_then(|rows| CsvWriter::resume_rows(&forces_path, &force_header, rows))
             .with_context(|| format!("cannot resume {}", forces_path.display()))?;
         Some(rows)
@@ -1279,36 +1268,34 @@ fn run_inner<const D: usize>(
                       vtu: &PvdCollection,
                       next: f64|
      -> Result<(), LoopErr> {
-        let s = sim.stats;
         let c = Checkpoint {
             config_toml: cfg.to_toml(),
             t: sim.t,
             step: sim.step,
             last_dt: sim.last_dt,
-            heats: [
-                sim.ledger.q_delta,
-                sim.ledger.q_nu,
-                sim.ledger.q_s,
-                sim.ledger.q_s_hat,
-            ],
-            stats: [
-                s.steps,
-                s.particle_steps,
-                s.pair_interactions,
-                s.list_builds,
-                s.mid_step_rebuilds,
-                s.wall_reflections,
-            ],
+            heats: crate::io::checkpoint::Heats {
+                q_delta: sim.ledger.q_delta,
+                q_nu: sim.ledger.q_nu,
+                q_s: sim.ledger.q_s,
+                q_s_hat: sim.ledger.q_s_hat,
+            },
+            stats: sim.stats,
             particles: crate::io::checkpoint::StoredParticles::from_particles(&sim.gathered()),
-            run: [
+            run: crate::io::checkpoint::RunTotals {
                 e_m0,
                 e_c0,
-                e_tot0.unwrap_or(f64::NAN),
-                wall_before + start.elapsed().as_secs_f64(),
-                next,
-            ],
-            file_lengths: [energy.bytes(), probes.bytes()],
-            file_hashes: [energy.hash(), probes.hash()],
+                e_tot0,
+                wall_s: wall_before + start.elapsed().as_secs_f64(),
+                next_checkpoint: next,
+            },
+            energy: crate::io::checkpoint::Table {
+                bytes: energy.bytes(),
+                hash: energy.hash(),
+            },
+            probes: crate::io::checkpoint::Table {
+                bytes: probes.bytes(),
+                hash: probes.hash(),
+            },
             snapshots: vtu.entries().iter().map(|(t, _)| *t).collect(),
             probe: probe.state(),
             list_positions: sim.list_positions().iter().flat_map(|x| x.0).collect(),

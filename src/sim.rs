@@ -57,7 +57,7 @@ impl std::fmt::Display for SimError {
 impl std::error::Error for SimError {}
 
 /// Running counters for the performance figures.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct RunStats {
     pub steps: u64,
     pub particle_steps: u64,

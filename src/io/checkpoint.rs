@@ -8,6 +8,7 @@
 use crate::io::write_atomic;
 use crate::math::Vector;
 use crate::particles::Particles;
+pub use crate::sim::RunStats;
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"DSPHCKPT";
@@ -22,21 +23,15 @@ pub struct Checkpoint {
     pub t: f64,
     pub step: u64,
     pub last_dt: f64,
-    /// Q_δ, Q_ν, Q_s, Q̂_s.
-    pub heats: [f64; 4],
-    /// steps, particle-steps, pair interactions, list builds, mid-step rebuilds, wall
-    /// reflections (format version 2).
-    pub stats: [u64; 6],
+    pub heats: Heats,
+    /// The run's counters (the wall reflections since format version 2).
+    pub stats: RunStats,
     /// The particles, in any dimension.
     pub particles: StoredParticles,
-    /// Run-level numbers: E_m0, E_C0, E_tot0 (NaN if not set yet), wall seconds so far,
-    /// the next checkpoint time.
-    pub run: [f64; 5],
-    /// Bytes of energy.csv and probes.csv at the checkpoint (the files are cut there on resume).
-    pub file_lengths: [u64; 2],
-    /// FNV-1a hashes of those first bytes: a resume refuses CSVs that are not the ones this
-    /// checkpoint's run wrote (another run's files in the same directory, an edited file).
-    pub file_hashes: [u64; 2],
+    pub run: RunTotals,
+    /// energy.csv and probes.csv at the checkpoint (the files are cut there on resume).
+    pub energy: Table,
+    pub probes: Table,
     /// Snapshot times written so far.
     pub snapshots: Vec<f64>,
     /// The probe's internal state (case-specific numbers).
@@ -46,6 +41,38 @@ pub struct Checkpoint {
     /// any state, not only from one where the list was fresh (format version 3). Empty: build
     /// a fresh list at the saved state.
     pub list_positions: Vec<f64>,
+}
+
+/// The heats at the checkpoint.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Heats {
+    pub q_delta: f64,
+    pub q_nu: f64,
+    pub q_s: f64,
+    pub q_s_hat: f64,
+}
+
+/// Run-level numbers at the checkpoint.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct RunTotals {
+    /// E_m and E_C of the initial state.
+    pub e_m0: f64,
+    pub e_c0: f64,
+    /// E_tot of the first energy row (None before it is written; NaN on disk).
+    pub e_tot0: Option<f64>,
+    /// Wall seconds of the run so far.
+    pub wall_s: f64,
+    /// The simulated time of the next checkpoint.
+    pub next_checkpoint: f64,
+}
+
+/// A CSV table at the checkpoint: its length in bytes and the FNV-1a hash of those bytes (a
+/// resume cuts the file there and refuses a file that is not the one this checkpoint's run
+/// wrote: another run's files in the same directory, an edited file).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Table {
+    pub bytes: u64,
+    pub hash: u64,
 }
 
 /// Particles of either dimension, as stored: `dim` components per particle in `pos` and `vel`.
@@ -177,11 +204,20 @@ impl Checkpoint {
         w.f64(self.t);
         w.u64(self.step);
         w.f64(self.last_dt);
-        for &q in &self.heats {
+        let h = &self.heats;
+        for q in [h.q_delta, h.q_nu, h.q_s, h.q_s_hat] {
             w.f64(q);
         }
-        for &s in &self.stats {
-            w.u64(s);
+        let s = &self.stats;
+        for x in [
+            s.steps,
+            s.particle_steps,
+            s.pair_interactions,
+            s.list_builds,
+            s.mid_step_rebuilds,
+            s.wall_reflections,
+        ] {
+            w.u64(x);
         }
         let p = &self.particles;
         let d = p.dim;
@@ -198,14 +234,24 @@ impl Checkpoint {
             w.f64(p.mass[i]);
             w.u64(p.id[i] as u64);
         }
-        for &x in &self.run {
+        let r = &self.run;
+        for x in [
+            r.e_m0,
+            r.e_c0,
+            r.e_tot0.unwrap_or(f64::NAN),
+            r.wall_s,
+            r.next_checkpoint,
+        ] {
             w.f64(x);
         }
-        for &l in &self.file_lengths {
-            w.u64(l);
-        }
-        for &h in &self.file_hashes {
-            w.u64(h);
+        // (on disk: both lengths, then both hashes)
+        for x in [
+            self.energy.bytes,
+            self.probes.bytes,
+            self.energy.hash,
+            self.probes.hash,
+        ] {
+            w.u64(x);
         }
         w.f64s(&self.snapshots);
         w.f64s(&self.probe);
@@ -251,14 +297,20 @@ impl Checkpoint {
         let t = r.f64()?;
         let step = r.u64()?;
         let last_dt = r.f64()?;
-        let mut heats = [0.0; 4];
-        for q in &mut heats {
-            *q = r.f64()?;
-        }
-        let mut stats = [0u64; 6];
-        for s in &mut stats {
-            *s = r.u64()?;
-        }
+        let heats = Heats {
+            q_delta: r.f64()?,
+            q_nu: r.f64()?,
+            q_s: r.f64()?,
+            q_s_hat: r.f64()?,
+        };
+        let stats = RunStats {
+            steps: r.u64()?,
+            particle_steps: r.u64()?,
+            pair_interactions: r.u64()?,
+            list_builds: r.u64()?,
+            mid_step_rebuilds: r.u64()?,
+            wall_reflections: r.u64()?,
+        };
         let dim = if version == 3 { 2 } else { r.u64()? as usize };
         if !(dim == 2 || dim == 3) {
             return Err(format!("dimension {dim} (allowed: 2, 3)"));
@@ -283,12 +335,22 @@ impl Checkpoint {
                 .id
                 .push(u32::try_from(id).map_err(|_| "bad particle id".to_string())?);
         }
-        let mut run = [0.0; 5];
-        for x in &mut run {
-            *x = r.f64()?;
-        }
-        let file_lengths = [r.u64()?, r.u64()?];
-        let file_hashes = [r.u64()?, r.u64()?];
+        let run = RunTotals {
+            e_m0: r.f64()?,
+            e_c0: r.f64()?,
+            e_tot0: Some(r.f64()?).filter(|x| !x.is_nan()),
+            wall_s: r.f64()?,
+            next_checkpoint: r.f64()?,
+        };
+        let (energy_bytes, probes_bytes) = (r.u64()?, r.u64()?);
+        let energy = Table {
+            bytes: energy_bytes,
+            hash: r.u64()?,
+        };
+        let probes = Table {
+            bytes: probes_bytes,
+            hash: r.u64()?,
+        };
         let snapshots = r.f64s()?;
         let probe = r.f64s()?;
         let list_positions = r.f64s()?;
@@ -310,8 +372,8 @@ impl Checkpoint {
             stats,
             particles,
             run,
-            file_lengths,
-            file_hashes,
+            energy,
+            probes,
             snapshots,
             probe,
             list_positions,
@@ -342,12 +404,34 @@ mod tests {
             t: 1.25,
             step: 42,
             last_dt: 0.01,
-            heats: [1e-3, 0.0, 0.0, 0.0],
-            stats: [42, 84, 1000, 43, 0, 0],
+            heats: Heats {
+                q_delta: 1e-3,
+                ..Default::default()
+            },
+            stats: RunStats {
+                steps: 42,
+                particle_steps: 84,
+                pair_interactions: 1000,
+                list_builds: 43,
+                mid_step_rebuilds: 0,
+                wall_reflections: 0,
+            },
             particles: StoredParticles::from_particles(&p),
-            run: [1.5, 2e-3, f64::NAN, 3.5, 2.0],
-            file_lengths: [1234, 567],
-            file_hashes: [0xdead_beef, 42],
+            run: RunTotals {
+                e_m0: 1.5,
+                e_c0: 2e-3,
+                e_tot0: None,
+                wall_s: 3.5,
+                next_checkpoint: 2.0,
+            },
+            energy: Table {
+                bytes: 1234,
+                hash: 0xdead_beef,
+            },
+            probes: Table {
+                bytes: 567,
+                hash: 42,
+            },
             snapshots: vec![0.5, 1.0],
             probe: vec![1.25, 0.3, 1.1, 0.001],
             list_positions: vec![0.1, -0.2, 0.0, 1e-300],
@@ -365,7 +449,18 @@ mod tests {
             [-0.0, 1e-300]
         );
         assert!(d.particles.to_particles::<3>().is_err());
-        assert!(d.run[2].is_nan());
+        assert_eq!(d, c);
+        assert_eq!(d.run.e_tot0, None);
+        // the on-disk layout: both lengths, then both hashes, after the run totals (NaN: unset)
+        let b = c.encode();
+        let tail = 8 * (3 + c.snapshots.len() + c.probe.len() + c.list_positions.len());
+        let at = b.len() - 8 - tail - 4 * 8;
+        let words: Vec<u64> = (0..4)
+            .map(|k| u64::from_le_bytes(b[at + 8 * k..at + 8 * k + 8].try_into().unwrap()))
+            .collect();
+        assert_eq!(words, [1234, 567, 0xdead_beef, 42]);
+        let nan = f64::from_le_bytes(b[at - 24..at - 16].try_into().unwrap());
+        assert!(nan.is_nan(), "E_tot0 unset is NaN on disk");
     }
 
     #[test]
