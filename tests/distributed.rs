@@ -73,6 +73,16 @@ fn on_ranks<T: Send>(n: usize, f: impl Fn(Arc<dyn Comm>) -> T + Sync) -> Vec<T> 
     })
 }
 
+/// Options of a quiet run into `root/d` without particle files.
+fn quiet_into(root: &std::path::Path, d: &str) -> deltasph::run::RunOptions {
+    deltasph::run::RunOptions {
+        out: root.join(d),
+        quiet: true,
+        particles_csv: false,
+        snapshot_times: Vec::new(),
+    }
+}
+
 /// [`single`] on `p` virtual ranks: every rank's rows, the gathered final state and its owned
 /// count.
 fn ranks(
@@ -212,7 +222,7 @@ fn a_divergence_on_one_rank_stops_every_rank_with_the_single_process_message() {
 
 #[test]
 fn a_distributed_run_writes_the_files_of_the_one_process_run() {
-    use deltasph::run::{RunOptions, resume_with, run_case, run_case_on};
+    use deltasph::run::{resume_with, run_case, run_case_on};
     let sets = overrides(&[
         "resolution=14",
         "periods=0.25",
@@ -221,12 +231,7 @@ fn a_distributed_run_writes_the_files_of_the_one_process_run() {
     ]);
     let cfg = deltasph::io::config::load("oscillating_drop", &sets).unwrap();
     let tmp = tempfile::tempdir().unwrap();
-    let opts = |d: &str| RunOptions {
-        out: tmp.path().join(d),
-        quiet: true,
-        particles_csv: false,
-        snapshot_times: Vec::new(),
-    };
+    let opts = |d: &str| quiet_into(tmp.path(), d);
     let one = run_case(&cfg, &opts("one")).unwrap();
     let sums = on_ranks(3, |c| run_case_on(&cfg, &opts("three"), c).unwrap());
     let read = |d: &str, f: &str| std::fs::read(tmp.path().join(d).join(f)).unwrap();
@@ -286,7 +291,7 @@ fn a_distributed_run_writes_the_files_of_the_one_process_run() {
 
 #[test]
 fn a_checkpoint_written_on_two_ranks_resumes_on_three_as_the_uninterrupted_run() {
-    use deltasph::run::{RunOptions, resume_on, run_case, run_case_on};
+    use deltasph::run::{resume_on, run_case, run_case_on};
     // the uninterrupted run lands on the checkpoint time t = 1.2 as the stopped one does
     let base = [
         "resolution=14",
@@ -300,12 +305,7 @@ fn a_checkpoint_written_on_two_ranks_resumes_on_three_as_the_uninterrupted_run()
         deltasph::io::config::load("oscillating_drop", &overrides(&sets)).unwrap()
     };
     let tmp = tempfile::tempdir().unwrap();
-    let opts = |d: &str| RunOptions {
-        out: tmp.path().join(d),
-        quiet: true,
-        particles_csv: false,
-        snapshot_times: Vec::new(),
-    };
+    let opts = |d: &str| quiet_into(tmp.path(), d);
     run_case(&load("t_end=2"), &opts("uninterrupted")).unwrap();
     let stopped = load("t_end=1.2");
     on_ranks(2, |c| run_case_on(&stopped, &opts("resumed"), c).unwrap());
@@ -429,16 +429,11 @@ fn every_cell_has_one_owner_and_every_halo_is_complete() {
 fn a_distributed_run_with_walls_writes_the_one_process_files_wall_forces_included() {
     // the dam break against a wall: images of owned and halo particles, the wall powers and
     // the per-wall forces summed exactly over the ranks
-    use deltasph::run::{RunOptions, run_case, run_case_on};
+    use deltasph::run::{run_case, run_case_on};
     let sets = overrides(&["resolution=16", "t_end=3", "threads=1"]);
     let cfg = deltasph::io::config::load("dam_break_wall", &sets).unwrap();
     let tmp = tempfile::tempdir().unwrap();
-    let opts = |d: &str| RunOptions {
-        out: tmp.path().join(d),
-        quiet: true,
-        particles_csv: false,
-        snapshot_times: Vec::new(),
-    };
+    let opts = |d: &str| quiet_into(tmp.path(), d);
     run_case(&cfg, &opts("one")).unwrap();
     on_ranks(3, |c| run_case_on(&cfg, &opts("three"), c).unwrap());
     let read = |d: &str, f: &str| std::fs::read(tmp.path().join(d).join(f)).unwrap();
