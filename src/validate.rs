@@ -289,6 +289,24 @@ fn tank(
         "≪ 1 (< 1e-2)".into(),
         format!("{umax:.2e}"),
     ));
+    // the force on the walls at the end (wall_forces.csv): the floor carries the weight, a
+    // side wall ∫p dy of the exact profile, ρ0c0²[(c0²/g)(e^(gH/c0²) − 1) − H] per unit depth
+    let wf = Table::read(&dir.join("wall_forces.csv"))?;
+    let last = |k: &str| -> anyhow::Result<f64> { Ok(*wf.col(k)?.last().unwrap_or(&f64::NAN)) };
+    let weight = fin.col("m")?.iter().sum::<f64>() * g;
+    let side = rho0 * c0 * c0 * (c0 * c0 / g * ((g * hh / (c0 * c0)).exp() - 1.0) - hh);
+    rows.push(row(
+        c,
+        "floor force / weight Σm g (wall_forces.csv)",
+        "−1".into(),
+        format!("{:.5}", last("y0_Fy")? / weight),
+    ));
+    rows.push(row(
+        c,
+        "side-wall forces / ∫p_exact dy (left, right)",
+        "−1, +1".into(),
+        format!("{:.5}, {:.5}", last("x0_Fx")? / side, last("x1_Fx")? / side),
+    ));
     common_rows(c, &s, rows);
     Ok(())
 }
