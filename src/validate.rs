@@ -3,7 +3,9 @@
 //! `validation_summary.md` with measured against reference. Runs go to `OUT/runs/NAME/`;
 //! completed runs with the same configuration are not recomputed.
 
-use crate::cases::gravity::{MARTIN_MOYCE, hydrostatic_pressure, standing_wave_omega};
+use crate::cases::gravity::{
+    MARTIN_MOYCE, hydrostatic_pressure, hydrostatic_side_force, standing_wave_omega,
+};
 use crate::io::config::{CaseConfig, load, parse_overrides};
 use crate::io::write_atomic;
 use crate::plot::{COLORS, Series, Table, line_chart};
@@ -290,11 +292,11 @@ fn tank(
         format!("{umax:.2e}"),
     ));
     // the force on the walls at the end (wall_forces.csv): the floor carries the weight, a
-    // side wall ∫p dy of the exact profile, ρ0c0²[(c0²/g)(e^(gH/c0²) − 1) − H] per unit depth
+    // side wall ∫p dy of the exact profile
     let wf = Table::read(&dir.join("wall_forces.csv"))?;
     let last = |k: &str| -> anyhow::Result<f64> { Ok(*wf.col(k)?.last().unwrap_or(&f64::NAN)) };
     let weight = fin.col("m")?.iter().sum::<f64>() * g;
-    let side = rho0 * c0 * c0 * (c0 * c0 / g * ((g * hh / (c0 * c0)).exp() - 1.0) - hh);
+    let side = hydrostatic_side_force(hh, g, rho0, c0);
     rows.push(row(
         c,
         "floor force / weight Σm g (wall_forces.csv)",

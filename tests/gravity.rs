@@ -3,7 +3,9 @@
 //! the ledger, RK4's order with walls), the dam break against Martin & Moyce, and one impact
 //! patch against a wall reproducing the two-patch run.
 
-use deltasph::cases::gravity::{MARTIN_MOYCE, hydrostatic_pressure, standing_wave_omega};
+use deltasph::cases::gravity::{
+    MARTIN_MOYCE, hydrostatic_pressure, hydrostatic_side_force, standing_wave_omega,
+};
 use deltasph::io::config::{CaseConfig, load, parse_override};
 use deltasph::run::{RunOptions, Summary, run_case};
 use std::collections::HashMap;
@@ -87,7 +89,7 @@ fn hydrostatic_tank_stays_at_rest_with_the_exact_pressure() {
     let qs = s.q_s_over_e_m0 + s.q_s_hat_over_e_m0;
     assert!(qs.abs() < 0.2 * s.q_delta_over_e_m0.abs(), "{qs:e}");
     // the wall forces at rest: the floor carries the weight Σ m g, each side wall the
-    // integral of the exact p(y), ρ0c0²[(c0²/g)(e^(gH/c0²) − 1) − H] (per unit depth)
+    // integral of the exact p(y) (per unit depth)
     let wf = table(&dir.path().join("wall_forces.csv"));
     assert_eq!(
         wf["t"].len(),
@@ -99,7 +101,8 @@ fn hydrostatic_tank_stays_at_rest_with_the_exact_pressure() {
         (floor / weight + 1.0).abs() < 1e-3,
         "floor {floor} vs weight {weight}"
     );
-    let side = c0 * c0 * (c0 * c0 * ((1.0 / (c0 * c0)).exp() - 1.0) - 1.0);
+    let side = hydrostatic_side_force(1.0, 1.0, 1.0, c0);
+    assert!((side - 0.501671).abs() < 1e-6, "∫p dy = {side}");
     let (left, right) = (*wf["x0_Fx"].last().unwrap(), *wf["x1_Fx"].last().unwrap());
     assert!(
         (left / side + 1.0).abs() < 0.01,

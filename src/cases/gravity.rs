@@ -48,6 +48,12 @@ pub fn hydrostatic_pressure(y: Real, depth: Real, g: Real, rho0: Real, c0: Real)
     rho0 * c0 * c0 * ((g * (depth - y) / (c0 * c0)).exp_m1())
 }
 
+/// The force per unit depth of the exact hydrostatic state on a vertical wall of a tank of
+/// depth `depth`: ∫₀^depth p dy = ρ0c0²[(c0²/g)(e^(g·depth/c0²) − 1) − depth] (docs/physics.md §10).
+pub fn hydrostatic_side_force(depth: Real, g: Real, rho0: Real, c0: Real) -> Real {
+    rho0 * c0 * c0 * (c0 * c0 / g * (g * depth / (c0 * c0)).exp_m1() - depth)
+}
+
 /// Linear theory of the standing wave in a tank of length 2H, depth H (k = π/H):
 /// ω² = gk tanh(kH).
 pub fn standing_wave_omega(h: Real, g: Real) -> Real {

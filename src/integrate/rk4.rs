@@ -45,8 +45,8 @@ pub(super) fn complete<const D: usize>(
         p_s: first.p_s,
         p_s_hat: first.p_s_hat,
     };
-    // (c of the stage to write, weight of the k just evaluated; None: k1 starts the sums)
-    // (c of the stage, weight, passes after it in the step)
+    // (c of the stage to write, weight of the k just evaluated (None: k1 starts the sums),
+    // passes after the stage's own in the step: its targets, `Scope::targets`)
     for (c, w, later) in [(0.5, None, 2), (0.5, Some(2.0), 1), (1.0, Some(2.0), 0)] {
         let cdt = c * dt;
         let Scratch {

@@ -32,10 +32,10 @@ use crate::walls::{ImageParams, Walls};
 use rayon::prelude::*;
 pub use tail::Tail;
 
-/// The passes index every array by particle and by neighbour index: their lengths must agree
-/// (a mismatch is a programming error, so it panics here rather than deep inside a pass).
-/// The state arrays agree with each other and with the list, and the output (the targets: a
-/// prefix of the particles, [`crate::comm::Scope::targets`]) is not longer.
+/// The passes index every array by particle and by neighbour index: the state arrays and the
+/// list must agree, and the output (the targets: a prefix of the particles,
+/// [`crate::comm::Scope::targets`]) must not be longer (a mismatch is a programming error, so it
+/// panics here rather than deep inside a pass).
 fn check_lengths<const D: usize>(nb: &NeighborList<D>, st: &State<'_, D>, targets: usize) {
     let n_st = st.pos.len();
     assert!(

@@ -290,8 +290,10 @@ impl<const D: usize> Physics<D> {
         })
     }
 
-    /// The force of the fluid on each wall, F_W = −Σ_i m_i a_i^W(W), summed over the owned
-    /// particles (the first `owned` of `st`; exact sums, combined over the ranks of `comm`):
+    /// The force of the fluid on each wall (docs/physics.md §9: the reaction to the images'
+    /// force on the fluid, whose work is the paper's P_s, eq 9), F_W = −Σ_i m_i a_i^W(W),
+    /// summed over the owned particles (the first `owned` of `st`; exact sums, combined over
+    /// the ranks of `comm`):
     /// the image terms of the stage pass (pressure and viscosity; the reference formulas, one
     /// image at a time), each image's share given to the walls of its set — a component along
     /// the normal axis of a wall of the set to that wall, a component no wall of the set is
@@ -314,6 +316,11 @@ impl<const D: usize> Physics<D> {
         let owned = scope.owned.min(st.pos.len());
         let delta_form = self.form == Form::Delta;
         let visc = self.mu > 0.0;
+        // the walls normal to each axis (bit masks, as the image sets)
+        let mut on_axis = [0u32; 3];
+        for (k, w) in self.walls.walls.iter().enumerate() {
+            on_axis[w.axis] |= 1 << k;
+        }
         let parts: Vec<Vec<ExactSum>> = (0..owned)
             .into_par_iter()
             .chunks(4096)
@@ -344,16 +351,14 @@ impl<const D: usize> Physics<D> {
                         let acc = acc_p + t.av * (self.mu / rhoi);
                         // the force on the walls: minus the force on the fluid
                         let force = acc * (-mi);
-                        let walls: Vec<usize> = (0..nw).filter(|k| im.set >> k & 1 == 1).collect();
                         for c in 0..D {
-                            let normal: Vec<usize> = walls
-                                .iter()
-                                .copied()
-                                .filter(|&k| self.walls.walls[k].axis == c)
-                                .collect();
-                            let takers = if normal.is_empty() { &walls } else { &normal };
-                            let share = force[c] / takers.len() as Real;
-                            for &k in takers {
+                            // the set's wall normal to axis c, else all walls of the set
+                            let normal = im.set & on_axis[c];
+                            let mut takers = if normal != 0 { normal } else { im.set };
+                            let share = force[c] / takers.count_ones() as Real;
+                            while takers != 0 {
+                                let k = takers.trailing_zeros() as usize;
+                                takers &= takers - 1;
                                 sums[k * D + c].add(share);
                             }
                         }
