@@ -15,7 +15,6 @@ use crate::io::config::{
     CaseConfig, Drop3dConfig, DropConfig, GravityConfig, GravityKind, Impact3dConfig, ImpactConfig,
     Numerics, SchemeKind,
 };
-use crate::io::vtk::{PointField, PvdCollection, VtuExtras, write_vtu_with};
 use crate::io::{CsvWriter, write_atomic};
 use crate::kernel::Wendland;
 use crate::math::Vector;
@@ -29,6 +28,10 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
+
+mod observers;
+pub use observers::write_particles;
+use observers::{LoopErr, Observer, RunLog};
 
 /// The header of `energy.csv` (DESIGN.md output contract).
 pub const ENERGY_HEADER: &[&str] = &[
@@ -1050,263 +1053,116 @@ fn run_inner<const D: usize>(
         t_end,
         time_unit,
         time_unit_name,
-        mut probe,
+        probe,
         description,
     } = prepared;
-    if let Some(c) = comm.clone()
-        && resume.is_none()
-    {
-        sim = sim
-            .into_rank(c, crate::dist::Partition::Balanced)
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-    }
-    let probe_header = probe.header();
-    let probe_header: Vec<&str> = probe_header.iter().map(|s| s.as_str()).collect();
     let numerics = cfg.numerics();
-    let (energy_path, probes_path) = (out.join("energy.csv"), out.join("probes.csv"));
-    let ckpt_path = out.join("checkpoint.bin");
-    let (mut energy, mut probes, e_m0, e_c0, mut e_tot0, mut snaps, mut next_ckpt, wall_before);
-    match &resume {
-        None if !root => {
-            energy = CsvWriter::sink(ENERGY_HEADER);
-            probes = CsvWriter::sink(&probe_header);
-            e_m0 = sim.ledger.energies.e_m();
-            e_c0 = sim.ledger.energies.e_c;
-            e_tot0 = None;
-            snaps = Vec::new();
-            next_ckpt = numerics.checkpoint_every.unwrap_or(f64::INFINITY);
-            wall_before = 0.0;
-        }
-        None => {
-            energy = CsvWriter::create(&energy_path, ENERGY_HEADER)
-                .with_context(|| format!("cannot write {}", energy_path.display()))?;
-            probes = CsvWriter::create(&probes_path, &probe_header)
-                .with_context(|| format!("cannot write {}", probes_path.display()))?;
-            e_m0 = sim.ledger.energies.e_m();
-            e_c0 = sim.ledger.energies.e_c;
-            e_tot0 = None;
-            snaps = Vec::new();
-            next_ckpt = numerics.checkpoint_every.unwrap_or(f64::INFINITY);
-            wall_before = 0.0;
-            if opts.particles_csv {
-                write_particles(&out.join("particles_initial.csv"), &sim)?;
-            }
-        }
+    let (e_m0, e_c0, wall_before) = match &resume {
+        None => (sim.ledger.energies.e_m(), sim.ledger.energies.e_c, 0.0),
         Some(c) => {
-            let list: Vec<Vector<D>> = c
-                .list_positions
-                .chunks_exact(D)
-                .map(|x| Vector(std::array::from_fn(|k| x[k])))
-                .collect();
-            let list = (!list.is_empty()).then_some(&list[..]);
-            let particles = c
-                .particles
-                .to_particles::<D>()
-                .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?;
-            let h = c.heats;
-            let heats = [h.q_delta, h.q_nu, h.q_s, h.q_s_hat];
-            sim.restore(particles, c.t, c.step, c.last_dt, heats, c.stats, list)
-                .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?;
-            if let Some(comm) = comm.clone() {
-                // the one-process state of the checkpoint, continued by the ranks
-                sim = sim
-                    .into_rank_resumed(comm, crate::dist::Partition::Balanced)
-                    .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?;
-            }
-            probe.restore(&c.probe)?;
-            // check both files before cutting either: a failed resume leaves them as they are
-            // (rank 0's files: the other ranks follow their lengths and hashes)
-            crate::comm::on_root(
-                comm.as_deref(),
-                || format!("resume {}", out.display()),
-                || {
-                    [
-                        (&energy_path, ENERGY_HEADER, c.energy),
-                        (&probes_path, &probe_header[..], c.probes),
-                    ]
-                    .into_iter()
-                    .try_for_each(|(path, header, k)| {
-                        CsvWriter::check_resumable(path, header, k.bytes, k.hash)
-                            .with_context(|| format!("cannot resume {}", out.display()))
-                    })?;
-                    // the wall forces: a row beside every energy row
-                    let forces = out.join("wall_forces.csv");
-                    if !sim.phys.walls.is_empty() && forces.exists() {
-                        let header = sim.phys.walls.force_header(D);
-                        let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
-                        CsvWriter::rows_in(&energy_path, c.energy.bytes)
-                            .and_then(|rows| CsvWriter::rows_length(&forces, &header, rows))
-                            .with_context(|| format!("cannot resume {}", out.display()))?;
-                    }
-                    Ok(())
-                },
-            )?;
-            if root {
-                energy = CsvWriter::resume(&energy_path, ENERGY_HEADER, c.energy.bytes)
-                    .with_context(|| format!("cannot resume {}", energy_path.display()))?;
-                probes = CsvWriter::resume(&probes_path, &probe_header, c.probes.bytes)
-                    .with_context(|| format!("cannot resume {}", probes_path.display()))?;
-            } else {
-                energy = CsvWriter::sink_at(ENERGY_HEADER, c.energy.bytes, c.energy.hash);
-                probes = CsvWriter::sink_at(&probe_header, c.probes.bytes, c.probes.hash);
-            }
-            e_m0 = c.run.e_m0;
-            e_c0 = c.run.e_c0;
-            e_tot0 = c.run.e_tot0;
-            wall_before = c.run.wall_s;
-            next_ckpt = c.run.next_checkpoint;
-            // the snapshots written before the checkpoint (their times, from snapshots.csv)
-            snaps = std::fs::read_to_string(out.join("snapshots.csv"))
-                .unwrap_or_default()
-                .lines()
-                .skip(1)
-                .filter_map(|l| l.split(',').nth(1)?.parse::<f64>().ok())
-                .filter(|&t| t <= c.t)
-                .take(opts.snapshot_times.len())
-                .collect();
+            restore(&mut sim, c)?;
+            (c.run.e_m0, c.run.e_c0, c.run.wall_s)
         }
-    }
-    // the force of the fluid on each wall, a row beside every energy row (cases with walls)
-    let force_header = sim.phys.walls.force_header(D);
-    let force_header: Vec<&str> = force_header.iter().map(|s| s.as_str()).collect();
-    let forces_path = out.join("wall_forces.csv");
-    let mut forces = if sim.phys.walls.is_empty() {
-        None
-    } else if !root {
-        Some(CsvWriter::sink(&force_header))
-    } else if let Some(c) = &resume
-        && forces_path.exists()
-    {
-        let rows = CsvWriter::rows_in(&energy_path, c.energy.bytes)
-            .and_then(|rows| CsvWriter::resume_rows(&forces_path, &force_header, rows))
-            .with_context(|| format!("cannot resume {}", forces_path.display()))?;
-        Some(rows)
-    } else {
-        if resume.is_some() {
-            eprintln!(
-                "warning: {} is missing (a run begun by an older deltasph): its rows start at \
-                 t = {:.6}",
-                forces_path.display(),
-                sim.t
-            );
-        }
-        Some(
-            CsvWriter::create(&forces_path, &force_header)
-                .with_context(|| format!("cannot write {}", forces_path.display()))?,
-        )
     };
+    match (&comm, &resume) {
+        (Some(c), None) => {
+            sim = sim
+                .into_rank(c.clone(), crate::dist::Partition::Balanced)
+                .map_err(|e| anyhow::anyhow!("{e}"))?
+        }
+        // the one-process state of the checkpoint, continued by the ranks
+        (Some(c), Some(_)) => {
+            sim = sim
+                .into_rank_resumed(c.clone(), crate::dist::Partition::Balanced)
+                .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?
+        }
+        (None, _) => {}
+    }
+    if let Some(c) = &resume {
+        // check every table before cutting any: a failed resume leaves them as they are (rank
+        // 0's files: the other ranks follow their lengths and hashes)
+        crate::comm::on_root(
+            comm.as_deref(),
+            || format!("resume {}", out.display()),
+            || check_tables(out, c, &probe.header(), &sim),
+        )?;
+    }
+    let setup = observers::Setup {
+        out,
+        root,
+        ranks,
+        resume: resume.as_ref(),
+    };
+    let every = numerics.energy_every;
+    // the outputs, in the order they see each state (the snapshot before the rows)
+    let mut obs: Vec<Box<dyn Observer<D>>> = Vec::new();
+    let log = if root {
+        RunLog::open(&out.join("run.log"), resume.is_some())?
+    } else {
+        RunLog::none()
+    };
+    let start = Instant::now();
+    obs.push(Box::new(observers::Progress::new(
+        quiet,
+        t_end,
+        sim.t,
+        log.handle(),
+        start,
+    )));
+    obs.push(Box::new(observers::Snapshots::new(
+        &setup,
+        numerics.snapshot_every,
+    )?));
+    obs.push(Box::new(observers::EnergyCsv::new(&setup, every)?));
+    obs.push(Box::new(observers::ProbeCsv::new(&setup, every, probe)?));
+    if let Some(w) = observers::WallForceCsv::new(&setup, &sim, every)? {
+        obs.push(Box::new(w));
+    }
+    if opts.particles_csv || !opts.snapshot_times.is_empty() {
+        obs.push(Box::new(observers::ParticleCsv::new(
+            &setup,
+            &sim,
+            opts.particles_csv,
+            &opts.snapshot_times,
+        )?));
+    }
+    let mut ckpt = observers::Checkpointer::new(&setup, cfg.to_toml(), numerics.checkpoint_every);
+    let mut log = log;
     // the set-up succeeded: a summary of an earlier run (or of the interrupted part) is stale
     let summary_path = out.join("summary.json");
     if root && summary_path.exists() {
         std::fs::remove_file(&summary_path)
             .with_context(|| format!("cannot remove stale {}", summary_path.display()))?;
     }
-    // ParaView snapshots every `snapshot_every` of simulated time (t = 0 included)
-    let mut pvd = PvdCollection::new();
-    if let Some(c) = &resume {
-        for (k, t) in c.snapshots.iter().enumerate() {
-            // (a snapshot of a distributed run is an index of pieces)
-            let pieces = format!("particles/{k:06}.pvtu");
-            let file = if out.join(&pieces).exists() {
-                pieces
-            } else {
-                format!("particles/{k:06}.vtu")
-            };
-            pvd.push(*t, file);
-        }
-    }
-    let vtu_every = numerics.snapshot_every.unwrap_or(f64::INFINITY);
-    if numerics.snapshot_every.is_some() {
-        std::fs::create_dir_all(out.join("particles"))
-            .with_context(|| format!("cannot create {}", out.join("particles").display()))?;
-    }
-    let start = Instant::now();
-    let every = numerics.energy_every;
-    // the resolved configuration of a new run, and run.log (what the terminal shows, also when
-    // it is quiet or not a terminal)
+    // the resolved configuration of a new run, and the header in run.log (what the terminal
+    // shows, also when it is quiet or not a terminal)
     if resume.is_none() && root {
         let p = out.join("config.toml");
         write_atomic(&p, cfg.to_toml().as_bytes())
             .with_context(|| format!("cannot write {}", p.display()))?;
     }
-    let mut log = if root {
-        RunLog::open(&out.join("run.log"), resume.is_some())?
-    } else {
-        RunLog(None)
-    };
-    {
-        let what = if resume.is_some() {
-            "resuming"
-        } else {
-            "running"
-        };
-        log.line(
-            quiet,
-            &format!(
-                "deltasph {VERSION}: {what} {description}, {}{}",
-                match (ranks, threads) {
-                    (1, 1) => "1 thread".to_string(),
-                    (1, t) => format!("{t} threads"),
-                    (r, t) => format!("{r} ranks × {t} thread{}", if t == 1 { "" } else { "s" }),
-                },
-                if resume.is_some() {
-                    format!(" from t = {:.6}, step {}", sim.t, sim.step)
-                } else {
-                    String::new()
-                }
-            ),
-        );
-    }
-    let mut last_log = Instant::now();
-    // (the bar after the header: the header never prints into it)
-    let mut progress = Progress::new(quiet, t_end, sim.t);
-    let checkpoint = |sim: &Simulation<D>,
-                      probe: &dyn CaseProbe<D>,
-                      energy: &CsvWriter,
-                      probes: &CsvWriter,
-                      e_tot0: Option<f64>,
-                      vtu: &PvdCollection,
-                      next: f64|
-     -> Result<(), LoopErr> {
-        let c = Checkpoint {
-            config_toml: cfg.to_toml(),
-            t: sim.t,
-            step: sim.step,
-            last_dt: sim.last_dt,
-            heats: crate::io::checkpoint::Heats {
-                q_delta: sim.ledger.q_delta,
-                q_nu: sim.ledger.q_nu,
-                q_s: sim.ledger.q_s,
-                q_s_hat: sim.ledger.q_s_hat,
+    log.line(
+        quiet,
+        &format!(
+            "deltasph {VERSION}: {} {description}, {}{}",
+            if resume.is_some() {
+                "resuming"
+            } else {
+                "running"
             },
-            stats: sim.stats,
-            particles: crate::io::checkpoint::StoredParticles::from_particles(&sim.gathered()),
-            run: crate::io::checkpoint::RunTotals {
-                e_m0,
-                e_c0,
-                e_tot0,
-                wall_s: wall_before + start.elapsed().as_secs_f64(),
-                next_checkpoint: next,
+            match (ranks, threads) {
+                (1, 1) => "1 thread".to_string(),
+                (1, t) => format!("{t} threads"),
+                (r, t) => format!("{r} ranks × {t} thread{}", if t == 1 { "" } else { "s" }),
             },
-            energy: crate::io::checkpoint::Table {
-                bytes: energy.bytes(),
-                hash: energy.hash(),
-            },
-            probes: crate::io::checkpoint::Table {
-                bytes: probes.bytes(),
-                hash: probes.hash(),
-            },
-            snapshots: vtu.entries().iter().map(|(t, _)| *t).collect(),
-            probe: probe.state(),
-            list_positions: sim.list_positions().iter().flat_map(|x| x.0).collect(),
-        };
-        // (every rank builds it: gathering is collective; rank 0 writes it)
-        if root {
-            c.write(&ckpt_path).map_err(LoopErr::Io)
-        } else {
-            Ok(())
-        }
-    };
+            if resume.is_some() {
+                format!(" from t = {:.6}, step {}", sim.t, sim.step)
+            } else {
+                String::new()
+            }
+        ),
+    );
+    let totals = |start: Instant| (e_m0, e_c0, wall_before + start.elapsed().as_secs_f64());
     let result: Result<(), LoopErr> = (|| {
         loop {
             let done = sim.t >= t_end * (1.0 - 1e-12);
@@ -1326,137 +1182,41 @@ fn run_inner<const D: usize>(
                     quiet,
                     &format!("{sig}: step finished, writing a checkpoint"),
                 );
-                checkpoint(&sim, &*probe, &energy, &probes, e_tot0, &pvd, next_ckpt)?;
+                ckpt.write(&sim, &obs, totals(start))?;
                 return Err(LoopErr::Interrupted);
             }
-            // a checkpoint of the state before its rows are written: a resumed run writes them
-            if !done && sim.t >= next_ckpt * (1.0 - 1e-12) {
-                let mut next = next_ckpt;
-                while next <= sim.t * (1.0 + 1e-12) {
-                    next += numerics.checkpoint_every.unwrap_or(f64::INFINITY);
-                }
-                // (the checkpoint holds the list's build positions: a resumed run rebuilds the
-                // same list, so this run need not rebuild here)
-                checkpoint(&sim, &*probe, &energy, &probes, e_tot0, &pvd, next)?;
-                next_ckpt = next;
+            // the periodic checkpoints, and one of the end state (so that `resume --set
+            // t_end=…` can extend the finished run); the checkpoint holds the list's build
+            // positions: a resumed run rebuilds the same list, so this run need not rebuild
+            if done || ckpt.due(sim.t) {
+                ckpt.write(&sim, &obs, totals(start))?;
             }
-            let next_vtu = pvd.len() as f64 * vtu_every;
-            if sim.t >= next_vtu * (1.0 - 1e-12) {
-                sim.evaluate()?;
-                let file = snapshot(out, pvd.len(), &sim, ranks).map_err(LoopErr::Io)?;
-                pvd.push(sim.t, file);
-                if root {
-                    pvd.write(&out.join("particles.pvd")).map_err(LoopErr::Io)?;
-                }
-            }
-            if done {
-                // a checkpoint of the end state (before its rows, as every checkpoint), so
-                // that `resume --set t_end=…` can extend the finished run
-                checkpoint(&sim, &*probe, &energy, &probes, e_tot0, &pvd, next_ckpt)?;
-            }
-            if sim.step % every == 0 || done {
-                sim.evaluate()?;
-                let l = &sim.ledger;
-                let e = l.energies;
-                let e_tot = l.e_tot();
-                e_tot0.get_or_insert(e_tot);
-                energy
-                    .row(&[
-                        sim.t,
-                        sim.step as f64,
-                        sim.last_dt,
-                        e.e_k,
-                        e.e_p,
-                        e.e_c,
-                        e.e_m(),
-                        l.q_delta,
-                        l.q_nu,
-                        l.q_s,
-                        l.q_s_hat,
-                        e_tot,
-                        l.powers.p_delta,
-                        l.powers.p_nu,
-                        l.powers.p_s,
-                        l.powers.p_s_hat,
-                    ])
-                    .map_err(LoopErr::Io)?;
-                let all = sim.gathered();
-                let row = probe.row(&sim, &all);
-                probes.row(&row).map_err(LoopErr::Io)?;
-                if let Some(w) = &mut forces {
-                    let mut row = vec![sim.t];
-                    for f in sim.wall_forces()? {
-                        row.extend_from_slice(&f.0);
-                    }
-                    w.row(&row).map_err(LoopErr::Io)?;
-                }
+            for o in obs.iter_mut() {
+                o.on_state(&mut sim, done)?;
             }
             if done {
                 return Ok(());
             }
             // land exactly on the next snapshot or checkpoint time, if any
-            let mut target = t_end.min(next_ckpt).min(pvd.len() as f64 * vtu_every);
-            if let Some(&ts) = opts.snapshot_times.get(snaps.len()) {
-                target = target.min(ts);
-            }
+            let target = obs
+                .iter()
+                .map(|o| o.next_time())
+                .fold(t_end.min(ckpt.next_time()), f64::min);
             sim.step(Some(target))?;
-            if snaps.len() < opts.snapshot_times.len()
-                && sim.t >= opts.snapshot_times[snaps.len()] * (1.0 - 1e-12)
-            {
-                let k = snaps.len();
-                write_particles(&out.join(format!("particles_snap{k:03}.csv")), &sim)
-                    .map_err(|e| LoopErr::Io(std::io::Error::other(format!("{e:#}"))))?;
-                snaps.push(sim.t);
-                let mut idx = String::from("index,t\n");
-                for (k, t) in snaps.iter().enumerate() {
-                    idx.push_str(&format!("{k},{t:e}\n"));
-                }
-                std::fs::write(out.join("snapshots.csv"), idx).map_err(LoopErr::Io)?;
-            }
-            progress.update(&sim, t_end, start);
-            if last_log.elapsed().as_secs_f64() > 10.0 {
-                last_log = Instant::now();
-                log.write(&progress_line(&sim, t_end, start));
+            for o in obs.iter_mut() {
+                o.after_step(&sim)?;
             }
         }
     })();
-    progress.finish();
-    // the last state in ParaView: the bad state of a diverged run (always), the end state of
-    // a run with snapshots when t_end is not a snapshot time
-    match &result {
-        Err(LoopErr::Sim(_)) if ranks > 1 => log.line(
+    {
+        let mut fin = observers::Finish {
+            result: &result,
+            log: &mut log,
             quiet,
-            "(a distributed run does not write particles_diverged.vtu yet)",
-        ),
-        Err(LoopErr::Sim(_)) => {
-            let p = out.join("particles_diverged.vtu");
-            if let Err(e) = write_snapshot(&p, &sim) {
-                log.line(
-                    false,
-                    &format!("warning: cannot write {}: {e}", p.display()),
-                );
-            } else {
-                log.line(quiet, &format!("the diverged state is in {}", p.display()));
-            }
+        };
+        for o in obs.iter_mut() {
+            o.on_finish(&mut sim, &mut fin)?;
         }
-        Ok(())
-            if numerics.snapshot_every.is_some()
-                && pvd
-                    .entries()
-                    .last()
-                    .is_none_or(|(t, _)| *t < sim.t * (1.0 - 1e-12)) =>
-        {
-            sim.evaluate().map_err(|e| anyhow::anyhow!("{e}"))?;
-            let file = snapshot(out, pvd.len(), &sim, ranks)
-                .with_context(|| format!("cannot write a snapshot into {}", out.display()))?;
-            pvd.push(sim.t, file);
-            if root {
-                pvd.write(&out.join("particles.pvd")).with_context(|| {
-                    format!("cannot write {}", out.join("particles.pvd").display())
-                })?;
-            }
-        }
-        _ => {}
     }
     let wall = wall_before + start.elapsed().as_secs_f64();
     let (status, message) = match &result {
@@ -1499,7 +1259,8 @@ fn run_inner<const D: usize>(
         ranks,
         version: VERSION.into(),
         e_m0,
-        e_tot_drift_over_e_m0: (l.e_tot() - e_tot0.unwrap_or(l.e_tot())) / e_m0,
+        // (the energy table's observer sets it from its first row)
+        e_tot_drift_over_e_m0: 0.0,
         q_delta_over_e_m0: l.q_delta / e_m0,
         e_c_change_over_e_m0: (l.energies.e_c - e_c0) / e_m0,
         a_error_max: None,
@@ -1510,7 +1271,9 @@ fn run_inner<const D: usize>(
         q_s_over_e_m0: l.q_s / e_m0,
         q_s_hat_over_e_m0: l.q_s_hat / e_m0,
     };
-    probe.summarize(&mut summary);
+    for o in &obs {
+        o.summarize(&sim, &mut summary);
+    }
     // a completed run whose energy budget did not close, or with a non-finite headline, is
     // "suspect": reported as such, never as a plain success
     if summary.status == "completed"
@@ -1519,41 +1282,18 @@ fn run_inner<const D: usize>(
         summary.status = "suspect".into();
         summary.message = Some(why);
     }
-    if opts.particles_csv {
-        write_particles(&out.join("particles_final.csv"), &sim)?;
-    }
     let json = serde_json::to_string_pretty(&summary)?;
     if root {
-        write_atomic(&out.join("summary.json"), json.as_bytes())
-            .with_context(|| format!("cannot write {}", out.join("summary.json").display()))?;
+        write_atomic(&summary_path, json.as_bytes())
+            .with_context(|| format!("cannot write {}", summary_path.display()))?;
     }
+    log.line(quiet, &summary_line(&summary));
+    if let Some(m) = summary
+        .message
+        .as_deref()
+        .filter(|_| summary.status == "diverged")
     {
-        let line = format!(
-            "{}: {} steps in {wall:.2} s ({:.3e} particle-steps/s, {:.3e} pairs/s); \
-             E_tot drift {:.3e} E_m0, Q_δ {:.3e} E_m0{}",
-            summary.status,
-            summary.steps,
-            summary.particle_steps_per_s,
-            summary.pair_interactions_per_s,
-            summary.e_tot_drift_over_e_m0,
-            summary.q_delta_over_e_m0,
-            match (summary.a_error_max, summary.e_m_final_over_e_m0) {
-                (Some(a), _) => format!(", max |a − a_exact|/R {a:.3e}"),
-                (_, Some(e)) => format!(
-                    ", E_m/E_m0 {e:.4} (analytic plateau {:.4})",
-                    summary.e_m_plateau_over_e_m0.unwrap_or(f64::NAN)
-                ),
-                _ => String::new(),
-            }
-        );
-        log.line(quiet, &line);
-        if let Some(m) = summary
-            .message
-            .as_deref()
-            .filter(|_| summary.status == "diverged")
-        {
-            log.write(m);
-        }
+        log.write(m);
     }
     if summary.status == "suspect" {
         log.line(
@@ -1561,7 +1301,7 @@ fn run_inner<const D: usize>(
             &format!(
                 "warning: {} ({})",
                 summary.message.as_deref().unwrap_or("suspect result"),
-                out.join("summary.json").display()
+                summary_path.display()
             ),
         );
     }
@@ -1569,6 +1309,77 @@ fn run_inner<const D: usize>(
         Ok(()) => Ok(summary),
         Err(e) => Err(anyhow::anyhow!("{e}")),
     }
+}
+
+/// Put the checkpoint's state into `sim` (one process: the ranks adopt it afterwards).
+fn restore<const D: usize>(sim: &mut Simulation<D>, c: &Checkpoint) -> anyhow::Result<()> {
+    let list: Vec<Vector<D>> = c
+        .list_positions
+        .chunks_exact(D)
+        .map(|x| Vector(std::array::from_fn(|k| x[k])))
+        .collect();
+    let list = (!list.is_empty()).then_some(&list[..]);
+    let particles = c
+        .particles
+        .to_particles::<D>()
+        .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?;
+    let h = c.heats;
+    let heats = [h.q_delta, h.q_nu, h.q_s, h.q_s_hat];
+    sim.restore(particles, c.t, c.step, c.last_dt, heats, c.stats, list)
+        .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))
+}
+
+/// Whether the tables in `out` are the ones the checkpoint's run wrote, up to its lengths
+/// (energy.csv, probes.csv; wall_forces.csv, a row beside every energy row, when present).
+fn check_tables<const D: usize>(
+    out: &Path,
+    c: &Checkpoint,
+    probe_header: &[String],
+    sim: &Simulation<D>,
+) -> anyhow::Result<()> {
+    let probe_header: Vec<&str> = probe_header.iter().map(|s| s.as_str()).collect();
+    let energy = out.join("energy.csv");
+    [
+        (&energy, ENERGY_HEADER, c.energy),
+        (&out.join("probes.csv"), &probe_header[..], c.probes),
+    ]
+    .into_iter()
+    .try_for_each(|(path, header, k)| {
+        CsvWriter::check_resumable(path, header, k.bytes, k.hash)
+            .with_context(|| format!("cannot resume {}", out.display()))
+    })?;
+    let forces = out.join(observers::WALL_FORCES);
+    if !sim.phys.walls.is_empty() && forces.exists() {
+        let header = sim.phys.walls.force_header(D);
+        let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
+        CsvWriter::rows_in(&energy, c.energy.bytes)
+            .and_then(|rows| CsvWriter::rows_length(&forces, &header, rows))
+            .with_context(|| format!("cannot resume {}", out.display()))?;
+    }
+    Ok(())
+}
+
+/// The last line of a run on the terminal and in run.log.
+fn summary_line(s: &Summary) -> String {
+    format!(
+        "{}: {} steps in {:.2} s ({:.3e} particle-steps/s, {:.3e} pairs/s); E_tot drift {:.3e} \
+         E_m0, Q_δ {:.3e} E_m0{}",
+        s.status,
+        s.steps,
+        s.wall_s,
+        s.particle_steps_per_s,
+        s.pair_interactions_per_s,
+        s.e_tot_drift_over_e_m0,
+        s.q_delta_over_e_m0,
+        match (s.a_error_max, s.e_m_final_over_e_m0) {
+            (Some(a), _) => format!(", max |a − a_exact|/R {a:.3e}"),
+            (_, Some(e)) => format!(
+                ", E_m/E_m0 {e:.4} (analytic plateau {:.4})",
+                s.e_m_plateau_over_e_m0.unwrap_or(f64::NAN)
+            ),
+            _ => String::new(),
+        }
+    )
 }
 
 /// Runs estimated to need more steps than this (at their first Δt) are refused: far beyond any
@@ -1759,239 +1570,6 @@ impl std::fmt::Display for SuspectRun {
 
 impl std::error::Error for SuspectRun {}
 
-/// A ParaView snapshot of the current state (call after `evaluate`): velocity, density,
-/// pressure, mass, id, and the particle's diffusive and viscous powers.
-/// The point arrays of a snapshot (name, components), in the order [`write_snapshot`] writes.
-const SNAPSHOT_FIELDS: &[(&str, usize)] = &[
-    ("velocity", 3),
-    ("density", 1),
-    ("pressure", 1),
-    ("mass", 1),
-    ("smoothing_length", 1),
-    ("diffusive_power", 1),
-    ("viscous_power", 1),
-];
-
-/// Snapshot `k` of the run in `out`: `particles/K.vtu`, or in a distributed run one piece per
-/// rank (`particles/K_R.vtu`, each rank's own particles) and their index `particles/K.pvtu`
-/// (written by rank 0). Collective; returns the file for the .pvd.
-fn snapshot<const D: usize>(
-    out: &Path,
-    k: usize,
-    sim: &Simulation<D>,
-    ranks: usize,
-) -> std::io::Result<String> {
-    if ranks == 1 {
-        let file = format!("particles/{k:06}.vtu");
-        write_snapshot(&out.join(&file), sim)?;
-        return Ok(file);
-    }
-    let rank = sim.rank();
-    write_snapshot(&out.join(format!("particles/{k:06}_{rank}.vtu")), sim)?;
-    let file = format!("particles/{k:06}.pvtu");
-    if rank == 0 {
-        let pieces: Vec<String> = (0..ranks).map(|r| format!("{k:06}_{r}.vtu")).collect();
-        crate::io::vtk::write_pvtu(&out.join(&file), &pieces, SNAPSHOT_FIELDS, true)?;
-    }
-    Ok(file)
-}
-
-/// A ParaView file of the particles this process owns (all of them in one process).
-fn write_snapshot<const D: usize>(path: &Path, sim: &Simulation<D>) -> std::io::Result<()> {
-    // (the owned particles: a rank's halo belongs to the other ranks' pieces)
-    let n = sim.owned();
-    let p = &sim.particles;
-    let (pos, vel, rho, mass) = (&p.pos[..n], &p.vel[..n], &p.rho[..n], &p.mass[..n]);
-    let out = sim.stage_outputs();
-    // points and vectors in 3 components (z = 0 in 2D)
-    let three =
-        |v: &Vector<D>| -> [f64; 3] { std::array::from_fn(|k| if k < D { v[k] } else { 0.0 }) };
-    let points: Vec<[f64; 3]> = pos.iter().map(three).collect();
-    let velocity: Vec<f64> = vel.iter().flat_map(three).collect();
-    let pressure: Vec<f64> = rho.iter().map(|&r| sim.phys.pressure(r)).collect();
-    let h = vec![sim.phys.h(); n];
-    let pd: Vec<f64> = (0..n)
-        .map(|i| {
-            out.get(i)
-                .map_or(0.0, |o| sim.phys.power_delta(mass[i], rho[i], o))
-        })
-        .collect();
-    let pn: Vec<f64> = (0..n)
-        .map(|i| {
-            out.get(i)
-                .map_or(0.0, |o| sim.phys.power_nu(mass[i], vel[i], o))
-        })
-        .collect();
-    // in the order of SNAPSHOT_FIELDS (the .pvtu index of a distributed run names them)
-    let values: [&[f64]; 7] = [&velocity, rho, &pressure, mass, &h, &pd, &pn];
-    let fields: Vec<PointField> = SNAPSHOT_FIELDS
-        .iter()
-        .zip(values)
-        .map(|(&(name, components), values)| PointField {
-            name,
-            components,
-            values,
-        })
-        .collect();
-    // TIME as field data, integer ids, and the smoothing length (ParaView's Point Gaussian
-    // representation scales by it)
-    write_vtu_with(
-        path,
-        &points,
-        &fields,
-        &VtuExtras {
-            time: Some(sim.t),
-            ids: Some(&p.id[..n]),
-        },
-    )
-}
-
-/// The particle state as CSV: x, y, u, v, rho, p, m, id (2D) or x, y, z, u, v, w, rho, p, m,
-/// id (3D).
-pub fn write_particles<const D: usize>(path: &Path, sim: &Simulation<D>) -> anyhow::Result<()> {
-    let header: &[&str] = if D == 3 {
-        &["x", "y", "z", "u", "v", "w", "rho", "p", "m", "id"]
-    } else {
-        &["x", "y", "u", "v", "rho", "p", "m", "id"]
-    };
-    let mut w = CsvWriter::create(path, header)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    let p = &sim.particles;
-    let mut row = Vec::with_capacity(2 * D + 4);
-    for i in 0..p.len() {
-        row.clear();
-        row.extend(p.pos[i].0);
-        row.extend(p.vel[i].0);
-        row.extend([
-            p.rho[i],
-            sim.phys.pressure(p.rho[i]),
-            p.mass[i],
-            p.id[i] as f64,
-        ]);
-        w.row(&row)
-            .with_context(|| format!("cannot write {}", path.display()))?;
-    }
-    Ok(())
-}
-
-/// Progress: an indicatif bar on a terminal, plain lines every 10 s otherwise, nothing when
-/// quiet.
-enum Progress {
-    Quiet,
-    Bar(indicatif::ProgressBar),
-    Lines(Instant),
-}
-
-impl Progress {
-    fn new(quiet: bool, t_end: f64, t: f64) -> Self {
-        use std::io::IsTerminal;
-        if quiet {
-            Progress::Quiet
-        } else if std::io::stderr().is_terminal() {
-            let bar = indicatif::ProgressBar::new(1_000_000);
-            bar.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:40.cyan/blue} {percent:>3}% t = {msg} ETA {eta}",
-                )
-                .expect("a valid template"),
-            );
-            bar.set_position((t / t_end * 1e6) as u64);
-            bar.set_message(format!("{t:.4} / {t_end:.4}"));
-            Progress::Bar(bar)
-        } else {
-            Progress::Lines(Instant::now())
-        }
-    }
-
-    fn update<const D: usize>(&mut self, sim: &Simulation<D>, t_end: f64, start: Instant) {
-        let wall = start.elapsed().as_secs_f64().max(1e-9);
-        let frac = (sim.t / t_end).clamp(0.0, 1.0);
-        let rate = sim.stats.particle_steps as f64 / wall;
-        match self {
-            Progress::Quiet => {}
-            Progress::Bar(bar) => {
-                if sim.step.is_multiple_of(8) {
-                    bar.set_position((frac * 1e6) as u64);
-                    bar.set_message(format!(
-                        "{:.4} / {t_end:.4}, step {}, {:.3e} particle-steps/s",
-                        sim.t, sim.step, rate
-                    ));
-                }
-            }
-            Progress::Lines(last) => {
-                if last.elapsed().as_secs_f64() > 10.0 {
-                    *last = Instant::now();
-                    eprintln!(
-                        "  t = {:.4} / {t_end:.4} ({:.1}%), step {}, {:.3e} particle-steps/s",
-                        sim.t,
-                        100.0 * frac,
-                        sim.step,
-                        rate
-                    );
-                }
-            }
-        }
-    }
-
-    fn finish(&self) {
-        if let Progress::Bar(bar) = self {
-            bar.finish_and_clear();
-        }
-    }
-}
-
-/// `run.log`: every line the terminal shows (header, progress every ~10 s, the final line,
-/// warnings), written also when the terminal is quiet or not a terminal.
-/// run.log (None: a rank but the first of a distributed run).
-struct RunLog(Option<std::fs::File>);
-
-impl RunLog {
-    fn open(path: &Path, append: bool) -> anyhow::Result<Self> {
-        let f = std::fs::OpenOptions::new()
-            .create(true)
-            .append(append)
-            .write(true)
-            .truncate(!append)
-            .open(path)
-            .with_context(|| format!("cannot write {}", path.display()))?;
-        Ok(RunLog(Some(f)))
-    }
-
-    /// Append a line to run.log (a failure to log never stops the run).
-    fn write(&mut self, line: &str) {
-        use std::io::Write;
-        if let Some(f) = &mut self.0 {
-            let _ = writeln!(f, "{line}");
-        }
-    }
-
-    /// Show a line on the terminal (unless quiet) and log it.
-    fn line(&mut self, quiet: bool, line: &str) {
-        if !quiet {
-            eprintln!("{line}");
-        }
-        self.write(line);
-    }
-}
-
-/// One progress line (the non-terminal form of the progress bar).
-fn progress_line<const D: usize>(sim: &Simulation<D>, t_end: f64, start: Instant) -> String {
-    let wall = start.elapsed().as_secs_f64().max(1e-9);
-    format!(
-        "  t = {:.4} / {t_end:.4} ({:.1}%), step {}, {:.3e} particle-steps/s",
-        sim.t,
-        100.0 * (sim.t / t_end).clamp(0.0, 1.0),
-        sim.step,
-        sim.stats.particle_steps as f64 / wall
-    )
-}
-
-enum LoopErr {
-    Sim(SimError),
-    Io(std::io::Error),
-    Interrupted,
-}
-
 /// Set by the Ctrl-C handler: the run finishes its step, checkpoints and stops.
 pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
@@ -2003,20 +1581,4 @@ pub static INTERRUPT_SIGNAL: AtomicUsize = AtomicUsize::new(0);
 /// True once SIGINT, SIGTERM or SIGHUP arrived (or [`INTERRUPTED`] was set).
 pub fn interrupted() -> bool {
     INTERRUPTED.load(Ordering::SeqCst) || INTERRUPT_SIGNAL.load(Ordering::SeqCst) != 0
-}
-
-impl From<SimError> for LoopErr {
-    fn from(e: SimError) -> Self {
-        LoopErr::Sim(e)
-    }
-}
-
-impl std::fmt::Display for LoopErr {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            LoopErr::Sim(e) => e.fmt(f),
-            LoopErr::Io(e) => e.fmt(f),
-            LoopErr::Interrupted => f.write_str("interrupted"),
-        }
-    }
 }
