@@ -91,6 +91,105 @@ impl Study {
 /// Instants (in L/U) of the impact's pressure snapshots (Fig. 11).
 const IMPACT_SNAPSHOTS: [f64; 4] = [0.02, 0.1, 0.4, 1.5];
 
+/// One of the three resolutions of a study (R/Δx or L/Δx = 50, 100, 200, or the quick /4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Res {
+    Lo,
+    Mid,
+    Hi,
+}
+
+impl Res {
+    fn index(self) -> usize {
+        self as usize
+    }
+
+    fn label(self) -> &'static str {
+        ["lo", "mid", "hi"][self.index()]
+    }
+}
+
+/// A0/B of the elongation study (Fig. 4; A0/B = 1 is the resolution study's finest run).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Elongation {
+    Half,
+    ThreeHalves,
+    Two,
+}
+
+impl Elongation {
+    fn label(self) -> &'static str {
+        match self {
+            Elongation::Half => "0.5",
+            Elongation::ThreeHalves => "1.5",
+            Elongation::Two => "2",
+        }
+    }
+}
+
+/// L/H of our aspect-ratio study (L/H = 1 is the δ-SPH impact at the middle resolution).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Aspect {
+    Half,
+    Two,
+}
+
+impl Aspect {
+    fn value(self) -> f64 {
+        match self {
+            Aspect::Half => 0.5,
+            Aspect::Two => 2.0,
+        }
+    }
+
+    fn label(self) -> &'static str {
+        match self {
+            Aspect::Half => "0.5",
+            Aspect::Two => "2",
+        }
+    }
+}
+
+/// One run of a study, by what it is; its directory is `runs/NAME` ([`Run::name`]: `delta_hi`,
+/// `elong_0.5`, `istd_mid`, …). A figure names its runs by these values, so a misspelt run
+/// does not compile.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Run {
+    /// δ-SPH, A0/B = 1: the resolution study (12 periods).
+    Delta(Res),
+    /// δ-SPH at the finest resolution, other A0/B (3 periods).
+    Elong(Elongation),
+    /// Standard SPH at CFL = 2 (6 periods).
+    Std2(Res),
+    /// Standard SPH at CFL = 0.1 (1 period), RK4 and the symplectic scheme.
+    Std01(Res),
+    Sym01(Res),
+    /// The impact to tU/L = 3, L/H = 1, Ma = 0.01: δ-SPH, standard SPH (CFL 0.1), α-SPH.
+    IDelta(Res),
+    IStd(Res),
+    IAlpha(Res),
+    /// Our aspect-ratio study: δ-SPH at the middle resolution, another L/H.
+    IAspect(Aspect),
+}
+
+impl Run {
+    /// The run's directory under `runs/` (the names of the committed studies).
+    fn name(self) -> String {
+        let (kind, which) = match self {
+            Run::Delta(r) => ("delta", r.label()),
+            Run::Elong(e) => ("elong", e.label()),
+            Run::Std2(r) => ("std2", r.label()),
+            Run::Std01(r) => ("std01", r.label()),
+            Run::Sym01(r) => ("sym01", r.label()),
+            Run::IDelta(r) => ("idelta", r.label()),
+            Run::IStd(r) => ("istd", r.label()),
+            Run::IAlpha(r) => ("ialpha", r.label()),
+            Run::IAspect(a) => ("iaspect", a.label()),
+        };
+        format!("{kind}_{which}")
+    }
+}
+
 /// The plan of a study.
 struct Plan {
     study: Study,
@@ -124,63 +223,44 @@ impl Plan {
         format!("periods={p}")
     }
 
-    fn run(&self, name: &str) -> RunSpec {
-        let r = |k: usize| format!("resolution={}", self.res[k]);
-        let idx = |s: &str| match s {
-            "lo" => 0,
-            "mid" => 1,
-            _ => 2,
-        };
-        let parts: Vec<&str> = name.split('_').collect();
+    fn run(&self, run: Run) -> RunSpec {
+        let r = |k: Res| format!("resolution={}", self.res[k.index()]);
         let mut sets: Vec<String> = Vec::new();
         let mut particles_csv = false;
         let mut snapshots = Vec::new();
         let mut case = "oscillating_drop";
-        match parts[0] {
-            // δ-SPH, A0/B = 1, the resolution study (12 periods)
-            "delta" => {
-                sets.extend([
-                    r(idx(parts[1])),
-                    "scheme=delta".into(),
-                    self.periods(12.0, 4.0),
-                ]);
-                particles_csv = parts[1] == "mid";
+        match run {
+            Run::Delta(k) => {
+                sets.extend([r(k), "scheme=delta".into(), self.periods(12.0, 4.0)]);
+                particles_csv = k == Res::Mid;
             }
-            // δ-SPH at the finest resolution, A0/B ∈ {0.5, 1.5, 2} (3 periods)
-            "elong" => {
+            Run::Elong(e) => {
                 sets.extend([
-                    r(2),
+                    r(Res::Hi),
                     "scheme=delta".into(),
-                    format!("A0={}", parts[1]),
+                    format!("A0={}", e.label()),
                     self.periods(3.0, 1.0),
                 ]);
             }
-            // standard SPH at CFL = 2 (6 periods)
-            "std2" => {
-                sets.extend([r(idx(parts[1])), "scheme=standard".into(), "cfl=2".into()]);
+            Run::Std2(k) => {
+                sets.extend([r(k), "scheme=standard".into(), "cfl=2".into()]);
                 sets.push(self.periods(6.0, 2.0));
             }
-            // standard SPH at CFL = 0.1, RK4 or symplectic (1 period)
-            "std01" | "sym01" => {
-                sets.extend([r(idx(parts[1])), "scheme=standard".into(), "cfl=0.1".into()]);
+            Run::Std01(k) | Run::Sym01(k) => {
+                sets.extend([r(k), "scheme=standard".into(), "cfl=0.1".into()]);
                 sets.push(self.periods(1.0, 0.5));
-                if parts[0] == "sym01" {
+                if matches!(run, Run::Sym01(_)) {
                     sets.push("integrator=symplectic".into());
                 }
             }
-            // the impact: δ-SPH, standard SPH, α-SPH (α = 0.01) to tU/L = 3, L/H = 1, Ma = 0.01
-            "idelta" | "istd" | "ialpha" => {
+            Run::IDelta(k) | Run::IStd(k) | Run::IAlpha(k) => {
                 case = "patch_impact";
-                let scheme = match parts[0] {
-                    "idelta" => "delta",
-                    "istd" => "standard",
+                let scheme = match run {
+                    Run::IDelta(_) => "delta",
+                    Run::IStd(_) => "standard",
                     _ => "alpha",
                 };
-                sets.extend([
-                    r(idx(parts[1])),
-                    format!("scheme={scheme}"),
-                    "t_end=3".into(),
-                ]);
+                sets.extend([r(k), format!("scheme={scheme}"), "t_end=3".into()]);
                 // standard SPH at CFL 0.1, as the paper's drop: at the default 0.5 its
                 // particle-scale pressure noise is damped by RK4 itself (E_tot −9% by tU/L = 3 at
                 // L/Δx = 25, −8.5% at 100), which hides the E_m → E_C transfer of Fig. 15; at
@@ -188,18 +268,15 @@ impl Plan {
                 if scheme == "standard" {
                     sets.push("cfl=0.1".into());
                 }
-                if parts[1] == "mid" && scheme != "alpha" {
+                if k == Res::Mid && scheme != "alpha" {
                     snapshots = IMPACT_SNAPSHOTS.to_vec();
                 }
             }
-            // our aspect-ratio study: δ-SPH at the middle resolution, L/H ∈ {0.5, 2}
-            "iaspect" => {
+            Run::IAspect(a) => {
                 case = "patch_impact";
-                let lh: f64 = parts[1].parse().expect("aspect ratio");
-                sets.extend([r(1), "scheme=delta".into(), "t_end=3".into()]);
-                sets.push(format!("H={}", 1.0 / lh));
+                sets.extend([r(Res::Mid), "scheme=delta".into(), "t_end=3".into()]);
+                sets.push(format!("H={}", 1.0 / a.value()));
             }
-            _ => unreachable!("unknown run {name}"),
         }
         if self.study.is_3d() {
             case = match case {
@@ -215,37 +292,12 @@ impl Plan {
             particles_csv = false;
         }
         RunSpec {
-            name: name.into(),
+            name: run.name(),
             case,
             sets,
             particles_csv,
             snapshots,
         }
-    }
-}
-
-/// The runs each figure needs.
-fn runs_for(study: Study, fig: u32) -> &'static [&'static str] {
-    if study.is_3d() && !study.figures().contains(&fig) {
-        return &[];
-    }
-    match (study.plane(), fig) {
-        (Study::Drop, 0) => &["std01_lo", "sym01_lo"],
-        (Study::Drop, 1) => &["delta_mid"],
-        (Study::Drop, 2 | 3) => &["delta_hi"],
-        (Study::Drop, 4) => &["elong_0.5", "delta_hi", "elong_1.5", "elong_2"],
-        (Study::Drop, 5 | 6) => &["delta_lo", "delta_mid", "delta_hi"],
-        (Study::Drop, 7) => &["std2_hi"],
-        (Study::Drop, 8) => &["std2_lo", "std2_mid", "std2_hi"],
-        (Study::Drop, 9) => &["std01_mid"],
-        (Study::Drop, 10) => &["std01_lo", "std01_mid", "std01_hi"],
-        (Study::Impact, 0) => &["iaspect_0.5", "idelta_mid", "iaspect_2"],
-        (Study::Impact, 11) => &["idelta_mid", "istd_mid"],
-        (Study::Impact, 12 | 13) => &["idelta_lo", "idelta_mid", "idelta_hi"],
-        (Study::Impact, 14) => &["idelta_hi"],
-        (Study::Impact, 15) => &["istd_lo", "istd_mid", "istd_hi"],
-        (Study::Impact, 16) => &["ialpha_lo", "ialpha_mid", "ialpha_hi"],
-        _ => &[],
     }
 }
 
@@ -387,19 +439,19 @@ pub fn reproduce(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
         ),
         None => all,
     };
-    let mut names: Vec<&str> = Vec::new();
+    let mut wanted: Vec<Run> = Vec::new();
     for f in &figs {
-        for n in runs_for(opts.study, *f) {
-            if !names.contains(n) {
-                names.push(n);
+        for r in figure(&plan, *f)?.runs() {
+            if !wanted.contains(&r) {
+                wanted.push(r);
             }
         }
     }
     let runs_dir = opts.out.join("runs");
-    let specs: Vec<(RunSpec, CaseConfig)> = names
+    let specs: Vec<(RunSpec, CaseConfig)> = wanted
         .iter()
-        .map(|n| {
-            let s = plan.run(n);
+        .map(|&r| {
+            let s = plan.run(r);
             let c = config(&s, opts.threads)?;
             Ok((s, c))
         })
@@ -580,12 +632,12 @@ fn series(dir: &Path, q: Quantity) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
 
 struct Curve {
     label: String,
-    run: &'static str,
+    run: Run,
     q: Quantity,
     dashed: bool,
 }
 
-fn curve(label: &str, run: &'static str, q: Quantity) -> Curve {
+fn curve(label: &str, run: Run, q: Quantity) -> Curve {
     Curve {
         label: label.into(),
         run,
@@ -594,15 +646,47 @@ fn curve(label: &str, run: &'static str, q: Quantity) -> Curve {
     }
 }
 
-/// Draw one figure: PNG + long-format CSV (series, t_over_T, value) + rows of the report.
-fn draw(
-    fig: u32,
-    plan: &Plan,
-    runs: &Path,
-    out: &Path,
-    report: &mut String,
-) -> anyhow::Result<Vec<PathBuf>> {
+/// How a figure is drawn, with the runs it reads.
+enum Figure {
+    /// A line chart of quantities of runs against time: its file (PNG and CSV), title, y label.
+    Lines {
+        file: &'static str,
+        title: String,
+        ylabel: &'static str,
+        curves: Vec<Curve>,
+    },
+    /// Fig. 1: the particles of a run at its start and its end.
+    Particles(Run),
+    /// Fig. 11: pressure snapshots, δ-SPH in the upper half and standard SPH in the lower.
+    Pressure { delta: Run, standard: Run },
+    /// Our aspect-ratio study: E_m/E_m0 at the end of runs of several L/H.
+    Aspect([(Run, f64); 3]),
+}
+
+impl Figure {
+    /// The runs the figure reads, each once, in the order it names them.
+    fn runs(&self) -> Vec<Run> {
+        let all: Vec<Run> = match self {
+            Figure::Lines { curves, .. } => curves.iter().map(|c| c.run).collect(),
+            Figure::Particles(r) => vec![*r],
+            Figure::Pressure { delta, standard } => vec![*delta, *standard],
+            Figure::Aspect(points) => points.iter().map(|(r, _)| *r).collect(),
+        };
+        let mut runs = Vec::new();
+        for r in all {
+            if !runs.contains(&r) {
+                runs.push(r);
+            }
+        }
+        runs
+    }
+}
+
+/// The figures of the studies: what each one draws from which runs (the table the study runs
+/// and draws from).
+fn figure(plan: &Plan, fig: u32) -> anyhow::Result<Figure> {
     use Quantity::*;
+    use Res::*;
     let [lo, mid, hi] = plan.res;
     let rl = |r: u32| match plan.study.plane() {
         Study::Impact => format!("L/Δx = {r}"),
@@ -614,227 +698,263 @@ fn draw(
         (true, false) => " (3D)",
         (true, true) => " (3D, quick)",
     };
-    let exact = |run: &'static str| Curve {
+    let exact = |run: Run| Curve {
         dashed: true,
         ..curve("incompressible (pressure impulse)", run, EmExact)
     };
     if plan.study.is_3d() && !plan.study.figures().contains(&fig) {
         bail!("no figure {fig} in the {} study", plan.study.name());
     }
-    let (file, title, ylabel, curves): (&str, String, &str, Vec<Curve>) = match (plan.study, fig) {
-        (Study::Drop3d, 2) => (
+    let lines = |file, title, ylabel, curves| Figure::Lines {
+        file,
+        title,
+        ylabel,
+        curves,
+    };
+    Ok(match (plan.study, fig) {
+        (Study::Drop3d, 2) => lines(
             "fig02_semi_axes_3d",
             format!("Fig. 2 in 3D: semi-axes a(t) (x) and c(t) (z), δ-SPH, R/Δx = {hi}{q}"),
             "semi-axis / R",
             vec![
-                curve("a, δ-SPH", "delta_hi", A),
+                curve("a, δ-SPH", Run::Delta(Hi), A),
                 Curve {
                     dashed: true,
-                    ..curve("a, analytic", "delta_hi", AExact)
+                    ..curve("a, analytic", Run::Delta(Hi), AExact)
                 },
-                curve("c, δ-SPH", "delta_hi", C),
+                curve("c, δ-SPH", Run::Delta(Hi), C),
                 Curve {
                     dashed: true,
-                    ..curve("c, analytic", "delta_hi", CExact)
+                    ..curve("c, analytic", Run::Delta(Hi), CExact)
                 },
             ],
         ),
-        (Study::Drop, 1) => return draw_particles(plan, runs, out, report),
-        (Study::Impact, 11) => return draw_pressure(plan, runs, out, report),
-        (Study::Impact, 0) => return draw_aspect(plan, runs, out, report),
+        (Study::Drop, 1) => Figure::Particles(Run::Delta(Mid)),
+        (Study::Impact, 11) => Figure::Pressure {
+            delta: Run::IDelta(Mid),
+            standard: Run::IStd(Mid),
+        },
+        (Study::Impact, 0) => Figure::Aspect([
+            (Run::IAspect(Aspect::Half), 0.5),
+            (Run::IDelta(Mid), 1.0),
+            (Run::IAspect(Aspect::Two), 2.0),
+        ]),
         (Study::Impact3d, f) => match f {
-            12 => (
+            12 => lines(
                 "fig12_impact3d_e_m_delta",
                 format!("Fig. 12 in 3D: mechanical energy, δ-SPH, cubes{q}"),
                 "E_M / E_M0",
                 vec![
-                    curve(&rl(lo), "idelta_lo", EmRatio),
-                    curve(&rl(mid), "idelta_mid", EmRatio),
-                    curve(&rl(hi), "idelta_hi", EmRatio),
-                    exact("idelta_hi"),
+                    curve(&rl(lo), Run::IDelta(Lo), EmRatio),
+                    curve(&rl(mid), Run::IDelta(Mid), EmRatio),
+                    curve(&rl(hi), Run::IDelta(Hi), EmRatio),
+                    exact(Run::IDelta(Hi)),
                 ],
             ),
-            _ => (
+            _ => lines(
                 "fig13_impact3d_q_delta",
                 format!("Fig. 13 in 3D: Q_δ, δ-SPH, cubes{q}"),
                 "Q_δ / E_M0",
                 vec![
-                    curve(&rl(lo), "idelta_lo", QDelta),
-                    curve(&rl(mid), "idelta_mid", QDelta),
-                    curve(&rl(hi), "idelta_hi", QDelta),
+                    curve(&rl(lo), Run::IDelta(Lo), QDelta),
+                    curve(&rl(mid), Run::IDelta(Mid), QDelta),
+                    curve(&rl(hi), Run::IDelta(Hi), QDelta),
                 ],
             ),
         },
-        (Study::Impact, 12) => (
+        (Study::Impact, 12) => lines(
             "fig12_impact_e_m_delta",
             format!("Fig. 12: mechanical energy, δ-SPH{q}"),
             "E_M / E_M0",
             vec![
-                curve(&rl(lo), "idelta_lo", EmRatio),
-                curve(&rl(mid), "idelta_mid", EmRatio),
-                curve(&rl(hi), "idelta_hi", EmRatio),
-                exact("idelta_hi"),
+                curve(&rl(lo), Run::IDelta(Lo), EmRatio),
+                curve(&rl(mid), Run::IDelta(Mid), EmRatio),
+                curve(&rl(hi), Run::IDelta(Hi), EmRatio),
+                exact(Run::IDelta(Hi)),
             ],
         ),
-        (Study::Impact, 13) => (
+        (Study::Impact, 13) => lines(
             "fig13_impact_q_delta",
             format!("Fig. 13: Q_δ, δ-SPH{q}"),
             "Q_δ / E_M0",
             vec![
-                curve(&rl(lo), "idelta_lo", QDelta),
-                curve(&rl(mid), "idelta_mid", QDelta),
-                curve(&rl(hi), "idelta_hi", QDelta),
+                curve(&rl(lo), Run::IDelta(Lo), QDelta),
+                curve(&rl(mid), Run::IDelta(Mid), QDelta),
+                curve(&rl(hi), Run::IDelta(Hi), QDelta),
             ],
         ),
-        (Study::Impact, 14) => (
+        (Study::Impact, 14) => lines(
             "fig14_impact_energy",
             format!("Fig. 14: energy components, δ-SPH, L/Δx = {hi}{q}"),
             "energy / E_M0",
             vec![
-                curve("E_M/E_M0 − 1", "idelta_hi", EmRel),
-                curve("(E_C − E_C0)/E_M0", "idelta_hi", EcRel),
-                curve("Q_δ/E_M0", "idelta_hi", QDelta),
-                curve("(E_tot − E_tot0)/E_M0", "idelta_hi", EtotRel),
+                curve("E_M/E_M0 − 1", Run::IDelta(Hi), EmRel),
+                curve("(E_C − E_C0)/E_M0", Run::IDelta(Hi), EcRel),
+                curve("Q_δ/E_M0", Run::IDelta(Hi), QDelta),
+                curve("(E_tot − E_tot0)/E_M0", Run::IDelta(Hi), EtotRel),
             ],
         ),
-        (Study::Impact, 15) => (
+        (Study::Impact, 15) => lines(
             "fig15_impact_e_m_standard",
             format!("Fig. 15: mechanical energy, standard SPH{q}"),
             "E_M / E_M0",
             vec![
-                curve(&rl(lo), "istd_lo", EmRatio),
-                curve(&rl(mid), "istd_mid", EmRatio),
-                curve(&rl(hi), "istd_hi", EmRatio),
-                exact("istd_hi"),
+                curve(&rl(lo), Run::IStd(Lo), EmRatio),
+                curve(&rl(mid), Run::IStd(Mid), EmRatio),
+                curve(&rl(hi), Run::IStd(Hi), EmRatio),
+                exact(Run::IStd(Hi)),
             ],
         ),
-        (Study::Impact, 16) => (
+        (Study::Impact, 16) => lines(
             "fig16_impact_e_m_alpha",
             format!("Fig. 16: mechanical energy, α-SPH (α = 0.01){q}"),
             "E_M / E_M0",
             vec![
-                curve(&rl(lo), "ialpha_lo", EmRatio),
-                curve(&rl(mid), "ialpha_mid", EmRatio),
-                curve(&rl(hi), "ialpha_hi", EmRatio),
-                exact("ialpha_hi"),
+                curve(&rl(lo), Run::IAlpha(Lo), EmRatio),
+                curve(&rl(mid), Run::IAlpha(Mid), EmRatio),
+                curve(&rl(hi), Run::IAlpha(Hi), EmRatio),
+                exact(Run::IAlpha(Hi)),
             ],
         ),
         (Study::Impact, _) => bail!("no figure {fig} in the impact study"),
-        (_, 2) => (
+        (_, 2) => lines(
             "fig02_semi_axis",
             format!("Fig. 2: semi-axis a(t), δ-SPH, R/Δx = {hi}{q}"),
             "a / R",
             vec![
-                curve("δ-SPH", "delta_hi", A),
+                curve("δ-SPH", Run::Delta(Hi), A),
                 Curve {
                     dashed: true,
-                    ..curve("analytic", "delta_hi", AExact)
+                    ..curve("analytic", Run::Delta(Hi), AExact)
                 },
             ],
         ),
-        (_, 3) => (
+        (_, 3) => lines(
             "fig03_energy",
             format!("Fig. 3: energy components, δ-SPH, R/Δx = {hi}{q}"),
             "energy / E_M0",
             vec![
-                curve("E_M/E_M0 − 1", "delta_hi", EmRel),
-                curve("(E_C − E_C0)/E_M0", "delta_hi", EcRel),
-                curve("Q_δ/E_M0", "delta_hi", QDelta),
-                curve("(E_tot − E_tot0)/E_M0", "delta_hi", EtotRel),
+                curve("E_M/E_M0 − 1", Run::Delta(Hi), EmRel),
+                curve("(E_C − E_C0)/E_M0", Run::Delta(Hi), EcRel),
+                curve("Q_δ/E_M0", Run::Delta(Hi), QDelta),
+                curve("(E_tot − E_tot0)/E_M0", Run::Delta(Hi), EtotRel),
             ],
         ),
-        (_, 4) => (
+        (_, 4) => lines(
             "fig04_q_delta_elongation",
             format!("Fig. 4: Q_δ for several A0/B, δ-SPH, R/Δx = {hi}{q}"),
             "Q_δ / E_M0",
             vec![
-                curve("A0/B = 0.5", "elong_0.5", QDelta),
-                curve("A0/B = 1", "delta_hi", QDelta),
-                curve("A0/B = 1.5", "elong_1.5", QDelta),
-                curve("A0/B = 2", "elong_2", QDelta),
+                curve("A0/B = 0.5", Run::Elong(Elongation::Half), QDelta),
+                curve("A0/B = 1", Run::Delta(Hi), QDelta),
+                curve("A0/B = 1.5", Run::Elong(Elongation::ThreeHalves), QDelta),
+                curve("A0/B = 2", Run::Elong(Elongation::Two), QDelta),
             ],
         ),
-        (_, 5) => (
+        (_, 5) => lines(
             "fig05_e_m_resolution",
             format!("Fig. 5: mechanical energy, δ-SPH{q}"),
             "E_M/E_M0 − 1",
             vec![
-                curve(&rl(lo), "delta_lo", EmRel),
-                curve(&rl(mid), "delta_mid", EmRel),
-                curve(&rl(hi), "delta_hi", EmRel),
+                curve(&rl(lo), Run::Delta(Lo), EmRel),
+                curve(&rl(mid), Run::Delta(Mid), EmRel),
+                curve(&rl(hi), Run::Delta(Hi), EmRel),
             ],
         ),
-        (_, 6) => (
+        (_, 6) => lines(
             "fig06_e_c_resolution",
             format!("Fig. 6: compressible energy, δ-SPH{q}"),
             "(E_C − E_C0)/E_M0",
             vec![
-                curve(&rl(lo), "delta_lo", EcRel),
-                curve(&rl(mid), "delta_mid", EcRel),
-                curve(&rl(hi), "delta_hi", EcRel),
+                curve(&rl(lo), Run::Delta(Lo), EcRel),
+                curve(&rl(mid), Run::Delta(Mid), EcRel),
+                curve(&rl(hi), Run::Delta(Hi), EcRel),
             ],
         ),
-        (_, 7) => (
+        (_, 7) => lines(
             "fig07_standard_e_m",
             format!("Fig. 7: mechanical energy, standard SPH, CFL = 2, R/Δx = {hi}{q}"),
             "E_M/E_M0 − 1",
-            vec![curve("standard SPH", "std2_hi", EmRel)],
+            vec![curve("standard SPH", Run::Std2(Hi), EmRel)],
         ),
-        (_, 8) => (
+        (_, 8) => lines(
             "fig08_standard_e_tot",
             format!("Fig. 8: total energy, standard SPH, CFL = 2{q}"),
             "(E_tot − E_tot0)/E_M0",
             vec![
-                curve(&rl(lo), "std2_lo", EtotRel),
-                curve(&rl(mid), "std2_mid", EtotRel),
-                curve(&rl(hi), "std2_hi", EtotRel),
+                curve(&rl(lo), Run::Std2(Lo), EtotRel),
+                curve(&rl(mid), Run::Std2(Mid), EtotRel),
+                curve(&rl(hi), Run::Std2(Hi), EtotRel),
             ],
         ),
-        (_, 9) => (
+        (_, 9) => lines(
             "fig09_standard_cfl01",
             format!("Fig. 9: standard SPH, CFL = 0.1, R/Δx = {mid}{q}"),
             "energy / E_M0",
             vec![
-                curve("E_M/E_M0 − 1", "std01_mid", EmRel),
-                curve("(E_C − E_C0)/E_M0", "std01_mid", EcRel),
-                curve("(E_tot − E_tot0)/E_M0", "std01_mid", EtotRel),
+                curve("E_M/E_M0 − 1", Run::Std01(Mid), EmRel),
+                curve("(E_C − E_C0)/E_M0", Run::Std01(Mid), EcRel),
+                curve("(E_tot − E_tot0)/E_M0", Run::Std01(Mid), EtotRel),
             ],
         ),
-        (_, 10) => (
+        (_, 10) => lines(
             "fig10_standard_cfl01_e_c",
             format!("Fig. 10: compressible energy, standard SPH, CFL = 0.1{q}"),
             "(E_C − E_C0)/E_M0",
             vec![
-                curve(&rl(lo), "std01_lo", EcRel),
-                curve(&rl(mid), "std01_mid", EcRel),
-                curve(&rl(hi), "std01_hi", EcRel),
+                curve(&rl(lo), Run::Std01(Lo), EcRel),
+                curve(&rl(mid), Run::Std01(Mid), EcRel),
+                curve(&rl(hi), Run::Std01(Hi), EcRel),
             ],
         ),
-        (_, 0) => (
+        (_, 0) => lines(
             "fig00_drop_rk4_vs_symplectic",
             format!("Standard SPH, CFL = 0.1, R/Δx = {lo}: RK4 vs symplectic{q}"),
             "energy / E_M0",
             vec![
-                curve("(E_C − E_C0)/E_M0, RK4", "std01_lo", EcRel),
+                curve("(E_C − E_C0)/E_M0, RK4", Run::Std01(Lo), EcRel),
                 Curve {
                     dashed: true,
-                    ..curve("(E_C − E_C0)/E_M0, symplectic", "sym01_lo", EcRel)
+                    ..curve("(E_C − E_C0)/E_M0, symplectic", Run::Sym01(Lo), EcRel)
                 },
-                curve("E_M/E_M0 − 1, RK4", "std01_lo", EmRel),
+                curve("E_M/E_M0 − 1, RK4", Run::Std01(Lo), EmRel),
                 Curve {
                     dashed: true,
-                    ..curve("E_M/E_M0 − 1, symplectic", "sym01_lo", EmRel)
+                    ..curve("E_M/E_M0 − 1, symplectic", Run::Sym01(Lo), EmRel)
                 },
-                curve("(E_tot − E_tot0)/E_M0, RK4", "std01_lo", EtotRel),
+                curve("(E_tot − E_tot0)/E_M0, RK4", Run::Std01(Lo), EtotRel),
             ],
         ),
         _ => bail!("no figure {fig} in the drop study"),
+    })
+}
+
+/// Draw one figure: PNG + long-format CSV (series, t_over_T, value) + rows of the report.
+fn draw(
+    fig: u32,
+    plan: &Plan,
+    runs: &Path,
+    out: &Path,
+    report: &mut String,
+) -> anyhow::Result<Vec<PathBuf>> {
+    let (file, title, ylabel, curves) = match figure(plan, fig)? {
+        Figure::Lines {
+            file,
+            title,
+            ylabel,
+            curves,
+        } => (file, title, ylabel, curves),
+        Figure::Particles(run) => return draw_particles(plan, run, runs, out, report),
+        Figure::Pressure { delta, standard } => {
+            return draw_pressure(plan, [delta, standard], runs, out, report);
+        }
+        Figure::Aspect(points) => return draw_aspect(plan, &points, runs, out, report),
     };
     // fig. 4 compares runs of different durations: show them over the common range
     let t_cut = if fig == 4 {
         curves
             .iter()
-            .map(|c| series(&runs.join(c.run), c.q).map(|(t, _)| *t.last().unwrap_or(&0.0)))
+            .map(|c| series(&runs.join(c.run.name()), c.q).map(|(t, _)| *t.last().unwrap_or(&0.0)))
             .collect::<anyhow::Result<Vec<f64>>>()?
             .into_iter()
             .fold(f64::INFINITY, f64::min)
@@ -844,7 +964,7 @@ fn draw(
     let mut series_list = Vec::new();
     let mut csv = String::from("series,t_over_unit,value\n");
     for (k, c) in curves.iter().enumerate() {
-        let (t, y) = series(&runs.join(c.run), c.q)?;
+        let (t, y) = series(&runs.join(c.run.name()), c.q)?;
         let keep = t.iter().take_while(|x| **x <= t_cut * (1.0 + 1e-9)).count();
         let (t, y) = (t[..keep].to_vec(), y[..keep].to_vec());
         for (a, b) in t.iter().zip(&y) {
@@ -883,11 +1003,12 @@ fn draw(
 /// Fig. 1: particles at the initial and final instant with the analytic free surface.
 fn draw_particles(
     plan: &Plan,
+    run: Run,
     runs: &Path,
     out: &Path,
     report: &mut String,
 ) -> anyhow::Result<Vec<PathBuf>> {
-    let dir = runs.join("delta_mid");
+    let dir = runs.join(run.name());
     let load = |f: &str| -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
         let t = Table::read(&dir.join(f))?;
         Ok((t.col("x")?, t.col("y")?))
@@ -958,11 +1079,12 @@ fn summary_json(dir: &Path) -> anyhow::Result<serde_json::Value> {
 /// Fig. 11: pressure snapshots, δ-SPH in the upper half and standard SPH in the lower half.
 fn draw_pressure(
     plan: &Plan,
+    [delta, standard]: [Run; 2],
     runs: &Path,
     out: &Path,
     report: &mut String,
 ) -> anyhow::Result<Vec<PathBuf>> {
-    let (dd, ds) = (runs.join("idelta_mid"), runs.join("istd_mid"));
+    let (dd, ds) = (runs.join(delta.name()), runs.join(standard.name()));
     let par = &summary_json(&dd)?["parameters"];
     let (rho0, u, mach, l) = (
         par["rho0"].as_f64().unwrap_or(1.0),
@@ -1039,6 +1161,7 @@ fn draw_pressure(
 /// Our aspect-ratio study: final E_m/E_m0 of δ-SPH vs the analytic plateau for L/H ∈ {0.5, 1, 2}.
 fn draw_aspect(
     plan: &Plan,
+    points: &[(Run, f64)],
     runs: &Path,
     out: &Path,
     report: &mut String,
@@ -1046,12 +1169,8 @@ fn draw_aspect(
     let mut lh = Vec::new();
     let mut measured = Vec::new();
     let mut csv = String::from("L_over_H,E_m_final_over_E_m0,analytic_plateau\n");
-    for (run, ratio) in [
-        ("iaspect_0.5", 0.5),
-        ("idelta_mid", 1.0),
-        ("iaspect_2", 2.0),
-    ] {
-        let s = summary_json(&runs.join(run))?;
+    for &(run, ratio) in points {
+        let s = summary_json(&runs.join(run.name()))?;
         let e = s["e_m_final_over_e_m0"]
             .as_f64()
             .context("summary without e_m_final_over_e_m0")?;
