@@ -30,36 +30,19 @@ pub struct CellGrid<const D: usize> {
 }
 
 /// Error when the particle cloud cannot be binned (non-finite coordinates or an absurd extent).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GridError {
-    NonFinite {
-        index: usize,
-    },
-    TooManyCells {
-        cells: f64,
-        particles: usize,
-    },
+    #[error("particle {index} has a non-finite position")]
+    NonFinite { index: usize },
+    #[error(
+        "the particle cloud spans {cells:.3e} cells for {particles} particles: particles have \
+         escaped far from the fluid"
+    )]
+    TooManyCells { cells: f64, particles: usize },
     /// A collective build failed on another rank (which reports the particle).
+    #[error("another rank found a non-finite position")]
     Elsewhere,
 }
-
-impl std::fmt::Display for GridError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            GridError::NonFinite { index } => {
-                write!(f, "particle {index} has a non-finite position")
-            }
-            GridError::Elsewhere => write!(f, "another rank found a non-finite position"),
-            GridError::TooManyCells { cells, particles } => write!(
-                f,
-                "the particle cloud spans {cells:.3e} cells for {particles} particles: \
-                 particles have escaped far from the fluid"
-            ),
-        }
-    }
-}
-
-impl std::error::Error for GridError {}
 
 /// The cells of a grid: origin, cell size and counts per axis. In one process the frame of the
 /// particles' bounding box; in a distributed run the frame of the global bounding box, the same

@@ -16,11 +16,13 @@ use std::sync::Arc;
 /// Steps between re-sorts of the particles by cell (and fresh neighbour lists).
 pub const RESORT_EVERY: u64 = 16;
 
-/// Why a run stopped early.
-#[derive(Debug, Clone, PartialEq)]
+/// Why a run stopped early (the step, the time and, for a diverged state, the first bad
+/// particle's id and index).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
     /// The state became unphysical: NaN/Inf, a density ratio outside (0.5, 2) or a particle
     /// outside the domain bound.
+    #[error("run diverged at step {step}, t = {t:.6e}: particle id {id} (index {index}) {reason}")]
     Diverged {
         step: u64,
         t: Real,
@@ -29,32 +31,12 @@ pub enum SimError {
         reason: String,
     },
     /// The time step became zero, negative or non-finite.
+    #[error(
+        "run diverged at step {step}, t = {t:.6e}: the time step collapsed to {dt:e} \
+         (non-positive, non-finite, or below 1e-6 of the first step)"
+    )]
     BadTimeStep { step: u64, t: Real, dt: Real },
 }
-
-impl std::fmt::Display for SimError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            SimError::Diverged {
-                step,
-                t,
-                index,
-                id,
-                reason,
-            } => write!(
-                f,
-                "run diverged at step {step}, t = {t:.6e}: particle id {id} (index {index}) {reason}"
-            ),
-            SimError::BadTimeStep { step, t, dt } => write!(
-                f,
-                "run diverged at step {step}, t = {t:.6e}: the time step collapsed to {dt:e} \
-                 (non-positive, non-finite, or below 1e-6 of the first step)"
-            ),
-        }
-    }
-}
-
-impl std::error::Error for SimError {}
 
 /// Running counters for the performance figures.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

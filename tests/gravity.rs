@@ -298,19 +298,23 @@ fn bad_gravity_case_input_names_the_key() {
     let o = |s: &[&str]| -> Vec<_> { s.iter().map(|x| parse_override(x).unwrap()).collect() };
     let e = load("hydrostatic_tank", &o(&["epsilon=0.1"]))
         .unwrap_err()
-        .0;
+        .message;
     assert!(e.contains("unknown key") && e.contains("epsilon"), "{e}");
-    let e = load("dam_break", &o(&["slip=sticky"])).unwrap_err().0;
+    let e = load("dam_break", &o(&["slip=sticky"])).unwrap_err().message;
     assert!(e.contains("`slip`") && e.contains("free"), "{e}");
-    let e = load("dam_break", &o(&["tank_length=0.5"])).unwrap_err().0;
+    let e = load("dam_break", &o(&["tank_length=0.5"]))
+        .unwrap_err()
+        .message;
     assert!(e.contains("`tank_length`"), "{e}");
-    let e = load("standing_wave", &o(&["epsilon=2"])).unwrap_err().0;
+    let e = load("standing_wave", &o(&["epsilon=2"]))
+        .unwrap_err()
+        .message;
     assert!(e.contains("`epsilon`") && e.contains("(0, 0.5]"), "{e}");
     // in a case file the line is named
     let dir = tempfile::tempdir().unwrap();
     let f = dir.path().join("tank.toml");
     std::fs::write(&f, "case = \"hydrostatic_tank\"\nH = 1\nwidth = -2\n").unwrap();
-    let e = load(f.to_str().unwrap(), &[]).unwrap_err().0;
+    let e = load(f.to_str().unwrap(), &[]).unwrap_err().message;
     assert!(e.contains("tank.toml:3") && e.contains("`width`"), "{e}");
 }
 
@@ -363,7 +367,7 @@ fn bad_tank_descriptions_name_the_file_the_line_and_the_key() {
     ] {
         let f = dir.path().join("t.toml");
         std::fs::write(&f, &body).unwrap();
-        let e = load(f.to_str().unwrap(), &[]).unwrap_err().0;
+        let e = load(f.to_str().unwrap(), &[]).unwrap_err().message;
         assert!(e.contains(needle), "{e}");
         assert!(e.contains(&format!("t.toml:{line}:")), "{e}\n{body}");
     }

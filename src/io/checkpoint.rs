@@ -15,6 +15,22 @@ const MAGIC: &[u8; 8] = b"DSPHCKPT";
 /// Version 4 stores the dimension (2 or 3); version 3 files (2D only) are still read.
 const VERSION: u32 = 4;
 
+/// Why a checkpoint file cannot be resumed from.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("cannot read {}: {source}", path.display())]
+    Read {
+        path: std::path::PathBuf,
+        source: std::io::Error,
+    },
+    /// Not a complete, intact checkpoint of a version this build reads (`reason` says which).
+    #[error("refusing checkpoint {}: {reason}", path.display())]
+    Refused {
+        path: std::path::PathBuf,
+        reason: String,
+    },
+}
+
 /// Everything a resumed run needs to continue exactly as if it had never stopped.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Checkpoint {
@@ -384,10 +400,15 @@ impl Checkpoint {
         write_atomic(path, &self.encode())
     }
 
-    pub fn read(path: &Path) -> Result<Self, String> {
-        let bytes =
-            std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-        Self::decode(&bytes).map_err(|e| format!("refusing checkpoint {}: {e}", path.display()))
+    pub fn read(path: &Path) -> Result<Self, CheckpointError> {
+        let bytes = std::fs::read(path).map_err(|source| CheckpointError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::decode(&bytes).map_err(|reason| CheckpointError::Refused {
+            path: path.to_path_buf(),
+            reason,
+        })
     }
 }
 

@@ -11,20 +11,70 @@ use crate::walls::Slip;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// A configuration error: always names the key (or file) and what is allowed.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ConfigError(pub String);
+/// A configuration error. The message names the source (the file, `--set` or the built-in
+/// case), the key and what is allowed; [`ConfigError::key`] and [`ConfigError::entry`] say which
+/// key it is about (so that the caller names the `--set` it came from or the line of the file
+/// without reading the message), [`ConfigError::line`] the line of the file once located.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{message}")]
+pub struct ConfigError {
+    pub message: String,
+    /// The top-level key the error is about (`resolution`, `fluid`, …), if one.
+    pub key: Option<String>,
+    /// For an entry of an array of tables (`[[fluid]]`, `[[wall]]`): its number, from 1.
+    pub entry: Option<usize>,
+    /// The line of the case file the key is on.
+    pub line: Option<usize>,
+}
 
-impl std::fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
+impl ConfigError {
+    /// An error about no key in particular.
+    pub fn new(message: impl Into<String>) -> Self {
+        Self {
+            message: message.into(),
+            key: None,
+            entry: None,
+            line: None,
+        }
+    }
+
+    /// An error about `key`.
+    fn at(key: &str, message: impl Into<String>) -> Self {
+        Self {
+            key: Some(key.to_string()),
+            ..Self::new(message)
+        }
+    }
+
+    /// An error about entry `entry` (from 1) of the array of tables `key`.
+    fn at_entry(key: &str, entry: usize, message: impl Into<String>) -> Self {
+        Self {
+            entry: Some(entry),
+            ..Self::at(key, message)
+        }
+    }
+
+    /// The same error with its message rewritten.
+    fn map(self, f: impl FnOnce(&str) -> String) -> Self {
+        Self {
+            message: f(&self.message),
+            ..self
+        }
     }
 }
 
-impl std::error::Error for ConfigError {}
-
 fn err<T>(msg: impl Into<String>) -> Result<T, ConfigError> {
-    Err(ConfigError(msg.into()))
+    Err(ConfigError::new(msg))
+}
+
+/// An error about entry `entry` (from 1) of the array of tables `key`.
+fn entry_err<T>(key: &str, entry: usize, msg: impl Into<String>) -> Result<T, ConfigError> {
+    Err(ConfigError::at_entry(key, entry, msg))
+}
+
+/// An error about `key`.
+fn key_err<T>(key: &str, msg: impl Into<String>) -> Result<T, ConfigError> {
+    Err(ConfigError::at(key, msg))
 }
 
 impl SchemeKind {
@@ -330,13 +380,16 @@ pub fn from_table<T: CaseSettings>(
 ) -> Result<T, ConfigError> {
     for (k, v) in overrides {
         if !T::KEYS.iter().chain(NUMERICS_KEYS).any(|(key, _)| key == k) {
-            return err(format!(
-                "--set {k}: unknown key for case {}{}{} (known keys: {})",
-                T::NAME,
-                key_of_other_cases(k, T::NAME),
-                did_you_mean(k, T::KEYS.iter().chain(NUMERICS_KEYS).map(|(k, _)| *k)),
-                known_keys::<T>()
-            ));
+            return key_err(
+                k,
+                format!(
+                    "--set {k}: unknown key for case {}{}{} (known keys: {})",
+                    T::NAME,
+                    key_of_other_cases(k, T::NAME),
+                    did_you_mean(k, T::KEYS.iter().chain(NUMERICS_KEYS).map(|(k, _)| *k)),
+                    known_keys::<T>()
+                ),
+            );
         }
         table.insert(k.clone(), v.clone());
     }
@@ -344,6 +397,17 @@ pub fn from_table<T: CaseSettings>(
     let de = toml::Value::Table(table);
     let cfg: T = serde_path_to_error::deserialize(de).map_err(|e| {
         let key = e.path().to_string();
+        // the top-level key, and the entry of an array of tables (`fluid[1].x`: `fluid` 2)
+        use serde_path_to_error::Segment;
+        let mut segments = e.path().iter();
+        let top = match segments.next() {
+            Some(Segment::Map { key }) => Some(key.clone()),
+            _ => None,
+        };
+        let entry = match segments.next() {
+            Some(Segment::Seq { index }) => Some(index + 1),
+            _ => None,
+        };
         let src = if from_set.contains(&key.as_str()) {
             "--set".to_string()
         } else {
@@ -351,34 +415,35 @@ pub fn from_table<T: CaseSettings>(
         };
         let inner = e.into_inner().to_string();
         let inner = users_terms(inner.lines().next().unwrap_or("").trim());
-        if inner.starts_with("unknown field") {
-            ConfigError(format!(
+        let message = if inner.starts_with("unknown field") {
+            format!(
                 "{src}: unknown key `{key}` for case {}{}{} (known keys: {})",
                 T::NAME,
                 key_of_other_cases(&key, T::NAME),
                 did_you_mean(&key, T::KEYS.iter().chain(NUMERICS_KEYS).map(|(k, _)| *k)),
                 known_keys::<T>()
-            ))
+            )
         } else if key == "." || key.is_empty() {
-            ConfigError(format!(
-                "{src}: {inner} (known keys: {})",
-                known_keys::<T>()
-            ))
+            format!("{src}: {inner} (known keys: {})", known_keys::<T>())
         } else {
-            ConfigError(format!(
+            // (an entry's field: what its table allows)
+            format!(
                 "{src}: key `{key}`: {inner} (allowed: {})",
-                allowed::<T>(&key)
-            ))
+                allowed::<T>(top.as_deref().unwrap_or(&key))
+            )
+        };
+        ConfigError {
+            key: top,
+            entry,
+            ..ConfigError::new(message)
         }
     })?;
     // a range error of a key given with --set says so
-    cfg.validated().map_err(|e| {
-        let key = e.0.split('`').nth(1).unwrap_or("");
-        if !key.is_empty() && from_set.contains(&key) && !e.0.starts_with("--set") {
-            ConfigError(format!("--set {key}: {}", e.0))
-        } else {
-            e
+    cfg.validated().map_err(|e| match e.key.clone() {
+        Some(key) if from_set.contains(&key.as_str()) && !e.message.starts_with("--set") => {
+            e.map(|m| format!("--set {key}: {m}"))
         }
+        _ => e,
     })
 }
 
@@ -420,45 +485,50 @@ pub fn did_you_mean<'a>(given: &str, known: impl Iterator<Item = &'a str>) -> St
         .unwrap_or_default()
 }
 
-/// Name the line of the key an error message names (`file:line:` and "(line N)").
+/// Name the file and the line of the key an error is about (`file:line:` and "(line N)"); an
+/// error about an override (`--set`) names no line of the file.
 fn locate(e: ConfigError, path: &Path, text: &str, table: &toml::Table) -> ConfigError {
     let prefix = format!("{}:", path.display());
-    let e = if e.0.starts_with(&prefix) || e.0.starts_with("--set") {
+    if e.message.starts_with("--set") {
+        return e;
+    }
+    let e = if e.message.starts_with(&prefix) {
         e
     } else {
-        ConfigError(format!("{prefix} {}", e.0))
+        e.map(|m| format!("{prefix} {m}"))
     };
-    let key = e.0.split('`').nth(1).unwrap_or("").to_string();
-    let line = text
-        .lines()
-        .position(|l| {
-            l.trim_start()
-                .strip_prefix(key.as_str())
-                .is_some_and(|r| r.trim_start().starts_with('='))
-        })
-        .map(|n| n + 1)
-        .filter(|_| !key.is_empty() && table.contains_key(&key))
-        .or_else(|| {
-            // an array of tables (`[[fluid]]`, `[[wall]]`): the header of the entry the message
-            // numbers ("`fluid` block 2", "`wall` 3")
-            let after = e.0.split('`').nth(2)?;
-            let k: usize = after
-                .split(|c: char| !c.is_ascii_digit())
-                .find(|t| !t.is_empty())?
-                .parse()
-                .ok()?;
+    let Some(key) = e.key.clone().filter(|k| table.contains_key(k)) else {
+        return e;
+    };
+    let line = match e.entry {
+        // an entry of an array of tables (`[[fluid]]`, `[[wall]]`): its header
+        Some(k) => {
             let header = format!("[[{key}]]");
             text.lines()
                 .enumerate()
                 .filter(|(_, l)| l.trim() == header)
-                .nth(k.checked_sub(1)?)
+                .nth(k.saturating_sub(1))
                 .map(|(n, _)| n + 1)
-        });
+        }
+        None => text
+            .lines()
+            .position(|l| {
+                l.trim_start()
+                    .strip_prefix(key.as_str())
+                    .is_some_and(|r| r.trim_start().starts_with('='))
+            })
+            .map(|n| n + 1),
+    };
     match line {
-        Some(n) => ConfigError(format!(
-            "{} (line {n})",
-            e.0.replacen(&prefix, &format!("{}:{n}:", path.display()), 1)
-        )),
+        Some(n) => ConfigError {
+            line: Some(n),
+            ..e.map(|m| {
+                format!(
+                    "{} (line {n})",
+                    m.replacen(&prefix, &format!("{}:{n}:", path.display()), 1)
+                )
+            })
+        },
         None => e,
     }
 }
@@ -468,10 +538,13 @@ fn positive<T: CaseSettings>(key: &str, v: f64) -> Result<(), ConfigError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
-        err(format!(
-            "invalid value for `{key}`: {v} (allowed: {})",
-            allowed::<T>(key)
-        ))
+        key_err(
+            key,
+            format!(
+                "invalid value for `{key}`: {v} (allowed: {})",
+                allowed::<T>(key)
+            ),
+        )
     }
 }
 
@@ -479,10 +552,13 @@ fn nonneg<T: CaseSettings>(key: &str, v: f64) -> Result<(), ConfigError> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
-        err(format!(
-            "invalid value for `{key}`: {v} (allowed: {})",
-            allowed::<T>(key)
-        ))
+        key_err(
+            key,
+            format!(
+                "invalid value for `{key}`: {v} (allowed: {})",
+                allowed::<T>(key)
+            ),
+        )
     }
 }
 
@@ -490,10 +566,13 @@ fn within<T: CaseSettings>(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), Co
     if v.is_finite() && v >= lo && v <= hi {
         Ok(())
     } else {
-        err(format!(
-            "invalid value for `{key}`: {v} (allowed: {})",
-            allowed::<T>(key)
-        ))
+        key_err(
+            key,
+            format!(
+                "invalid value for `{key}`: {v} (allowed: {})",
+                allowed::<T>(key)
+            ),
+        )
     }
 }
 
@@ -501,10 +580,13 @@ fn check_case<T: CaseSettings>(case: &str) -> Result<(), ConfigError> {
     if case == T::NAME {
         Ok(())
     } else {
-        err(format!(
-            "invalid value for `case`: \"{case}\" (allowed: {})",
-            allowed::<T>("case")
-        ))
+        key_err(
+            "case",
+            format!(
+                "invalid value for `case`: \"{case}\" (allowed: {})",
+                allowed::<T>("case")
+            ),
+        )
     }
 }
 
@@ -563,10 +645,13 @@ fn validate_numerics<T: CaseSettings>(
     nonneg::<T>("mu", n.mu)?;
     within::<T>("skin_over_h", n.skin_over_h, 0.0, 2.0)?;
     if n.energy_every < 1 {
-        return err(format!(
-            "invalid value for `energy_every`: 0 (allowed: {})",
-            allowed::<T>("energy_every")
-        ));
+        return key_err(
+            "energy_every",
+            format!(
+                "invalid value for `energy_every`: 0 (allowed: {})",
+                allowed::<T>("energy_every")
+            ),
+        );
     }
     if let Some(dt) = n.dt {
         positive::<T>("dt", dt)?;
@@ -582,10 +667,13 @@ fn validate_numerics<T: CaseSettings>(
         IntegratorKind::Symplectic => default_cfl_rk4.min(1.5),
     });
     if !(cfl.is_finite() && cfl > 0.0 && cfl <= 10.0) {
-        return err(format!(
-            "invalid value for `cfl`: {cfl} (allowed: {})",
-            allowed::<T>("cfl")
-        ));
+        return key_err(
+            "cfl",
+            format!(
+                "invalid value for `cfl`: {cfl} (allowed: {})",
+                allowed::<T>("cfl")
+            ),
+        );
     }
     Ok(cfl)
 }
@@ -674,8 +762,11 @@ impl<K: CaseDim> CaseSettings for DropConfig<K> {
         within::<T<K>>("resolution", self.resolution as f64, 2.0, K::MAX_RESOLUTION)?;
         match (self.periods, self.t_end) {
             (Some(_), Some(_)) => {
-                return err("`periods` and `t_end` both given: choose one (allowed: \
-                     periods = a number > 0, or t_end = a number > 0)");
+                return key_err(
+                    "periods",
+                    "`periods` and `t_end` both given: choose one (allowed: \
+                     periods = a number > 0, or t_end = a number > 0)",
+                );
             }
             (Some(p), None) => positive::<T<K>>("periods", p)?,
             (None, Some(t)) => positive::<T<K>>("t_end", t)?,
@@ -782,20 +873,26 @@ impl<K: CaseDim> CaseSettings for ImpactConfig<K> {
         positive::<T<K>>("H", self.h)?;
         positive::<T<K>>("U", self.u)?;
         if !(self.mach > 0.0 && self.mach <= 0.3) {
-            return err(format!(
-                "invalid value for `mach`: {} (allowed: {})",
-                self.mach,
-                allowed::<T<K>>("mach")
-            ));
+            return key_err(
+                "mach",
+                format!(
+                    "invalid value for `mach`: {} (allowed: {})",
+                    self.mach,
+                    allowed::<T<K>>("mach")
+                ),
+            );
         }
         within::<T<K>>("resolution", self.resolution as f64, 2.0, K::MAX_RESOLUTION)?;
         match (K::D, self.w) {
             (2, Some(_)) => {
-                return err(format!(
-                    "unknown key `W` in {}: the width is a key of patch_impact_3d (known keys: {})",
-                    K::IMPACT_NAME,
-                    known_keys::<T<K>>()
-                ));
+                return key_err(
+                    "W",
+                    format!(
+                        "unknown key `W` in {}: the width is a key of patch_impact_3d (known keys: {})",
+                        K::IMPACT_NAME,
+                        known_keys::<T<K>>()
+                    ),
+                );
             }
             (2, None) => {}
             (_, w) => {
@@ -995,11 +1092,14 @@ impl<K: GravityKind> CaseSettings for GravityConfig<K> {
             ("tank_length", self.tank_length.is_some()),
         ] {
             if set && !K::KEYS.iter().any(|(k, _)| *k == key) {
-                return err(format!(
-                    "unknown key `{key}` for case {} (known keys: {})",
-                    K::NAME,
-                    known_keys::<Self>()
-                ));
+                return key_err(
+                    key,
+                    format!(
+                        "unknown key `{key}` for case {} (known keys: {})",
+                        K::NAME,
+                        known_keys::<Self>()
+                    ),
+                );
             }
         }
         K::defaults(&mut self);
@@ -1017,18 +1117,24 @@ impl<K: GravityKind> CaseSettings for GravityConfig<K> {
         if let Some(e) = self.epsilon
             && !(e > 0.0 && e <= 0.5)
         {
-            return err(format!(
-                "invalid value for `epsilon`: {e} (allowed: {})",
-                allowed::<Self>("epsilon")
-            ));
+            return key_err(
+                "epsilon",
+                format!(
+                    "invalid value for `epsilon`: {e} (allowed: {})",
+                    allowed::<Self>("epsilon")
+                ),
+            );
         }
         if let (Some(a), Some(l)) = (self.column_width, self.tank_length)
             && l <= a
         {
-            return err(format!(
-                "invalid value for `tank_length`: {l} (allowed: {}; the column is {a} wide)",
-                allowed::<Self>("tank_length")
-            ));
+            return key_err(
+                "tank_length",
+                format!(
+                    "invalid value for `tank_length`: {l} (allowed: {}; the column is {a} wide)",
+                    allowed::<Self>("tank_length")
+                ),
+            );
         }
         within::<Self>("resolution", self.resolution as f64, 2.0, 4000.0)?;
         positive::<Self>("g", self.g)?;
@@ -1268,7 +1374,10 @@ impl CaseSettings for TankConfig {
         positive::<T>("t_end", self.t_end)?;
         nonneg::<T>("nu", self.nu)?;
         if !self.gravity.iter().all(|g| g.is_finite()) {
-            return err("invalid value for `gravity`: not finite (allowed: a vector [gx, gy])");
+            return key_err(
+                "gravity",
+                "invalid value for `gravity`: not finite (allowed: a vector [gx, gy])",
+            );
         }
         if self.fluid.is_empty() {
             return err(
@@ -1281,28 +1390,40 @@ impl CaseSettings for TankConfig {
             let n = k + 1;
             let finite = b.x.iter().chain(&b.y).all(|v| v.is_finite());
             if !(b.x[0] < b.x[1] && b.y[0] < b.y[1] && finite) {
-                return err(format!(
-                    "invalid value for `fluid` block {n}: x = {:?}, y = {:?} (allowed: x0 < x1, \
+                return entry_err(
+                    "fluid",
+                    n,
+                    format!(
+                        "invalid value for `fluid` block {n}: x = {:?}, y = {:?} (allowed: x0 < x1, \
                      y0 < y1)",
-                    b.x, b.y
-                ));
+                        b.x, b.y
+                    ),
+                );
             }
             if b.x[1] - b.x[0] < self.dx || b.y[1] - b.y[0] < self.dx {
-                return err(format!(
-                    "invalid value for `fluid` block {n}: smaller than dx = {} (allowed: at least \
+                return entry_err(
+                    "fluid",
+                    n,
+                    format!(
+                        "invalid value for `fluid` block {n}: smaller than dx = {} (allowed: at least \
                      one particle spacing per side)",
-                    self.dx
-                ));
+                        self.dx
+                    ),
+                );
             }
             for (w, wall) in walls.walls.iter().enumerate() {
                 for x in [b.x[0], b.x[1]] {
                     for y in [b.y[0], b.y[1]] {
                         if wall.distance(&[x, y]) < -1e-12 * self.dx {
-                            return err(format!(
-                                "invalid value for `fluid` block {n}: its corner ({x}, {y}) is \
+                            return entry_err(
+                                "fluid",
+                                n,
+                                format!(
+                                    "invalid value for `fluid` block {n}: its corner ({x}, {y}) is \
                                  behind `wall` {} (allowed: fluid on the open side of every wall)",
-                                w + 1
-                            ));
+                                    w + 1
+                                ),
+                            );
                         }
                     }
                 }
@@ -1311,11 +1432,15 @@ impl CaseSettings for TankConfig {
                 let overlap =
                     b.x[0] < o.x[1] && o.x[0] < b.x[1] && b.y[0] < o.y[1] && o.y[0] < b.y[1];
                 if overlap {
-                    return err(format!(
-                        "invalid value for `fluid` blocks {n} and {}: they overlap (allowed: \
+                    return entry_err(
+                        "fluid",
+                        n,
+                        format!(
+                            "invalid value for `fluid` blocks {n} and {}: they overlap (allowed: \
                          disjoint blocks)",
-                        m + 1
-                    ));
+                            m + 1
+                        ),
+                    );
                 }
             }
         }
@@ -1371,16 +1496,24 @@ impl TankConfig {
                 [a, 0.0] if a.abs() == 1.0 => 0,
                 [0.0, b] if b.abs() == 1.0 => 1,
                 n => {
-                    return err(format!(
-                        "invalid value for `wall` {}: normal = {n:?} (allowed: [1, 0], [-1, 0], \
+                    return entry_err(
+                        "wall",
+                        k + 1,
+                        format!(
+                            "invalid value for `wall` {}: normal = {n:?} (allowed: [1, 0], [-1, 0], \
                          [0, 1] or [0, -1]: a unit axis pointing into the wall; oblique walls \
                          are not supported)",
-                        k + 1
-                    ));
+                            k + 1
+                        ),
+                    );
                 }
             };
             if !w.at.is_finite() {
-                return err(format!("invalid value for `wall` {}: at = {}", k + 1, w.at));
+                return entry_err(
+                    "wall",
+                    k + 1,
+                    format!("invalid value for `wall` {}: at = {}", k + 1, w.at),
+                );
             }
             let into_wall = w.normal[axis];
             // the normal points into the wall: fluid on the side of smaller coordinates if +1
@@ -1493,11 +1626,14 @@ impl CaseConfig {
             DamKind::NAME => from_table(table, overrides, file).map(CaseConfig::DamBreak),
             DamWallKind::NAME => from_table(table, overrides, file).map(CaseConfig::DamBreakWall),
             TankConfig::NAME => from_table(table, overrides, file).map(CaseConfig::UserTank),
-            other => err(format!(
-                "{}: invalid value for `case`: \"{other}\" (allowed: {})",
-                describe_source(file),
-                case_names()
-            )),
+            other => key_err(
+                "case",
+                format!(
+                    "{}: invalid value for `case`: \"{other}\" (allowed: {})",
+                    describe_source(file),
+                    case_names()
+                ),
+            ),
         }
     }
 
@@ -1507,27 +1643,31 @@ impl CaseConfig {
         overrides: &[(String, toml::Value)],
     ) -> Result<Self, ConfigError> {
         let text = read_bounded(path)?;
-        let table: toml::Table = toml::from_str(&text)
-            .map_err(|e| ConfigError(format!("{}: {}", path.display(), e.to_string().trim())))?;
+        let table: toml::Table = toml::from_str(&text).map_err(|e| {
+            ConfigError::new(format!("{}: {}", path.display(), e.to_string().trim()))
+        })?;
         let name = match table.get("case") {
             Some(toml::Value::String(s)) => s.clone(),
             Some(_) => {
                 return Err(locate(
-                    ConfigError(format!(
-                        "`case` must be a string (allowed: {})",
-                        case_names()
-                    )),
+                    ConfigError::at(
+                        "case",
+                        format!("`case` must be a string (allowed: {})", case_names()),
+                    ),
                     path,
                     &text,
                     &table,
                 ));
             }
             None => {
-                return err(format!(
-                    "{}: missing key `case` (allowed: {})",
-                    path.display(),
-                    case_names()
-                ));
+                return key_err(
+                    "case",
+                    format!(
+                        "{}: missing key `case` (allowed: {})",
+                        path.display(),
+                        case_names()
+                    ),
+                );
             }
         };
         Self::from_named(&name, table.clone(), overrides, Some(path))
@@ -1542,8 +1682,9 @@ pub const MAX_CASE_FILE: u64 = 1 << 20;
 /// report no length: read at most one byte more than allowed).
 fn read_bounded(path: &Path) -> Result<String, ConfigError> {
     use std::io::Read;
-    let cannot =
-        |e: std::io::Error| ConfigError(format!("cannot read case file {}: {e}", path.display()));
+    let cannot = |e: std::io::Error| {
+        ConfigError::new(format!("cannot read case file {}: {e}", path.display()))
+    };
     let f = std::fs::File::open(path).map_err(cannot)?;
     let mut bytes = Vec::new();
     f.take(MAX_CASE_FILE + 1)
@@ -1557,7 +1698,7 @@ fn read_bounded(path: &Path) -> Result<String, ConfigError> {
         ));
     }
     String::from_utf8(bytes)
-        .map_err(|_| ConfigError(format!("case file {}: not UTF-8 text", path.display())))
+        .map_err(|_| ConfigError::new(format!("case file {}: not UTF-8 text", path.display())))
 }
 
 fn case_names() -> String {
@@ -1572,11 +1713,11 @@ impl CaseConfig {
     /// Parse a resolved configuration (as stored in a checkpoint).
     pub fn from_toml_str(text: &str, what: &str) -> Result<Self, ConfigError> {
         let table: toml::Table = toml::from_str(text)
-            .map_err(|e| ConfigError(format!("{what}: {}", e.to_string().trim())))?;
+            .map_err(|e| ConfigError::new(format!("{what}: {}", e.to_string().trim())))?;
         let name = table
             .get("case")
             .and_then(|v| v.as_str())
-            .ok_or_else(|| ConfigError(format!("{what}: missing key `case`")))?
+            .ok_or_else(|| ConfigError::at("case", format!("{what}: missing key `case`")))?
             .to_string();
         Self::from_named(&name, table, &[], None)
     }
@@ -1589,7 +1730,7 @@ impl CaseConfig {
         overrides: &[(String, toml::Value)],
     ) -> Result<Self, ConfigError> {
         let mut table: toml::Table = toml::from_str(text)
-            .map_err(|e| ConfigError(format!("{what}: {}", e.to_string().trim())))?;
+            .map_err(|e| ConfigError::new(format!("{what}: {}", e.to_string().trim())))?;
         for (k, _) in overrides {
             match k.as_str() {
                 // the duration is given one way: the new key replaces the other
@@ -1611,7 +1752,7 @@ impl CaseConfig {
         let name = table
             .get("case")
             .and_then(|v| v.as_str())
-            .ok_or_else(|| ConfigError(format!("{what}: missing key `case`")))?
+            .ok_or_else(|| ConfigError::at("case", format!("{what}: missing key `case`")))?
             .to_string();
         Self::from_named(&name, table, overrides, None)
     }
@@ -1727,34 +1868,56 @@ mod tests {
 
     #[test]
     fn bad_values_name_the_key() {
-        let e = load_case("oscillating_drop", &set(&["cfl=-1"]))
-            .unwrap_err()
-            .0;
-        assert!(e.contains("`cfl`") && e.contains("(0, 10]"), "{e}");
-        let e = load_case("oscillating_drop", &set(&["resolution=-5"]))
-            .unwrap_err()
-            .0;
-        assert!(e.contains("`resolution`") && e.contains("[2, 4000]"), "{e}");
-        let e = load_case("oscillating_drop", &set(&["delta=-0.1"]))
-            .unwrap_err()
-            .0;
-        assert!(e.contains("`delta`") && e.contains(">= 0"), "{e}");
-        let e = load_case("oscillating_drop", &set(&["resolution=abc"]))
-            .unwrap_err()
-            .0;
-        assert!(e.contains("`resolution`") && e.contains("--set"), "{e}");
-        let e = load_case("oscillating_drop", &set(&["foo=1"]))
-            .unwrap_err()
-            .0;
-        assert!(e.contains("unknown key") && e.contains("foo"), "{e}");
-        let e = load_case("oscillating_drop", &set(&["scheme=fast"]))
-            .unwrap_err()
-            .0;
-        assert!(e.contains("`scheme`") && e.contains("standard"), "{e}");
-        let e = load_case("oscillating_drop", &set(&["periods=2", "t_end=1"]))
-            .unwrap_err()
-            .0;
-        assert!(e.contains("both"), "{e}");
+        // the message names the key and what is allowed; the error carries the key
+        let check = |sets: &[&str], key: Option<&str>, parts: &[&str]| {
+            let e = load_case("oscillating_drop", &set(sets)).unwrap_err();
+            assert_eq!(e.key.as_deref(), key, "{e}");
+            for p in parts {
+                assert!(e.message.contains(p), "{e} lacks {p}");
+            }
+        };
+        check(&["cfl=-1"], Some("cfl"), &["`cfl`", "(0, 10]", "--set cfl"]);
+        check(
+            &["resolution=-5"],
+            Some("resolution"),
+            &["`resolution`", "[2, 4000]"],
+        );
+        check(&["delta=-0.1"], Some("delta"), &["`delta`", ">= 0"]);
+        check(
+            &["resolution=abc"],
+            Some("resolution"),
+            &["`resolution`", "--set"],
+        );
+        check(&["foo=1"], Some("foo"), &["unknown key", "foo"]);
+        check(&["scheme=fast"], Some("scheme"), &["`scheme`", "standard"]);
+        check(&["periods=2", "t_end=1"], Some("periods"), &["both"]);
+        // a file's error names its line, found from the key (and the entry of [[fluid]])
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("t.toml");
+        std::fs::write(
+            &p,
+            "case = \"tank\"\ndx = 0.1\nt_end = 1\n\n[[fluid]]\nx = [0, 1]\ny = [0, 1]\n\n\
+             [[fluid]]\nx = [2, 1]\ny = [0, 1]\n",
+        )
+        .unwrap();
+        let e = load(p.to_str().unwrap(), &[]).unwrap_err();
+        assert_eq!(
+            (e.key.as_deref(), e.entry, e.line),
+            (Some("fluid"), Some(2), Some(9)),
+            "{e}"
+        );
+        assert!(
+            e.message.contains("t.toml:9:") && e.message.ends_with("(line 9)"),
+            "{e}"
+        );
+        std::fs::write(&p, "case = \"oscillating_drop\"\nR = 1\nresolution = 1\n").unwrap();
+        let e = load(p.to_str().unwrap(), &[]).unwrap_err();
+        assert_eq!(e.line, Some(3), "{e}");
+        assert!(
+            e.message
+                .contains("t.toml:3: invalid value for `resolution`"),
+            "{e}"
+        );
         assert!(parse_override("noequals").is_err());
     }
 }

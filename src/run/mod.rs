@@ -980,7 +980,7 @@ fn resume_into_on(
     comm: Option<Arc<dyn Comm>>,
 ) -> anyhow::Result<Summary> {
     let dir = &opts.out;
-    let ckpt = Checkpoint::read(&dir.join("checkpoint.bin")).map_err(|e| anyhow::anyhow!(e))?;
+    let ckpt = Checkpoint::read(&dir.join("checkpoint.bin"))?;
     let cfg = CaseConfig::from_toml_str_with(
         &ckpt.config_toml,
         "the checkpoint's configuration",
@@ -1559,16 +1559,9 @@ fn preflight_of<const D: usize>(cfg: &CaseConfig, p: Prepared<D>) -> anyhow::Res
 }
 
 /// The error of a run that completed with a `suspect` result (the CLI exits with 3).
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
 pub struct SuspectRun(pub String);
-
-impl std::fmt::Display for SuspectRun {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}", self.0)
-    }
-}
-
-impl std::error::Error for SuspectRun {}
 
 /// Set by the Ctrl-C handler: the run finishes its step, checkpoints and stops.
 pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);

@@ -20,26 +20,14 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Why the time loop ended early.
+#[derive(Debug, thiserror::Error)]
 pub(super) enum LoopErr {
-    Sim(SimError),
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    #[error(transparent)]
     Io(std::io::Error),
+    #[error("interrupted")]
     Interrupted,
-}
-
-impl From<SimError> for LoopErr {
-    fn from(e: SimError) -> Self {
-        LoopErr::Sim(e)
-    }
-}
-
-impl std::fmt::Display for LoopErr {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            LoopErr::Sim(e) => e.fmt(f),
-            LoopErr::Io(e) => e.fmt(f),
-            LoopErr::Interrupted => f.write_str("interrupted"),
-        }
-    }
 }
 
 /// Where the observers write, and how the run started.
