@@ -243,7 +243,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             // under mpirun (the `mpi` feature): this process is one rank of the run
             let comm = distributed_comm()?;
             let root = comm.as_ref().is_none_or(|c| c.rank() == 0);
-            crate::comm::on_root(
+            crate::run::on_root(
                 comm.as_deref(),
                 || format!("prepare {}", out.display()),
                 || crate::io::rundir::prepare_new(&out, force),

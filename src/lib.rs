@@ -2,29 +2,20 @@
 //!
 //! Implements the standard SPH, δ-SPH and α-SPH schemes and the energy analysis of
 //! Antuono, Bouscasse, Colagrossi, Marrone, "Energy conservation in the δ-SPH scheme"
-//! (extended in CMAME 289 (2015) 209–226). See README.md for the architecture.
+//! (extended in CMAME 289 (2015) 209–226). The solver is the `deltasph-core` library (re-exported
+//! here module by module); this crate is the application around it: the cases, their files and
+//! outputs, the figures, the studies, the benchmarks and the command line (docs/architecture.md).
+
+pub use deltasph_core::{
+    Real, Vector, comm, dist, energy, exact, integrate, kernel, math, neighbors, particles, scheme,
+    sim, simd, timestep, walls,
+};
 
 pub mod bench;
 pub mod cases;
 pub mod cli;
-pub mod comm;
-pub mod dist;
-pub mod energy;
-pub mod exact;
-pub mod integrate;
 pub mod io;
-pub mod kernel;
-pub mod math;
-pub mod neighbors;
-pub mod particles;
 pub mod plot;
 pub mod reproduce;
 pub mod run;
-pub mod scheme;
-pub mod sim;
-pub mod simd;
-pub mod timestep;
 pub mod validate;
-pub mod walls;
-
-pub use math::{Real, Vector};

@@ -1012,7 +1012,7 @@ fn run_with(
 ) -> anyhow::Result<Summary> {
     let out = &opts.out;
     // one run at a time in a directory (held until the run returns; by rank 0)
-    let _lock = crate::comm::on_root(
+    let _lock = on_root(
         comm.as_deref(),
         || format!("set up {}", out.display()),
         || {
@@ -1081,7 +1081,7 @@ fn run_inner<const D: usize>(
     if let Some(c) = &resume {
         // check every table before cutting any: a failed resume leaves them as they are (rank
         // 0's files: the other ranks follow their lengths and hashes)
-        crate::comm::on_root(
+        on_root(
             comm.as_deref(),
             || format!("resume {}", out.display()),
             || check_tables(out, c, &probe.header(), &sim),
@@ -1380,6 +1380,24 @@ fn summary_line(s: &Summary) -> String {
             _ => String::new(),
         }
     )
+}
+
+/// Run `f` on rank 0 only (in one process: run it), and agree on its outcome (collective): rank
+/// 0 gets `f`'s result, the other ranks `None`, or an error naming `what` if `f` failed on rank
+/// 0, so that no rank goes on alone (file-system set-up: rank 0 owns the output directory).
+pub fn on_root<T>(
+    comm: Option<&dyn crate::comm::Comm>,
+    what: impl FnOnce() -> String,
+    f: impl FnOnce() -> anyhow::Result<T>,
+) -> anyhow::Result<Option<T>> {
+    let root = comm.is_none_or(|c| c.rank() == 0);
+    let result = if root { f().map(Some) } else { Ok(None) };
+    match comm {
+        Some(c) if c.any(result.is_err()) && result.is_ok() => {
+            anyhow::bail!("rank 0 could not {} (its message says why)", what())
+        }
+        _ => result,
+    }
 }
 
 /// Runs estimated to need more steps than this (at their first Δt) are refused: far beyond any

@@ -334,24 +334,6 @@ mod mpi_backend {
     }
 }
 
-/// Run `f` on rank 0 only (in one process: run it), and agree on its outcome (collective): rank
-/// 0 gets `f`'s result, the other ranks `None`, or an error naming `what` if `f` failed on rank
-/// 0, so that no rank goes on alone (file-system set-up: rank 0 owns the output directory).
-pub fn on_root<T>(
-    comm: Option<&dyn Comm>,
-    what: impl FnOnce() -> String,
-    f: impl FnOnce() -> anyhow::Result<T>,
-) -> anyhow::Result<Option<T>> {
-    let root = comm.is_none_or(|c| c.rank() == 0);
-    let result = if root { f().map(Some) } else { Ok(None) };
-    match comm {
-        Some(c) if c.any(result.is_err()) && result.is_ok() => {
-            anyhow::bail!("rank 0 could not {} (its message says why)", what())
-        }
-        _ => result,
-    }
-}
-
 /// The rank count of the `mpirun` (or other MPI launcher) this process was started by, from
 /// the launcher's environment (Open MPI, MPICH/PMI, Slurm), if any.
 pub fn launcher_ranks() -> Option<usize> {
