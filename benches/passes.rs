@@ -20,7 +20,7 @@ fn passes(c: &mut Criterion) {
         sim.step(None).unwrap();
     }
     let phys = sim.phys.clone();
-    let (support, skin) = (phys.kernel.support(), cfg.skin_over_h * phys.h());
+    let (support, skin) = (phys.kernel.support(), cfg.numerics.skin_over_h * phys.h());
     let grid = CellGrid::new(&sim.particles.pos, support + skin).unwrap();
     sim.particles.permute(grid.order());
     let p = sim.particles.clone();

@@ -80,14 +80,14 @@ pub fn bench(
             2 => {
                 let cfg = load_case("oscillating_drop", &set)?;
                 let sim = drop_simulation(&cfg).map_err(|e| anyhow::anyhow!("{e}"))?;
-                phases(sim, cfg.skin_over_h, resolution, steps, threads)
+                phases(sim, cfg.numerics.skin_over_h, resolution, steps, threads)
             }
             3 => {
                 let CaseConfig::Drop3d(cfg) = load("oscillating_drop_3d", &set)? else {
                     unreachable!("the 3D drop's configuration")
                 };
                 let sim = drop3d_simulation(&cfg).map_err(|e| anyhow::anyhow!("{e}"))?;
-                phases(sim, cfg.skin_over_h, resolution, steps, threads)
+                phases(sim, cfg.numerics.skin_over_h, resolution, steps, threads)
             }
             d => anyhow::bail!("--dimension {d}: allowed 2 or 3"),
         }

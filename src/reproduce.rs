@@ -366,25 +366,25 @@ pub(crate) fn estimated_steps(cfg: &CaseConfig) -> f64 {
         CaseConfig::Drop(c) => {
             let phys = drop_physics(c);
             let (_, t_end) = drop_times(c);
-            t_end / (c.cfl.unwrap_or(2.0) * phys.h() / (phys.c0 + 1.5 * c.a0 * c.r))
+            t_end / (c.numerics.cfl.unwrap_or(2.0) * phys.h() / (phys.c0 + 1.5 * c.a0 * c.r))
         }
         CaseConfig::Impact(c) => {
             let phys = impact_physics(c);
-            c.t_end.unwrap_or(3.0) / (c.cfl.unwrap_or(0.5) * phys.h() / (phys.c0 + c.u))
+            c.t_end.unwrap_or(3.0) / (c.numerics.cfl.unwrap_or(0.5) * phys.h() / (phys.c0 + c.u))
         }
         CaseConfig::Drop3d(c) => {
             let phys = crate::run::drop3d_physics(c);
             let (_, t_end) = crate::run::drop3d_times(c);
-            t_end / (c.cfl.unwrap_or(2.0) * phys.h() / (phys.c0 + 1.5 * c.a0 * c.r))
+            t_end / (c.numerics.cfl.unwrap_or(2.0) * phys.h() / (phys.c0 + 1.5 * c.a0 * c.r))
         }
         CaseConfig::Impact3d(c) => {
-            let h = c.h_over_dx * c.l / c.resolution as f64;
-            c.t_end.unwrap_or(3.0) / (c.cfl.unwrap_or(0.5) * h / (c.c0() + c.u))
+            let h = c.numerics.h_over_dx * c.l / c.resolution as f64;
+            c.t_end.unwrap_or(3.0) / (c.numerics.cfl.unwrap_or(0.5) * h / (c.c0() + c.u))
         }
         CaseConfig::UserTank(c) => {
-            let h = c.h_over_dx * c.dx;
+            let h = c.numerics.h_over_dx * c.dx;
             let speed = c.c0.unwrap_or(1.0) + (2.0 * c.g() * c.depth()).sqrt();
-            c.t_end / (c.cfl.unwrap_or(2.0) * h / speed)
+            c.t_end / (c.numerics.cfl.unwrap_or(2.0) * h / speed)
         }
         other => crate::with_gravity_case!(other, |c| c.estimated_steps(), unreachable!()),
     }

@@ -287,6 +287,8 @@ pub trait CaseSettings: Sized + Serialize + serde::de::DeserializeOwned {
     const KEYS: &'static [(&'static str, &'static str)];
     /// Check every range and fill the defaults that depend on other keys.
     fn validated(self) -> Result<Self, ConfigError>;
+    /// Its numerics keys (filled by [`from_table`]).
+    fn numerics_mut(&mut self) -> &mut NumericsKeys;
 }
 
 fn allowed<T: CaseSettings>(key: &str) -> &'static str {
@@ -394,8 +396,32 @@ pub fn from_table<T: CaseSettings>(
         table.insert(k.clone(), v.clone());
     }
     let from_set: Vec<&str> = overrides.iter().map(|(k, _)| k.as_str()).collect();
-    let de = toml::Value::Table(table);
-    let cfg: T = serde_path_to_error::deserialize(de).map_err(|e| {
+    // the numerics keys to their own struct (declared once), the others to the case's
+    let mut numerics = toml::Table::new();
+    for (k, _) in NUMERICS_KEYS {
+        if let Some(v) = table.remove(*k) {
+            numerics.insert(k.to_string(), v);
+        }
+    }
+    let mut cfg: T = deserialize::<T, T>(table, &from_set, file)?;
+    *cfg.numerics_mut() = deserialize::<NumericsKeys, T>(numerics, &from_set, file)?;
+    // a range error of a key given with --set says so
+    cfg.validated().map_err(|e| match e.key.clone() {
+        Some(key) if from_set.contains(&key.as_str()) && !e.message.starts_with("--set") => {
+            e.map(|m| format!("--set {key}: {m}"))
+        }
+        _ => e,
+    })
+}
+
+/// Deserialize `table` as a `U` (the keys of case `T`, or its numerics), naming the source
+/// (`file` or `--set`), the key and what is allowed in the error.
+fn deserialize<U: serde::de::DeserializeOwned, T: CaseSettings>(
+    table: toml::Table,
+    from_set: &[&str],
+    file: Option<&Path>,
+) -> Result<U, ConfigError> {
+    serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
         let key = e.path().to_string();
         // the top-level key, and the entry of an array of tables (`fluid[1].x`: `fluid` 2)
         use serde_path_to_error::Segment;
@@ -437,13 +463,6 @@ pub fn from_table<T: CaseSettings>(
             entry,
             ..ConfigError::new(message)
         }
-    })?;
-    // a range error of a key given with --set says so
-    cfg.validated().map_err(|e| match e.key.clone() {
-        Some(key) if from_set.contains(&key.as_str()) && !e.message.starts_with("--set") => {
-            e.map(|m| format!("--set {key}: {m}"))
-        }
-        _ => e,
     })
 }
 
@@ -590,26 +609,86 @@ fn check_case<T: CaseSettings>(case: &str) -> Result<(), ConfigError> {
     }
 }
 
-/// The [`Numerics`] of a case configuration (every case struct has the same numerics fields).
-macro_rules! numerics_of {
-    ($c:expr, $default_cfl:expr) => {
-        Numerics {
-            scheme: $c.scheme,
-            delta: $c.delta,
-            alpha: $c.alpha,
-            mu: $c.mu,
-            integrator: $c.integrator,
-            cfl: $c.cfl.unwrap_or($default_cfl),
-            dt: $c.dt,
-            threads: $c.threads,
-            energy_every: $c.energy_every,
-            skin_over_h: $c.skin_over_h,
-            h_over_dx: $c.h_over_dx,
-            rho0: $c.rho0,
-            checkpoint_every: $c.checkpoint_every,
-            snapshot_every: $c.snapshot_every,
+/// The numerics keys of every case ([`NUMERICS_KEYS`]), declared once: the scheme and its
+/// parameters, the integrator and the time step, the density scale and the smoothing length, the
+/// outputs' cadence. A case's configuration holds them in its field `numerics`, in the same TOML
+/// table as its own keys (flattened when written; read by [`from_table`], which gives them to
+/// this struct and the other keys to the case's, each with strict unknown-key errors). The
+/// defaults are those of every case; `cfl`'s is the case's ([`NumericsKeys::resolved`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NumericsKeys {
+    pub rho0: f64,
+    pub h_over_dx: f64,
+    pub scheme: SchemeKind,
+    pub delta: f64,
+    pub alpha: f64,
+    pub mu: f64,
+    pub integrator: IntegratorKind,
+    /// Default: the case's (RK4: 2 for the drop as in the paper, 0.5 for the impact, …; the
+    /// symplectic scheme at most 1.5, stable below ~1.76).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cfl: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dt: Option<f64>,
+    pub threads: usize,
+    pub energy_every: u64,
+    pub skin_over_h: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub checkpoint_every: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub snapshot_every: Option<f64>,
+}
+
+impl Default for NumericsKeys {
+    fn default() -> Self {
+        Self {
+            rho0: 1.0,
+            h_over_dx: 2.0,
+            scheme: SchemeKind::Delta,
+            delta: 0.1,
+            alpha: 0.01,
+            mu: 0.0,
+            integrator: IntegratorKind::Rk4,
+            cfl: None,
+            dt: None,
+            threads: 0,
+            energy_every: 10,
+            skin_over_h: 0.3,
+            checkpoint_every: None,
+            snapshot_every: None,
         }
-    };
+    }
+}
+
+impl NumericsKeys {
+    /// The numerics of a run, with `default_cfl` where no `cfl` is set.
+    pub fn resolved(&self, default_cfl: f64) -> Numerics {
+        Numerics {
+            scheme: self.scheme,
+            delta: self.delta,
+            alpha: self.alpha,
+            mu: self.mu,
+            integrator: self.integrator,
+            cfl: self.cfl.unwrap_or(default_cfl),
+            dt: self.dt,
+            threads: self.threads,
+            energy_every: self.energy_every,
+            skin_over_h: self.skin_over_h,
+            h_over_dx: self.h_over_dx,
+            rho0: self.rho0,
+            checkpoint_every: self.checkpoint_every,
+            snapshot_every: self.snapshot_every,
+        }
+    }
+
+    /// Check the keys, and resolve `cfl` (the case's default per integrator).
+    fn validate<T: CaseSettings>(&mut self, default_cfl_rk4: f64) -> Result<(), ConfigError> {
+        let cfl =
+            validate_numerics::<T>(&self.resolved(default_cfl_rk4), self.cfl, default_cfl_rk4)?;
+        self.cfl = Some(cfl);
+        Ok(())
+    }
 }
 
 /// The numerics of a run (the keys of `NUMERICS_KEYS`), shared by every case.
@@ -689,31 +768,15 @@ pub struct DropConfig<K: CaseDim = Two> {
     pub b: f64,
     #[serde(rename = "A0")]
     pub a0: f64,
-    pub rho0: f64,
     pub c0_factor: f64,
     pub resolution: u32,
-    pub h_over_dx: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub periods: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub t_end: Option<f64>,
-    pub scheme: SchemeKind,
-    pub delta: f64,
-    pub alpha: f64,
-    pub mu: f64,
-    pub integrator: IntegratorKind,
-    /// Default: 2 for RK4 (the paper), 1.5 for the symplectic scheme (stable below ~1.76).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub cfl: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub dt: Option<f64>,
-    pub threads: usize,
-    pub energy_every: u64,
-    pub skin_over_h: f64,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub checkpoint_every: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub snapshot_every: Option<f64>,
+    /// The numerics keys (declared once, in [`NumericsKeys`]; the same TOML table).
+    #[serde(flatten, skip_deserializing)]
+    pub numerics: NumericsKeys,
     #[serde(skip)]
     pub dim: std::marker::PhantomData<K>,
 }
@@ -725,25 +788,12 @@ impl<K: CaseDim> Default for DropConfig<K> {
             r: 1.0,
             b: 1.0,
             a0: 1.0,
-            rho0: 1.0,
             c0_factor: 15.0,
             resolution: K::RESOLUTION,
-            h_over_dx: 2.0,
             periods: None,
             t_end: None,
-            scheme: SchemeKind::Delta,
-            delta: 0.1,
-            alpha: 0.01,
-            mu: 0.0,
-            integrator: IntegratorKind::Rk4,
-            cfl: None,
-            dt: None,
-            threads: 0,
-            energy_every: 10,
-            skin_over_h: 0.3,
-            checkpoint_every: None,
-            snapshot_every: None,
             dim: std::marker::PhantomData,
+            numerics: NumericsKeys::default(),
         }
     }
 }
@@ -751,6 +801,10 @@ impl<K: CaseDim> Default for DropConfig<K> {
 impl<K: CaseDim> CaseSettings for DropConfig<K> {
     const NAME: &'static str = K::DROP_NAME;
     const KEYS: &'static [(&'static str, &'static str)] = K::DROP_KEYS;
+
+    fn numerics_mut(&mut self) -> &mut NumericsKeys {
+        &mut self.numerics
+    }
 
     fn validated(mut self) -> Result<Self, ConfigError> {
         type T<K> = DropConfig<K>;
@@ -772,7 +826,7 @@ impl<K: CaseDim> CaseSettings for DropConfig<K> {
             (None, Some(t)) => positive::<T<K>>("t_end", t)?,
             (None, None) => self.periods = Some(12.0),
         }
-        self.cfl = Some(validate_numerics::<T<K>>(&self.numerics(), self.cfl, 2.0)?);
+        self.numerics.validate::<T<K>>(2.0)?;
         Ok(self)
     }
 }
@@ -783,7 +837,7 @@ impl<K: CaseDim> DropConfig<K> {
     }
 
     pub fn numerics(&self) -> Numerics {
-        numerics_of!(self, 2.0)
+        self.numerics.resolved(2.0)
     }
 }
 
@@ -805,28 +859,12 @@ pub struct ImpactConfig<K: CaseDim = Two> {
     /// One patch (x > 0, at −U) against a free-slip wall at x = 0: the mirror image of the
     /// two-patch run.
     pub wall: bool,
-    pub rho0: f64,
     pub resolution: u32,
-    pub h_over_dx: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub t_end: Option<f64>,
-    pub scheme: SchemeKind,
-    pub delta: f64,
-    pub alpha: f64,
-    pub mu: f64,
-    pub integrator: IntegratorKind,
-    /// Default 0.5: CFL = 2 diverges on this case (docs/physics.md §7).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub cfl: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub dt: Option<f64>,
-    pub threads: usize,
-    pub energy_every: u64,
-    pub skin_over_h: f64,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub checkpoint_every: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub snapshot_every: Option<f64>,
+    /// The numerics keys (declared once, in [`NumericsKeys`]; the same TOML table).
+    #[serde(flatten, skip_deserializing)]
+    pub numerics: NumericsKeys,
     #[serde(skip)]
     pub dim: std::marker::PhantomData<K>,
 }
@@ -841,23 +879,10 @@ impl<K: CaseDim> Default for ImpactConfig<K> {
             u: 1.0,
             mach: 0.01,
             wall: false,
-            rho0: 1.0,
             resolution: K::RESOLUTION,
-            h_over_dx: 2.0,
             t_end: None,
-            scheme: SchemeKind::Delta,
-            delta: 0.1,
-            alpha: 0.01,
-            mu: 0.0,
-            integrator: IntegratorKind::Rk4,
-            cfl: None,
-            dt: None,
-            threads: 0,
-            energy_every: 10,
-            skin_over_h: 0.3,
-            checkpoint_every: None,
-            snapshot_every: None,
             dim: std::marker::PhantomData,
+            numerics: NumericsKeys::default(),
         }
     }
 }
@@ -865,6 +890,10 @@ impl<K: CaseDim> Default for ImpactConfig<K> {
 impl<K: CaseDim> CaseSettings for ImpactConfig<K> {
     const NAME: &'static str = K::IMPACT_NAME;
     const KEYS: &'static [(&'static str, &'static str)] = K::IMPACT_KEYS;
+
+    fn numerics_mut(&mut self) -> &mut NumericsKeys {
+        &mut self.numerics
+    }
 
     fn validated(mut self) -> Result<Self, ConfigError> {
         type T<K> = ImpactConfig<K>;
@@ -904,7 +933,7 @@ impl<K: CaseDim> CaseSettings for ImpactConfig<K> {
         let t_end = self.t_end.unwrap_or(3.0 * self.l / self.u);
         positive::<T<K>>("t_end", t_end)?;
         self.t_end = Some(t_end);
-        self.cfl = Some(validate_numerics::<T<K>>(&self.numerics(), self.cfl, 0.5)?);
+        self.numerics.validate::<T<K>>(0.5)?;
         Ok(self)
     }
 }
@@ -915,7 +944,7 @@ impl<K: CaseDim> ImpactConfig<K> {
     }
 
     pub fn numerics(&self) -> Numerics {
-        numerics_of!(self, 0.5)
+        self.numerics.resolved(0.5)
     }
 }
 
@@ -1019,26 +1048,11 @@ pub struct GravityConfig<K: GravityKind> {
     pub slip: Slip,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub t_end: Option<f64>,
-    pub rho0: f64,
-    pub h_over_dx: f64,
-    pub scheme: SchemeKind,
-    pub delta: f64,
-    pub alpha: f64,
-    pub mu: f64,
-    pub integrator: IntegratorKind,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub cfl: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub dt: Option<f64>,
-    pub threads: usize,
-    pub energy_every: u64,
-    pub skin_over_h: f64,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub checkpoint_every: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub snapshot_every: Option<f64>,
     #[serde(skip)]
     kind: std::marker::PhantomData<K>,
+    /// The numerics keys (declared once, in [`NumericsKeys`]; the same TOML table).
+    #[serde(flatten, skip_deserializing)]
+    pub numerics: NumericsKeys,
 }
 
 impl<K: GravityKind> Default for GravityConfig<K> {
@@ -1057,21 +1071,8 @@ impl<K: GravityKind> Default for GravityConfig<K> {
             nu: 0.0,
             slip: Slip::Free,
             t_end: None,
-            rho0: 1.0,
-            h_over_dx: 2.0,
-            scheme: SchemeKind::Delta,
-            delta: 0.1,
-            alpha: 0.01,
-            mu: 0.0,
-            integrator: IntegratorKind::Rk4,
-            cfl: None,
-            dt: None,
-            threads: 0,
-            energy_every: 10,
-            skin_over_h: 0.3,
-            checkpoint_every: None,
-            snapshot_every: None,
             kind: std::marker::PhantomData,
+            numerics: NumericsKeys::default(),
         }
     }
 }
@@ -1079,6 +1080,10 @@ impl<K: GravityKind> Default for GravityConfig<K> {
 impl<K: GravityKind> CaseSettings for GravityConfig<K> {
     const NAME: &'static str = K::NAME;
     const KEYS: &'static [(&'static str, &'static str)] = K::KEYS;
+
+    fn numerics_mut(&mut self) -> &mut NumericsKeys {
+        &mut self.numerics
+    }
 
     fn validated(mut self) -> Result<Self, ConfigError> {
         check_case::<Self>(&self.case)?;
@@ -1143,11 +1148,7 @@ impl<K: GravityKind> CaseSettings for GravityConfig<K> {
         nonneg::<Self>("nu", self.nu)?;
         let t_end = *self.t_end.get_or_insert(K::T_END_UNITS * self.time_unit());
         positive::<Self>("t_end", t_end)?;
-        self.cfl = Some(validate_numerics::<Self>(
-            &self.numerics(),
-            self.cfl,
-            K::CFL,
-        )?);
+        self.numerics.validate::<Self>(K::CFL)?;
         Ok(self)
     }
 }
@@ -1183,17 +1184,17 @@ impl<K: GravityKind> GravityConfig<K> {
     }
 
     pub fn numerics(&self) -> Numerics {
-        let mut n = numerics_of!(self, K::CFL);
-        n.mu = self.mu + self.rho0 * self.nu;
+        let mut n = self.numerics.resolved(K::CFL);
+        n.mu = self.numerics.mu + self.numerics.rho0 * self.nu;
         n
     }
 
     /// Steps of the run, estimated from the CFL bound with the free-fall speed √(2g·depth).
     pub fn estimated_steps(&self) -> f64 {
         let geo = self.geometry();
-        let h = self.h_over_dx * geo.dx;
+        let h = self.numerics.h_over_dx * geo.dx;
         let speed = self.c0() + (2.0 * self.g * self.depth()).sqrt();
-        self.t_end.unwrap_or(1.0) / (self.cfl.unwrap_or(2.0) * h / speed)
+        self.t_end.unwrap_or(1.0) / (self.numerics.cfl.unwrap_or(2.0) * h / speed)
     }
 
     pub fn estimated_particles(&self) -> f64 {
@@ -1220,7 +1221,7 @@ impl<K: GravityKind> GravityConfig<K> {
             height,
             tank_length,
             g: self.g,
-            rho0: self.rho0,
+            rho0: self.numerics.rho0,
             c0: self.c0(),
             slip: self.slip,
             epsilon: self.epsilon.unwrap_or(0.0),
@@ -1308,28 +1309,13 @@ pub struct TankConfig {
     pub c0: Option<f64>,
     pub nu: f64,
     pub t_end: f64,
-    pub rho0: f64,
-    pub h_over_dx: f64,
-    pub scheme: SchemeKind,
-    pub delta: f64,
-    pub alpha: f64,
-    pub mu: f64,
-    pub integrator: IntegratorKind,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub cfl: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub dt: Option<f64>,
-    pub threads: usize,
-    pub energy_every: u64,
-    pub skin_over_h: f64,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub checkpoint_every: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub snapshot_every: Option<f64>,
     pub fluid: Vec<FluidBlock>,
     pub wall: Vec<WallSpec>,
     pub probe: Vec<ProbeSpec>,
     pub gauge: Vec<GaugeSpec>,
+    /// The numerics keys (declared once, in [`NumericsKeys`]; the same TOML table).
+    #[serde(flatten, skip_deserializing)]
+    pub numerics: NumericsKeys,
 }
 
 impl Default for TankConfig {
@@ -1341,24 +1327,11 @@ impl Default for TankConfig {
             c0: None,
             nu: 0.0,
             t_end: 1.0,
-            rho0: 1.0,
-            h_over_dx: 2.0,
-            scheme: SchemeKind::Delta,
-            delta: 0.1,
-            alpha: 0.01,
-            mu: 0.0,
-            integrator: IntegratorKind::Rk4,
-            cfl: None,
-            dt: None,
-            threads: 0,
-            energy_every: 10,
-            skin_over_h: 0.3,
-            checkpoint_every: None,
-            snapshot_every: None,
             fluid: Vec::new(),
             wall: Vec::new(),
             probe: Vec::new(),
             gauge: Vec::new(),
+            numerics: NumericsKeys::default(),
         }
     }
 }
@@ -1366,6 +1339,10 @@ impl Default for TankConfig {
 impl CaseSettings for TankConfig {
     const NAME: &'static str = "tank";
     const KEYS: &'static [(&'static str, &'static str)] = TANK_KEYS;
+
+    fn numerics_mut(&mut self) -> &mut NumericsKeys {
+        &mut self.numerics
+    }
 
     fn validated(mut self) -> Result<Self, ConfigError> {
         type T = TankConfig;
@@ -1454,7 +1431,7 @@ impl CaseSettings for TankConfig {
             10.0 * (g * depth).sqrt().max(1e-12)
         });
         positive::<T>("c0", c0)?;
-        self.cfl = Some(validate_numerics::<T>(&self.numerics(), self.cfl, 2.0)?);
+        self.numerics.validate::<T>(2.0)?;
         Ok(self)
     }
 }
@@ -1482,8 +1459,8 @@ impl TankConfig {
     }
 
     pub fn numerics(&self) -> Numerics {
-        let mut n = numerics_of!(self, 2.0);
-        n.mu = self.mu + self.rho0 * self.nu;
+        let mut n = self.numerics.resolved(2.0);
+        n.mu = self.numerics.mu + self.numerics.rho0 * self.nu;
         n
     }
 
@@ -1850,9 +1827,9 @@ mod tests {
     fn defaults_and_overrides() {
         let c = load_case("oscillating_drop", &set(&["resolution=40", "scheme=alpha"])).unwrap();
         assert_eq!(c.resolution, 40);
-        assert_eq!(c.scheme, SchemeKind::Alpha);
+        assert_eq!(c.numerics.scheme, SchemeKind::Alpha);
         assert_eq!(c.periods, Some(12.0));
-        assert_eq!(c.cfl, Some(2.0));
+        assert_eq!(c.numerics.cfl, Some(2.0));
         let again: DropConfig = from_table(
             toml::from_str(&toml::to_string(&c).unwrap()).unwrap(),
             &[],

@@ -144,7 +144,7 @@ pub fn drop_geometry(cfg: &DropConfig) -> DropGeometry {
         r: cfg.r,
         b: cfg.b,
         a0: cfg.a0,
-        rho0: cfg.rho0,
+        rho0: cfg.numerics.rho0,
         c0: cfg.c0(),
         resolution: cfg.resolution,
     }
@@ -187,7 +187,7 @@ pub fn impact_geometry(cfg: &ImpactConfig) -> ImpactGeometry {
         l: cfg.l,
         h: cfg.h,
         u: cfg.u,
-        rho0: cfg.rho0,
+        rho0: cfg.numerics.rho0,
         resolution: cfg.resolution,
         wall: cfg.wall,
     }
@@ -269,7 +269,7 @@ pub fn drop3d_geometry(cfg: &Drop3dConfig) -> Drop3dGeometry {
         r: cfg.r,
         b: cfg.b,
         a0: cfg.a0,
-        rho0: cfg.rho0,
+        rho0: cfg.numerics.rho0,
         c0: cfg.c0(),
         resolution: cfg.resolution,
     }
@@ -295,7 +295,7 @@ pub fn impact3d_geometry(cfg: &Impact3dConfig) -> Impact3dGeometry {
         h: cfg.h,
         w: cfg.w.expect("validated"),
         u: cfg.u,
-        rho0: cfg.rho0,
+        rho0: cfg.numerics.rho0,
         resolution: cfg.resolution,
         wall: cfg.wall,
     }
@@ -656,8 +656,8 @@ fn prepare_gravity<K: GravityKind>(c: &GravityConfig<K>) -> Result<Prepared<2>, 
             c.c0(),
             sim.phys.walls.walls.len(),
             c.slip,
-            c.scheme.label(),
-            crate::io::config::integrator_label(c.integrator),
+            c.numerics.scheme.label(),
+            crate::io::config::integrator_label(c.numerics.integrator),
             t_end / unit
         ),
         probe: Box::new(Probe::Gravity { geo }),
@@ -684,7 +684,7 @@ fn prepare_user_tank(c: &crate::io::config::TankConfig) -> Result<Prepared<2>, S
             surface: b.surface.unwrap_or(b.y[1]),
             // the hydrostatic pressure of the vertical gravity (none if it points up)
             g: (-c.gravity[1]).max(0.0),
-            rho0: c.rho0,
+            rho0: c.numerics.rho0,
             c0,
         };
         block.fill(&mut p, |_, _| Vector(b.velocity));
@@ -717,8 +717,8 @@ fn prepare_user_tank(c: &crate::io::config::TankConfig) -> Result<Prepared<2>, S
             c.fluid.len(),
             c.dx,
             c.wall.len(),
-            c.scheme.label(),
-            crate::io::config::integrator_label(c.integrator),
+            c.numerics.scheme.label(),
+            crate::io::config::integrator_label(c.numerics.integrator),
             c.t_end
         ),
         probe: Box::new(Probe::User {
@@ -753,8 +753,8 @@ fn prepare(cfg: &CaseConfig) -> Result<AnyPrepared, SimError> {
                      ({:.2} periods)",
                     sim.particles.len(),
                     c.resolution,
-                    c.scheme.label(),
-                    crate::io::config::integrator_label(c.integrator),
+                    c.numerics.scheme.label(),
+                    crate::io::config::integrator_label(c.numerics.integrator),
                     t_end / period
                 ),
                 sim,
@@ -777,8 +777,8 @@ fn prepare(cfg: &CaseConfig) -> Result<AnyPrepared, SimError> {
                      ({:.2} periods)",
                     sim.particles.len(),
                     c.resolution,
-                    c.scheme.label(),
-                    crate::io::config::integrator_label(c.integrator),
+                    c.numerics.scheme.label(),
+                    crate::io::config::integrator_label(c.numerics.integrator),
                     t_end / period
                 ),
                 sim,
@@ -804,8 +804,8 @@ fn prepare(cfg: &CaseConfig) -> Result<AnyPrepared, SimError> {
                     c.resolution,
                     c.l / c.h,
                     c.mach,
-                    c.scheme.label(),
-                    crate::io::config::integrator_label(c.integrator),
+                    c.numerics.scheme.label(),
+                    crate::io::config::integrator_label(c.numerics.integrator),
                     t_end * c.u / c.l
                 ),
                 sim,
@@ -833,8 +833,8 @@ fn prepare(cfg: &CaseConfig) -> Result<AnyPrepared, SimError> {
                     c.l,
                     c.h,
                     c.mach,
-                    c.scheme.label(),
-                    crate::io::config::integrator_label(c.integrator),
+                    c.numerics.scheme.label(),
+                    crate::io::config::integrator_label(c.numerics.integrator),
                     t_end * c.u / c.l
                 ),
                 sim,
