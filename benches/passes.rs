@@ -3,7 +3,6 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use deltasph::Vector;
-use deltasph::integrate::particle_state;
 use deltasph::io::config::{load_case, parse_override};
 use deltasph::neighbors::{CellGrid, NeighborList};
 use deltasph::run::drop_simulation;
@@ -26,7 +25,7 @@ fn passes(c: &mut Criterion) {
     let p = sim.particles.clone();
     let n = p.len();
     let mut list = NeighborList::build(&p.pos, support, skin).unwrap();
-    let st = particle_state(&p);
+    let st = p.state();
     let mut grad = vec![Vector::ZERO; n];
     let mut ws = Workspace::default();
     let pairs = phys.renormalized_gradient_in(&mut ws, &list, st, &mut grad);

@@ -6,7 +6,6 @@
 //! and whole time steps. Reported: wall time per call, particle-steps (or particle-passes) per
 //! second, pair interactions per second and ns per pair per core.
 
-use crate::integrate::particle_state;
 use crate::io::config::{CaseConfig, load, load_case, parse_override};
 use crate::math::Vector;
 use crate::neighbors::{CellGrid, NeighborList};
@@ -114,7 +113,7 @@ fn phases<const D: usize>(
         sim.particles.permute(grid.order());
         let p = sim.particles.clone();
         let mut list = NeighborList::build(&p.pos, support, skin)?;
-        let st = particle_state(&p);
+        let st = p.state();
         let mut grad = vec![Vector::ZERO; n];
         let mut ws = Workspace::default();
         let pairs = phys.renormalized_gradient_in(&mut ws, &list, st, &mut grad);

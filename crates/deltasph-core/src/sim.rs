@@ -343,7 +343,7 @@ impl<const D: usize> Simulation<D> {
     /// walls): [`Physics::wall_forces`], after [`Self::evaluate`] (the list must cover).
     pub fn wall_forces(&mut self) -> Result<Vec<Vector<D>>, SimError> {
         self.evaluate()?;
-        let st = crate::integrate::particle_state(&self.particles);
+        let st = self.particles.state();
         Ok(self.phys.wall_forces(&self.list, st, self.scope()))
     }
 

@@ -15,7 +15,7 @@ use crate::energy::{Heat, Powers};
 use crate::math::{Real, Vector};
 use crate::neighbors::{GridError, NeighborList};
 use crate::particles::Particles;
-use crate::scheme::{Physics, StageOut, StageSummary, State, Workspace};
+use crate::scheme::{Physics, StageOut, StageSummary, Workspace};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -135,15 +135,6 @@ pub struct Integrator<const D: usize> {
     s: Scratch<D>,
 }
 
-pub fn particle_state<const D: usize>(p: &Particles<D>) -> State<'_, D> {
-    State {
-        pos: &p.pos,
-        vel: &p.vel,
-        rho: &p.rho,
-        mass: &p.mass,
-    }
-}
-
 impl<const D: usize> Integrator<D> {
     pub fn new(kind: IntegratorKind) -> Self {
         Self {
@@ -165,7 +156,7 @@ impl<const D: usize> Integrator<D> {
         scope: Scope<'_>,
     ) -> Evaluation {
         self.s.resize(p.len(), self.kind);
-        let st = particle_state(p);
+        let st = p.state();
         let mut pairs = 0;
         let s = &mut self.s;
         if phys.has_diffusion() {

@@ -9,7 +9,7 @@
 use super::{Neighbors, Scratch, StepReport};
 use crate::comm::Scope;
 use crate::energy::{PowerSums, Powers};
-use crate::math::{Real, Vector};
+use crate::math::Real;
 use crate::neighbors::GridError;
 use crate::particles::Particles;
 use crate::scheme::{Diffusion, Physics, Rec, SUM_BLOCK, StageOut};
@@ -78,7 +78,7 @@ pub(super) fn complete<const D: usize>(
                     let i = i0 + k;
                     let (r, o) = (&mut recs[k], &out[i]);
                     // k_prev = (u_prev, a_prev, dρ_prev)
-                    let u_prev = Vector(r.u);
+                    let u_prev = r.velocity();
                     match w {
                         None => {
                             fr[k] = o.diffusion; // 𝒟ⁿ, frozen for stages 2–4
@@ -141,7 +141,7 @@ pub(super) fn complete<const D: usize>(
             for k in 0..xs.len() {
                 let i = i0 + k;
                 let o = &out[i];
-                xs[k] += (acc_pos[i] + Vector(recs[i].u) * 1.0) * h6;
+                xs[k] += (acc_pos[i] + recs[i].velocity() * 1.0) * h6;
                 us[k] += (acc_vel[i] + o.acc * 1.0) * h6;
                 rs[k] += (acc_rho[i] + o.drho * 1.0) * h6;
             }
@@ -168,7 +168,7 @@ fn block_powers<const D: usize>(
     let m = recs.len().min(owned.saturating_sub(i0));
     for (k, r) in recs[..m].iter().enumerate() {
         let (i, o) = (i0 + k, &out[i0 + k]);
-        p.add_particle(phys, mass[i], r.rho(phys.rho0), Vector(r.u), o);
+        p.add_particle(phys, mass[i], r.rho(phys.rho0), r.velocity(), o);
     }
     p
 }

@@ -64,6 +64,12 @@ impl<const D: usize> Rec<D> {
         self.v = mass / rho;
     }
 
+    /// The velocity.
+    #[inline(always)]
+    pub(crate) fn velocity(&self) -> Vector<D> {
+        Vector(self.u)
+    }
+
     /// ρ (exact in the range of [`Rec::dr`]).
     #[inline(always)]
     pub(crate) fn rho(&self, rho0: Real) -> Real {

@@ -94,6 +94,18 @@ pub struct State<'a, const D: usize> {
     pub mass: &'a [Real],
 }
 
+impl<const D: usize> crate::particles::Particles<D> {
+    /// The state the passes read (positions, velocities, densities, masses).
+    pub fn state(&self) -> State<'_, D> {
+        State {
+            pos: &self.pos,
+            vel: &self.vel,
+            rho: &self.rho,
+            mass: &self.mass,
+        }
+    }
+}
+
 /// What the stage pass writes for one particle.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StageOut<const D: usize> {
