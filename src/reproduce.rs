@@ -9,14 +9,13 @@
 //! period, so that the full study fits in about 12 hours on 2 cores. `--quick` divides every
 //! resolution by 4 and every duration by 3 (CFL = 0.1: by 2, to end on a whole half-period).
 
+use crate::cases::Case;
 use crate::cases::patch_impact::energy_loss_ratio;
 use crate::io::config::{CaseConfig, load, parse_overrides};
 use crate::plot::{
     COLORS, FieldPanel, ParticlePanel, Series, Table, field_panels, line_chart, particle_panels,
 };
-use crate::run::{
-    RunOptions, Summary, drop_physics, drop_times, impact_physics, resume_into, run_case,
-};
+use crate::run::{RunOptions, Summary, resume_into, run_case};
 use anyhow::{Context, bail};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -362,47 +361,12 @@ fn resumable(dir: &Path, cfg: &CaseConfig) -> bool {
 
 /// Steps of a run, estimated from the CFL bound at the initial velocity scale.
 pub(crate) fn estimated_steps(cfg: &CaseConfig) -> f64 {
-    match cfg {
-        CaseConfig::Drop(c) => {
-            let phys = drop_physics(c);
-            let (_, t_end) = drop_times(c);
-            t_end / (c.numerics.cfl.unwrap_or(2.0) * phys.h() / (phys.c0 + 1.5 * c.a0 * c.r))
-        }
-        CaseConfig::Impact(c) => {
-            let phys = impact_physics(c);
-            c.t_end.unwrap_or(3.0) / (c.numerics.cfl.unwrap_or(0.5) * phys.h() / (phys.c0 + c.u))
-        }
-        CaseConfig::Drop3d(c) => {
-            let phys = crate::run::drop3d_physics(c);
-            let (_, t_end) = crate::run::drop3d_times(c);
-            t_end / (c.numerics.cfl.unwrap_or(2.0) * phys.h() / (phys.c0 + 1.5 * c.a0 * c.r))
-        }
-        CaseConfig::Impact3d(c) => {
-            let h = c.numerics.h_over_dx * c.l / c.resolution as f64;
-            c.t_end.unwrap_or(3.0) / (c.numerics.cfl.unwrap_or(0.5) * h / (c.c0() + c.u))
-        }
-        CaseConfig::UserTank(c) => {
-            let h = c.numerics.h_over_dx * c.dx;
-            let speed = c.c0.unwrap_or(1.0) + (2.0 * c.g() * c.depth()).sqrt();
-            c.t_end / (c.numerics.cfl.unwrap_or(2.0) * h / speed)
-        }
-        other => crate::with_gravity_case!(other, |c| c.estimated_steps(), unreachable!()),
-    }
+    crate::with_case!(cfg, |c| Case::estimated_steps(c))
 }
 
 /// Particles of a run, estimated from its configuration (before allocating anything).
 pub(crate) fn estimated_particles(cfg: &CaseConfig) -> f64 {
-    match cfg {
-        CaseConfig::Drop(c) => std::f64::consts::PI * (c.resolution as f64).powi(2),
-        CaseConfig::Impact(c) => 2.0 * (c.resolution as f64).powi(2) * c.h / c.l,
-        CaseConfig::Drop3d(c) => 4.0 / 3.0 * std::f64::consts::PI * (c.resolution as f64).powi(3),
-        CaseConfig::Impact3d(c) => {
-            let w = c.w.unwrap_or(1.0);
-            2.0 * (c.resolution as f64).powi(3) * c.h / c.l * w / c.l
-        }
-        CaseConfig::UserTank(c) => c.estimated_particles(),
-        other => crate::with_gravity_case!(other, |c| c.estimated_particles(), unreachable!()),
-    }
+    crate::with_case!(cfg, |c| Case::estimated_particles(c))
 }
 
 /// True if `dir` holds a completed run of `spec` with the particle files it asks for (those are

@@ -8,9 +8,13 @@
 //! the walls, the hydrostatic density of the linear EOS ρ = ρ0 exp(g(d − y)/c0²) below a free
 //! surface at y = d, m = ρΔx².
 
+use super::{AnyPrepared, Case, CaseProbe, Prepared, physics, simulation, strings};
+use crate::io::config::{GravityConfig, GravityKind};
 use crate::math::{Real, Vector};
 use crate::particles::Particles;
+use crate::scheme::BodyForce;
 use crate::scheme::Physics;
+use crate::sim::{SimError, Simulation};
 use crate::walls::{Slip, Wall, Walls};
 use std::f64::consts::PI;
 
@@ -264,6 +268,179 @@ pub fn front(p: &Particles<2>, dx: Real) -> Real {
         .map(|x| x[0])
         .fold(Real::NEG_INFINITY, Real::max)
         + 0.5 * dx
+}
+
+// ---- the cases as runs: their physics, their simulations, their probe
+
+/// The physics of a gravity case: gravity (0, −g), its walls.
+pub fn gravity_physics<K: GravityKind>(cfg: &GravityConfig<K>) -> Physics<2> {
+    let geo = cfg.geometry();
+    let mut phys = physics(
+        &cfg.numerics(),
+        geo.dx,
+        cfg.c0(),
+        BodyForce::Gravity {
+            g: Vector([0.0, -cfg.g]),
+        },
+    );
+    phys.walls = geo.walls();
+    phys
+}
+
+/// A ready-to-run gravity case.
+pub fn gravity_simulation<K: GravityKind>(
+    cfg: &GravityConfig<K>,
+) -> Result<Simulation<2>, SimError> {
+    let geo = cfg.geometry();
+    let n = cfg.numerics();
+    simulation(
+        gravity_physics(cfg),
+        geo.particles(),
+        &n,
+        geo.domain_bound(),
+    )
+}
+
+/// The headers of the gravity cases' `probes.csv` (issue 18's interface).
+pub const TANK_PROBE_HEADER: &[&str] = &["t", "p_floor", "surface_y", "max_speed"];
+pub const WAVE_PROBE_HEADER: &[&str] = &["t", "eta_left", "E_k"];
+pub const DAM_PROBE_HEADER: &[&str] = &["t", "front_x", "column_height_now"];
+pub const DAM_WALL_PROBE_HEADER: &[&str] = &["t", "p_P1", "p_P2"];
+
+/// The probes of a gravity case at the current state.
+fn gravity_row(geo: &GravityGeometry, sim: &Simulation<2>, p: &Particles<2>) -> Vec<f64> {
+    let (phys, dx) = (&sim.phys, geo.dx);
+    match geo.case {
+        GravityCase::HydrostaticTank => {
+            let floor = Vector([0.5 * geo.tank_length, 0.0]);
+            let umax = p.vel.iter().map(|u| u.norm()).fold(0.0, f64::max);
+            vec![
+                sim.t,
+                pressure_probe(phys, p, floor),
+                surface_height(p, dx, 0.0, geo.tank_length),
+                umax,
+            ]
+        }
+        GravityCase::StandingWave => vec![
+            sim.t,
+            column_top(p, dx, 0.0) - geo.height,
+            sim.ledger.energies.e_k,
+        ],
+        GravityCase::DamBreak => vec![sim.t, front(p, dx), column_top(p, dx, 0.0)],
+        GravityCase::DamBreakWall => {
+            let mut row = vec![sim.t];
+            for sensor in geo.sensors() {
+                let sum: f64 = sensor.iter().map(|&x| pressure_probe(phys, p, x)).sum();
+                row.push(sum / sensor.len() as f64);
+            }
+            row
+        }
+    }
+}
+
+/// The reference numbers of a gravity case for summary.json.
+fn gravity_reference(geo: &GravityGeometry) -> serde_json::Value {
+    let rho_g_h = geo.rho0 * geo.g * geo.height;
+    match geo.case {
+        GravityCase::HydrostaticTank => serde_json::json!({
+            "p_floor_exact": hydrostatic_pressure(0.0, geo.height, geo.g, geo.rho0, geo.c0),
+            "rho0_g_H": rho_g_h,
+        }),
+        GravityCase::StandingWave => {
+            let omega = standing_wave_omega(geo.height, geo.g);
+            serde_json::json!({
+                "omega_linear": omega,
+                "period_linear": 2.0 * std::f64::consts::PI / omega,
+                "amplitude": 0.5 * geo.epsilon * geo.height,
+                "E0": geo.rho0 * geo.g * geo.epsilon.powi(2) * geo.height.powi(2)
+                    * geo.tank_length / 16.0,
+            })
+        }
+        GravityCase::DamBreak => serde_json::json!({
+            "martin_moyce_T_Z": MARTIN_MOYCE.to_vec(),
+            "column_width": geo.width,
+        }),
+        GravityCase::DamBreakWall => serde_json::json!({
+            "sensor_heights_over_H": DAM_WALL_SENSORS.to_vec(),
+            "rho0_g_H": rho_g_h,
+        }),
+    }
+}
+
+/// The probe of a gravity case (docs/physics.md §10): stateless, of the current state.
+pub(crate) struct GravityProbe {
+    geo: GravityGeometry,
+}
+
+impl CaseProbe<2> for GravityProbe {
+    fn header(&self) -> Vec<String> {
+        strings(match self.geo.case {
+            GravityCase::HydrostaticTank => TANK_PROBE_HEADER,
+            GravityCase::StandingWave => WAVE_PROBE_HEADER,
+            GravityCase::DamBreak => DAM_PROBE_HEADER,
+            GravityCase::DamBreakWall => DAM_WALL_PROBE_HEADER,
+        })
+    }
+
+    fn row(&mut self, sim: &Simulation<2>, p: &Particles<2>) -> Vec<f64> {
+        gravity_row(&self.geo, sim, p)
+    }
+
+    fn summarize(&self, s: &mut crate::run::Summary) {
+        s.reference = Some(gravity_reference(&self.geo));
+    }
+}
+
+impl<K: GravityKind> Case for GravityConfig<K> {
+    fn prepare(&self) -> Result<AnyPrepared, SimError> {
+        prepare_gravity(self).map(AnyPrepared::Two)
+    }
+
+    fn t_end(&self) -> f64 {
+        self.t_end.unwrap_or(0.0)
+    }
+
+    fn estimated_steps(&self) -> f64 {
+        GravityConfig::<K>::estimated_steps(self)
+    }
+
+    fn estimated_particles(&self) -> f64 {
+        GravityConfig::<K>::estimated_particles(self)
+    }
+}
+
+pub(crate) fn prepare_gravity<K: GravityKind>(
+    c: &GravityConfig<K>,
+) -> Result<Prepared<2>, SimError> {
+    let sim = gravity_simulation(c)?;
+    let geo = c.geometry();
+    let t_end = c.t_end.expect("validated");
+    let unit = c.time_unit();
+    let unit_name = if geo.case == GravityCase::DamBreak {
+        "√(a/2g)"
+    } else {
+        "√(H/g)"
+    };
+    Ok(Prepared {
+        t_end,
+        time_unit: unit,
+        time_unit_name: unit_name,
+        description: format!(
+            "{}, {} particles, resolution {}, c0 = {:.4}, {} walls ({:?} slip), {}, {}, \
+             t_end = {t_end:.4} ({:.2} {unit_name})",
+            K::NAME,
+            sim.particles.len(),
+            c.resolution,
+            c.c0(),
+            sim.phys.walls.walls.len(),
+            c.slip,
+            c.numerics.scheme.label(),
+            crate::io::config::integrator_label(c.numerics.integrator),
+            t_end / unit
+        ),
+        probe: Box::new(GravityProbe { geo }),
+        sim,
+    })
 }
 
 #[cfg(test)]

@@ -10,9 +10,15 @@
 //! v = −A0 y, the analytic pressure p = ρ0 P0 (1 − r²/R²) with P0 = (A0² + B²)R²/2,
 //! ρ = ρ0 + p/c0², m = ρΔx².
 
+use super::{AnyPrepared, Case, CaseProbe, Prepared, nan_max, physics, simulation, strings};
+use crate::comm::Comm;
+use crate::io::config::DropConfig;
 use crate::math::{Real, Vector};
 use crate::particles::Particles;
+use crate::scheme::{BodyForce, Physics};
+use crate::sim::{SimError, Simulation};
 use std::f64::consts::PI;
+use std::sync::Arc;
 
 /// Geometry and flow parameters of the drop.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -186,6 +192,154 @@ impl DropOde {
             }
         }
         prev.t + 0.5 * (lo + hi)
+    }
+}
+
+// ---- the case as a run: its physics, its simulation, its probe
+
+/// The header of the drop's `probes.csv`.
+pub const DROP_PROBE_HEADER: &[&str] =
+    &["t", "a", "b", "a_exact", "b_exact", "a_extent", "b_extent"];
+
+/// The physics of a drop configuration.
+pub fn drop_physics(cfg: &DropConfig) -> Physics<2> {
+    physics(
+        &cfg.numerics(),
+        cfg.r / cfg.resolution as f64,
+        cfg.c0(),
+        BodyForce::Central { b2: cfg.b * cfg.b },
+    )
+}
+
+pub fn drop_geometry(cfg: &DropConfig) -> DropGeometry {
+    DropGeometry {
+        r: cfg.r,
+        b: cfg.b,
+        a0: cfg.a0,
+        rho0: cfg.numerics.rho0,
+        c0: cfg.c0(),
+        resolution: cfg.resolution,
+    }
+}
+
+/// The drop's period T (from the analytic ODE) and the run's end time.
+pub fn drop_times(cfg: &DropConfig) -> (f64, f64) {
+    period_and_end(cfg, DropOde::period(cfg.r, cfg.b, cfg.a0))
+}
+
+/// The period and the end time of a drop (`t_end`, or `periods` periods, 12 by default).
+pub(crate) fn period_and_end<K: crate::io::config::CaseDim>(
+    cfg: &DropConfig<K>,
+    period: f64,
+) -> (f64, f64) {
+    let t_end = match (cfg.t_end, cfg.periods) {
+        (Some(t), _) => t,
+        (None, Some(p)) => p * period,
+        (None, None) => 12.0 * period,
+    };
+    (period, t_end)
+}
+
+/// A ready-to-run drop simulation.
+pub fn drop_simulation(cfg: &DropConfig) -> Result<Simulation<2>, SimError> {
+    let phys = drop_physics(cfg);
+    let geo = drop_geometry(cfg);
+    let domain = geo.domain_bound(phys.h());
+    simulation(phys, geo.particles(), &cfg.numerics(), domain)
+}
+
+/// One rank of a distributed drop run (collective; see [`Simulation::into_rank`]).
+pub fn drop_simulation_distributed(
+    cfg: &DropConfig,
+    comm: Arc<dyn Comm>,
+    partition: crate::dist::Partition,
+) -> Result<Simulation<2>, SimError> {
+    drop_simulation(cfg)?.into_rank(comm, partition)
+}
+
+/// The drop's probe: the second-moment semi-axes and the ODE's.
+pub(crate) struct DropProbe {
+    ode: DropOde,
+    r: f64,
+    a_err_max: f64,
+}
+
+impl CaseProbe<2> for DropProbe {
+    fn header(&self) -> Vec<String> {
+        strings(DROP_PROBE_HEADER)
+    }
+
+    fn state(&self) -> Vec<f64> {
+        let o = &self.ode;
+        vec![o.t, o.big_a, o.a, self.a_err_max]
+    }
+
+    fn restore(&mut self, v: &[f64]) -> anyhow::Result<()> {
+        let [t, big_a, a, err] = v else {
+            anyhow::bail!("the checkpoint's probe state does not match the case");
+        };
+        self.ode.t = *t;
+        self.ode.big_a = *big_a;
+        self.ode.a = *a;
+        self.a_err_max = *err;
+        Ok(())
+    }
+
+    fn row(&mut self, sim: &Simulation<2>, p: &Particles<2>) -> Vec<f64> {
+        self.ode.advance_to(sim.t);
+        let (a, b, ea, eb) = semi_axes(p);
+        self.a_err_max = nan_max(self.a_err_max, (a - self.ode.a).abs() / self.r);
+        vec![sim.t, a, b, self.ode.a, self.ode.b(), ea, eb]
+    }
+
+    fn summarize(&self, s: &mut crate::run::Summary) {
+        s.period = Some(s.time_unit);
+        s.a_error_max = Some(self.a_err_max);
+    }
+}
+
+impl Case for DropConfig {
+    fn prepare(&self) -> Result<AnyPrepared, SimError> {
+        let c = self;
+        let (period, t_end) = drop_times(c);
+        let sim = drop_simulation(c)?;
+        Ok(AnyPrepared::Two(Prepared {
+            t_end,
+            time_unit: period,
+            time_unit_name: "T",
+            probe: Box::new(DropProbe {
+                ode: DropOde::new(c.r, c.b, c.a0),
+                r: c.r,
+                a_err_max: 0.0,
+            }),
+            description: format!(
+                "oscillating_drop, {} particles, R/Δx = {}, {}, {}, t_end = {t_end:.4} \
+                 ({:.2} periods)",
+                sim.particles.len(),
+                c.resolution,
+                c.numerics.scheme.label(),
+                crate::io::config::integrator_label(c.numerics.integrator),
+                t_end / period
+            ),
+            sim,
+        }))
+    }
+
+    fn t_end(&self) -> f64 {
+        let c = self;
+        drop_times(c).1
+    }
+
+    fn estimated_steps(&self) -> f64 {
+        let c = self;
+        let phys = drop_physics(c);
+        let (_, t_end) = drop_times(c);
+        t_end / (c.numerics.cfl.unwrap_or(2.0) * phys.h() / (phys.c0 + 1.5 * c.a0 * c.r))
+    }
+
+    fn estimated_particles(&self) -> f64 {
+        let c = self;
+        std::f64::consts::PI * (c.resolution as f64).powi(2)
     }
 }
 

@@ -10,8 +10,13 @@
 //! A = (−A0/2, −A0/2, A0), a_k = R, with the analytic pressure P0 = (A0²/4 + B²/2)R²,
 //! ρ = ρ0 + p/c0², m = ρΔx³ on a Cartesian lattice (centres at (i+½)Δx) inside |r| < R.
 
+use super::oscillating_drop::period_and_end;
+use super::{AnyPrepared, Case, CaseProbe, Prepared, nan_max, physics, simulation, strings};
+use crate::io::config::Drop3dConfig;
 use crate::math::{Real, Vector};
 use crate::particles::Particles;
+use crate::scheme::{BodyForce, Physics};
+use crate::sim::{SimError, Simulation};
 use std::f64::consts::PI;
 
 /// Geometry and flow parameters of the 3D drop.
@@ -217,6 +222,142 @@ impl Drop3dOde {
             }
         }
         prev.t + 0.5 * (lo + hi)
+    }
+}
+
+// ---- the case as a run: its physics, its simulation, its probe
+
+/// The header of the 3D drop's `probes.csv` (issue 17's interface).
+pub const DROP3D_PROBE_HEADER: &[&str] = &["t", "a", "b", "c", "a_exact", "b_exact", "c_exact"];
+
+/// The 3D drop's physics: the central force, its numerics (K = 10 in α-SPH's μ).
+pub fn drop3d_physics(cfg: &Drop3dConfig) -> Physics<3> {
+    physics(
+        &cfg.numerics(),
+        cfg.r / cfg.resolution as f64,
+        cfg.c0(),
+        BodyForce::Central { b2: cfg.b * cfg.b },
+    )
+}
+
+pub fn drop3d_geometry(cfg: &Drop3dConfig) -> Drop3dGeometry {
+    Drop3dGeometry {
+        r: cfg.r,
+        b: cfg.b,
+        a0: cfg.a0,
+        rho0: cfg.numerics.rho0,
+        c0: cfg.c0(),
+        resolution: cfg.resolution,
+    }
+}
+
+/// The 3D drop's period T (from its ODE) and the run's end time.
+pub fn drop3d_times(cfg: &Drop3dConfig) -> (f64, f64) {
+    period_and_end(cfg, Drop3dOde::period(cfg.r, cfg.b, cfg.a0))
+}
+
+/// A ready-to-run 3D drop.
+pub fn drop3d_simulation(cfg: &Drop3dConfig) -> Result<Simulation<3>, SimError> {
+    let phys = drop3d_physics(cfg);
+    let geo = drop3d_geometry(cfg);
+    let domain = geo.domain_bound(phys.h());
+    let n = cfg.numerics();
+    simulation(phys, geo.particles(), &n, domain)
+}
+
+/// The 3D drop's probe: the second-moment semi-axes and the ODE's.
+pub(crate) struct Drop3dProbe {
+    ode: Drop3dOde,
+    r: f64,
+    a_err_max: f64,
+}
+
+impl CaseProbe<3> for Drop3dProbe {
+    fn header(&self) -> Vec<String> {
+        strings(DROP3D_PROBE_HEADER)
+    }
+
+    fn state(&self) -> Vec<f64> {
+        let o = &self.ode;
+        let mut v = vec![o.t];
+        v.extend(o.a);
+        v.extend(o.rates);
+        v.push(self.a_err_max);
+        v
+    }
+
+    fn restore(&mut self, v: &[f64]) -> anyhow::Result<()> {
+        let [t, a0, a1, a2, r0, r1, r2, err] = v else {
+            anyhow::bail!("the checkpoint's probe state does not match the case");
+        };
+        self.ode.t = *t;
+        self.ode.a = [*a0, *a1, *a2];
+        self.ode.rates = [*r0, *r1, *r2];
+        self.a_err_max = *err;
+        Ok(())
+    }
+
+    fn row(&mut self, sim: &Simulation<3>, p: &Particles<3>) -> Vec<f64> {
+        self.ode.advance_to(sim.t);
+        let a = semi_axes_3d(p);
+        // the largest error of the three axes
+        for k in 0..3 {
+            self.a_err_max = nan_max(self.a_err_max, (a[k] - self.ode.a[k]).abs() / self.r);
+        }
+        let mut row = vec![sim.t];
+        row.extend(a);
+        row.extend(self.ode.a);
+        row
+    }
+
+    fn summarize(&self, s: &mut crate::run::Summary) {
+        s.period = Some(s.time_unit);
+        s.a_error_max = Some(self.a_err_max);
+    }
+}
+
+impl Case for Drop3dConfig {
+    fn prepare(&self) -> Result<AnyPrepared, SimError> {
+        let c = self;
+        let (period, t_end) = drop3d_times(c);
+        let sim = drop3d_simulation(c)?;
+        Ok(AnyPrepared::Three(Prepared {
+            t_end,
+            time_unit: period,
+            time_unit_name: "T",
+            probe: Box::new(Drop3dProbe {
+                ode: Drop3dOde::new(c.r, c.b, c.a0),
+                r: c.r,
+                a_err_max: 0.0,
+            }),
+            description: format!(
+                "oscillating_drop_3d, {} particles, R/Δx = {}, {}, {}, t_end = {t_end:.4} \
+                 ({:.2} periods)",
+                sim.particles.len(),
+                c.resolution,
+                c.numerics.scheme.label(),
+                crate::io::config::integrator_label(c.numerics.integrator),
+                t_end / period
+            ),
+            sim,
+        }))
+    }
+
+    fn t_end(&self) -> f64 {
+        let c = self;
+        drop3d_times(c).1
+    }
+
+    fn estimated_steps(&self) -> f64 {
+        let c = self;
+        let phys = drop3d_physics(c);
+        let (_, t_end) = drop3d_times(c);
+        t_end / (c.numerics.cfl.unwrap_or(2.0) * phys.h() / (phys.c0 + 1.5 * c.a0 * c.r))
+    }
+
+    fn estimated_particles(&self) -> f64 {
+        let c = self;
+        4.0 / 3.0 * std::f64::consts::PI * (c.resolution as f64).powi(3)
     }
 }
 

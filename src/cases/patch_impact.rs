@@ -9,10 +9,16 @@
 //! ```
 //! after which E_m = E_m0 (1 − ΔE/E0) stays constant.
 
+use super::{AnyPrepared, Case, CaseProbe, Prepared, physics, simulation, strings};
+use crate::comm::Comm;
+use crate::io::config::ImpactConfig;
 use crate::math::{Real, Vector};
 use crate::particles::Particles;
+use crate::scheme::{BodyForce, Physics};
+use crate::sim::{SimError, Simulation};
 use crate::walls::{Slip, Wall, Walls};
 use std::f64::consts::PI;
+use std::sync::Arc;
 
 /// ΔE/E0 of the incompressible impact for the aspect ratio L/H (the series summed until its
 /// terms are below 1e-16 of the sum).
@@ -94,6 +100,143 @@ impl ImpactGeometry {
         } else {
             Walls::default()
         }
+    }
+}
+
+// ---- the case as a run: its physics, its simulation, its probe
+
+/// The header of the impact's `probes.csv`.
+pub const IMPACT_PROBE_HEADER: &[&str] = &["t", "E_m", "E_m_exact"];
+
+pub fn impact_geometry(cfg: &ImpactConfig) -> ImpactGeometry {
+    ImpactGeometry {
+        l: cfg.l,
+        h: cfg.h,
+        u: cfg.u,
+        rho0: cfg.numerics.rho0,
+        resolution: cfg.resolution,
+        wall: cfg.wall,
+    }
+}
+
+/// The physics of an impact configuration (no body force, c0 = U/mach; the wall of the
+/// one-patch variant).
+pub fn impact_physics(cfg: &ImpactConfig) -> Physics<2> {
+    let mut phys = physics(
+        &cfg.numerics(),
+        cfg.l / cfg.resolution as f64,
+        cfg.c0(),
+        BodyForce::None,
+    );
+    phys.walls = impact_geometry(cfg).walls();
+    phys
+}
+
+/// A ready-to-run impact simulation.
+pub fn impact_simulation(cfg: &ImpactConfig) -> Result<Simulation<2>, SimError> {
+    let phys = impact_physics(cfg);
+    let geo = impact_geometry(cfg);
+    let t_end = cfg.t_end.unwrap_or(3.0 * cfg.l / cfg.u);
+    let domain = geo.domain_bound(t_end, phys.h());
+    let n = cfg.numerics();
+    simulation(phys, geo.particles(), &n, domain)
+}
+
+/// One rank of a distributed impact run (collective; see [`Simulation::into_rank`]).
+pub fn impact_simulation_distributed(
+    cfg: &ImpactConfig,
+    comm: Arc<dyn Comm>,
+    partition: crate::dist::Partition,
+) -> Result<Simulation<2>, SimError> {
+    impact_simulation(cfg)?.into_rank(comm, partition)
+}
+
+/// The impact's probe (2D and 3D): E_m and the analytic plateau E_m0(1 − ΔE/E0).
+pub(crate) struct ImpactProbe {
+    pub(crate) loss: f64,
+    pub(crate) e_m0: f64,
+    pub(crate) last: f64,
+}
+
+impl<const D: usize> CaseProbe<D> for ImpactProbe {
+    fn header(&self) -> Vec<String> {
+        strings(IMPACT_PROBE_HEADER)
+    }
+
+    fn state(&self) -> Vec<f64> {
+        vec![self.last]
+    }
+
+    fn restore(&mut self, v: &[f64]) -> anyhow::Result<()> {
+        let [l] = v else {
+            anyhow::bail!("the checkpoint's probe state does not match the case");
+        };
+        self.last = *l;
+        Ok(())
+    }
+
+    fn row(&mut self, sim: &Simulation<D>, _p: &Particles<D>) -> Vec<f64> {
+        let e_m = sim.ledger.energies.e_m();
+        self.last = e_m / self.e_m0;
+        // the incompressible loss is instantaneous at t = 0⁺
+        let exact = if sim.t > 0.0 {
+            self.e_m0 * (1.0 - self.loss)
+        } else {
+            self.e_m0
+        };
+        vec![sim.t, e_m, exact]
+    }
+
+    fn summarize(&self, s: &mut crate::run::Summary) {
+        s.e_m_final_over_e_m0 = Some(self.last);
+        s.e_m_plateau_over_e_m0 = Some(1.0 - self.loss);
+    }
+}
+
+impl Case for ImpactConfig {
+    fn prepare(&self) -> Result<AnyPrepared, SimError> {
+        let c = self;
+        let t_end = c.t_end.unwrap_or(3.0 * c.l / c.u);
+        let sim = impact_simulation(c)?;
+        let e_m0 = sim.ledger.energies.e_m();
+        Ok(AnyPrepared::Two(Prepared {
+            t_end,
+            time_unit: c.l / c.u,
+            time_unit_name: "L/U",
+            probe: Box::new(ImpactProbe {
+                loss: energy_loss_ratio(c.l / c.h),
+                e_m0,
+                last: 1.0,
+            }),
+            description: format!(
+                "patch_impact, {} particles, L/Δx = {}, L/H = {}, Ma = {}, {}, {}, \
+                 t_end = {t_end:.4} ({:.2} L/U)",
+                sim.particles.len(),
+                c.resolution,
+                c.l / c.h,
+                c.mach,
+                c.numerics.scheme.label(),
+                crate::io::config::integrator_label(c.numerics.integrator),
+                t_end * c.u / c.l
+            ),
+            sim,
+        }))
+    }
+
+    fn t_end(&self) -> f64 {
+        let c = self;
+        c.t_end.unwrap_or(3.0 * c.l / c.u)
+    }
+
+    fn estimated_steps(&self) -> f64 {
+        let c = self;
+        let phys = impact_physics(c);
+        c.t_end.unwrap_or(3.0) / (c.numerics.cfl.unwrap_or(0.5) * phys.h() / (phys.c0 + c.u))
+    }
+
+    fn estimated_particles(&self) -> f64 {
+        let c = self;
+        2.0 * (c.resolution as f64).powi(2) * c.h / c.l
     }
 }
 

@@ -9,8 +9,13 @@
 //! ```
 //! (0.170065 for cubes; the 2D formula is its W → ∞ limit).
 
+use super::patch_impact::ImpactProbe;
+use super::{AnyPrepared, Case, Prepared, physics, simulation};
+use crate::io::config::Impact3dConfig;
 use crate::math::{Real, Vector};
 use crate::particles::Particles;
+use crate::scheme::{BodyForce, Physics};
+use crate::sim::{SimError, Simulation};
 use crate::walls::{Slip, Wall, Walls};
 use std::f64::consts::PI;
 
@@ -123,6 +128,92 @@ impl Impact3dGeometry {
         } else {
             Walls::default()
         }
+    }
+}
+
+// ---- the case as a run: its physics, its simulation (its probe: the 2D impact's)
+
+pub fn impact3d_geometry(cfg: &Impact3dConfig) -> Impact3dGeometry {
+    Impact3dGeometry {
+        l: cfg.l,
+        h: cfg.h,
+        w: cfg.w.expect("validated"),
+        u: cfg.u,
+        rho0: cfg.numerics.rho0,
+        resolution: cfg.resolution,
+        wall: cfg.wall,
+    }
+}
+
+/// The 3D impact's physics (no body force, c0 = U/mach; the wall of the one-box variant).
+pub fn impact3d_physics(cfg: &Impact3dConfig) -> Physics<3> {
+    let mut phys = physics(
+        &cfg.numerics(),
+        cfg.l / cfg.resolution as f64,
+        cfg.c0(),
+        BodyForce::None,
+    );
+    phys.walls = impact3d_geometry(cfg).walls();
+    phys
+}
+
+/// A ready-to-run 3D impact.
+pub fn impact3d_simulation(cfg: &Impact3dConfig) -> Result<Simulation<3>, SimError> {
+    let phys = impact3d_physics(cfg);
+    let geo = impact3d_geometry(cfg);
+    let t_end = cfg.t_end.unwrap_or(3.0 * cfg.l / cfg.u);
+    let domain = geo.domain_bound(t_end, phys.h());
+    let n = cfg.numerics();
+    simulation(phys, geo.particles(), &n, domain)
+}
+
+impl Case for Impact3dConfig {
+    fn prepare(&self) -> Result<AnyPrepared, SimError> {
+        let c = self;
+        let t_end = c.t_end.unwrap_or(3.0 * c.l / c.u);
+        let sim = impact3d_simulation(c)?;
+        let e_m0 = sim.ledger.energies.e_m();
+        let w = c.w.expect("validated");
+        Ok(AnyPrepared::Three(Prepared {
+            t_end,
+            time_unit: c.l / c.u,
+            time_unit_name: "L/U",
+            probe: Box::new(ImpactProbe {
+                loss: energy_loss_ratio_3d(c.l, c.h, w),
+                e_m0,
+                last: 1.0,
+            }),
+            description: format!(
+                "patch_impact_3d, {} particles, L/Δx = {}, L × H × W = {} × {} × {w}, Ma = {}, \
+                 {}, {}, t_end = {t_end:.4} ({:.2} L/U)",
+                sim.particles.len(),
+                c.resolution,
+                c.l,
+                c.h,
+                c.mach,
+                c.numerics.scheme.label(),
+                crate::io::config::integrator_label(c.numerics.integrator),
+                t_end * c.u / c.l
+            ),
+            sim,
+        }))
+    }
+
+    fn t_end(&self) -> f64 {
+        let c = self;
+        c.t_end.unwrap_or(3.0 * c.l / c.u)
+    }
+
+    fn estimated_steps(&self) -> f64 {
+        let c = self;
+        let h = c.numerics.h_over_dx * c.l / c.resolution as f64;
+        c.t_end.unwrap_or(3.0) / (c.numerics.cfl.unwrap_or(0.5) * h / (c.c0() + c.u))
+    }
+
+    fn estimated_particles(&self) -> f64 {
+        let c = self;
+        let w = c.w.unwrap_or(1.0);
+        2.0 * (c.resolution as f64).powi(3) * c.h / c.l * w / c.l
     }
 }
 

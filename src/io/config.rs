@@ -1526,6 +1526,25 @@ pub enum CaseConfig {
     UserTank(TankConfig),
 }
 
+/// Apply `$f` to the configuration of any built-in case (`$c` bound to it): the one place that
+/// lists every case's configuration type (a new case adds its arm here).
+#[macro_export]
+macro_rules! with_case {
+    ($cfg:expr, |$c:ident| $f:expr) => {
+        match $cfg {
+            $crate::io::config::CaseConfig::Drop($c) => $f,
+            $crate::io::config::CaseConfig::Impact($c) => $f,
+            $crate::io::config::CaseConfig::Drop3d($c) => $f,
+            $crate::io::config::CaseConfig::Impact3d($c) => $f,
+            $crate::io::config::CaseConfig::Tank($c) => $f,
+            $crate::io::config::CaseConfig::Wave($c) => $f,
+            $crate::io::config::CaseConfig::DamBreak($c) => $f,
+            $crate::io::config::CaseConfig::DamBreakWall($c) => $f,
+            $crate::io::config::CaseConfig::UserTank($c) => $f,
+        }
+    };
+}
+
 /// Apply `$f` to the configuration of any gravity case (`$c` bound to it), or `$other`.
 #[macro_export]
 macro_rules! with_gravity_case {

@@ -9,7 +9,8 @@
 //! calls inside — gathering the particles, the wall forces — need it); only rank 0 writes files
 //! (the other ranks' CSV writers are sinks that follow the length and hash).
 
-use super::{CaseProbe, ENERGY_HEADER, Summary};
+use super::{ENERGY_HEADER, Summary};
+use crate::cases::CaseProbe;
 use crate::io::CsvWriter;
 use crate::io::checkpoint::{Checkpoint, Table};
 use crate::io::vtk::{PointField, PvdCollection, VtuExtras, write_vtu_with};
