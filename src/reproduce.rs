@@ -361,12 +361,12 @@ fn resumable(dir: &Path, cfg: &CaseConfig) -> bool {
 
 /// Steps of a run, estimated from the CFL bound at the initial velocity scale.
 pub(crate) fn estimated_steps(cfg: &CaseConfig) -> f64 {
-    crate::with_case!(cfg, |c| Case::estimated_steps(c))
+    crate::io::config::with_case!(cfg, |c| Case::estimated_steps(c))
 }
 
 /// Particles of a run, estimated from its configuration (before allocating anything).
 pub(crate) fn estimated_particles(cfg: &CaseConfig) -> f64 {
-    crate::with_case!(cfg, |c| Case::estimated_particles(c))
+    crate::io::config::with_case!(cfg, |c| Case::estimated_particles(c))
 }
 
 /// True if `dir` holds a completed run of `spec` with the particle files it asks for (those are

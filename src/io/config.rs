@@ -351,18 +351,7 @@ fn describe_source(file: Option<&Path>) -> String {
 
 /// " (`key` is a key of CASE, …)" when other built-in cases have the key this one lacks.
 fn key_of_other_cases(key: &str, this: &str) -> String {
-    let cases: [(&str, &[(&str, &str)]); 9] = [
-        (<DropConfig>::NAME, DROP_KEYS),
-        (<ImpactConfig>::NAME, IMPACT_KEYS),
-        (Drop3dConfig::NAME, DROP3D_KEYS),
-        (Impact3dConfig::NAME, IMPACT3D_KEYS),
-        (TankKind::NAME, TankKind::KEYS),
-        (WaveKind::NAME, WaveKind::KEYS),
-        (DamKind::NAME, DamKind::KEYS),
-        (DamWallKind::NAME, DamWallKind::KEYS),
-        (TankConfig::NAME, TANK_KEYS),
-    ];
-    let owners: Vec<&str> = cases
+    let owners: Vec<&str> = CASE_KEYS
         .iter()
         .filter(|(n, keys)| *n != this && keys.iter().any(|(k, _)| *k == key))
         .map(|(n, _)| *n)
@@ -1511,10 +1500,62 @@ impl TankConfig {
     }
 }
 
-/// A validated configuration of any built-in case.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-#[serde(untagged)]
-pub enum CaseConfig {
+/// The built-in cases, registered once: for each, its variant of [`CaseConfig`] and its
+/// configuration type (which implements [`CaseSettings`] here and `cases::Case` in its module).
+/// From this list come the enum, reading a configuration by its case name
+/// (`CaseConfig::from_named`), every case's keys (`CASE_KEYS`) and `with_case!`, the dispatch
+/// over the configurations. (`$d` is the `$` of the generated macro.)
+macro_rules! case_registry {
+    ($d:tt $($v:ident($ty:ty)),* $(,)?) => {
+        /// A validated configuration of any built-in case.
+        #[derive(Clone, Debug, PartialEq, Serialize)]
+        #[serde(untagged)]
+        pub enum CaseConfig {
+            $($v($ty),)*
+        }
+
+        /// Every case's name and keys.
+        const CASE_KEYS: &[(&str, &[(&str, &str)])] =
+            &[$((<$ty as CaseSettings>::NAME, <$ty as CaseSettings>::KEYS),)*];
+
+        impl CaseConfig {
+            /// The configuration of case `name` from `table` with `overrides` (`file` names
+            /// the source in errors).
+            fn from_named(
+                name: &str,
+                table: toml::Table,
+                overrides: &[(String, toml::Value)],
+                file: Option<&Path>,
+            ) -> Result<Self, ConfigError> {
+                $(
+                    if name == <$ty as CaseSettings>::NAME {
+                        return from_table::<$ty>(table, overrides, file).map(CaseConfig::$v);
+                    }
+                )*
+                key_err(
+                    "case",
+                    format!(
+                        "{}: invalid value for `case`: \"{name}\" (allowed: {})",
+                        describe_source(file),
+                        case_names()
+                    ),
+                )
+            }
+        }
+
+        /// Apply `$f` to the configuration of any built-in case (`$c` bound to it).
+        macro_rules! with_case {
+            ($d cfg:expr, |$d c:ident| $d f:expr) => {
+                match $d cfg {
+                    $($crate::io::config::CaseConfig::$v($d c) => $d f,)*
+                }
+            };
+        }
+        pub(crate) use with_case;
+    };
+}
+
+case_registry! {$
     Drop(DropConfig),
     Impact(ImpactConfig),
     Drop3d(Drop3dConfig),
@@ -1524,25 +1565,6 @@ pub enum CaseConfig {
     DamBreak(GravityConfig<DamKind>),
     DamBreakWall(GravityConfig<DamWallKind>),
     UserTank(TankConfig),
-}
-
-/// Apply `$f` to the configuration of any built-in case (`$c` bound to it): the one place that
-/// lists every case's configuration type (a new case adds its arm here).
-#[macro_export]
-macro_rules! with_case {
-    ($cfg:expr, |$c:ident| $f:expr) => {
-        match $cfg {
-            $crate::io::config::CaseConfig::Drop($c) => $f,
-            $crate::io::config::CaseConfig::Impact($c) => $f,
-            $crate::io::config::CaseConfig::Drop3d($c) => $f,
-            $crate::io::config::CaseConfig::Impact3d($c) => $f,
-            $crate::io::config::CaseConfig::Tank($c) => $f,
-            $crate::io::config::CaseConfig::Wave($c) => $f,
-            $crate::io::config::CaseConfig::DamBreak($c) => $f,
-            $crate::io::config::CaseConfig::DamBreakWall($c) => $f,
-            $crate::io::config::CaseConfig::UserTank($c) => $f,
-        }
-    };
 }
 
 /// Apply `$f` to the configuration of any gravity case (`$c` bound to it), or `$other`.
@@ -1569,68 +1591,21 @@ impl CaseConfig {
     }
 
     pub fn name(&self) -> &str {
-        match self {
-            CaseConfig::Drop(_) => <DropConfig>::NAME,
-            CaseConfig::Impact(_) => <ImpactConfig>::NAME,
-            CaseConfig::Drop3d(_) => Drop3dConfig::NAME,
-            CaseConfig::Impact3d(_) => Impact3dConfig::NAME,
-            CaseConfig::Tank(_) => TankKind::NAME,
-            CaseConfig::Wave(_) => WaveKind::NAME,
-            CaseConfig::DamBreak(_) => DamKind::NAME,
-            CaseConfig::DamBreakWall(_) => DamWallKind::NAME,
-            CaseConfig::UserTank(_) => TankConfig::NAME,
+        /// The name of a case's configuration type.
+        fn name_of<T: CaseSettings>(_: &T) -> &'static str {
+            T::NAME
         }
+        crate::io::config::with_case!(self, |c| name_of(c))
     }
 
     pub fn numerics(&self) -> Numerics {
-        match self {
-            CaseConfig::Drop(c) => c.numerics(),
-            CaseConfig::Impact(c) => c.numerics(),
-            CaseConfig::Drop3d(c) => c.numerics(),
-            CaseConfig::Impact3d(c) => c.numerics(),
-            CaseConfig::UserTank(c) => c.numerics(),
-            other => with_gravity_case!(other, |c| c.numerics(), unreachable!()),
-        }
+        crate::io::config::with_case!(self, |c| c.numerics())
     }
 
     /// The resolved configuration as TOML (runnable again).
     pub fn to_toml(&self) -> String {
-        match self {
-            CaseConfig::Drop(c) => toml::to_string(c),
-            CaseConfig::Impact(c) => toml::to_string(c),
-            CaseConfig::Drop3d(c) => toml::to_string(c),
-            CaseConfig::Impact3d(c) => toml::to_string(c),
-            CaseConfig::UserTank(c) => toml::to_string(c),
-            other => with_gravity_case!(other, |c| toml::to_string(c), unreachable!()),
-        }
-        .expect("a config always serializes")
-    }
-
-    fn from_named(
-        name: &str,
-        table: toml::Table,
-        overrides: &[(String, toml::Value)],
-        file: Option<&Path>,
-    ) -> Result<Self, ConfigError> {
-        match name {
-            <DropConfig>::NAME => from_table(table, overrides, file).map(CaseConfig::Drop),
-            <ImpactConfig>::NAME => from_table(table, overrides, file).map(CaseConfig::Impact),
-            Drop3dConfig::NAME => from_table(table, overrides, file).map(CaseConfig::Drop3d),
-            Impact3dConfig::NAME => from_table(table, overrides, file).map(CaseConfig::Impact3d),
-            TankKind::NAME => from_table(table, overrides, file).map(CaseConfig::Tank),
-            WaveKind::NAME => from_table(table, overrides, file).map(CaseConfig::Wave),
-            DamKind::NAME => from_table(table, overrides, file).map(CaseConfig::DamBreak),
-            DamWallKind::NAME => from_table(table, overrides, file).map(CaseConfig::DamBreakWall),
-            TankConfig::NAME => from_table(table, overrides, file).map(CaseConfig::UserTank),
-            other => key_err(
-                "case",
-                format!(
-                    "{}: invalid value for `case`: \"{other}\" (allowed: {})",
-                    describe_source(file),
-                    case_names()
-                ),
-            ),
-        }
+        crate::io::config::with_case!(self, |c| toml::to_string(c))
+            .expect("a config always serializes")
     }
 
     /// Read a TOML case file (its `case` key names the case).
@@ -1757,23 +1732,12 @@ impl CaseConfig {
 /// Every key of a built-in case with its default (from the resolved default configuration;
 /// "unset" where it has none) and what it allows: `deltasph cases --keys`.
 pub fn describe_keys(case: &str) -> Result<Vec<(String, String, String)>, ConfigError> {
-    let keys: Vec<(&str, &str)> = match case {
-        <DropConfig>::NAME => DROP_KEYS.to_vec(),
-        <ImpactConfig>::NAME => IMPACT_KEYS.to_vec(),
-        Drop3dConfig::NAME => DROP3D_KEYS.to_vec(),
-        Impact3dConfig::NAME => IMPACT3D_KEYS.to_vec(),
-        TankKind::NAME => TankKind::KEYS.to_vec(),
-        WaveKind::NAME => WaveKind::KEYS.to_vec(),
-        DamKind::NAME => DamKind::KEYS.to_vec(),
-        DamWallKind::NAME => DamWallKind::KEYS.to_vec(),
-        TankConfig::NAME => TANK_KEYS.to_vec(),
-        other => {
-            return err(format!(
-                "unknown case `{other}`{} (allowed: {})",
-                did_you_mean(other, BUILTIN_CASES.iter().map(|(n, _)| *n)),
-                case_names()
-            ));
-        }
+    let Some(&(_, keys)) = CASE_KEYS.iter().find(|(n, _)| *n == case) else {
+        return err(format!(
+            "unknown case `{case}`{} (allowed: {})",
+            did_you_mean(case, BUILTIN_CASES.iter().map(|(n, _)| *n)),
+            case_names()
+        ));
     };
     let text = if case == TankConfig::NAME {
         // (a tank needs its fluid blocks: show the defaults of the other keys)
@@ -1783,7 +1747,8 @@ pub fn describe_keys(case: &str) -> Result<Vec<(String, String, String)>, Config
     };
     let resolved: toml::Table = toml::from_str(&text).expect("own TOML");
     Ok(keys
-        .into_iter()
+        .iter()
+        .copied()
         .chain(NUMERICS_KEYS.iter().copied())
         .map(|(k, allowed)| {
             let default = resolved

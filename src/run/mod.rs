@@ -696,12 +696,12 @@ fn available_memory() -> Option<f64> {
 
 /// The end time a configuration runs to.
 pub(crate) fn preflight_t_end(cfg: &CaseConfig) -> anyhow::Result<f64> {
-    Ok(crate::with_case!(cfg, |c| Case::t_end(c)))
+    Ok(crate::io::config::with_case!(cfg, |c| Case::t_end(c)))
 }
 
 /// The case ready to run.
 fn prepare(cfg: &CaseConfig) -> Result<AnyPrepared, SimError> {
-    crate::with_case!(cfg, |c| c.prepare())
+    crate::io::config::with_case!(cfg, |c| c.prepare())
 }
 
 /// Refuse a run of ~`particles` that would not fit in `available` bytes (90% of them).
