@@ -9,13 +9,17 @@
 //! surface at y = d, m = ρΔx².
 
 use super::{AnyPrepared, Case, CaseProbe, Prepared, physics, simulation, strings};
-use crate::io::config::{GravityConfig, GravityKind};
+use crate::io::config::{
+    CaseSettings, ConfigError, Numerics, NumericsKeys, allowed, check_case, key_err, known_keys,
+    nonneg, positive, within,
+};
 use crate::math::{Real, Vector};
 use crate::particles::Particles;
 use crate::scheme::BodyForce;
 use crate::scheme::Physics;
 use crate::sim::{SimError, Simulation};
 use crate::walls::{Slip, Wall, Walls};
+use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 /// Which gravity case.
@@ -441,6 +445,289 @@ pub(crate) fn prepare_gravity<K: GravityKind>(
         probe: Box::new(GravityProbe { geo }),
         sim,
     })
+}
+
+// ---- the configurations of the gravity cases and their keys
+
+/// One gravity case with walls (docs/physics.md §10): its name, its keys and defaults.
+pub trait GravityKind:
+    Clone + std::fmt::Debug + PartialEq + Default + Send + Sync + 'static
+{
+    const NAME: &'static str;
+    const KEYS: &'static [(&'static str, &'static str)];
+    const CASE: GravityCase;
+    /// c0_factor's default (10 for the tank and the wave, 20 for dam breaks).
+    const C0_FACTOR: f64;
+    /// The default end time in units of the case's time unit.
+    const T_END_UNITS: f64;
+    /// The default CFL number of RK4 (2, the paper's; 0.5 for the wall impact, where CFL = 2
+    /// loses 1.3% of E_tot at H/Δx = 40 and 4% at 80, against 1.5e-5 at 0.5).
+    const CFL: f64;
+    /// Fill the geometry keys' defaults.
+    fn defaults(c: &mut GravityConfig<Self>);
+}
+
+macro_rules! gravity_kind {
+    ($ty:ident, $name:literal, $case:expr, $c0:expr, $tend:expr, $cfl:expr, [$($k:literal => $a:literal),* $(,)?], |$c:ident| $defaults:block) => {
+        #[derive(Clone, Copy, Debug, PartialEq, Default)]
+        pub struct $ty;
+        impl GravityKind for $ty {
+            const NAME: &'static str = $name;
+            const KEYS: &'static [(&'static str, &'static str)] = &[
+                ("case", concat!("\"", $name, "\"")),
+                $(($k, $a),)*
+                (
+                    "resolution",
+                    "an integer in [2, 4000] (the case's reference length over Δx)",
+                ),
+                ("g", "a number > 0 (gravity, pointing −y)"),
+                ("c0_factor", "a number > 0 (c0 = c0_factor·√(g·depth))"),
+                ("nu", "a number >= 0 (kinematic viscosity; μ = mu + ρ0ν)"),
+                ("slip", "one of \"free\", \"no\" (the walls' condition)"),
+                ("t_end", "a number > 0 (physical time)"),
+            ];
+            const CASE: GravityCase = $case;
+            const C0_FACTOR: f64 = $c0;
+            const T_END_UNITS: f64 = $tend;
+            const CFL: f64 = $cfl;
+            fn defaults($c: &mut GravityConfig<Self>) $defaults
+        }
+    };
+}
+
+gravity_kind!(TankKind, "hydrostatic_tank", GravityCase::HydrostaticTank, 10.0, 20.0, 2.0,
+["H" => "a number > 0 (depth)", "width" => "a number > 0 (tank width)"],
+|c| {
+    c.big_h.get_or_insert(1.0);
+    c.width.get_or_insert(2.0);
+});
+gravity_kind!(WaveKind, "standing_wave", GravityCase::StandingWave, 10.0, 3.0, 2.0,
+["H" => "a number > 0 (depth; the tank is 2H long)",
+ "epsilon" => "a number in (0, 0.5] (2A/H, the wave's steepness)"],
+|c| {
+    c.big_h.get_or_insert(1.0);
+    c.epsilon.get_or_insert(0.1);
+});
+gravity_kind!(DamKind, "dam_break", GravityCase::DamBreak, 20.0, 3.0, 2.0,
+["column_width" => "a number > 0 (a; resolution = a/Δx)",
+ "column_height" => "a number > 0 (2 for Martin & Moyce's n² = 2)",
+ "tank_length" => "a number > column_width"],
+|c| {
+    c.column_width.get_or_insert(1.0);
+    c.column_height.get_or_insert(2.0);
+    c.tank_length.get_or_insert(8.0);
+});
+gravity_kind!(DamWallKind, "dam_break_wall", GravityCase::DamBreakWall, 20.0, 8.0, 0.5,
+["H" => "a number > 0 (column height; the column is 2H wide, the tank 5.366H long)"],
+|c| {
+    c.big_h.get_or_insert(1.0);
+});
+
+/// A gravity case with walls (docs/physics.md §10) and the numerics of the run. The geometry
+/// keys a case does not have are refused.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default, bound = "")]
+pub struct GravityConfig<K: GravityKind> {
+    pub case: String,
+    #[serde(rename = "H", skip_serializing_if = "Option::is_none")]
+    pub big_h: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub width: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub epsilon: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub column_width: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub column_height: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tank_length: Option<f64>,
+    pub resolution: u32,
+    pub g: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub c0_factor: Option<f64>,
+    pub nu: f64,
+    pub slip: Slip,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub t_end: Option<f64>,
+    #[serde(skip)]
+    kind: std::marker::PhantomData<K>,
+    /// The numerics keys (declared once, in [`NumericsKeys`]; the same TOML table).
+    #[serde(flatten, skip_deserializing)]
+    pub numerics: NumericsKeys,
+}
+
+impl<K: GravityKind> Default for GravityConfig<K> {
+    fn default() -> Self {
+        Self {
+            case: K::NAME.into(),
+            big_h: None,
+            width: None,
+            epsilon: None,
+            column_width: None,
+            column_height: None,
+            tank_length: None,
+            resolution: 40,
+            g: 1.0,
+            c0_factor: None,
+            nu: 0.0,
+            slip: Slip::Free,
+            t_end: None,
+            kind: std::marker::PhantomData,
+            numerics: NumericsKeys::default(),
+        }
+    }
+}
+
+impl<K: GravityKind> CaseSettings for GravityConfig<K> {
+    const NAME: &'static str = K::NAME;
+    const KEYS: &'static [(&'static str, &'static str)] = K::KEYS;
+
+    fn numerics_mut(&mut self) -> &mut NumericsKeys {
+        &mut self.numerics
+    }
+
+    fn validated(mut self) -> Result<Self, ConfigError> {
+        check_case::<Self>(&self.case)?;
+        // a geometry key of another gravity case is an unknown key here
+        for (key, set) in [
+            ("H", self.big_h.is_some()),
+            ("width", self.width.is_some()),
+            ("epsilon", self.epsilon.is_some()),
+            ("column_width", self.column_width.is_some()),
+            ("column_height", self.column_height.is_some()),
+            ("tank_length", self.tank_length.is_some()),
+        ] {
+            if set && !K::KEYS.iter().any(|(k, _)| *k == key) {
+                return key_err(
+                    key,
+                    format!(
+                        "unknown key `{key}` for case {} (known keys: {})",
+                        K::NAME,
+                        known_keys::<Self>()
+                    ),
+                );
+            }
+        }
+        K::defaults(&mut self);
+        for (key, v) in [
+            ("H", self.big_h),
+            ("width", self.width),
+            ("column_width", self.column_width),
+            ("column_height", self.column_height),
+            ("tank_length", self.tank_length),
+        ] {
+            if let Some(v) = v {
+                positive::<Self>(key, v)?;
+            }
+        }
+        if let Some(e) = self.epsilon
+            && !(e > 0.0 && e <= 0.5)
+        {
+            return key_err(
+                "epsilon",
+                format!(
+                    "invalid value for `epsilon`: {e} (allowed: {})",
+                    allowed::<Self>("epsilon")
+                ),
+            );
+        }
+        if let (Some(a), Some(l)) = (self.column_width, self.tank_length)
+            && l <= a
+        {
+            return key_err(
+                "tank_length",
+                format!(
+                    "invalid value for `tank_length`: {l} (allowed: {}; the column is {a} wide)",
+                    allowed::<Self>("tank_length")
+                ),
+            );
+        }
+        within::<Self>("resolution", self.resolution as f64, 2.0, 4000.0)?;
+        positive::<Self>("g", self.g)?;
+        let c0f = *self.c0_factor.get_or_insert(K::C0_FACTOR);
+        positive::<Self>("c0_factor", c0f)?;
+        nonneg::<Self>("nu", self.nu)?;
+        let t_end = *self.t_end.get_or_insert(K::T_END_UNITS * self.time_unit());
+        positive::<Self>("t_end", t_end)?;
+        self.numerics.validate::<Self>(K::CFL)?;
+        Ok(self)
+    }
+}
+
+impl<K: GravityKind> GravityConfig<K> {
+    /// The reference length of `resolution` (H, or the column width a of the dam break).
+    pub fn length(&self) -> f64 {
+        match K::CASE {
+            GravityCase::DamBreak => self.column_width.unwrap_or(1.0),
+            _ => self.big_h.unwrap_or(1.0),
+        }
+    }
+
+    /// The still-water depth of c0 = c0_factor·√(g·depth): the column height.
+    pub fn depth(&self) -> f64 {
+        match K::CASE {
+            GravityCase::DamBreak => self.column_height.unwrap_or(2.0),
+            _ => self.big_h.unwrap_or(1.0),
+        }
+    }
+
+    /// The time unit of the figures: √(H/g) (tank, wave, wall impact) or √(a/(2g)) (Martin
+    /// & Moyce's T = t√(2g/a)).
+    pub fn time_unit(&self) -> f64 {
+        match K::CASE {
+            GravityCase::DamBreak => (self.length() / (2.0 * self.g)).sqrt(),
+            _ => (self.length() / self.g).sqrt(),
+        }
+    }
+
+    pub fn c0(&self) -> f64 {
+        self.c0_factor.unwrap_or(K::C0_FACTOR) * (self.g * self.depth()).sqrt()
+    }
+
+    pub fn numerics(&self) -> Numerics {
+        let mut n = self.numerics.resolved(K::CFL);
+        n.mu = self.numerics.mu + self.numerics.rho0 * self.nu;
+        n
+    }
+
+    /// Steps of the run, estimated from the CFL bound with the free-fall speed √(2g·depth).
+    pub fn estimated_steps(&self) -> f64 {
+        let geo = self.geometry();
+        let h = self.numerics.h_over_dx * geo.dx;
+        let speed = self.c0() + (2.0 * self.g * self.depth()).sqrt();
+        self.t_end.unwrap_or(1.0) / (self.numerics.cfl.unwrap_or(2.0) * h / speed)
+    }
+
+    pub fn estimated_particles(&self) -> f64 {
+        let geo = self.geometry();
+        (geo.nx() * geo.ny()) as f64
+    }
+
+    /// The geometry of the run.
+    pub fn geometry(&self) -> GravityGeometry {
+        let dx = self.length() / self.resolution as f64;
+        let hh = self.big_h.unwrap_or(1.0);
+        let (width, height, tank_length) = match K::CASE {
+            GravityCase::HydrostaticTank => {
+                (self.width.unwrap_or(2.0), hh, self.width.unwrap_or(2.0))
+            }
+            GravityCase::StandingWave => (2.0 * hh, hh, 2.0 * hh),
+            GravityCase::DamBreak => (self.length(), self.depth(), self.tank_length.unwrap_or(8.0)),
+            GravityCase::DamBreakWall => (2.0 * hh, hh, 5.366 * hh),
+        };
+        GravityGeometry {
+            case: K::CASE,
+            dx,
+            width,
+            height,
+            tank_length,
+            g: self.g,
+            rho0: self.numerics.rho0,
+            c0: self.c0(),
+            slip: self.slip,
+            epsilon: self.epsilon.unwrap_or(0.0),
+        }
+    }
 }
 
 #[cfg(test)]

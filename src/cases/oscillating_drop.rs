@@ -12,11 +12,15 @@
 
 use super::{AnyPrepared, Case, CaseProbe, Prepared, nan_max, physics, simulation, strings};
 use crate::comm::Comm;
-use crate::io::config::DropConfig;
+use crate::io::config::{
+    CaseDim, CaseSettings, ConfigError, Numerics, NumericsKeys, Two, check_case, key_err, positive,
+    within,
+};
 use crate::math::{Real, Vector};
 use crate::particles::Particles;
 use crate::scheme::{BodyForce, Physics};
 use crate::sim::{SimError, Simulation};
+use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::sync::Arc;
 
@@ -340,6 +344,119 @@ impl Case for DropConfig {
     fn estimated_particles(&self) -> f64 {
         let c = self;
         std::f64::consts::PI * (c.resolution as f64).powi(2)
+    }
+}
+
+// ---- the configuration: the keys of the drop (2D and 3D)
+
+/// Every key of the drop case with the values it allows (used in all error messages).
+pub(crate) const DROP_KEYS: &[(&str, &str)] = &[
+    ("case", "\"oscillating_drop\""),
+    ("R", "a number > 0 (drop radius)"),
+    ("B", "a number > 0 (central force −B²r)"),
+    ("A0", "a number > 0 (initial strain rate)"),
+    ("c0_factor", "a number > 0 (c0 = c0_factor·A0·R)"),
+    ("resolution", "an integer in [2, 4000] (R/Δx)"),
+    ("periods", "a number > 0 (not together with t_end)"),
+    ("t_end", "a number > 0 (not together with periods)"),
+];
+
+/// Every key of the 3D drop: the 2D drop's (A0 along z).
+pub(crate) const DROP3D_KEYS: &[(&str, &str)] = &[
+    ("case", "\"oscillating_drop_3d\""),
+    ("R", "a number > 0 (sphere radius)"),
+    ("B", "a number > 0 (central force −B²r)"),
+    (
+        "A0",
+        "a number > 0 (initial strain rate along z; −A0/2 along x and y)",
+    ),
+    ("c0_factor", "a number > 0 (c0 = c0_factor·A0·R)"),
+    ("resolution", "an integer in [2, 400] (R/Δx)"),
+    ("periods", "a number > 0 (not together with t_end)"),
+    ("t_end", "a number > 0 (not together with periods)"),
+];
+
+/// The oscillating-drop case (docs/physics.md §6) with the numerics of the run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default, bound = "")]
+pub struct DropConfig<K: CaseDim = Two> {
+    pub case: String,
+    #[serde(rename = "R")]
+    pub r: f64,
+    #[serde(rename = "B")]
+    pub b: f64,
+    #[serde(rename = "A0")]
+    pub a0: f64,
+    pub c0_factor: f64,
+    pub resolution: u32,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub periods: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub t_end: Option<f64>,
+    /// The numerics keys (declared once, in [`NumericsKeys`]; the same TOML table).
+    #[serde(flatten, skip_deserializing)]
+    pub numerics: NumericsKeys,
+    #[serde(skip)]
+    pub dim: std::marker::PhantomData<K>,
+}
+
+impl<K: CaseDim> Default for DropConfig<K> {
+    fn default() -> Self {
+        Self {
+            case: K::DROP_NAME.into(),
+            r: 1.0,
+            b: 1.0,
+            a0: 1.0,
+            c0_factor: 15.0,
+            resolution: K::RESOLUTION,
+            periods: None,
+            t_end: None,
+            dim: std::marker::PhantomData,
+            numerics: NumericsKeys::default(),
+        }
+    }
+}
+
+impl<K: CaseDim> CaseSettings for DropConfig<K> {
+    const NAME: &'static str = K::DROP_NAME;
+    const KEYS: &'static [(&'static str, &'static str)] = K::DROP_KEYS;
+
+    fn numerics_mut(&mut self) -> &mut NumericsKeys {
+        &mut self.numerics
+    }
+
+    fn validated(mut self) -> Result<Self, ConfigError> {
+        type T<K> = DropConfig<K>;
+        check_case::<T<K>>(&self.case)?;
+        positive::<T<K>>("R", self.r)?;
+        positive::<T<K>>("B", self.b)?;
+        positive::<T<K>>("A0", self.a0)?;
+        positive::<T<K>>("c0_factor", self.c0_factor)?;
+        within::<T<K>>("resolution", self.resolution as f64, 2.0, K::MAX_RESOLUTION)?;
+        match (self.periods, self.t_end) {
+            (Some(_), Some(_)) => {
+                return key_err(
+                    "periods",
+                    "`periods` and `t_end` both given: choose one (allowed: \
+                     periods = a number > 0, or t_end = a number > 0)",
+                );
+            }
+            (Some(p), None) => positive::<T<K>>("periods", p)?,
+            (None, Some(t)) => positive::<T<K>>("t_end", t)?,
+            (None, None) => self.periods = Some(12.0),
+        }
+        self.numerics.validate::<T<K>>(2.0)?;
+        Ok(self)
+    }
+}
+
+impl<K: CaseDim> DropConfig<K> {
+    pub fn c0(&self) -> f64 {
+        self.c0_factor * self.a0 * self.r
+    }
+
+    pub fn numerics(&self) -> Numerics {
+        self.numerics.resolved(2.0)
     }
 }
 

@@ -11,12 +11,16 @@
 
 use super::{AnyPrepared, Case, CaseProbe, Prepared, physics, simulation, strings};
 use crate::comm::Comm;
-use crate::io::config::ImpactConfig;
+use crate::io::config::{
+    CaseDim, CaseSettings, ConfigError, Numerics, NumericsKeys, Two, allowed, check_case, key_err,
+    known_keys, positive, within,
+};
 use crate::math::{Real, Vector};
 use crate::particles::Particles;
 use crate::scheme::{BodyForce, Physics};
 use crate::sim::{SimError, Simulation};
 use crate::walls::{Slip, Wall, Walls};
+use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::sync::Arc;
 
@@ -237,6 +241,146 @@ impl Case for ImpactConfig {
     fn estimated_particles(&self) -> f64 {
         let c = self;
         2.0 * (c.resolution as f64).powi(2) * c.h / c.l
+    }
+}
+
+// ---- the configuration: the keys of the impact (2D and 3D)
+
+/// Every key of the impact case with the values it allows.
+pub(crate) const IMPACT_KEYS: &[(&str, &str)] = &[
+    ("case", "\"patch_impact\""),
+    ("L", "a number > 0 (patch length along the impact)"),
+    ("H", "a number > 0 (patch height)"),
+    ("U", "a number > 0 (speed of each patch)"),
+    ("mach", "a number in (0, 0.3] (U/c0)"),
+    ("resolution", "an integer in [2, 4000] (L/Δx)"),
+    ("t_end", "a number > 0 (physical time; default 3 L/U)"),
+    (
+        "wall",
+        "true or false (true: ONE patch against a free-slip wall at x = 0)",
+    ),
+];
+
+/// Every key of the 3D impact: the 2D impact's plus the width W.
+pub(crate) const IMPACT3D_KEYS: &[(&str, &str)] = &[
+    ("case", "\"patch_impact_3d\""),
+    ("L", "a number > 0 (box length along the impact)"),
+    ("H", "a number > 0 (box height, y)"),
+    ("W", "a number > 0 (box width, z)"),
+    ("U", "a number > 0 (speed of each box)"),
+    ("mach", "a number in (0, 0.3] (U/c0)"),
+    ("resolution", "an integer in [2, 400] (L/Δx)"),
+    ("t_end", "a number > 0 (physical time; default 3 L/U)"),
+    (
+        "wall",
+        "true or false (true: ONE box against a free-slip wall at x = 0)",
+    ),
+];
+
+/// The impact of two fluid patches (docs/physics.md §7) with the numerics of the run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default, bound = "")]
+pub struct ImpactConfig<K: CaseDim = Two> {
+    pub case: String,
+    #[serde(rename = "L")]
+    pub l: f64,
+    #[serde(rename = "H")]
+    pub h: f64,
+    /// The boxes' width (3D only; 1 by default there).
+    #[serde(rename = "W", skip_serializing_if = "Option::is_none")]
+    pub w: Option<f64>,
+    #[serde(rename = "U")]
+    pub u: f64,
+    pub mach: f64,
+    /// One patch (x > 0, at −U) against a free-slip wall at x = 0: the mirror image of the
+    /// two-patch run.
+    pub wall: bool,
+    pub resolution: u32,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub t_end: Option<f64>,
+    /// The numerics keys (declared once, in [`NumericsKeys`]; the same TOML table).
+    #[serde(flatten, skip_deserializing)]
+    pub numerics: NumericsKeys,
+    #[serde(skip)]
+    pub dim: std::marker::PhantomData<K>,
+}
+
+impl<K: CaseDim> Default for ImpactConfig<K> {
+    fn default() -> Self {
+        Self {
+            case: K::IMPACT_NAME.into(),
+            l: 1.0,
+            h: 1.0,
+            w: None,
+            u: 1.0,
+            mach: 0.01,
+            wall: false,
+            resolution: K::RESOLUTION,
+            t_end: None,
+            dim: std::marker::PhantomData,
+            numerics: NumericsKeys::default(),
+        }
+    }
+}
+
+impl<K: CaseDim> CaseSettings for ImpactConfig<K> {
+    const NAME: &'static str = K::IMPACT_NAME;
+    const KEYS: &'static [(&'static str, &'static str)] = K::IMPACT_KEYS;
+
+    fn numerics_mut(&mut self) -> &mut NumericsKeys {
+        &mut self.numerics
+    }
+
+    fn validated(mut self) -> Result<Self, ConfigError> {
+        type T<K> = ImpactConfig<K>;
+        check_case::<T<K>>(&self.case)?;
+        positive::<T<K>>("L", self.l)?;
+        positive::<T<K>>("H", self.h)?;
+        positive::<T<K>>("U", self.u)?;
+        if !(self.mach > 0.0 && self.mach <= 0.3) {
+            return key_err(
+                "mach",
+                format!(
+                    "invalid value for `mach`: {} (allowed: {})",
+                    self.mach,
+                    allowed::<T<K>>("mach")
+                ),
+            );
+        }
+        within::<T<K>>("resolution", self.resolution as f64, 2.0, K::MAX_RESOLUTION)?;
+        match (K::D, self.w) {
+            (2, Some(_)) => {
+                return key_err(
+                    "W",
+                    format!(
+                        "unknown key `W` in {}: the width is a key of patch_impact_3d (known keys: {})",
+                        K::IMPACT_NAME,
+                        known_keys::<T<K>>()
+                    ),
+                );
+            }
+            (2, None) => {}
+            (_, w) => {
+                let w = w.unwrap_or(1.0);
+                positive::<T<K>>("W", w)?;
+                self.w = Some(w);
+            }
+        }
+        let t_end = self.t_end.unwrap_or(3.0 * self.l / self.u);
+        positive::<T<K>>("t_end", t_end)?;
+        self.t_end = Some(t_end);
+        self.numerics.validate::<T<K>>(0.5)?;
+        Ok(self)
+    }
+}
+
+impl<K: CaseDim> ImpactConfig<K> {
+    pub fn c0(&self) -> f64 {
+        self.u / self.mach
+    }
+
+    pub fn numerics(&self) -> Numerics {
+        self.numerics.resolved(0.5)
     }
 }
 

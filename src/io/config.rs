@@ -1,13 +1,21 @@
-//! Case configuration: built-in names or TOML files, `--set key=value` overrides, validation.
+//! Case configuration: built-in names or TOML files, `--set key=value` overrides, validation;
+//! the registry of the built-in cases (each case's own configuration struct is in its module
+//! under `cases/`, re-exported here).
 //!
 //! Raw input becomes a validated [`CaseConfig`] once, here, at the edge: unknown keys, wrong types
 //! and out-of-range values are rejected with the source (file or `--set`), the key and what is
 //! allowed. [`CaseSettings::validated`] fills every default so `--print-config` shows exactly what
 //! runs.
 
-use crate::cases::gravity::{GravityCase, GravityGeometry};
+pub use crate::cases::gravity::{
+    DamKind, DamWallKind, GravityConfig, GravityKind, TankKind, WaveKind,
+};
+pub use crate::cases::oscillating_drop::DropConfig;
+use crate::cases::oscillating_drop::{DROP_KEYS, DROP3D_KEYS};
+pub use crate::cases::patch_impact::ImpactConfig;
+use crate::cases::patch_impact::{IMPACT_KEYS, IMPACT3D_KEYS};
+pub use crate::cases::tank::{FluidBlock, GaugeSpec, ProbeSpec, TankConfig, WallSpec};
 use crate::integrate::IntegratorKind;
-use crate::walls::Slip;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -63,17 +71,21 @@ impl ConfigError {
     }
 }
 
-fn err<T>(msg: impl Into<String>) -> Result<T, ConfigError> {
+pub(crate) fn err<T>(msg: impl Into<String>) -> Result<T, ConfigError> {
     Err(ConfigError::new(msg))
 }
 
 /// An error about entry `entry` (from 1) of the array of tables `key`.
-fn entry_err<T>(key: &str, entry: usize, msg: impl Into<String>) -> Result<T, ConfigError> {
+pub(crate) fn entry_err<T>(
+    key: &str,
+    entry: usize,
+    msg: impl Into<String>,
+) -> Result<T, ConfigError> {
     Err(ConfigError::at_entry(key, entry, msg))
 }
 
 /// An error about `key`.
-fn key_err<T>(key: &str, msg: impl Into<String>) -> Result<T, ConfigError> {
+pub(crate) fn key_err<T>(key: &str, msg: impl Into<String>) -> Result<T, ConfigError> {
     Err(ConfigError::at(key, msg))
 }
 
@@ -173,49 +185,6 @@ const NUMERICS_KEYS: &[(&str, &str)] = &[
     ),
 ];
 
-/// Every key of the drop case with the values it allows (used in all error messages).
-const DROP_KEYS: &[(&str, &str)] = &[
-    ("case", "\"oscillating_drop\""),
-    ("R", "a number > 0 (drop radius)"),
-    ("B", "a number > 0 (central force −B²r)"),
-    ("A0", "a number > 0 (initial strain rate)"),
-    ("c0_factor", "a number > 0 (c0 = c0_factor·A0·R)"),
-    ("resolution", "an integer in [2, 4000] (R/Δx)"),
-    ("periods", "a number > 0 (not together with t_end)"),
-    ("t_end", "a number > 0 (not together with periods)"),
-];
-
-/// Every key of the 3D drop: the 2D drop's (A0 along z).
-const DROP3D_KEYS: &[(&str, &str)] = &[
-    ("case", "\"oscillating_drop_3d\""),
-    ("R", "a number > 0 (sphere radius)"),
-    ("B", "a number > 0 (central force −B²r)"),
-    (
-        "A0",
-        "a number > 0 (initial strain rate along z; −A0/2 along x and y)",
-    ),
-    ("c0_factor", "a number > 0 (c0 = c0_factor·A0·R)"),
-    ("resolution", "an integer in [2, 400] (R/Δx)"),
-    ("periods", "a number > 0 (not together with t_end)"),
-    ("t_end", "a number > 0 (not together with periods)"),
-];
-
-/// Every key of the 3D impact: the 2D impact's plus the width W.
-const IMPACT3D_KEYS: &[(&str, &str)] = &[
-    ("case", "\"patch_impact_3d\""),
-    ("L", "a number > 0 (box length along the impact)"),
-    ("H", "a number > 0 (box height, y)"),
-    ("W", "a number > 0 (box width, z)"),
-    ("U", "a number > 0 (speed of each box)"),
-    ("mach", "a number in (0, 0.3] (U/c0)"),
-    ("resolution", "an integer in [2, 400] (L/Δx)"),
-    ("t_end", "a number > 0 (physical time; default 3 L/U)"),
-    (
-        "wall",
-        "true or false (true: ONE box against a free-slip wall at x = 0)",
-    ),
-];
-
 /// The dimension of a paper case: its name, keys and default resolution in 2D and 3D (the
 /// drop and the impact have the same keys in both, the 3D impact adds the width W).
 pub trait CaseDim:
@@ -266,21 +235,6 @@ pub type Drop3dConfig = DropConfig<Three>;
 /// The 3D impact's configuration.
 pub type Impact3dConfig = ImpactConfig<Three>;
 
-/// Every key of the impact case with the values it allows.
-const IMPACT_KEYS: &[(&str, &str)] = &[
-    ("case", "\"patch_impact\""),
-    ("L", "a number > 0 (patch length along the impact)"),
-    ("H", "a number > 0 (patch height)"),
-    ("U", "a number > 0 (speed of each patch)"),
-    ("mach", "a number in (0, 0.3] (U/c0)"),
-    ("resolution", "an integer in [2, 4000] (L/Δx)"),
-    ("t_end", "a number > 0 (physical time; default 3 L/U)"),
-    (
-        "wall",
-        "true or false (true: ONE patch against a free-slip wall at x = 0)",
-    ),
-];
-
 /// A case configuration type: its name, its keys, its validation.
 pub trait CaseSettings: Sized + Serialize + serde::de::DeserializeOwned {
     const NAME: &'static str;
@@ -291,7 +245,7 @@ pub trait CaseSettings: Sized + Serialize + serde::de::DeserializeOwned {
     fn numerics_mut(&mut self) -> &mut NumericsKeys;
 }
 
-fn allowed<T: CaseSettings>(key: &str) -> &'static str {
+pub(crate) fn allowed<T: CaseSettings>(key: &str) -> &'static str {
     T::KEYS
         .iter()
         .chain(NUMERICS_KEYS)
@@ -300,7 +254,7 @@ fn allowed<T: CaseSettings>(key: &str) -> &'static str {
         .unwrap_or("")
 }
 
-fn known_keys<T: CaseSettings>() -> String {
+pub(crate) fn known_keys<T: CaseSettings>() -> String {
     T::KEYS
         .iter()
         .chain(NUMERICS_KEYS)
@@ -542,7 +496,7 @@ fn locate(e: ConfigError, path: &Path, text: &str, table: &toml::Table) -> Confi
 }
 
 /// Range checks shared by the cases.
-fn positive<T: CaseSettings>(key: &str, v: f64) -> Result<(), ConfigError> {
+pub(crate) fn positive<T: CaseSettings>(key: &str, v: f64) -> Result<(), ConfigError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
     } else {
@@ -556,7 +510,7 @@ fn positive<T: CaseSettings>(key: &str, v: f64) -> Result<(), ConfigError> {
     }
 }
 
-fn nonneg<T: CaseSettings>(key: &str, v: f64) -> Result<(), ConfigError> {
+pub(crate) fn nonneg<T: CaseSettings>(key: &str, v: f64) -> Result<(), ConfigError> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
@@ -570,7 +524,12 @@ fn nonneg<T: CaseSettings>(key: &str, v: f64) -> Result<(), ConfigError> {
     }
 }
 
-fn within<T: CaseSettings>(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
+pub(crate) fn within<T: CaseSettings>(
+    key: &str,
+    v: f64,
+    lo: f64,
+    hi: f64,
+) -> Result<(), ConfigError> {
     if v.is_finite() && v >= lo && v <= hi {
         Ok(())
     } else {
@@ -584,7 +543,7 @@ fn within<T: CaseSettings>(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), Co
     }
 }
 
-fn check_case<T: CaseSettings>(case: &str) -> Result<(), ConfigError> {
+pub(crate) fn check_case<T: CaseSettings>(case: &str) -> Result<(), ConfigError> {
     if case == T::NAME {
         Ok(())
     } else {
@@ -672,7 +631,10 @@ impl NumericsKeys {
     }
 
     /// Check the keys, and resolve `cfl` (the case's default per integrator).
-    fn validate<T: CaseSettings>(&mut self, default_cfl_rk4: f64) -> Result<(), ConfigError> {
+    pub(crate) fn validate<T: CaseSettings>(
+        &mut self,
+        default_cfl_rk4: f64,
+    ) -> Result<(), ConfigError> {
         let cfl =
             validate_numerics::<T>(&self.resolved(default_cfl_rk4), self.cfl, default_cfl_rk4)?;
         self.cfl = Some(cfl);
@@ -744,760 +706,6 @@ fn validate_numerics<T: CaseSettings>(
         );
     }
     Ok(cfl)
-}
-
-/// The oscillating-drop case (docs/physics.md §6) with the numerics of the run.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default, bound = "")]
-pub struct DropConfig<K: CaseDim = Two> {
-    pub case: String,
-    #[serde(rename = "R")]
-    pub r: f64,
-    #[serde(rename = "B")]
-    pub b: f64,
-    #[serde(rename = "A0")]
-    pub a0: f64,
-    pub c0_factor: f64,
-    pub resolution: u32,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub periods: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub t_end: Option<f64>,
-    /// The numerics keys (declared once, in [`NumericsKeys`]; the same TOML table).
-    #[serde(flatten, skip_deserializing)]
-    pub numerics: NumericsKeys,
-    #[serde(skip)]
-    pub dim: std::marker::PhantomData<K>,
-}
-
-impl<K: CaseDim> Default for DropConfig<K> {
-    fn default() -> Self {
-        Self {
-            case: K::DROP_NAME.into(),
-            r: 1.0,
-            b: 1.0,
-            a0: 1.0,
-            c0_factor: 15.0,
-            resolution: K::RESOLUTION,
-            periods: None,
-            t_end: None,
-            dim: std::marker::PhantomData,
-            numerics: NumericsKeys::default(),
-        }
-    }
-}
-
-impl<K: CaseDim> CaseSettings for DropConfig<K> {
-    const NAME: &'static str = K::DROP_NAME;
-    const KEYS: &'static [(&'static str, &'static str)] = K::DROP_KEYS;
-
-    fn numerics_mut(&mut self) -> &mut NumericsKeys {
-        &mut self.numerics
-    }
-
-    fn validated(mut self) -> Result<Self, ConfigError> {
-        type T<K> = DropConfig<K>;
-        check_case::<T<K>>(&self.case)?;
-        positive::<T<K>>("R", self.r)?;
-        positive::<T<K>>("B", self.b)?;
-        positive::<T<K>>("A0", self.a0)?;
-        positive::<T<K>>("c0_factor", self.c0_factor)?;
-        within::<T<K>>("resolution", self.resolution as f64, 2.0, K::MAX_RESOLUTION)?;
-        match (self.periods, self.t_end) {
-            (Some(_), Some(_)) => {
-                return key_err(
-                    "periods",
-                    "`periods` and `t_end` both given: choose one (allowed: \
-                     periods = a number > 0, or t_end = a number > 0)",
-                );
-            }
-            (Some(p), None) => positive::<T<K>>("periods", p)?,
-            (None, Some(t)) => positive::<T<K>>("t_end", t)?,
-            (None, None) => self.periods = Some(12.0),
-        }
-        self.numerics.validate::<T<K>>(2.0)?;
-        Ok(self)
-    }
-}
-
-impl<K: CaseDim> DropConfig<K> {
-    pub fn c0(&self) -> f64 {
-        self.c0_factor * self.a0 * self.r
-    }
-
-    pub fn numerics(&self) -> Numerics {
-        self.numerics.resolved(2.0)
-    }
-}
-
-/// The impact of two fluid patches (docs/physics.md §7) with the numerics of the run.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default, bound = "")]
-pub struct ImpactConfig<K: CaseDim = Two> {
-    pub case: String,
-    #[serde(rename = "L")]
-    pub l: f64,
-    #[serde(rename = "H")]
-    pub h: f64,
-    /// The boxes' width (3D only; 1 by default there).
-    #[serde(rename = "W", skip_serializing_if = "Option::is_none")]
-    pub w: Option<f64>,
-    #[serde(rename = "U")]
-    pub u: f64,
-    pub mach: f64,
-    /// One patch (x > 0, at −U) against a free-slip wall at x = 0: the mirror image of the
-    /// two-patch run.
-    pub wall: bool,
-    pub resolution: u32,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub t_end: Option<f64>,
-    /// The numerics keys (declared once, in [`NumericsKeys`]; the same TOML table).
-    #[serde(flatten, skip_deserializing)]
-    pub numerics: NumericsKeys,
-    #[serde(skip)]
-    pub dim: std::marker::PhantomData<K>,
-}
-
-impl<K: CaseDim> Default for ImpactConfig<K> {
-    fn default() -> Self {
-        Self {
-            case: K::IMPACT_NAME.into(),
-            l: 1.0,
-            h: 1.0,
-            w: None,
-            u: 1.0,
-            mach: 0.01,
-            wall: false,
-            resolution: K::RESOLUTION,
-            t_end: None,
-            dim: std::marker::PhantomData,
-            numerics: NumericsKeys::default(),
-        }
-    }
-}
-
-impl<K: CaseDim> CaseSettings for ImpactConfig<K> {
-    const NAME: &'static str = K::IMPACT_NAME;
-    const KEYS: &'static [(&'static str, &'static str)] = K::IMPACT_KEYS;
-
-    fn numerics_mut(&mut self) -> &mut NumericsKeys {
-        &mut self.numerics
-    }
-
-    fn validated(mut self) -> Result<Self, ConfigError> {
-        type T<K> = ImpactConfig<K>;
-        check_case::<T<K>>(&self.case)?;
-        positive::<T<K>>("L", self.l)?;
-        positive::<T<K>>("H", self.h)?;
-        positive::<T<K>>("U", self.u)?;
-        if !(self.mach > 0.0 && self.mach <= 0.3) {
-            return key_err(
-                "mach",
-                format!(
-                    "invalid value for `mach`: {} (allowed: {})",
-                    self.mach,
-                    allowed::<T<K>>("mach")
-                ),
-            );
-        }
-        within::<T<K>>("resolution", self.resolution as f64, 2.0, K::MAX_RESOLUTION)?;
-        match (K::D, self.w) {
-            (2, Some(_)) => {
-                return key_err(
-                    "W",
-                    format!(
-                        "unknown key `W` in {}: the width is a key of patch_impact_3d (known keys: {})",
-                        K::IMPACT_NAME,
-                        known_keys::<T<K>>()
-                    ),
-                );
-            }
-            (2, None) => {}
-            (_, w) => {
-                let w = w.unwrap_or(1.0);
-                positive::<T<K>>("W", w)?;
-                self.w = Some(w);
-            }
-        }
-        let t_end = self.t_end.unwrap_or(3.0 * self.l / self.u);
-        positive::<T<K>>("t_end", t_end)?;
-        self.t_end = Some(t_end);
-        self.numerics.validate::<T<K>>(0.5)?;
-        Ok(self)
-    }
-}
-
-impl<K: CaseDim> ImpactConfig<K> {
-    pub fn c0(&self) -> f64 {
-        self.u / self.mach
-    }
-
-    pub fn numerics(&self) -> Numerics {
-        self.numerics.resolved(0.5)
-    }
-}
-
-/// One gravity case with walls (docs/physics.md §10): its name, its keys and defaults.
-pub trait GravityKind:
-    Clone + std::fmt::Debug + PartialEq + Default + Send + Sync + 'static
-{
-    const NAME: &'static str;
-    const KEYS: &'static [(&'static str, &'static str)];
-    const CASE: GravityCase;
-    /// c0_factor's default (10 for the tank and the wave, 20 for dam breaks).
-    const C0_FACTOR: f64;
-    /// The default end time in units of the case's time unit.
-    const T_END_UNITS: f64;
-    /// The default CFL number of RK4 (2, the paper's; 0.5 for the wall impact, where CFL = 2
-    /// loses 1.3% of E_tot at H/Δx = 40 and 4% at 80, against 1.5e-5 at 0.5).
-    const CFL: f64;
-    /// Fill the geometry keys' defaults.
-    fn defaults(c: &mut GravityConfig<Self>);
-}
-
-macro_rules! gravity_kind {
-    ($ty:ident, $name:literal, $case:expr, $c0:expr, $tend:expr, $cfl:expr, [$($k:literal => $a:literal),* $(,)?], |$c:ident| $defaults:block) => {
-        #[derive(Clone, Copy, Debug, PartialEq, Default)]
-        pub struct $ty;
-        impl GravityKind for $ty {
-            const NAME: &'static str = $name;
-            const KEYS: &'static [(&'static str, &'static str)] = &[
-                ("case", concat!("\"", $name, "\"")),
-                $(($k, $a),)*
-                (
-                    "resolution",
-                    "an integer in [2, 4000] (the case's reference length over Δx)",
-                ),
-                ("g", "a number > 0 (gravity, pointing −y)"),
-                ("c0_factor", "a number > 0 (c0 = c0_factor·√(g·depth))"),
-                ("nu", "a number >= 0 (kinematic viscosity; μ = mu + ρ0ν)"),
-                ("slip", "one of \"free\", \"no\" (the walls' condition)"),
-                ("t_end", "a number > 0 (physical time)"),
-            ];
-            const CASE: GravityCase = $case;
-            const C0_FACTOR: f64 = $c0;
-            const T_END_UNITS: f64 = $tend;
-            const CFL: f64 = $cfl;
-            fn defaults($c: &mut GravityConfig<Self>) $defaults
-        }
-    };
-}
-
-gravity_kind!(TankKind, "hydrostatic_tank", GravityCase::HydrostaticTank, 10.0, 20.0, 2.0,
-["H" => "a number > 0 (depth)", "width" => "a number > 0 (tank width)"],
-|c| {
-    c.big_h.get_or_insert(1.0);
-    c.width.get_or_insert(2.0);
-});
-gravity_kind!(WaveKind, "standing_wave", GravityCase::StandingWave, 10.0, 3.0, 2.0,
-["H" => "a number > 0 (depth; the tank is 2H long)",
- "epsilon" => "a number in (0, 0.5] (2A/H, the wave's steepness)"],
-|c| {
-    c.big_h.get_or_insert(1.0);
-    c.epsilon.get_or_insert(0.1);
-});
-gravity_kind!(DamKind, "dam_break", GravityCase::DamBreak, 20.0, 3.0, 2.0,
-["column_width" => "a number > 0 (a; resolution = a/Δx)",
- "column_height" => "a number > 0 (2 for Martin & Moyce's n² = 2)",
- "tank_length" => "a number > column_width"],
-|c| {
-    c.column_width.get_or_insert(1.0);
-    c.column_height.get_or_insert(2.0);
-    c.tank_length.get_or_insert(8.0);
-});
-gravity_kind!(DamWallKind, "dam_break_wall", GravityCase::DamBreakWall, 20.0, 8.0, 0.5,
-["H" => "a number > 0 (column height; the column is 2H wide, the tank 5.366H long)"],
-|c| {
-    c.big_h.get_or_insert(1.0);
-});
-
-/// A gravity case with walls (docs/physics.md §10) and the numerics of the run. The geometry
-/// keys a case does not have are refused.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default, bound = "")]
-pub struct GravityConfig<K: GravityKind> {
-    pub case: String,
-    #[serde(rename = "H", skip_serializing_if = "Option::is_none")]
-    pub big_h: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub width: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub epsilon: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub column_width: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub column_height: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub tank_length: Option<f64>,
-    pub resolution: u32,
-    pub g: f64,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub c0_factor: Option<f64>,
-    pub nu: f64,
-    pub slip: Slip,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub t_end: Option<f64>,
-    #[serde(skip)]
-    kind: std::marker::PhantomData<K>,
-    /// The numerics keys (declared once, in [`NumericsKeys`]; the same TOML table).
-    #[serde(flatten, skip_deserializing)]
-    pub numerics: NumericsKeys,
-}
-
-impl<K: GravityKind> Default for GravityConfig<K> {
-    fn default() -> Self {
-        Self {
-            case: K::NAME.into(),
-            big_h: None,
-            width: None,
-            epsilon: None,
-            column_width: None,
-            column_height: None,
-            tank_length: None,
-            resolution: 40,
-            g: 1.0,
-            c0_factor: None,
-            nu: 0.0,
-            slip: Slip::Free,
-            t_end: None,
-            kind: std::marker::PhantomData,
-            numerics: NumericsKeys::default(),
-        }
-    }
-}
-
-impl<K: GravityKind> CaseSettings for GravityConfig<K> {
-    const NAME: &'static str = K::NAME;
-    const KEYS: &'static [(&'static str, &'static str)] = K::KEYS;
-
-    fn numerics_mut(&mut self) -> &mut NumericsKeys {
-        &mut self.numerics
-    }
-
-    fn validated(mut self) -> Result<Self, ConfigError> {
-        check_case::<Self>(&self.case)?;
-        // a geometry key of another gravity case is an unknown key here
-        for (key, set) in [
-            ("H", self.big_h.is_some()),
-            ("width", self.width.is_some()),
-            ("epsilon", self.epsilon.is_some()),
-            ("column_width", self.column_width.is_some()),
-            ("column_height", self.column_height.is_some()),
-            ("tank_length", self.tank_length.is_some()),
-        ] {
-            if set && !K::KEYS.iter().any(|(k, _)| *k == key) {
-                return key_err(
-                    key,
-                    format!(
-                        "unknown key `{key}` for case {} (known keys: {})",
-                        K::NAME,
-                        known_keys::<Self>()
-                    ),
-                );
-            }
-        }
-        K::defaults(&mut self);
-        for (key, v) in [
-            ("H", self.big_h),
-            ("width", self.width),
-            ("column_width", self.column_width),
-            ("column_height", self.column_height),
-            ("tank_length", self.tank_length),
-        ] {
-            if let Some(v) = v {
-                positive::<Self>(key, v)?;
-            }
-        }
-        if let Some(e) = self.epsilon
-            && !(e > 0.0 && e <= 0.5)
-        {
-            return key_err(
-                "epsilon",
-                format!(
-                    "invalid value for `epsilon`: {e} (allowed: {})",
-                    allowed::<Self>("epsilon")
-                ),
-            );
-        }
-        if let (Some(a), Some(l)) = (self.column_width, self.tank_length)
-            && l <= a
-        {
-            return key_err(
-                "tank_length",
-                format!(
-                    "invalid value for `tank_length`: {l} (allowed: {}; the column is {a} wide)",
-                    allowed::<Self>("tank_length")
-                ),
-            );
-        }
-        within::<Self>("resolution", self.resolution as f64, 2.0, 4000.0)?;
-        positive::<Self>("g", self.g)?;
-        let c0f = *self.c0_factor.get_or_insert(K::C0_FACTOR);
-        positive::<Self>("c0_factor", c0f)?;
-        nonneg::<Self>("nu", self.nu)?;
-        let t_end = *self.t_end.get_or_insert(K::T_END_UNITS * self.time_unit());
-        positive::<Self>("t_end", t_end)?;
-        self.numerics.validate::<Self>(K::CFL)?;
-        Ok(self)
-    }
-}
-
-impl<K: GravityKind> GravityConfig<K> {
-    /// The reference length of `resolution` (H, or the column width a of the dam break).
-    pub fn length(&self) -> f64 {
-        match K::CASE {
-            GravityCase::DamBreak => self.column_width.unwrap_or(1.0),
-            _ => self.big_h.unwrap_or(1.0),
-        }
-    }
-
-    /// The still-water depth of c0 = c0_factor·√(g·depth): the column height.
-    pub fn depth(&self) -> f64 {
-        match K::CASE {
-            GravityCase::DamBreak => self.column_height.unwrap_or(2.0),
-            _ => self.big_h.unwrap_or(1.0),
-        }
-    }
-
-    /// The time unit of the figures: √(H/g) (tank, wave, wall impact) or √(a/(2g)) (Martin
-    /// & Moyce's T = t√(2g/a)).
-    pub fn time_unit(&self) -> f64 {
-        match K::CASE {
-            GravityCase::DamBreak => (self.length() / (2.0 * self.g)).sqrt(),
-            _ => (self.length() / self.g).sqrt(),
-        }
-    }
-
-    pub fn c0(&self) -> f64 {
-        self.c0_factor.unwrap_or(K::C0_FACTOR) * (self.g * self.depth()).sqrt()
-    }
-
-    pub fn numerics(&self) -> Numerics {
-        let mut n = self.numerics.resolved(K::CFL);
-        n.mu = self.numerics.mu + self.numerics.rho0 * self.nu;
-        n
-    }
-
-    /// Steps of the run, estimated from the CFL bound with the free-fall speed √(2g·depth).
-    pub fn estimated_steps(&self) -> f64 {
-        let geo = self.geometry();
-        let h = self.numerics.h_over_dx * geo.dx;
-        let speed = self.c0() + (2.0 * self.g * self.depth()).sqrt();
-        self.t_end.unwrap_or(1.0) / (self.numerics.cfl.unwrap_or(2.0) * h / speed)
-    }
-
-    pub fn estimated_particles(&self) -> f64 {
-        let geo = self.geometry();
-        (geo.nx() * geo.ny()) as f64
-    }
-
-    /// The geometry of the run.
-    pub fn geometry(&self) -> GravityGeometry {
-        let dx = self.length() / self.resolution as f64;
-        let hh = self.big_h.unwrap_or(1.0);
-        let (width, height, tank_length) = match K::CASE {
-            GravityCase::HydrostaticTank => {
-                (self.width.unwrap_or(2.0), hh, self.width.unwrap_or(2.0))
-            }
-            GravityCase::StandingWave => (2.0 * hh, hh, 2.0 * hh),
-            GravityCase::DamBreak => (self.length(), self.depth(), self.tank_length.unwrap_or(8.0)),
-            GravityCase::DamBreakWall => (2.0 * hh, hh, 5.366 * hh),
-        };
-        GravityGeometry {
-            case: K::CASE,
-            dx,
-            width,
-            height,
-            tank_length,
-            g: self.g,
-            rho0: self.numerics.rho0,
-            c0: self.c0(),
-            slip: self.slip,
-            epsilon: self.epsilon.unwrap_or(0.0),
-        }
-    }
-}
-
-/// Every key of the user-defined `tank` case.
-const TANK_KEYS: &[(&str, &str)] = &[
-    ("case", "\"tank\""),
-    ("dx", "a number > 0 (particle spacing)"),
-    ("gravity", "a vector [gx, gy] (default [0, -1])"),
-    (
-        "c0",
-        "a number > 0 (sound speed; default 10·√(|g|·depth), depth = the highest surface)",
-    ),
-    ("nu", "a number >= 0 (kinematic viscosity; μ = mu + ρ0ν)"),
-    ("t_end", "a number > 0"),
-    (
-        "fluid",
-        "[[fluid]] blocks: x = [x0, x1], y = [y0, y1], surface (default y1), velocity",
-    ),
-    (
-        "wall",
-        "[[wall]] planes: normal = [nx, ny] (± a unit axis, pointing into the wall), at, slip",
-    ),
-    (
-        "probe",
-        "[[probe]] pressure points: name, at = [x, y] (a Shepard average over fluid and images)",
-    ),
-    ("gauge", "[[gauge]] free-surface gauges: name, x"),
-];
-
-/// A fluid block of the `tank` case: a box filled on the lattice (i+½)dx from its corner, at
-/// rest or moving, with the hydrostatic pressure below `surface`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct FluidBlock {
-    pub x: [f64; 2],
-    pub y: [f64; 2],
-    /// The free-surface height of the hydrostatic pressure (default: the block's top).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub surface: Option<f64>,
-    #[serde(default)]
-    pub velocity: [f64; 2],
-}
-
-/// A wall of the `tank` case: a plane through `at` (its coordinate on the normal's axis) with
-/// the unit normal pointing into the wall.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct WallSpec {
-    pub normal: [f64; 2],
-    pub at: f64,
-    #[serde(default = "free_slip")]
-    pub slip: Slip,
-}
-
-fn free_slip() -> Slip {
-    Slip::Free
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ProbeSpec {
-    pub name: String,
-    pub at: [f64; 2],
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct GaugeSpec {
-    pub name: String,
-    pub x: f64,
-}
-
-/// A tank the user describes (docs/physics.md §9–10): fluid blocks, walls, gravity, probes.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TankConfig {
-    pub case: String,
-    pub dx: f64,
-    pub gravity: [f64; 2],
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub c0: Option<f64>,
-    pub nu: f64,
-    pub t_end: f64,
-    pub fluid: Vec<FluidBlock>,
-    pub wall: Vec<WallSpec>,
-    pub probe: Vec<ProbeSpec>,
-    pub gauge: Vec<GaugeSpec>,
-    /// The numerics keys (declared once, in [`NumericsKeys`]; the same TOML table).
-    #[serde(flatten, skip_deserializing)]
-    pub numerics: NumericsKeys,
-}
-
-impl Default for TankConfig {
-    fn default() -> Self {
-        Self {
-            case: "tank".into(),
-            dx: 0.05,
-            gravity: [0.0, -1.0],
-            c0: None,
-            nu: 0.0,
-            t_end: 1.0,
-            fluid: Vec::new(),
-            wall: Vec::new(),
-            probe: Vec::new(),
-            gauge: Vec::new(),
-            numerics: NumericsKeys::default(),
-        }
-    }
-}
-
-impl CaseSettings for TankConfig {
-    const NAME: &'static str = "tank";
-    const KEYS: &'static [(&'static str, &'static str)] = TANK_KEYS;
-
-    fn numerics_mut(&mut self) -> &mut NumericsKeys {
-        &mut self.numerics
-    }
-
-    fn validated(mut self) -> Result<Self, ConfigError> {
-        type T = TankConfig;
-        check_case::<T>(&self.case)?;
-        positive::<T>("dx", self.dx)?;
-        positive::<T>("t_end", self.t_end)?;
-        nonneg::<T>("nu", self.nu)?;
-        if !self.gravity.iter().all(|g| g.is_finite()) {
-            return key_err(
-                "gravity",
-                "invalid value for `gravity`: not finite (allowed: a vector [gx, gy])",
-            );
-        }
-        if self.fluid.is_empty() {
-            return err(
-                "no [[fluid]] block: a tank needs fluid (allowed: [[fluid]] with x = \
-                 [x0, x1], y = [y0, y1])",
-            );
-        }
-        let walls = self.walls()?;
-        for (k, b) in self.fluid.iter().enumerate() {
-            let n = k + 1;
-            let finite = b.x.iter().chain(&b.y).all(|v| v.is_finite());
-            if !(b.x[0] < b.x[1] && b.y[0] < b.y[1] && finite) {
-                return entry_err(
-                    "fluid",
-                    n,
-                    format!(
-                        "invalid value for `fluid` block {n}: x = {:?}, y = {:?} (allowed: x0 < x1, \
-                     y0 < y1)",
-                        b.x, b.y
-                    ),
-                );
-            }
-            if b.x[1] - b.x[0] < self.dx || b.y[1] - b.y[0] < self.dx {
-                return entry_err(
-                    "fluid",
-                    n,
-                    format!(
-                        "invalid value for `fluid` block {n}: smaller than dx = {} (allowed: at least \
-                     one particle spacing per side)",
-                        self.dx
-                    ),
-                );
-            }
-            for (w, wall) in walls.walls.iter().enumerate() {
-                for x in [b.x[0], b.x[1]] {
-                    for y in [b.y[0], b.y[1]] {
-                        if wall.distance(&[x, y]) < -1e-12 * self.dx {
-                            return entry_err(
-                                "fluid",
-                                n,
-                                format!(
-                                    "invalid value for `fluid` block {n}: its corner ({x}, {y}) is \
-                                 behind `wall` {} (allowed: fluid on the open side of every wall)",
-                                    w + 1
-                                ),
-                            );
-                        }
-                    }
-                }
-            }
-            for (m, o) in self.fluid.iter().enumerate().skip(k + 1) {
-                let overlap =
-                    b.x[0] < o.x[1] && o.x[0] < b.x[1] && b.y[0] < o.y[1] && o.y[0] < b.y[1];
-                if overlap {
-                    return entry_err(
-                        "fluid",
-                        n,
-                        format!(
-                            "invalid value for `fluid` blocks {n} and {}: they overlap (allowed: \
-                         disjoint blocks)",
-                            m + 1
-                        ),
-                    );
-                }
-            }
-        }
-        let c0 = *self.c0.get_or_insert_with(|| {
-            let g = (self.gravity[0].powi(2) + self.gravity[1].powi(2)).sqrt();
-            let depth = self
-                .fluid
-                .iter()
-                .map(|b| b.surface.unwrap_or(b.y[1]) - b.y[0])
-                .fold(0.0, f64::max);
-            10.0 * (g * depth).sqrt().max(1e-12)
-        });
-        positive::<T>("c0", c0)?;
-        self.numerics.validate::<T>(2.0)?;
-        Ok(self)
-    }
-}
-
-impl TankConfig {
-    /// The depth of c0's default: the deepest block below its surface.
-    pub fn depth(&self) -> f64 {
-        self.fluid
-            .iter()
-            .map(|b| b.surface.unwrap_or(b.y[1]) - b.y[0])
-            .fold(0.0, f64::max)
-    }
-
-    /// |g|.
-    pub fn g(&self) -> f64 {
-        (self.gravity[0].powi(2) + self.gravity[1].powi(2)).sqrt()
-    }
-
-    /// Particles of the blocks (before allocating them).
-    pub fn estimated_particles(&self) -> f64 {
-        self.fluid
-            .iter()
-            .map(|b| ((b.x[1] - b.x[0]) / self.dx).round() * ((b.y[1] - b.y[0]) / self.dx).round())
-            .sum()
-    }
-
-    pub fn numerics(&self) -> Numerics {
-        let mut n = self.numerics.resolved(2.0);
-        n.mu = self.numerics.mu + self.numerics.rho0 * self.nu;
-        n
-    }
-
-    /// The walls of the description (an error names a wall whose normal is not ± a unit axis).
-    pub fn walls(&self) -> Result<crate::walls::Walls, ConfigError> {
-        use crate::walls::Wall;
-        let mut v = Vec::new();
-        for (k, w) in self.wall.iter().enumerate() {
-            let axis = match w.normal {
-                [a, 0.0] if a.abs() == 1.0 => 0,
-                [0.0, b] if b.abs() == 1.0 => 1,
-                n => {
-                    return entry_err(
-                        "wall",
-                        k + 1,
-                        format!(
-                            "invalid value for `wall` {}: normal = {n:?} (allowed: [1, 0], [-1, 0], \
-                         [0, 1] or [0, -1]: a unit axis pointing into the wall; oblique walls \
-                         are not supported)",
-                            k + 1
-                        ),
-                    );
-                }
-            };
-            if !w.at.is_finite() {
-                return entry_err(
-                    "wall",
-                    k + 1,
-                    format!("invalid value for `wall` {}: at = {}", k + 1, w.at),
-                );
-            }
-            let into_wall = w.normal[axis];
-            // the normal points into the wall: fluid on the side of smaller coordinates if +1
-            v.push(if into_wall > 0.0 {
-                Wall::high(axis, w.at, w.slip)
-            } else {
-                Wall::low(axis, w.at, w.slip)
-            });
-        }
-        if v.len() > crate::walls::MAX_WALLS {
-            return err(format!(
-                "too many walls: {} (allowed: at most {})",
-                v.len(),
-                crate::walls::MAX_WALLS
-            ));
-        }
-        Ok(crate::walls::Walls::new(v))
-    }
 }
 
 /// The built-in cases, registered once: for each, its variant of [`CaseConfig`] and its
