@@ -1,6 +1,6 @@
 //! Command-line interface: raw arguments become a validated configuration here, once.
 
-use crate::io::config::{BUILTIN_CASES, load, parse_overrides};
+use crate::io::config::{builtin_cases, load, parse_overrides};
 use crate::plot::plot_run;
 use crate::reproduce::{ReproduceOptions, Study, reproduce};
 use crate::run::{RunOptions, VERSION, run_case};
@@ -162,10 +162,10 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
         Command::Cases { keys, case } => {
             let names: Vec<&str> = match &case {
                 Some(c) => vec![c.as_str()],
-                None => BUILTIN_CASES.iter().map(|(n, _)| *n).collect(),
+                None => builtin_cases().iter().map(|(n, _)| *n).collect(),
             };
             for name in names {
-                let desc = BUILTIN_CASES
+                let desc = builtin_cases()
                     .iter()
                     .find(|(n, _)| *n == name)
                     .map_or("", |(_, d)| *d);

@@ -454,6 +454,8 @@ pub trait GravityKind:
     Clone + std::fmt::Debug + PartialEq + Default + Send + Sync + 'static
 {
     const NAME: &'static str;
+    /// What the case is (`deltasph cases`).
+    const DESCRIPTION: &'static str;
     const KEYS: &'static [(&'static str, &'static str)];
     const CASE: GravityCase;
     /// c0_factor's default (10 for the tank and the wave, 20 for dam breaks).
@@ -468,11 +470,12 @@ pub trait GravityKind:
 }
 
 macro_rules! gravity_kind {
-    ($ty:ident, $name:literal, $case:expr, $c0:expr, $tend:expr, $cfl:expr, [$($k:literal => $a:literal),* $(,)?], |$c:ident| $defaults:block) => {
+    ($ty:ident, $name:literal, $desc:literal, $case:expr, $c0:expr, $tend:expr, $cfl:expr, [$($k:literal => $a:literal),* $(,)?], |$c:ident| $defaults:block) => {
         #[derive(Clone, Copy, Debug, PartialEq, Default)]
         pub struct $ty;
         impl GravityKind for $ty {
             const NAME: &'static str = $name;
+            const DESCRIPTION: &'static str = $desc;
             const KEYS: &'static [(&'static str, &'static str)] = &[
                 ("case", concat!("\"", $name, "\"")),
                 $(($k, $a),)*
@@ -495,20 +498,26 @@ macro_rules! gravity_kind {
     };
 }
 
-gravity_kind!(TankKind, "hydrostatic_tank", GravityCase::HydrostaticTank, 10.0, 20.0, 2.0,
+gravity_kind!(TankKind, "hydrostatic_tank",
+"2D tank at rest under gravity (walls by mirror images), exact hydrostatic p(y)",
+GravityCase::HydrostaticTank, 10.0, 20.0, 2.0,
 ["H" => "a number > 0 (depth)", "width" => "a number > 0 (tank width)"],
 |c| {
     c.big_h.get_or_insert(1.0);
     c.width.get_or_insert(2.0);
 });
-gravity_kind!(WaveKind, "standing_wave", GravityCase::StandingWave, 10.0, 3.0, 2.0,
+gravity_kind!(WaveKind, "standing_wave",
+"2D standing wave in a tank of length 2H, linear theory ω and Lamb's viscous decay",
+GravityCase::StandingWave, 10.0, 3.0, 2.0,
 ["H" => "a number > 0 (depth; the tank is 2H long)",
  "epsilon" => "a number in (0, 0.5] (2A/H, the wave's steepness)"],
 |c| {
     c.big_h.get_or_insert(1.0);
     c.epsilon.get_or_insert(0.1);
 });
-gravity_kind!(DamKind, "dam_break", GravityCase::DamBreak, 20.0, 3.0, 2.0,
+gravity_kind!(DamKind, "dam_break",
+"2D dam break on a dry floor, front position against Martin & Moyce (1952)",
+GravityCase::DamBreak, 20.0, 3.0, 2.0,
 ["column_width" => "a number > 0 (a; resolution = a/Δx)",
  "column_height" => "a number > 0 (2 for Martin & Moyce's n² = 2)",
  "tank_length" => "a number > column_width"],
@@ -517,7 +526,9 @@ gravity_kind!(DamKind, "dam_break", GravityCase::DamBreak, 20.0, 3.0, 2.0,
     c.column_height.get_or_insert(2.0);
     c.tank_length.get_or_insert(8.0);
 });
-gravity_kind!(DamWallKind, "dam_break_wall", GravityCase::DamBreakWall, 20.0, 8.0, 0.5,
+gravity_kind!(DamWallKind, "dam_break_wall",
+"2D dam break against a wall (Zhou et al. 1999), the P1 and P2 wall pressures",
+GravityCase::DamBreakWall, 20.0, 8.0, 0.5,
 ["H" => "a number > 0 (column height; the column is 2H wide, the tank 5.366H long)"],
 |c| {
     c.big_h.get_or_insert(1.0);
@@ -581,6 +592,7 @@ impl<K: GravityKind> Default for GravityConfig<K> {
 impl<K: GravityKind> CaseSettings for GravityConfig<K> {
     const NAME: &'static str = K::NAME;
     const KEYS: &'static [(&'static str, &'static str)] = K::KEYS;
+    const DESCRIPTION: Option<&'static str> = Some(K::DESCRIPTION);
 
     fn numerics_mut(&mut self) -> &mut NumericsKeys {
         &mut self.numerics

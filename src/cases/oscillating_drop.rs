@@ -420,6 +420,7 @@ impl<K: CaseDim> Default for DropConfig<K> {
 impl<K: CaseDim> CaseSettings for DropConfig<K> {
     const NAME: &'static str = K::DROP_NAME;
     const KEYS: &'static [(&'static str, &'static str)] = K::DROP_KEYS;
+    const DESCRIPTION: Option<&'static str> = Some(K::DROP_DESCRIPTION);
 
     fn numerics_mut(&mut self) -> &mut NumericsKeys {
         &mut self.numerics

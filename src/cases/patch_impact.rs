@@ -326,6 +326,7 @@ impl<K: CaseDim> Default for ImpactConfig<K> {
 impl<K: CaseDim> CaseSettings for ImpactConfig<K> {
     const NAME: &'static str = K::IMPACT_NAME;
     const KEYS: &'static [(&'static str, &'static str)] = K::IMPACT_KEYS;
+    const DESCRIPTION: Option<&'static str> = Some(K::IMPACT_DESCRIPTION);
 
     fn numerics_mut(&mut self) -> &mut NumericsKeys {
         &mut self.numerics

@@ -244,6 +244,8 @@ impl Default for TankConfig {
 impl CaseSettings for TankConfig {
     const NAME: &'static str = "tank";
     const KEYS: &'static [(&'static str, &'static str)] = TANK_KEYS;
+    // (described only by files: `deltasph run my_tank.toml`)
+    const DESCRIPTION: Option<&'static str> = None;
 
     fn numerics_mut(&mut self) -> &mut NumericsKeys {
         &mut self.numerics

@@ -119,42 +119,6 @@ pub enum SchemeKind {
     Alpha,
 }
 
-/// The built-in cases: name and one-line description.
-pub const BUILTIN_CASES: &[(&str, &str)] = &[
-    (
-        "oscillating_drop",
-        "2D drop under a central force -B²r oscillating as an ellipse (paper Sec. V), analytic a(t)",
-    ),
-    (
-        "patch_impact",
-        "2D impact of two fluid patches at ±U (paper Sec. VI), analytic incompressible energy loss",
-    ),
-    (
-        "oscillating_drop_3d",
-        "3D drop under a central force -B²r oscillating as an ellipsoid (our extension), analytic semi-axes",
-    ),
-    (
-        "patch_impact_3d",
-        "3D impact of two fluid boxes at ±U (our extension), analytic incompressible energy loss",
-    ),
-    (
-        "hydrostatic_tank",
-        "2D tank at rest under gravity (walls by mirror images), exact hydrostatic p(y)",
-    ),
-    (
-        "standing_wave",
-        "2D standing wave in a tank of length 2H, linear theory ω and Lamb's viscous decay",
-    ),
-    (
-        "dam_break",
-        "2D dam break on a dry floor, front position against Martin & Moyce (1952)",
-    ),
-    (
-        "dam_break_wall",
-        "2D dam break against a wall (Zhou et al. 1999), the P1 and P2 wall pressures",
-    ),
-];
-
 /// The numerics keys every case shares, with the values they allow.
 const NUMERICS_KEYS: &[(&str, &str)] = &[
     ("scheme", "one of \"standard\", \"delta\", \"alpha\""),
@@ -195,6 +159,9 @@ pub trait CaseDim:
     const DROP_KEYS: &'static [(&'static str, &'static str)];
     const IMPACT_NAME: &'static str;
     const IMPACT_KEYS: &'static [(&'static str, &'static str)];
+    /// What the drop and the impact of this dimension are (`deltasph cases`).
+    const DROP_DESCRIPTION: &'static str;
+    const IMPACT_DESCRIPTION: &'static str;
     /// The default resolution (R/Δx, L/Δx): 50 in 2D (the paper's lowest), 20 in 3D (34k
     /// drop particles, 16k impact particles: minutes on a laptop).
     const RESOLUTION: u32;
@@ -213,6 +180,9 @@ pub struct Three;
 impl CaseDim for Two {
     const D: usize = 2;
     const DROP_NAME: &'static str = "oscillating_drop";
+    const DROP_DESCRIPTION: &'static str = "2D drop under a central force -B²r oscillating as an ellipse (paper Sec. V), analytic a(t)";
+    const IMPACT_DESCRIPTION: &'static str =
+        "2D impact of two fluid patches at ±U (paper Sec. VI), analytic incompressible energy loss";
     const DROP_KEYS: &'static [(&'static str, &'static str)] = DROP_KEYS;
     const IMPACT_NAME: &'static str = "patch_impact";
     const IMPACT_KEYS: &'static [(&'static str, &'static str)] = IMPACT_KEYS;
@@ -223,6 +193,9 @@ impl CaseDim for Two {
 impl CaseDim for Three {
     const D: usize = 3;
     const DROP_NAME: &'static str = "oscillating_drop_3d";
+    const DROP_DESCRIPTION: &'static str = "3D drop under a central force -B²r oscillating as an ellipsoid (our extension), analytic semi-axes";
+    const IMPACT_DESCRIPTION: &'static str =
+        "3D impact of two fluid boxes at ±U (our extension), analytic incompressible energy loss";
     const DROP_KEYS: &'static [(&'static str, &'static str)] = DROP3D_KEYS;
     const IMPACT_NAME: &'static str = "patch_impact_3d";
     const IMPACT_KEYS: &'static [(&'static str, &'static str)] = IMPACT3D_KEYS;
@@ -238,6 +211,8 @@ pub type Impact3dConfig = ImpactConfig<Three>;
 /// A case configuration type: its name, its keys, its validation.
 pub trait CaseSettings: Sized + Serialize + serde::de::DeserializeOwned {
     const NAME: &'static str;
+    /// What the case is, for `deltasph cases` (None: a case described only by a file).
+    const DESCRIPTION: Option<&'static str>;
     const KEYS: &'static [(&'static str, &'static str)];
     /// Check every range and fill the defaults that depend on other keys.
     fn validated(self) -> Result<Self, ConfigError>;
@@ -722,6 +697,14 @@ macro_rules! case_registry {
             $($v($ty),)*
         }
 
+        /// Every built-in case that runs by its name, and what it is (`deltasph cases`).
+        pub fn builtin_cases() -> Vec<(&'static str, &'static str)> {
+            [$((<$ty as CaseSettings>::NAME, <$ty as CaseSettings>::DESCRIPTION),)*]
+                .into_iter()
+                .filter_map(|(n, d)| Some((n, d?)))
+                .collect()
+        }
+
         /// Every case's name and keys.
         const CASE_KEYS: &[(&str, &[(&str, &str)])] =
             &[$((<$ty as CaseSettings>::NAME, <$ty as CaseSettings>::KEYS),)*];
@@ -881,7 +864,7 @@ fn read_bounded(path: &Path) -> Result<String, ConfigError> {
 }
 
 fn case_names() -> String {
-    BUILTIN_CASES
+    builtin_cases()
         .iter()
         .map(|(n, _)| format!("\"{n}\""))
         .collect::<Vec<_>>()
@@ -943,7 +926,7 @@ pub fn describe_keys(case: &str) -> Result<Vec<(String, String, String)>, Config
     let Some(&(_, keys)) = CASE_KEYS.iter().find(|(n, _)| *n == case) else {
         return err(format!(
             "unknown case `{case}`{} (allowed: {})",
-            did_you_mean(case, BUILTIN_CASES.iter().map(|(n, _)| *n)),
+            did_you_mean(case, builtin_cases().iter().map(|(n, _)| *n)),
             case_names()
         ));
     };
@@ -969,7 +952,7 @@ pub fn describe_keys(case: &str) -> Result<Vec<(String, String, String)>, Config
 
 /// Resolve a case argument: a built-in name or a path to a TOML file.
 pub fn load(case: &str, overrides: &[(String, toml::Value)]) -> Result<CaseConfig, ConfigError> {
-    if BUILTIN_CASES.iter().any(|(n, _)| *n == case) {
+    if builtin_cases().iter().any(|(n, _)| *n == case) {
         let mut t = toml::Table::new();
         t.insert("case".into(), toml::Value::String(case.into()));
         return CaseConfig::from_named(case, t, overrides, None);
@@ -980,7 +963,7 @@ pub fn load(case: &str, overrides: &[(String, toml::Value)]) -> Result<CaseConfi
     }
     err(format!(
         "unknown case `{case}`{}: not a built-in case ({}) and not a TOML file",
-        did_you_mean(case, BUILTIN_CASES.iter().map(|(n, _)| *n)),
+        did_you_mean(case, builtin_cases().iter().map(|(n, _)| *n)),
         case_names()
     ))
 }
