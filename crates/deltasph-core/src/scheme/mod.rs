@@ -12,18 +12,19 @@
 //! The terms are chosen at compile time (const generic flags dispatched once per pass), so a run
 //! with δ = 0 or μ = 0 pays nothing for them.
 //!
-//! Where each equation of the paper is written (the scalar statement first; the lane and AVX2
+//! Where each equation of the paper is written (the scalar statement first, `terms.rs` for the
+//! pair terms the reference pass sums; the lane and AVX2
 //! kernels of `lanes.rs` are its deliberate, tested duplicates, pinned bit for bit by
 //! tests/simd.rs):
 //!
 //! | eq | what | where |
 //! |---|---|---|
 //! | 1 | linear EOS p = c0²(ρ − ρ0) | [`Physics::pressure`] |
-//! | 1 | standard SPH continuity and momentum | `reference.rs`: [`Physics::reference_stage`] (`Form::Standard`) |
-//! | 2 | viscous term π_ij, K = 2(n + 2), α-SPH's μ | `reference.rs` (π_ij), [`viscous_k`] |
-//! | 3 | δ-SPH continuity and momentum | `reference.rs`: [`Physics::reference_stage`] (`Form::Delta`) |
-//! | 4 | diffusive term 𝒟_i | `reference.rs`: [`Physics::reference_stage`] (ψ_ji, F_ij) |
-//! | 5 | renormalized gradient L_i, ⟨∇ρ⟩^L | `reference.rs`: [`Physics::reference_renormalized_gradient`] |
+//! | 1 | standard SPH continuity and momentum | [`terms::continuity_standard`], [`terms::momentum_standard`] |
+//! | 2 | viscous term π_ij, K = 2(n + 2), α-SPH's μ | [`terms::viscous`], [`terms::viscous_bound`], [`viscous_k`] |
+//! | 3 | δ-SPH continuity and momentum | [`terms::continuity_delta`], [`terms::momentum_delta`] |
+//! | 4 | diffusive term 𝒟_i | [`terms::diffusion`] (summed by [`Physics::reference_stage`]) |
+//! | 5 | ψ_ji; renormalized gradient L_i, ⟨∇ρ⟩^L | [`terms::psi`]; [`Physics::reference_renormalized_gradient`] |
 //! | 9, 13 | the wall powers P_s, P̂_s (images of `walls.rs`) | `tail.rs` (the tail accumulators), [`StageOut`] |
 //! | 14 | compressible energy E_C | `energy.rs` |
 //! | 15–17 | P_δ, P_ν per particle | [`Physics::power_delta`], [`Physics::power_nu`], [`Physics::summarize_powers`] |
@@ -34,6 +35,7 @@ pub mod body_force;
 mod lanes;
 pub mod reference;
 pub mod tail;
+pub mod terms;
 
 pub use crate::simd::Level;
 pub use body_force::BodyForce;

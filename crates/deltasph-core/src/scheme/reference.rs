@@ -3,6 +3,7 @@
 //! statement of every term. Not used by the solver's passes; [`Physics::wall_forces`] (the force
 //! on each wall, at output rows only) is built on its image terms.
 
+use super::terms;
 use super::{
     DIFF_COMPUTE, DIFF_FROZEN, DIFF_OFF, Diffusion, Form, Physics, RENORMALIZATION_GUARD, StageOut,
     State, viscous_k,
@@ -155,25 +156,20 @@ impl<const D: usize> Physics<D> {
             let pj = self.pressure(rhoj);
             let ugw = uji.dot(gw);
             if DELTA_FORM {
-                div += ugw * vj; // eq 3, continuity
-                ap += gw * ((pj + pi) * vj); // eq 3, momentum
+                div += terms::continuity_delta(ugw, vj);
+                ap += terms::momentum_delta(gw, pj, pi, vj);
             } else {
-                div += mj * ugw; // eq 1, continuity
-                ap += gw * (mj * (pj / (rhoj * rhoj) + pi_rho2)); // eq 1, momentum
+                div += terms::continuity_standard(mj, ugw);
+                ap += terms::momentum_standard(gw, mj, pj, rhoj, pi_rho2);
             }
             if VISC {
-                // π_ij = K u_ji·r_ji/|r_ji|² (eq 2)
                 let ur = uji.dot(rji);
-                av += gw * (k_visc * ur / r2 * vj);
-                // for the time-step bound, π_ij regularized with η² = 0.01h² (Monaghan's
-                // choice): π_ij itself grows like K|u_ji|/r when two particles nearly coincide,
-                // while the viscous force π_ij∇W stays bounded (∇W = F r_ji)
-                max_pi = max_pi.max(k_visc * ur.abs() / (r2 + eta2));
+                av += terms::viscous(gw, k_visc, ur, r2, vj);
+                max_pi = max_pi.max(terms::viscous_bound(k_visc, ur, r2, eta2));
             }
             if DIFF == DIFF_COMPUTE {
-                // ψ_ji = (ρ_j − ρ_i) − ½(⟨∇ρ⟩^L_i + ⟨∇ρ⟩^L_j)·r_ji (eq 5)
-                let psi = (rhoj - rhoi) - 0.5 * (gi + grad[j]).dot(rji);
-                dsum += psi * f * vj;
+                let psi = terms::psi(rhoj, rhoi, gi, grad[j], rji);
+                dsum += terms::diffusion(psi, f, vj);
             }
         }
         // the wall images (docs/physics.md §9), their share of the rates kept apart
@@ -192,8 +188,8 @@ impl<const D: usize> Physics<D> {
                 max_pi = max_pi.max(t.max_pi);
             }
             if DIFF == DIFF_COMPUTE {
-                let psi = (im.rho - rhoi) - 0.5 * (gi + im.grad).dot(t.r);
-                dsum += psi * t.f * im.vol;
+                let psi = terms::psi(im.rho, rhoi, gi, im.grad, t.r);
+                dsum += terms::diffusion(psi, t.f, im.vol);
             }
         });
         let (drho_wall, acc_pw) = if DELTA_FORM {
@@ -263,19 +259,22 @@ impl<const D: usize> Physics<D> {
         let pk = self.pressure(rhok);
         let ugw = uki.dot(gw);
         let (div, ap) = if DELTA_FORM {
-            (ugw * vk, gw * ((pk + pi) * vk))
+            (
+                terms::continuity_delta(ugw, vk),
+                terms::momentum_delta(gw, pk, pi, vk),
+            )
         } else {
             (
-                mk * ugw,
-                gw * (mk * (pk / (rhok * rhok) + pi / (rhoi * rhoi))),
+                terms::continuity_standard(mk, ugw),
+                terms::momentum_standard(gw, mk, pk, rhok, pi / (rhoi * rhoi)),
             )
         };
         let (av, max_pi) = if VISC {
             let eta2 = 0.01 * self.kernel.h() * self.kernel.h();
             let ur = (im.u_visc - ui).dot(rki);
             (
-                gw * (viscous_k(D) * ur / r2 * vk),
-                viscous_k(D) * ur.abs() / (r2 + eta2),
+                terms::viscous(gw, viscous_k(D), ur, r2, vk),
+                terms::viscous_bound(viscous_k(D), ur, r2, eta2),
             )
         } else {
             (Vector::ZERO, 0.0)
