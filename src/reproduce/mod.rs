@@ -1,0 +1,250 @@
+//! `deltasph reproduce drop`: the paper's Section V studies (figures 1–10) and one of our own
+//! (RK4 vs symplectic for standard SPH), each figure a PNG plus the CSV behind it.
+//!
+//! Runs go to `OUT/runs/<name>/` (a full `deltasph run` directory each) and are skipped when a
+//! completed run with the same parameters is already there, so an interrupted study resumes.
+//!
+//! Durations: the δ-SPH resolution study runs 12 periods (the paper's ~12); the A0/B study 3
+//! periods, standard SPH at CFL = 2 6 periods and standard SPH at CFL = 0.1 (20× the steps) 1
+//! period, so that the full study fits in about 12 hours on 2 cores. `--quick` divides every
+//! resolution by 4 and every duration by 3 (CFL = 0.1: by 2, to end on a whole half-period).
+
+mod draw;
+mod plan;
+
+use crate::cases::Case;
+use crate::io::config::{CaseConfig, load, parse_overrides};
+use crate::run::{RunOptions, Summary, resume_into, run_case};
+use anyhow::{Context, bail};
+use draw::draw;
+pub use plan::Study;
+use plan::{Plan, Run, RunSpec, figure};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Clone, Debug)]
+pub struct ReproduceOptions {
+    pub study: Study,
+    pub out: PathBuf,
+    pub quick: bool,
+    pub figure: Option<u32>,
+    pub threads: usize,
+    /// List the plan (runs, done or not, estimated cost) and run nothing.
+    pub dry_run: bool,
+}
+
+/// Rows of energy.csv and probes.csv a study run aims at (from the estimated step count; the
+/// outputs are committed under docs/reproduction/, so they stay small without thinning).
+pub(crate) const STUDY_ROWS: f64 = 2000.0;
+
+/// Checkpoints per study run: an interrupted run (a stopped session, a lost machine) resumes
+/// from the last one and loses at most this fraction of its time.
+const STUDY_CHECKPOINTS: f64 = 24.0;
+
+/// The configuration of a run: an energy_every that keeps ≤ ~`STUDY_ROWS` rows and a
+/// checkpoint every 1/`STUDY_CHECKPOINTS` of its duration.
+fn config(spec: &RunSpec, threads: usize) -> anyhow::Result<CaseConfig> {
+    let mut o = parse_overrides(&spec.sets, Some(threads))?;
+    let cfg = load(spec.case, &o)?;
+    let steps = estimated_steps(&cfg);
+    let every = (steps / STUDY_ROWS).ceil().max(1.0) as i64;
+    o.push(("energy_every".into(), toml::Value::Integer(every)));
+    let t_end = crate::run::preflight_t_end(&cfg)?;
+    o.push((
+        "checkpoint_every".into(),
+        toml::Value::Float(t_end / STUDY_CHECKPOINTS),
+    ));
+    Ok(load(spec.case, &o)?)
+}
+
+/// The parameters of a configuration without its thread count (which does not change a result).
+fn parameters(cfg: &CaseConfig) -> Option<serde_json::Value> {
+    serde_json::to_value(cfg).ok().map(without_threads)
+}
+
+fn without_threads(mut v: serde_json::Value) -> serde_json::Value {
+    if let Some(o) = v.as_object_mut() {
+        o.remove("threads");
+    }
+    v
+}
+
+/// True if `dir` holds an interrupted run of `cfg` that can continue from its checkpoint.
+fn resumable(dir: &Path, cfg: &CaseConfig) -> bool {
+    let Ok(ckpt) = crate::io::checkpoint::Checkpoint::read(&dir.join("checkpoint.bin")) else {
+        return false;
+    };
+    let Ok(theirs) = CaseConfig::from_toml_str_with(&ckpt.config_toml, "checkpoint", &[]) else {
+        return false;
+    };
+    let theirs = parameters(&theirs);
+    theirs.is_some() && theirs == parameters(cfg)
+}
+
+/// Steps of a run, estimated from the CFL bound at the initial velocity scale.
+pub(crate) fn estimated_steps(cfg: &CaseConfig) -> f64 {
+    crate::io::config::with_case!(cfg, |c| Case::estimated_steps(c))
+}
+
+/// Particles of a run, estimated from its configuration (before allocating anything).
+pub(crate) fn estimated_particles(cfg: &CaseConfig) -> f64 {
+    crate::io::config::with_case!(cfg, |c| Case::estimated_particles(c))
+}
+
+/// True if `dir` holds a completed run of `spec` with the particle files it asks for (those are
+/// not committed with the study's reduced outputs: a run whose figure needs them runs again).
+fn done(dir: &Path, spec: &RunSpec, cfg: &CaseConfig) -> bool {
+    completed(dir, cfg)
+        && (!spec.particles_csv || dir.join("particles_final.csv").exists())
+        && (0..spec.snapshots.len()).all(|k| dir.join(format!("particles_snap{k:03}.csv")).exists())
+}
+
+/// True if `dir` holds a finished run (completed or suspect) of `cfg` (any thread count).
+pub(crate) fn completed(dir: &Path, cfg: &CaseConfig) -> bool {
+    let Ok(text) = std::fs::read_to_string(dir.join("summary.json")) else {
+        return false;
+    };
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
+        return false;
+    };
+    let theirs = without_threads(v["parameters"].clone());
+    // a suspect run finished too (its budget did not close: what figs 7-8 and 15 are about)
+    (v["status"] == "completed" || v["status"] == "suspect") && parameters(cfg) == Some(theirs)
+}
+
+/// Run a study (all figures or one) and draw the figures.
+pub fn reproduce(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
+    let plan = Plan::new(opts.study, opts.quick);
+    let all = opts.study.figures();
+    let figs: Vec<u32> = match opts.figure {
+        Some(f) if all.contains(&f) => vec![f],
+        Some(f) => bail!(
+            "no figure {f} in the {} study (allowed: {:?}; 0 is our own addition)",
+            opts.study.name(),
+            all
+        ),
+        None => all,
+    };
+    let mut wanted: Vec<Run> = Vec::new();
+    for f in &figs {
+        for r in figure(&plan, *f)?.runs() {
+            if !wanted.contains(&r) {
+                wanted.push(r);
+            }
+        }
+    }
+    let runs_dir = opts.out.join("runs");
+    let specs: Vec<(RunSpec, CaseConfig)> = wanted
+        .iter()
+        .map(|&r| {
+            let s = plan.run(r);
+            let c = config(&s, opts.threads)?;
+            Ok((s, c))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    let cost = |c: &CaseConfig| estimated_particles(c) * estimated_steps(c);
+    // cheapest first: an interrupted study has finished (and can commit) the most runs
+    let mut todo: Vec<&(RunSpec, CaseConfig)> = specs
+        .iter()
+        .filter(|(s, c)| !done(&runs_dir.join(&s.name), s, c))
+        .collect();
+    todo.sort_by(|a, b| cost(&a.1).total_cmp(&cost(&b.1)));
+    if opts.dry_run {
+        println!("run,state,particles,steps,particle_steps");
+        for (s, c) in &specs {
+            let dir = runs_dir.join(&s.name);
+            let state = if done(&dir, s, c) {
+                "done"
+            } else if resumable(&dir, c) {
+                "interrupted"
+            } else {
+                "to do"
+            };
+            println!(
+                "{},{state},{:.0},{:.0},{:.3e}",
+                s.name,
+                estimated_particles(c),
+                estimated_steps(c),
+                cost(c)
+            );
+        }
+        return Ok(Vec::new());
+    }
+    std::fs::create_dir_all(&runs_dir)
+        .with_context(|| format!("cannot create {}", runs_dir.display()))?;
+    let total_cost: f64 = todo.iter().map(|(_, c)| cost(c)).sum();
+    // a conservative first guess of the speed, replaced by the measured one
+    let mut rate = 4.0e5;
+    eprintln!(
+        "reproduce {}{}: {} runs ({} already done), ~{:.2e} particle-steps, first estimate {:.0} min",
+        opts.study.name(),
+        if opts.quick { " --quick" } else { "" },
+        specs.len(),
+        specs.len() - todo.len(),
+        total_cost,
+        total_cost / rate / 60.0
+    );
+    let start = Instant::now();
+    let mut done_cost = 0.0;
+    for (k, (spec, cfg)) in todo.iter().enumerate() {
+        let dir = runs_dir.join(&spec.name);
+        eprintln!(
+            "[{}/{}] {}: {} {}, ~{:.0} steps; remaining ~{:.1} min",
+            k + 1,
+            todo.len(),
+            spec.name,
+            spec.case,
+            spec.sets.join(" "),
+            estimated_steps(cfg),
+            (total_cost - done_cost) / rate / 60.0
+        );
+        let ro = RunOptions {
+            out: dir.clone(),
+            quiet: true,
+            particles_csv: spec.particles_csv,
+            snapshot_times: spec.snapshots.clone(),
+        };
+        let s: Summary = if resumable(&dir, cfg) {
+            eprintln!(
+                "      resuming from {}",
+                dir.join("checkpoint.bin").display()
+            );
+            let threads = [(
+                "threads".to_string(),
+                toml::Value::Integer(opts.threads as i64),
+            )];
+            resume_into(&ro, &threads)
+        } else {
+            run_case(cfg, &ro)
+        }
+        .with_context(|| {
+            format!(
+                "run {} (the same `deltasph reproduce` command continues the study from its \
+                 last checkpoint)",
+                spec.name
+            )
+        })?;
+        done_cost += cost(cfg);
+        rate = done_cost / start.elapsed().as_secs_f64().max(1e-3);
+        eprintln!(
+            "      done in {:.1} s: E_tot drift {:.2e}, Q_δ {:.3e}, E_C−E_C0 {:.2e} (× E_m0)",
+            s.wall_s, s.e_tot_drift_over_e_m0, s.q_delta_over_e_m0, s.e_c_change_over_e_m0
+        );
+    }
+    let mut written = Vec::new();
+    let mut report = String::new();
+    writeln!(
+        report,
+        "# {} study{}: measured values\n\n| figure | curve | final | min | max |\n|---|---|---|---|---|",
+        opts.study.name(),
+        if opts.quick { " (--quick)" } else { "" }
+    )?;
+    for f in figs {
+        written.extend(draw(f, &plan, &runs_dir, &opts.out, &mut report)?);
+    }
+    let rep = opts.out.join("reproduction_summary.md");
+    std::fs::write(&rep, report).with_context(|| format!("cannot write {}", rep.display()))?;
+    written.push(rep);
+    Ok(written)
+}
