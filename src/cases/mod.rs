@@ -1,8 +1,9 @@
-//! Test cases: each module holds one case (or a family: the gravity cases) whole: its geometry
-//! and initial particles, its analytic or experimental reference, its physics, its probe
-//! (`probes.csv`) and its [`Case`] implementation, which is what the run driver (`run/`), the
-//! studies (`reproduce.rs`) and the pre-flight ask of it. The configurations and their keys
-//! are in `io/config.rs`; `with_case!` there dispatches over them.
+//! Test cases: each module holds one case (or a family: the gravity cases) whole: its
+//! configuration (the struct of its keys, their defaults and checks), its geometry and initial
+//! particles, its analytic or experimental reference, its physics, its probe (`probes.csv`) and
+//! its [`Case`] implementation, which is what the run driver (`run/`), the studies
+//! (`reproduce/`) and the pre-flight ask of it. `io/config.rs` reads and checks any case's
+//! configuration and registers the cases (`case_registry!`, which generates `with_case!`).
 
 pub mod gravity;
 pub mod oscillating_drop;
