@@ -758,20 +758,6 @@ case_registry! {$
     UserTank(TankConfig),
 }
 
-/// Apply `$f` to the configuration of any gravity case (`$c` bound to it), or `$other`.
-#[macro_export]
-macro_rules! with_gravity_case {
-    ($cfg:expr, |$c:ident| $f:expr, $other:expr) => {
-        match $cfg {
-            $crate::io::config::CaseConfig::Tank($c) => $f,
-            $crate::io::config::CaseConfig::Wave($c) => $f,
-            $crate::io::config::CaseConfig::DamBreak($c) => $f,
-            $crate::io::config::CaseConfig::DamBreakWall($c) => $f,
-            _ => $other,
-        }
-    };
-}
-
 impl CaseConfig {
     /// The dimension of the case's space (2 or 3).
     pub fn dimension(&self) -> usize {
