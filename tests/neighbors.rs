@@ -386,3 +386,70 @@ fn wide_and_narrow_storage_hold_the_same_pairs() {
         assert_eq!(got_n, truth, "narrow list of particle {i}");
     }
 }
+
+/// A large 3D cloud sorted by cell whose candidate indices span more than 2¹⁶ (the cell layers
+/// above and below are ~73k indices away) cannot use one 16-bit base per particle: it is stored
+/// with row bases, holds exactly the list of absolute indices (same neighbours, same order) and
+/// the brute-force neighbours; a shuffled cloud falls back to absolute indices.
+#[test]
+fn a_large_3d_cloud_is_stored_with_row_bases() {
+    use deltasph::neighbors::ListFormat;
+    use deltasph::scheme::Level;
+    let mut s = 23;
+    let (nx, ny, nz, dx) = (200usize, 200usize, 6usize, 1.0);
+    let mut pos: Vec<Vector<3>> = Vec::with_capacity(nx * ny * nz);
+    for c in 0..nz {
+        for b in 0..ny {
+            for a in 0..nx {
+                pos.push(Vector([
+                    (a as f64 + 0.3 * rng(&mut s)) * dx,
+                    (b as f64 + 0.3 * rng(&mut s)) * dx,
+                    (c as f64 + 0.3 * rng(&mut s)) * dx,
+                ]));
+            }
+        }
+    }
+    let (cutoff, skin) = (1.5, 0.3);
+    let order = CellGrid::new(&pos, cutoff + skin).unwrap().order().to_vec();
+    let sorted: Vec<Vector<3>> = order.iter().map(|&o| pos[o as usize]).collect();
+    let rows = NeighborList::build(&sorted, cutoff, skin).unwrap();
+    assert_eq!(rows.format(), ListFormat::Rows);
+    let mut wide = NeighborList::default();
+    wide.force_format(Some(ListFormat::Wide));
+    wide.rebuild(&sorted, cutoff, skin).unwrap();
+    assert_eq!(wide.format(), ListFormat::Wide);
+    assert_eq!(rows.pairs(), wide.pairs());
+    for level in Level::available() {
+        let mut at = NeighborList::default();
+        at.rebuild_at(level, &sorted, cutoff, skin).unwrap();
+        assert_eq!(at.format(), ListFormat::Rows);
+        for i in 0..sorted.len() {
+            assert!(
+                at.of(i).into_iter().eq(wide.of(i)),
+                "particle {i}: the row-based list ({level:?}) differs"
+            );
+        }
+    }
+    // a narrow list is refused where it cannot hold the spans, even when asked for
+    let mut asked = NeighborList::default();
+    asked.force_format(Some(ListFormat::Narrow));
+    asked.rebuild(&sorted, cutoff, skin).unwrap();
+    assert_eq!(asked.format(), ListFormat::Rows);
+    let r2 = (cutoff + skin).powi(2);
+    for k in 0..100 {
+        let i = (k * 2399) % sorted.len();
+        let mut truth: Vec<u32> = (0..sorted.len())
+            .filter(|&j| j != i && (sorted[j] - sorted[i]).norm2() < r2)
+            .map(|j| j as u32)
+            .collect();
+        truth.sort_unstable();
+        let mut got = rows.of(i).to_vec();
+        got.sort_unstable();
+        assert_eq!(got, truth, "particle {i}");
+    }
+    // unsorted (lattice order: a row of cells holds particles of two lattice planes, 40k
+    // indices apart): absolute indices
+    let unsorted = NeighborList::build(&pos, cutoff, skin).unwrap();
+    assert_eq!(unsorted.format(), ListFormat::Wide);
+    assert_eq!(unsorted.pairs(), rows.pairs());
+}

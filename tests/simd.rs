@@ -8,7 +8,7 @@ mod common;
 use common::rng;
 use deltasph::kernel::Wendland;
 use deltasph::math::Vector;
-use deltasph::neighbors::NeighborList;
+use deltasph::neighbors::{ListFormat, NeighborList};
 use deltasph::particles::Particles;
 use deltasph::scheme::{
     BodyForce, Diffusion, Form, LANES, Level, Physics, StageOut, State, Workspace,
@@ -260,4 +260,46 @@ fn passes_over_a_wide_list() {
         );
         assert_eq!(bits(&c), bits(&b), "{level:?}");
     }
+}
+
+/// The three list formats (one base per particle, row bases, absolute indices) hold the same
+/// neighbours in the same order: every pass gives the same bits over each, at every level.
+#[test]
+fn every_list_format_gives_the_same_bits() {
+    fn check<const D: usize>(p: &Particles<D>, dx: f64) {
+        let (support, skin) = (4.0 * dx, 0.6 * dx);
+        let phys = physics::<D>(Form::Delta, 0.1, 0.01, dx);
+        let st = state(p);
+        let n = p.len();
+        let mut reference: Option<(Vec<Vec<u32>>, Vec<u64>)> = None;
+        for format in [ListFormat::Narrow, ListFormat::Rows, ListFormat::Wide] {
+            let mut nl = NeighborList::default();
+            nl.force_format(Some(format));
+            nl.rebuild(&p.pos, support, skin).unwrap();
+            assert_eq!(
+                nl.format(),
+                format,
+                "{D}D: {format:?} should fit this cloud"
+            );
+            let lists: Vec<Vec<u32>> = (0..n).map(|i| nl.of(i).to_vec()).collect();
+            for level in Level::available() {
+                let mut ws = Workspace::with_level(level);
+                let mut g = vec![Vector::ZERO; n];
+                phys.renormalized_gradient_in(&mut ws, &nl, st, &mut g);
+                let mut out = vec![StageOut::default(); n];
+                phys.stage_in(&mut ws, &nl, st, Diffusion::Compute(&g), &mut out);
+                let mut b = bits(&out);
+                b.extend(g.iter().flat_map(|v| (0..D).map(|k| v[k].to_bits())));
+                match &reference {
+                    None => reference = Some((lists.clone(), b)),
+                    Some((l0, b0)) => {
+                        assert!(&lists == l0, "{D}D {format:?}: another list");
+                        assert!(&b == b0, "{D}D {format:?} at {level:?}: other bits");
+                    }
+                }
+            }
+        }
+    }
+    check(&random_state::<2>(20, 0.05, 3), 0.05);
+    check(&random_state::<3>(9, 0.05, 5), 0.05);
 }

@@ -338,6 +338,14 @@ impl<const D: usize> CellGrid<D> {
     /// a fixed order (cells in increasing index, particles by index within a cell).
     #[inline(always)]
     pub fn for_each_row(&self, i: usize, mut f: impl FnMut(usize, usize)) {
+        self.for_each_row_numbered(i, |_, s, e| f(s, e));
+    }
+
+    /// [`Self::for_each_row`] with each row's number `o` in `0..3^(D−1)` (the row's offsets
+    /// along axes 1.. in base 3, axis 1 fastest; rows outside the grid are skipped, numbers
+    /// kept): `f(o, s, e)`.
+    #[inline(always)]
+    pub fn for_each_row_numbered(&self, i: usize, mut f: impl FnMut(usize, usize, usize)) {
         let coords = self.coords(self.cell_of[i] as usize);
         let x_lo = coords[0].saturating_sub(1);
         let x_hi = (coords[0] + 1).min(self.dims[0] - 1);
@@ -360,7 +368,7 @@ impl<const D: usize> CellGrid<D> {
                 self.cell_start[idx + x_hi + 1] as usize,
             );
             if e > s {
-                f(s, e);
+                f(o, s, e);
             }
         }
     }
@@ -392,10 +400,17 @@ pub struct NeighborList<const D: usize> {
     /// 2¹⁶ indices) ...
     indices: Vec<u32>,
     /// ... or, usually (particles sorted by cell keep neighbours close in memory), as 16-bit
-    /// offsets from a per-particle base: half the memory of the list.
+    /// offsets from a per-particle base ([`ListFormat::Narrow`]), or where the span of a
+    /// particle's neighbours exceeds 2¹⁶ (a large 3D cloud: the cell layers above and below are
+    /// far in memory) as 16-bit entries of a row number (4 bits) and an offset (12 bits) from
+    /// that row's base ([`ListFormat::Rows`]): half the memory of the list.
     narrow: Vec<u16>,
     base: Vec<u32>,
-    is_narrow: bool,
+    /// The row bases of [`ListFormat::Rows`]: 3^(D−1) per particle (empty otherwise).
+    row_base: Vec<u32>,
+    format: ListFormat,
+    /// The format the next builds use where it fits (tests, benchmarks; `DELTASPH_LIST`).
+    forced: Option<ListFormat>,
     radius: Real,
     skin: Real,
     /// The grid of the build, and the positions the list was built from in its cell order, one
@@ -408,6 +423,52 @@ pub struct NeighborList<const D: usize> {
     cell_motion: Vec<(Vector<D>, Real)>,
     /// A number no other build of any list in this process has (0: never built).
     build_id: u64,
+}
+
+/// How a [`NeighborList`] stores its entries. Every format holds the same neighbours in the same
+/// order (tested), so the passes give the same bits over any of them.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ListFormat {
+    /// 16-bit offsets from a per-particle base: where the indices of every particle's
+    /// candidates span < 2¹⁶ (2 bytes per pair).
+    #[default]
+    Narrow,
+    /// 16-bit entries: the candidate's row of cells (4 bits) and its offset (12 bits) from the
+    /// smallest index of that row, 3^(D−1) bases per particle: where every row's candidates
+    /// span < 2¹² indices (2 bytes per pair, 36 bytes per particle in 3D).
+    Rows,
+    /// Absolute 32-bit indices: always fits (4 bytes per pair).
+    Wide,
+}
+
+impl ListFormat {
+    /// The format `DELTASPH_LIST=narrow|rows|wide` asks for, if any (read once).
+    pub fn from_env() -> Option<ListFormat> {
+        static F: std::sync::OnceLock<Option<ListFormat>> = std::sync::OnceLock::new();
+        *F.get_or_init(|| match std::env::var("DELTASPH_LIST").ok().as_deref() {
+            Some("narrow") => Some(ListFormat::Narrow),
+            Some("rows") => Some(ListFormat::Rows),
+            Some("wide") => Some(ListFormat::Wide),
+            _ => None,
+        })
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ListFormat::Narrow => "narrow",
+            ListFormat::Rows => "rows",
+            ListFormat::Wide => "wide",
+        }
+    }
+}
+
+/// Bits of a [`ListFormat::Rows`] entry that hold the offset from the row's base.
+const ROW_SHIFT: u32 = 12;
+const ROW_MASK: u16 = (1 << ROW_SHIFT) - 1;
+
+/// Rows of candidate cells per particle: 3^(D−1).
+const fn rows_of(d: usize) -> usize {
+    3usize.pow(d as u32 - 1)
 }
 
 /// The source of [`NeighborList::build_id`].
@@ -498,7 +559,7 @@ impl<const D: usize> NeighborList<D> {
         self.offsets.resize(n + 1, 0);
         self.base.clear();
         self.base.resize(n, 0);
-        let span = self.offsets[1..]
+        let (span, row_span) = self.offsets[1..]
             .par_chunks_mut(CHUNK)
             .zip(self.base.par_chunks_mut(CHUNK))
             .enumerate()
@@ -511,39 +572,54 @@ impl<const D: usize> NeighborList<D> {
                 }
                 count_chunk(args, counts, bases)
             })
-            .reduce(|| 0, u32::max);
-        let narrow = span <= u16::MAX as u32;
+            .reduce(|| (0, 0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
+        let fits = |f: ListFormat| match f {
+            ListFormat::Narrow => span <= u16::MAX as u32,
+            ListFormat::Rows => row_span <= ROW_MASK as u32 && rows_of(D) <= 16,
+            ListFormat::Wide => true,
+        };
+        // the forced format where it fits, else the most compact one that does
+        let format = match self.forced.or_else(ListFormat::from_env) {
+            Some(f) if fits(f) => f,
+            _ => [ListFormat::Narrow, ListFormat::Rows, ListFormat::Wide]
+                .into_iter()
+                .find(|&f| fits(f))
+                .expect("the wide format always fits"),
+        };
         for i in 0..n {
             self.offsets[i + 1] += self.offsets[i];
         }
-        // 2. fill, into the format that fits (the other one's memory is released)
+        // 2. fill, into the format chosen (the others' memory is released)
         let total = self.offsets[n];
         let sweep = (g, sorted.as_slice(), pos, r2max);
-        if narrow {
-            self.indices = Vec::new();
-            fill_all(
-                &mut self.narrow,
-                total,
-                &self.offsets,
-                &self.base,
-                sweep,
-                cutoff * cutoff,
-                avx2,
-            );
-        } else {
-            self.narrow = Vec::new();
-            self.base.iter_mut().for_each(|b| *b = 0);
-            fill_all(
-                &mut self.indices,
-                total,
-                &self.offsets,
-                &self.base,
-                sweep,
-                cutoff * cutoff,
-                avx2,
-            );
+        let cut2 = cutoff * cutoff;
+        match format {
+            ListFormat::Narrow => {
+                self.indices = Vec::new();
+                self.row_base = Vec::new();
+                let entries = (&self.offsets[..], &self.base[..], None);
+                fill_all(&mut self.narrow, total, entries, sweep, cut2, avx2);
+            }
+            ListFormat::Rows => {
+                self.indices = Vec::new();
+                self.row_base.clear();
+                self.row_base.resize(n * rows_of(D), 0);
+                let entries = (
+                    &self.offsets[..],
+                    &self.base[..],
+                    Some(&mut self.row_base[..]),
+                );
+                fill_all(&mut self.narrow, total, entries, sweep, cut2, avx2);
+            }
+            ListFormat::Wide => {
+                self.narrow = Vec::new();
+                self.row_base = Vec::new();
+                self.base.iter_mut().for_each(|b| *b = 0);
+                let entries = (&self.offsets[..], &self.base[..], None);
+                fill_all(&mut self.indices, total, entries, sweep, cut2, avx2);
+            }
         }
-        self.is_narrow = narrow;
+        self.format = format;
         self.radius = radius;
         self.skin = skin;
         self.grid = Some(grid);
@@ -568,19 +644,37 @@ impl<const D: usize> NeighborList<D> {
     #[inline(always)]
     pub fn of(&self, i: usize) -> Neighbours<'_> {
         let r = self.offsets[i]..self.offsets[i + 1];
-        if self.is_narrow {
-            Neighbours::Narrow {
+        match self.format {
+            ListFormat::Narrow => Neighbours::Narrow {
                 base: self.base[i],
                 list: &self.narrow[r],
+            },
+            ListFormat::Rows => {
+                let rows = rows_of(D);
+                Neighbours::Rows {
+                    bases: &self.row_base[i * rows..(i + 1) * rows],
+                    list: &self.narrow[r],
+                }
             }
-        } else {
-            Neighbours::Wide(&self.indices[r])
+            ListFormat::Wide => Neighbours::Wide(&self.indices[r]),
         }
     }
 
-    /// True if the list is stored as 16-bit offsets.
+    /// True if the list is stored as 16-bit offsets from one base per particle.
     pub fn is_narrow(&self) -> bool {
-        self.is_narrow
+        self.format == ListFormat::Narrow
+    }
+
+    /// How the list is stored.
+    pub fn format(&self) -> ListFormat {
+        self.format
+    }
+
+    /// Store the next builds in `format` where it fits (else in the most compact format that
+    /// does); `None`: the most compact (or `DELTASPH_LIST`'s). For tests and benchmarks: every
+    /// format holds the same list.
+    pub fn force_format(&mut self, format: Option<ListFormat>) {
+        self.forced = format;
     }
 
     pub fn len(&self) -> usize {
@@ -752,6 +846,7 @@ impl<const D: usize> NeighborList<D> {
             + self.indices.capacity() * 4
             + self.narrow.capacity() * 2
             + self.base.capacity() * 4
+            + self.row_base.capacity() * 4
             + self.sorted.capacity() * std::mem::size_of::<Real>()
             + self.cell_motion.capacity() * std::mem::size_of::<(Vector<D>, Real)>()
             + self.grid.as_ref().map_or(0, |g| g.heap_bytes())
@@ -764,15 +859,16 @@ type SweepArgs<'a, const D: usize> = (&'a CellGrid<D>, &'a [Real], &'a [Vector<D
 
 /// Neighbour counts of the particles `start..start + counts.len()`, and each one's base: the
 /// smallest index among itself and its candidates. Returns the largest span of indices (from
-/// the base to the largest candidate) in the chunk.
+/// the base to the largest candidate) in the chunk, and the largest span within one row of
+/// cells (that [`ListFormat::Rows`] needs).
 #[inline(always)]
 fn count_chunk<const D: usize>(
     (g, sorted, pos, r2max, start): SweepArgs<'_, D>,
     counts: &mut [usize],
     bases: &mut [u32],
-) -> u32 {
+) -> (u32, u32) {
     let n = pos.len();
-    let mut span = 0u32;
+    let (mut span, mut row_span) = (0u32, 0u32);
     for (m, (cnt, base)) in counts.iter_mut().zip(bases.iter_mut()).enumerate() {
         let i = start + m;
         let pi = pos[i];
@@ -780,28 +876,39 @@ fn count_chunk<const D: usize>(
         let (mut lo, mut hi) = (i as u32, i as u32);
         g.for_each_row(i, |s, e| {
             total += count_inside::<D>(sorted, n, s, e, pi, r2max);
+            let (mut rlo, mut rhi) = (u32::MAX, 0u32);
             for &j in &g.order[s..e] {
-                lo = lo.min(j);
-                hi = hi.max(j);
+                rlo = rlo.min(j);
+                rhi = rhi.max(j);
             }
+            lo = lo.min(rlo);
+            hi = hi.max(rhi);
+            row_span = row_span.max(rhi - rlo);
         });
         *cnt = total - 1; // i itself is inside its own cell range
         *base = lo;
         span = span.max(hi - lo);
     }
-    span
+    (span, row_span)
 }
 
-/// The list entry types: absolute `u32` indices or `u16` offsets from the particle's base.
+/// The base of a row of candidates in [`ListFormat::Rows`]: the smallest index in it.
+#[inline(always)]
+fn row_base_of(order: &[u32]) -> u32 {
+    order.iter().copied().fold(u32::MAX, u32::min)
+}
+
+/// The list entry types: absolute `u32` indices or `u16` offsets from the particle's (or the
+/// row's) base, with the row's tag (`o << ROW_SHIFT`, [`ListFormat::Rows`]; 0 otherwise).
 trait Entry: Copy + Default + Send + Sync {
     const WIDE: bool;
-    fn from(j: u32, base: u32) -> Self;
+    fn from(j: u32, base: u32, tag: u32) -> Self;
 }
 
 impl Entry for u32 {
     const WIDE: bool = true;
     #[inline(always)]
-    fn from(j: u32, _base: u32) -> Self {
+    fn from(j: u32, _base: u32, _tag: u32) -> Self {
         j
     }
 }
@@ -809,21 +916,24 @@ impl Entry for u32 {
 impl Entry for u16 {
     const WIDE: bool = false;
     #[inline(always)]
-    fn from(j: u32, base: u32) -> Self {
-        (j - base) as u16
+    fn from(j: u32, base: u32, tag: u32) -> Self {
+        ((j - base) | tag) as u16
     }
 }
 
 /// What the fill sweeps read besides the chunk: grid, sorted positions, positions, R².
 type Sweep<'a, const D: usize> = (&'a CellGrid<D>, &'a [Real], &'a [Vector<D>], Real);
 
+/// Where the entries of a build go: the offsets, the per-particle bases, and the row bases
+/// to fill where the list is [`ListFormat::Rows`].
+type Entries<'a> = (&'a [usize], &'a [u32], Option<&'a mut [u32]>);
+
 /// Size `list` to `total` entries and fill it in parallel, chunk by chunk (with the AVX2 sweep
 /// if `avx2`, which the caller has checked the CPU has).
 fn fill_all<const D: usize, T: Entry>(
     list: &mut Vec<T>,
     total: usize,
-    offsets: &[usize],
-    base: &[u32],
+    (offsets, base, rows): Entries<'_>,
     (g, sorted, pos, r2max): Sweep<'_, D>,
     cutoff2: Real,
     avx2: bool,
@@ -832,15 +942,24 @@ fn fill_all<const D: usize, T: Entry>(
     list.clear();
     list.reserve_exact(total);
     list.resize(total, T::default());
-    let mut slices: Vec<(usize, &mut [T])> = Vec::with_capacity(n.div_ceil(CHUNK));
+    let per = rows_of(D);
+    // per chunk: its first particle, its entries, its row bases
+    type Slice<'s, T> = (usize, &'s mut [T], Option<&'s mut [u32]>);
+    let mut slices: Vec<Slice<'_, T>> = Vec::with_capacity(n.div_ceil(CHUNK));
     let mut rest: &mut [T] = list;
+    let mut rows_rest = rows;
     for c in 0..n.div_ceil(CHUNK) {
         let (s, e) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
         let (head, tail) = rest.split_at_mut(offsets[e] - offsets[s]);
-        slices.push((s, head));
+        let rb = rows_rest.take().map(|r| {
+            let (h, t) = r.split_at_mut((e - s) * per);
+            rows_rest = Some(t);
+            h
+        });
+        slices.push((s, head, rb));
         rest = tail;
     }
-    slices.into_par_iter().for_each(|(s0, out)| {
+    slices.into_par_iter().for_each(|(s0, out, rb)| {
         let e0 = (s0 + CHUNK).min(n);
         let (args, b) = ((g, sorted, pos, r2max, s0), &base[s0..e0]);
         let seg = Segments {
@@ -850,12 +969,33 @@ fn fill_all<const D: usize, T: Entry>(
         #[cfg(target_arch = "x86_64")]
         if avx2 {
             // SAFETY: the caller passes avx2 only on CPUs with AVX2
-            unsafe { fill_chunk_avx2(args, seg, out, b) };
+            unsafe { fill_chunk_avx2(args, seg, out, b, rb) };
             return;
         }
         let _ = avx2;
-        fill_chunk(args, seg, out, b);
+        fill_chunk(args, seg, out, b, rb);
     });
+}
+
+/// The base and tag of row `o` (of the candidates `order[s..e]`) for particle `m` of a chunk:
+/// the particle's base and no tag, or with row bases (`rows`, [`ListFormat::Rows`]) the row's
+/// smallest index, recorded, and the row's number as the tag.
+#[inline(always)]
+fn row_entry<const D: usize>(
+    rows: &mut Option<&mut [u32]>,
+    m: usize,
+    o: usize,
+    base: u32,
+    order: &[u32],
+) -> (u32, u32) {
+    match rows {
+        Some(r) => {
+            let b = row_base_of(order);
+            r[m * rows_of(D) + o] = b;
+            (b, (o as u32) << ROW_SHIFT)
+        }
+        None => (base, 0),
+    }
 }
 
 /// Where each particle's neighbours of a chunk go, and the split of each: the neighbours inside
@@ -892,6 +1032,7 @@ fn fill_chunk<const D: usize, T: Entry>(
     seg: Segments<'_>,
     out: &mut [T],
     bases: &[u32],
+    mut rows: Option<&mut [u32]>,
 ) {
     let n = pos.len();
     let order = &g.order;
@@ -902,14 +1043,15 @@ fn fill_chunk<const D: usize, T: Entry>(
         let base = bases[i - start];
         seg.shell_for(i - start, &mut shell);
         let mut ws = 0;
-        g.for_each_row(i, |s, e| {
+        g.for_each_row_numbered(i, |o, s, e| {
+            let bt = row_entry::<D>(&mut rows, i - start, o, base, &order[s..e]);
             let cur = Cursors {
                 out: &mut *out,
                 w: &mut w,
                 shell: &mut shell,
                 ws: &mut ws,
             };
-            fill_scalar(sorted, order, pi, i, base, (r2max, seg.cutoff2), s..e, cur);
+            fill_scalar(sorted, order, pi, i, bt, (r2max, seg.cutoff2), s..e, cur);
         });
         seg.finish(i - start, out, &mut w, &shell, ws);
     }
@@ -926,7 +1068,8 @@ struct Cursors<'a, T> {
 }
 
 /// The neighbours of particle `i` among the slots `slots` of the cell order, written at the
-/// cursors `c` (inside the cutoff: `r2.1`; in the list: `r2.0`).
+/// cursors `c` (inside the cutoff: `r2.1`; in the list: `r2.0`) as entries of base and tag
+/// `(base, tag)`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn fill_scalar<const D: usize, T: Entry>(
@@ -934,7 +1077,7 @@ fn fill_scalar<const D: usize, T: Entry>(
     order: &[u32],
     pi: Vector<D>,
     i: usize,
-    base: u32,
+    (base, tag): (u32, u32),
     (r2max, cut2): (Real, Real),
     slots: std::ops::Range<usize>,
     c: Cursors<'_, T>,
@@ -953,7 +1096,7 @@ fn fill_scalar<const D: usize, T: Entry>(
         let near = d2 < cut2;
         let inside = near & other;
         let shell = (d2 < r2max) & !near & other;
-        let e = T::from(j, base);
+        let e = T::from(j, base, tag);
         if *c.w < c.out.len() {
             c.out[*c.w] = e;
         }
@@ -969,11 +1112,12 @@ unsafe fn count_chunk_avx2<const D: usize>(
     args: SweepArgs<'_, D>,
     counts: &mut [usize],
     bases: &mut [u32],
-) -> u32 {
+) -> (u32, u32) {
     count_chunk(args, counts, bases)
 }
 
-/// Store the lanes of `js` (minus the base) that `perm` lists, packed to the front, at `at`.
+/// Store the lanes of `js` (minus the base, with the tag) that `perm` lists, packed to the
+/// front, at `at`.
 ///
 /// # Safety
 /// AVX2, and `at` has room for 4 entries.
@@ -982,7 +1126,7 @@ unsafe fn count_chunk_avx2<const D: usize>(
 #[target_feature(enable = "avx2,popcnt")]
 unsafe fn compact_store<T: Entry>(
     js: std::arch::x86_64::__m128i,
-    basev: std::arch::x86_64::__m128i,
+    (basev, tagv): (std::arch::x86_64::__m128i, std::arch::x86_64::__m128i),
     perm: &[i32; 4],
     at: *mut T,
 ) {
@@ -997,8 +1141,9 @@ unsafe fn compact_store<T: Entry>(
         if T::WIDE {
             _mm_storeu_si128(at as *mut __m128i, packed);
         } else {
-            // every candidate index is ≥ the base and within 2¹⁶ of it
-            let p16 = _mm_packus_epi32(packed, packed);
+            // every candidate index is ≥ the base and within 2¹⁶ of it (or, with a tag,
+            // within 2¹² of the row's base, so that the tag's bits are free)
+            let p16 = _mm_packus_epi32(_mm_or_si128(packed, tagv), packed);
             _mm_storel_epi64(at as *mut __m128i, p16);
         }
     }
@@ -1013,6 +1158,7 @@ unsafe fn fill_chunk_avx2<const D: usize, T: Entry>(
     seg: Segments<'_>,
     out: &mut [T],
     bases: &[u32],
+    mut rows: Option<&mut [u32]>,
 ) {
     use std::arch::x86_64::*;
     // for each 4-bit mask, the lanes to keep, packed to the front
@@ -1045,13 +1191,14 @@ unsafe fn fill_chunk_avx2<const D: usize, T: Entry>(
         let base = bases[i - start];
         seg.shell_for(i - start, &mut shell);
         let mut ws = 0usize;
-        let basev = _mm_set1_epi32(base as i32);
         let iv = _mm_set1_epi32(i as i32);
         let mut piv = [_mm256_setzero_pd(); D];
         for k in 0..D {
             piv[k] = _mm256_set1_pd(pi[k]);
         }
-        g.for_each_row(i, |s, e| {
+        g.for_each_row_numbered(i, |o, s, e| {
+            let bt = row_entry::<D>(&mut rows, i - start, o, base, &order[s..e]);
+            let bv = (_mm_set1_epi32(bt.0 as i32), _mm_set1_epi32(bt.1 as i32));
             let mut m = s;
             while m + 4 <= e && w + 4 <= len {
                 // SAFETY: m + 4 <= e <= n and w + 4 <= len bound every access
@@ -1072,10 +1219,10 @@ unsafe fn fill_chunk_avx2<const D: usize, T: Entry>(
                     let me = _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(js, iv)));
                     let keep_in = (inner & !me) as usize;
                     let keep_shell = (near & !inner & !me) as usize;
-                    compact_store(js, basev, &LUT[keep_in], out.as_mut_ptr().add(w));
+                    compact_store(js, bv, &LUT[keep_in], out.as_mut_ptr().add(w));
                     w += keep_in.count_ones() as usize;
                     // the shell scratch has 4 slots more than the particle's neighbours
-                    compact_store(js, basev, &LUT[keep_shell], shell.as_mut_ptr().add(ws));
+                    compact_store(js, bv, &LUT[keep_shell], shell.as_mut_ptr().add(ws));
                     ws += keep_shell.count_ones() as usize;
                 }
                 m += 4;
@@ -1086,7 +1233,7 @@ unsafe fn fill_chunk_avx2<const D: usize, T: Entry>(
                 shell: &mut shell,
                 ws: &mut ws,
             };
-            fill_scalar(sorted, order, pi, i, base, (r2max, seg.cutoff2), m..e, cur);
+            fill_scalar(sorted, order, pi, i, bt, (r2max, seg.cutoff2), m..e, cur);
         });
         seg.finish(i - start, out, &mut w, &shell, ws);
     }
@@ -1101,13 +1248,18 @@ pub enum Neighbours<'a> {
         base: u32,
         list: &'a [u16],
     },
+    /// Index = `bases[e >> 12]` + `e & 0xfff` ([`ListFormat::Rows`]).
+    Rows {
+        bases: &'a [u32],
+        list: &'a [u16],
+    },
     Wide(&'a [u32]),
 }
 
 impl<'a> Neighbours<'a> {
     pub fn len(&self) -> usize {
         match self {
-            Neighbours::Narrow { list, .. } => list.len(),
+            Neighbours::Narrow { list, .. } | Neighbours::Rows { list, .. } => list.len(),
             Neighbours::Wide(l) => l.len(),
         }
     }
@@ -1121,6 +1273,7 @@ impl<'a> Neighbours<'a> {
     pub fn get(&self, k: usize) -> u32 {
         match self {
             Neighbours::Narrow { base, list } => base + list[k] as u32,
+            Neighbours::Rows { bases, list } => row_index(bases, list[k]),
             Neighbours::Wide(l) => l[k],
         }
     }
@@ -1148,6 +1301,12 @@ impl<'a> IntoIterator for &Neighbours<'a> {
     fn into_iter(self) -> NeighboursIter<'a> {
         NeighboursIter { nb: *self, k: 0 }
     }
+}
+
+/// The index a [`ListFormat::Rows`] entry stands for.
+#[inline(always)]
+pub fn row_index(bases: &[u32], e: u16) -> u32 {
+    bases[(e >> ROW_SHIFT) as usize] + (e & ROW_MASK) as u32
 }
 
 /// Iterator over [`Neighbours`].

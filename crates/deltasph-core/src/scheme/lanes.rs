@@ -344,6 +344,27 @@ macro_rules! for_each_block {
                     $body
                 }
             }
+            Neighbours::Rows { bases, list } => {
+                let mut chunks = list.chunks_exact(LANES);
+                for c in &mut chunks {
+                    let abs: [u32; LANES] = std::array::from_fn(|l| crate::neighbors::row_index(bases, c[l]));
+                    let $idx = &abs;
+                    let $n = LANES;
+                    let $pad = false;
+                    $body
+                }
+                let rest = chunks.remainder();
+                if !rest.is_empty() {
+                    let mut tail = [$i as u32; LANES];
+                    for (t, &r) in tail.iter_mut().zip(rest) {
+                        *t = crate::neighbors::row_index(bases, r);
+                    }
+                    let $idx = &tail;
+                    let $n = rest.len();
+                    let $pad = true;
+                    $body
+                }
+            }
             Neighbours::Narrow { base, list } => {
                 let mut chunks = list.chunks_exact(LANES);
                 for c in &mut chunks {
