@@ -240,6 +240,8 @@ pub struct RanksBench {
     pub pairs_one: f64,
     pub pairs_ranks: f64,
     pub identical: bool,
+    /// The halo mode (`DELTASPH_HALO`): deep or shallow.
+    pub halo: String,
 }
 
 impl RanksBench {
@@ -249,7 +251,7 @@ impl RanksBench {
              (after 5 warm-up steps)\n\
              1 process × {} threads: {:.3e} particle-steps/s\n\
              {} ranks × 1 thread:    {:.3e} particle-steps/s ({:.1}% of the threads)\n\
-             per rank: {:.0} owned, {:.0} halo particles ({:.1}% extra); sent per step \
+             per rank: {:.0} owned, {:.0} halo particles ({:.1}% extra, {} halo); sent per step \
              {:.0} B (halo refresh) + {:.0} B (re-sorts, averaged)\n\
              time per step and rank: {:.3} ms halo refresh + {:.3} ms re-sorts (averaged) of \
              {:.2} ms\n\
@@ -268,6 +270,7 @@ impl RanksBench {
             self.owned_per_rank,
             self.halo_per_rank,
             100.0 * self.halo_per_rank / self.owned_per_rank.max(1.0),
+            self.halo,
             self.refresh_bytes_per_step,
             self.resort_bytes_per_step,
             self.refresh_ms_per_step,
@@ -340,12 +343,8 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
                         }
                         let (r0, s0, tr0, ts0) = {
                             let d = sim.decomposition().expect("distributed");
-                            (
-                                d.bytes_refresh,
-                                d.bytes_resort,
-                                d.seconds_refresh,
-                                d.seconds_resort,
-                            )
+                            let (b, t) = d.refresh_stats();
+                            (b, d.bytes_resort, t, d.seconds_resort)
                         };
                         let p0 = sim.stats.pair_interactions;
                         comm.any(false); // start together
@@ -356,12 +355,13 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
                         let mut wall = [t0.elapsed().as_secs_f64()];
                         comm.max(&mut wall);
                         let d = sim.decomposition().expect("distributed");
+                        let (br, sr) = d.refresh_stats();
                         let stats = [
                             d.owned as f64,
                             d.halo() as f64,
-                            (d.bytes_refresh - r0) as f64 / steps as f64,
+                            (br - r0) as f64 / steps as f64,
                             (d.bytes_resort - s0) as f64 / steps as f64,
-                            1e3 * (d.seconds_refresh - tr0) / steps as f64,
+                            1e3 * (sr - tr0) / steps as f64,
                             1e3 * (d.seconds_resort - ts0) / steps as f64,
                             per_step(sim.stats.pair_interactions - p0),
                         ];
@@ -399,5 +399,6 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
         pairs_one,
         pairs_ranks: mean(6) * ranks as f64,
         identical,
+        halo: crate::dist::HaloMode::from_env().name().to_string(),
     })
 }

@@ -3,7 +3,7 @@
 //! state are those of the single-process run, bit for bit (issue 14; docs/physics.md §12).
 
 use deltasph::comm::{Comm, VirtualWorld};
-use deltasph::dist::Partition;
+use deltasph::dist::{HaloMode, Partition};
 use deltasph::io::config::{load_case, load_impact, parse_override};
 use deltasph::particles::Particles;
 use deltasph::run::{
@@ -145,13 +145,20 @@ fn drop_on_virtual_ranks_is_the_single_process_run_bit_for_bit() {
             (4, Partition::Fractions(vec![0.4, 0.1, 0.1, 0.4])),
         ];
         for (p, part) in partitions {
-            let got = ranks(
-                p,
-                |c| drop_simulation_distributed(&cfg, c, part.clone()).unwrap(),
-                steps,
-            );
-            let what = format!("drop {integrator} skin {skin}, {p} ranks, {part:?}");
-            check(&what, &reference, &got);
+            for mode in [HaloMode::Shallow, HaloMode::Deep] {
+                let got = ranks(
+                    p,
+                    |c| {
+                        let mut sim = drop_simulation_distributed(&cfg, c, part.clone()).unwrap();
+                        sim.set_halo_mode(mode);
+                        sim
+                    },
+                    steps,
+                );
+                let what =
+                    format!("drop {integrator} skin {skin}, {p} ranks, {part:?}, {mode:?} halo");
+                check(&what, &reference, &got);
+            }
         }
     }
 }
@@ -432,7 +439,7 @@ fn every_cell_has_one_owner_and_every_halo_is_complete() {
             let (mut d, mut mine) = Domain::new(c, part.clone(), all.clone());
             let frame = d.resort(&mut mine, cell, None).unwrap();
             // the halo holds every particle within the list radius of an owned one
-            // (brute force over the whole set) and within HALO_ROWS rows
+            // (brute force over the whole set) and within the mode's rows
             let local: std::collections::HashSet<u32> = mine.id.iter().copied().collect();
             let mut missing = 0;
             for i in 0..d.owned {
@@ -455,15 +462,26 @@ fn every_cell_has_one_owner_and_every_halo_is_complete() {
                 }
             };
             let n = mine.len();
-            for k in 0..deltasph::dist::HALO_ROWS {
+            let rows = d.halo_mode().rows();
+            assert!(
+                mine.pos.iter().all(|x| depth(*x) <= rows),
+                "{p} ranks: halo too deep"
+            );
+            for k in 0..rows {
                 let m = d.scope().targets(k, n);
-                let within = if k == 0 { 0 } else { k + 1 };
-                for (j, x) in mine.pos.iter().enumerate() {
-                    assert_eq!(
-                        j < m,
-                        depth(*x) <= within,
-                        "{p} ranks: pass depth {k}, particle {j}"
-                    );
+                match d.halo_mode() {
+                    // a shallow halo: every pass computes the owned particles only
+                    HaloMode::Shallow => assert_eq!(m, d.owned, "{p} ranks: pass depth {k}"),
+                    HaloMode::Deep => {
+                        let within = if k == 0 { 0 } else { k + 1 };
+                        for (j, x) in mine.pos.iter().enumerate() {
+                            assert_eq!(
+                                j < m,
+                                depth(*x) <= within,
+                                "{p} ranks: pass depth {k}, particle {j}"
+                            );
+                        }
+                    }
                 }
             }
             let restricted = d.scope().targets(1, n) < n;

@@ -202,6 +202,85 @@ pub struct Scope<'a> {
     /// The prefixes of the local arrays by halo depth (`crate::dist::Domain`'s; empty: every
     /// particle is a target of every pass).
     pub depths: &'a [usize],
+    /// A shallow halo's links (None: one process, or a deep halo that a step never refreshes
+    /// inside): the passes then compute the owned particles only and [`Scope::sync`] copies the
+    /// owners' values into the halo between them.
+    pub halo: Option<&'a HaloLinks>,
+}
+
+/// Which owned particles a rank sends to each other rank's halo, and where the halo particles it
+/// receives go (local indices): the links of a halo exchange.
+#[derive(Debug, Default)]
+pub struct HaloLinks {
+    /// The owned particles (local indices) each rank holds in its halo, in its halo order.
+    pub send: Vec<Vec<u32>>,
+    /// The number of halo particles from each rank (in the order they arrive: by rank, each
+    /// rank's in its `send` order).
+    pub recv: Vec<usize>,
+    /// The local index of the k-th particle received.
+    pub slot: Vec<u32>,
+    bytes: std::sync::atomic::AtomicU64,
+    nanos: std::sync::atomic::AtomicU64,
+}
+
+impl HaloLinks {
+    pub fn new(ranks: usize) -> Self {
+        HaloLinks {
+            send: vec![Vec::new(); ranks],
+            recv: vec![0; ranks],
+            ..Default::default()
+        }
+    }
+
+    /// Send `write(i, w)` of every owned particle `i` that another rank holds in its halo and
+    /// apply `read(j, r)` to every halo particle `j` with what its owner sent (collective).
+    pub fn exchange(
+        &self,
+        comm: &dyn Comm,
+        write: impl Fn(usize, &mut Writer),
+        mut read: impl FnMut(usize, &mut Reader<'_>),
+    ) {
+        use std::sync::atomic::Ordering::Relaxed;
+        let t0 = std::time::Instant::now();
+        let out: Vec<Vec<u8>> = self
+            .send
+            .iter()
+            .map(|idx| {
+                let mut w = Writer::default();
+                for &i in idx {
+                    write(i as usize, &mut w);
+                }
+                w.0
+            })
+            .collect();
+        let me = comm.rank();
+        let sent: usize = (out.iter().enumerate())
+            .filter(|(q, _)| *q != me)
+            .map(|(_, b)| b.len())
+            .sum();
+        self.bytes.fetch_add(sent as u64, Relaxed);
+        let got = comm.alltoall(out);
+        let mut slots = self.slot.iter();
+        for (q, b) in got.iter().enumerate() {
+            let mut r = Reader::new(b);
+            for _ in 0..self.recv[q] {
+                let j = *slots.next().expect("one slot per halo particle") as usize;
+                read(j, &mut r);
+            }
+        }
+        self.nanos
+            .fetch_add(t0.elapsed().as_nanos() as u64, Relaxed);
+    }
+
+    /// Bytes sent to other ranks by the exchanges so far.
+    pub fn bytes(&self) -> u64 {
+        self.bytes.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    /// Seconds spent in the exchanges so far (waits for the slower ranks included).
+    pub fn seconds(&self) -> f64 {
+        self.nanos.load(std::sync::atomic::Ordering::Relaxed) as f64 * 1e-9
+    }
 }
 
 impl Scope<'static> {
@@ -211,6 +290,7 @@ impl Scope<'static> {
             owned: n,
             comm: &ALONE,
             depths: &[],
+            halo: None,
         }
     }
 }
@@ -223,7 +303,23 @@ impl Scope<'_> {
     /// is a support plus the skin: one row of slack for the particles' motion since the
     /// re-sort). One process: all `n`.
     pub fn targets(&self, later: usize, n: usize) -> usize {
+        if self.halo.is_some() {
+            return self.owned.min(n);
+        }
         self.depths.get(later).map_or(n, |&m| m.min(n))
+    }
+
+    /// With a shallow halo, copy each halo particle's values from its owner (collective):
+    /// `write(i, w)` for the owned particles sent, `read(j, r)` for the halo particles received.
+    /// Otherwise nothing.
+    pub fn sync(
+        &self,
+        write: impl Fn(usize, &mut Writer),
+        read: impl FnMut(usize, &mut Reader<'_>),
+    ) {
+        if let Some(h) = self.halo {
+            h.exchange(self.comm, write, read);
+        }
     }
 }
 

@@ -26,16 +26,59 @@
 //! order), cut at each re-sort so that the ranks hold equal particle counts (or given
 //! fractions). Particles migrate only at re-sorts.
 
-use crate::comm::{Comm, Reader, Scope, Writer};
+use crate::comm::{Comm, HaloLinks, Reader, Scope, Writer};
 use crate::math::{Real, Vector};
 use crate::neighbors::{Frame, GridError};
 use crate::particles::Particles;
 use std::sync::Arc;
 
-/// Rows of list cells (edge 2h + skin) held as halo on each side of a rank's slab: the five
-/// passes of an RK4 δ-SPH step reach 5 supports = 4.3 rows, the list-reuse test two rows beyond
-/// the cells of the owned particles, and particles move between re-sorts; six rows cover it.
+/// Rows of list cells (edge 2h + skin) held as a deep halo on each side of a rank's slab: the
+/// five passes of an RK4 δ-SPH step reach 5 supports = 4.3 rows, the list-reuse test two rows
+/// beyond the cells of the owned particles, and particles move between re-sorts; six rows cover
+/// it.
 pub const HALO_ROWS: usize = 6;
+
+/// Rows of a shallow halo: the list-reuse test's two rows beyond the owned cells and one row of
+/// margin for the motion between re-sorts (the passes need one support, less than a row, and
+/// get their halo values from the owners before each pass).
+pub const SHALLOW_ROWS: usize = 3;
+
+/// How a rank's halo is kept (docs/physics.md §12).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HaloMode {
+    /// [`HALO_ROWS`] rows refreshed once per step; the passes compute the halo rows a later
+    /// pass needs (redundant work, no communication inside a step).
+    Deep,
+    /// [`SHALLOW_ROWS`] rows; the passes compute the owned particles only and the halo gets
+    /// its owners' values before every pass (five exchanges per RK4 step, no redundant work).
+    Shallow,
+}
+
+impl HaloMode {
+    /// `DELTASPH_HALO=deep|shallow` (read once), shallow by default.
+    pub fn from_env() -> HaloMode {
+        static M: std::sync::OnceLock<HaloMode> = std::sync::OnceLock::new();
+        *M.get_or_init(|| match std::env::var("DELTASPH_HALO").ok().as_deref() {
+            Some("deep") => HaloMode::Deep,
+            _ => HaloMode::Shallow,
+        })
+    }
+
+    /// Cell rows held on each side of the slab.
+    pub fn rows(self) -> usize {
+        match self {
+            HaloMode::Deep => HALO_ROWS,
+            HaloMode::Shallow => SHALLOW_ROWS,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            HaloMode::Deep => "deep",
+            HaloMode::Shallow => "shallow",
+        }
+    }
+}
 
 /// How the slabs are cut.
 #[derive(Clone, Debug, PartialEq, Default)]
@@ -57,24 +100,20 @@ pub struct Domain<const D: usize> {
     /// The global key of every local particle (owned and halo): its index in the
     /// single-process order.
     pub keys: Vec<u64>,
-    /// The owned particles (local indices) each rank holds in its halo, in its halo order.
-    send: Vec<Vec<u32>>,
-    /// The number of halo particles from each rank (in the order they arrive in a refresh:
-    /// by rank, each rank's in its `send` order).
-    recv: Vec<usize>,
-    /// The local index of the k-th particle of a refresh (the halo is stored by depth).
-    slot: Vec<u32>,
+    /// Who sends which particle to whose halo, and where a received one goes (the halo is
+    /// stored by depth).
+    links: HaloLinks,
+    mode: HaloMode,
     /// The cell rows of this rank's slab (at the last re-sort or adoption).
     slab: std::ops::Range<usize>,
     /// `depths[d]`: the owned particles and the halo particles within `d + 1` cell rows of the
     /// slab (`depths[0]`: the owned ones), a prefix of the local arrays ([`Scope::targets`]).
     depths: Vec<usize>,
-    /// Bytes this rank sent: in halo refreshes, and in re-sorts (migration and halo gather).
-    pub bytes_refresh: u64,
+    /// Bytes this rank sent in re-sorts (migration and halo gather; the refreshes:
+    /// [`Self::refresh_stats`]).
     pub bytes_resort: u64,
-    /// Seconds spent in halo refreshes and re-sorts (communication and packing, waits for the
-    /// slower ranks included).
-    pub seconds_refresh: f64,
+    /// Seconds spent in re-sorts (communication and packing, waits for the slower ranks
+    /// included).
     pub seconds_resort: f64,
 }
 
@@ -124,9 +163,9 @@ fn owner_of(cuts: &[usize], row: usize) -> usize {
     cuts[1..].partition_point(|&c| c <= row).min(size - 1)
 }
 
-/// True if cell row `row` is in the halo rows of rank `t`'s slab (or in the slab).
-fn in_halo(cuts: &[usize], t: usize, row: usize) -> bool {
-    row >= cuts[t].saturating_sub(HALO_ROWS) && row < cuts[t + 1] + HALO_ROWS
+/// True if cell row `row` is in the `rows` halo rows of rank `t`'s slab (or in the slab).
+fn in_halo(cuts: &[usize], t: usize, row: usize, rows: usize) -> bool {
+    row >= cuts[t].saturating_sub(rows) && row < cuts[t + 1] + rows
 }
 
 /// How many cell rows `row` lies outside rank `t`'s slab (0 inside it).
@@ -208,11 +247,11 @@ impl<const D: usize> Domain<D> {
             }
             let before = p.len();
             for i in 0..all.len() {
-                if owners[i] == s && in_halo(&cuts, me, row_of(built[i])) {
+                if owners[i] == s && in_halo(&cuts, me, row_of(built[i]), d.mode.rows()) {
                     take(i, &mut p, &mut x, &mut d.keys);
                 }
             }
-            d.recv[s] = p.len() - before;
+            d.links.recv[s] = p.len() - before;
         }
         let rows: Vec<usize> = x[d.owned..].iter().map(|b| row_of(*b)).collect();
         let order = d.order_halo(&cuts, &rows);
@@ -224,8 +263,8 @@ impl<const D: usize> Domain<D> {
                 continue;
             }
             for (k, &key) in d.keys[..d.owned].iter().enumerate() {
-                if in_halo(&cuts, t, row_of(built[key as usize])) {
-                    d.send[t].push(k as u32);
+                if in_halo(&cuts, t, row_of(built[key as usize]), d.mode.rows()) {
+                    d.links.send[t].push(k as u32);
                 }
             }
         }
@@ -239,14 +278,11 @@ impl<const D: usize> Domain<D> {
             partition,
             owned: 0,
             keys: Vec::new(),
-            send: vec![Vec::new(); size],
-            recv: vec![0; size],
-            slot: Vec::new(),
+            links: HaloLinks::new(size),
+            mode: HaloMode::from_env(),
             slab: 0..0,
             depths: Vec::new(),
-            bytes_refresh: 0,
             bytes_resort: 0,
-            seconds_refresh: 0.0,
             seconds_resort: 0.0,
             comm,
         }
@@ -261,6 +297,7 @@ impl<const D: usize> Domain<D> {
             owned: self.owned,
             comm: self.comm.as_ref(),
             depths: &self.depths,
+            halo: (self.mode == HaloMode::Shallow).then_some(&self.links),
         }
     }
 
@@ -367,14 +404,15 @@ impl<const D: usize> Domain<D> {
         *p = q;
         // 4. the halo: every rank's particles in the rows within HALO_ROWS of my slab
         let mut out: Vec<Writer> = (0..size).map(|_| Writer::default()).collect();
+        let rows = self.mode.rows();
         for (t, w) in out.iter_mut().enumerate() {
-            self.send[t].clear();
+            self.links.send[t].clear();
             if t == me {
                 continue;
             }
             for i in 0..self.owned {
-                if in_halo(&cuts, t, row_of(p.pos[i])) {
-                    self.send[t].push(i as u32);
+                if in_halo(&cuts, t, row_of(p.pos[i]), rows) {
+                    self.links.send[t].push(i as u32);
                     put(w, p, i, self.keys[i]);
                 }
             }
@@ -387,7 +425,7 @@ impl<const D: usize> Domain<D> {
             while !r.done() {
                 get(&mut r, p, &mut self.keys);
             }
-            self.recv[s] = p.len() - before;
+            self.links.recv[s] = p.len() - before;
         }
         let rows: Vec<usize> = p.pos[self.owned..].iter().map(|x| row_of(*x)).collect();
         let order = self.order_halo(&cuts, &rows);
@@ -403,7 +441,23 @@ impl<const D: usize> Domain<D> {
 
     /// The number of halo particles.
     pub fn halo(&self) -> usize {
-        self.recv.iter().sum()
+        self.links.recv.iter().sum()
+    }
+
+    /// How the halo is kept.
+    pub fn halo_mode(&self) -> HaloMode {
+        self.mode
+    }
+
+    /// Keep the halo in `mode` from the next re-sort on (which gathers a halo of its depth).
+    pub fn set_halo_mode(&mut self, mode: HaloMode) {
+        self.mode = mode;
+    }
+
+    /// Bytes sent and seconds spent in halo refreshes (at step starts and, with a shallow
+    /// halo, before each pass).
+    pub fn refresh_stats(&self) -> (u64, f64) {
+        (self.links.bytes(), self.links.seconds())
     }
 
     /// Store the halo (the local particles after the owned ones, in refresh order, whose cell
@@ -415,11 +469,11 @@ impl<const D: usize> Domain<D> {
         let depth: Vec<usize> = rows.iter().map(|&r| depth_of(cuts, me, r)).collect();
         let mut halo: Vec<u32> = (0..rows.len() as u32).collect();
         halo.sort_by_key(|&k| depth[k as usize]); // stable: refresh order within a depth
-        self.slot = vec![0; rows.len()];
+        self.links.slot = vec![0; rows.len()];
         for (new, &k) in halo.iter().enumerate() {
-            self.slot[k as usize] = (self.owned + new) as u32;
+            self.links.slot[k as usize] = (self.owned + new) as u32;
         }
-        self.depths = (0..HALO_ROWS)
+        self.depths = (0..self.mode.rows())
             .map(|d| {
                 let within = if d == 0 { 0 } else { d + 1 };
                 self.owned + depth.iter().filter(|&&x| x <= within).count()
@@ -431,42 +485,29 @@ impl<const D: usize> Domain<D> {
 
     /// Refresh the halo's state (position, velocity, density) from its owners (collective).
     pub fn refresh_halo(&mut self, p: &mut Particles<D>) {
-        let t0 = std::time::Instant::now();
-        let out: Vec<Vec<u8>> = self
-            .send
-            .iter()
-            .map(|idx| {
-                let mut w = Writer::default();
-                for &i in idx {
-                    let i = i as usize;
-                    for k in 0..D {
-                        w.f64(p.pos[i][k]);
-                    }
-                    for k in 0..D {
-                        w.f64(p.vel[i][k]);
-                    }
-                    w.f64(p.rho[i]);
-                }
-                w.0
-            })
-            .collect();
-        self.bytes_refresh += out.iter().map(|b| b.len() as u64).sum::<u64>();
-        let got = self.comm.alltoall(out);
-        let mut slots = self.slot.iter();
-        for (s, b) in got.iter().enumerate() {
-            let mut r = Reader::new(b);
-            for _ in 0..self.recv[s] {
-                let j = *slots.next().expect("one slot per halo particle") as usize;
-                for k in 0..D {
-                    p.pos[j][k] = r.f64();
-                }
-                for k in 0..D {
-                    p.vel[j][k] = r.f64();
-                }
-                p.rho[j] = r.f64();
+        // the owned particles are sent, the halo received: disjoint parts of the arrays
+        let o = self.owned;
+        let (pos, hpos) = p.pos.split_at_mut(o);
+        let (vel, hvel) = p.vel.split_at_mut(o);
+        let (rho, hrho) = p.rho.split_at_mut(o);
+        let write = |i: usize, w: &mut Writer| {
+            for k in 0..D {
+                w.f64(pos[i][k]);
             }
-        }
-        self.seconds_refresh += t0.elapsed().as_secs_f64();
+            for k in 0..D {
+                w.f64(vel[i][k]);
+            }
+            w.f64(rho[i]);
+        };
+        self.links.exchange(self.comm.as_ref(), write, |j, r| {
+            for k in 0..D {
+                hpos[j - o][k] = r.f64();
+            }
+            for k in 0..D {
+                hvel[j - o][k] = r.f64();
+            }
+            hrho[j - o] = r.f64();
+        });
     }
 
     /// The owned particles of every rank, in the single-process order (by key) — for output

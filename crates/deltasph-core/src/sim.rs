@@ -128,6 +128,16 @@ impl<const D: usize> Simulation<D> {
         self.joined()
     }
 
+    /// Keep the halo of this rank in `mode` (every rank must call it, before a step): the next
+    /// evaluation re-sorts and gathers a halo of that depth. No effect in one process.
+    pub fn set_halo_mode(&mut self, mode: crate::dist::HaloMode) {
+        if let Some(d) = self.domain.as_mut() {
+            d.set_halo_mode(mode);
+            self.force_rebuild = true;
+            self.pending = None;
+        }
+    }
+
     /// The state checks and energies of a simulation that just became a rank (collective).
     fn joined(mut self) -> Result<Self, SimError> {
         self.pending = None;

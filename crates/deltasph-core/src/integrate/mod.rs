@@ -15,7 +15,7 @@ use crate::energy::{Heat, Powers};
 use crate::math::{Real, Vector};
 use crate::neighbors::{GridError, NeighborList};
 use crate::particles::Particles;
-use crate::scheme::{Physics, StageOut, StageSummary, Workspace};
+use crate::scheme::{Physics, Rec, StageOut, StageSummary, Workspace};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -94,6 +94,55 @@ fn targets<'v, T: Copy>(v: &'v mut [T], scope: Scope<'_>, later: usize, zero: T)
     &mut v[..m]
 }
 
+/// With a shallow halo ([`Scope::sync`]), give the halo entries of `v` their owners' values.
+fn sync_vectors<const D: usize>(scope: Scope<'_>, v: &mut [Vector<D>]) {
+    if scope.halo.is_none() {
+        return;
+    }
+    let o = scope.owned.min(v.len());
+    let (mine, halo) = v.split_at_mut(o);
+    scope.sync(
+        |i, w| (0..D).for_each(|k| w.f64(mine[i][k])),
+        |j, r| (0..D).for_each(|k| halo[j - o][k] = r.f64()),
+    );
+}
+
+/// [`sync_vectors`] for scalars.
+fn sync_reals(scope: Scope<'_>, v: &mut [Real]) {
+    if scope.halo.is_none() {
+        return;
+    }
+    let o = scope.owned.min(v.len());
+    let (mine, halo) = v.split_at_mut(o);
+    scope.sync(|i, w| w.f64(mine[i]), |j, r| halo[j - o] = r.f64());
+}
+
+/// [`sync_vectors`] for the state in packed records (position, velocity, ρ − ρ0, V; the
+/// records' ½⟨∇ρ⟩^L is the one of the step's start, written from the synced gradient).
+fn sync_records<const D: usize>(scope: Scope<'_>, recs: &mut [Rec<D>]) {
+    if scope.halo.is_none() {
+        return;
+    }
+    let o = scope.owned.min(recs.len());
+    let (mine, halo) = recs.split_at_mut(o);
+    scope.sync(
+        |i, w| {
+            let m = &mine[i];
+            (0..D).for_each(|k| w.f64(m.x[k]));
+            (0..D).for_each(|k| w.f64(m.u[k]));
+            w.f64(m.dr);
+            w.f64(m.v);
+        },
+        |j, r| {
+            let h = &mut halo[j - o];
+            (0..D).for_each(|k| h.x[k] = r.f64());
+            (0..D).for_each(|k| h.u[k] = r.f64());
+            h.dr = r.f64();
+            h.v = r.f64();
+        },
+    );
+}
+
 /// Scratch arrays shared by both integrators (allocated once, reused every step).
 #[derive(Clone, Debug, Default)]
 struct Scratch<const D: usize> {
@@ -164,6 +213,7 @@ impl<const D: usize> Integrator<D> {
             // (δ-SPH: at most 4 passes follow the gradient pass in a step, 3 the first stage)
             let grad = targets(&mut s.grad, scope, 4, Vector::ZERO);
             pairs += phys.renormalized_gradient_in(&mut s.ws, list, st, grad);
+            sync_vectors(scope, &mut s.grad);
             let diffusion = crate::scheme::Diffusion::Compute(&s.grad);
             let out = targets(&mut s.out, scope, 3, StageOut::default());
             pairs += phys.stage_packed(&mut s.ws, list, st.mass, diffusion, out);

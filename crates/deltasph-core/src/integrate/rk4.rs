@@ -100,6 +100,8 @@ pub(super) fn complete<const D: usize>(
                 pw
             })
             .collect();
+        // (a shallow halo: the stage state of the halo from its owners)
+        super::sync_records(scope, ws.records_mut(n));
         if let Some(w) = w {
             psum = psum.plus(PowerSums::merged(&parts).powers(scope).scaled(w));
         }

@@ -47,6 +47,10 @@ pub(super) fn complete<const D: usize>(
                 *v = p.vel[i] + out[i].acc * half;
                 *r = p.rho[i] + out[i].drho * half;
             });
+        // (a shallow halo: the half state of the halo from its owners)
+        super::sync_vectors(scope, pos);
+        super::sync_vectors(scope, vel);
+        super::sync_reals(scope, rho);
     }
     report.list_rebuilds += nb.ensure(phys, &s.pos, scope)?;
     // 2. kick: F(r½, ρ½)
@@ -74,6 +78,7 @@ pub(super) fn complete<const D: usize>(
                 *u1 = p.vel[i] + out[i].acc * dt;
                 *ubar = (p.vel[i] + *u1) * 0.5;
             });
+        super::sync_vectors(scope, vel);
         if phys.mu > 0.0 {
             for i in 0..owned {
                 sums[0].add(p.mass[i] * vel[i].dot(out[i].acc_visc));
@@ -96,6 +101,7 @@ pub(super) fn complete<const D: usize>(
     let diffusion = if phys.has_diffusion() {
         let grad = super::targets(&mut s.grad, scope, 1, Vector::ZERO);
         report.pairs += phys.renormalized_gradient_in(&mut s.ws, nb.list, st, grad);
+        super::sync_vectors(scope, &mut s.grad);
         Diffusion::Compute(&s.grad)
     } else {
         Diffusion::Off
