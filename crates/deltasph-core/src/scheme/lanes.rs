@@ -324,68 +324,41 @@ fn gather<const D: usize, const PAD: bool>(
 /// closures, so that everything inlines into the `target_feature` task).
 macro_rules! for_each_block {
     ($list:expr, $i:expr, |$idx:ident, $n:ident, $pad:ident| $body:block) => {{
-        // absolute indices of the neighbours k..k + LANES (offsets from the base if narrow)
+        // absolute indices of the neighbours k..k + LANES (decoded from the list's entries)
         match $list {
             Neighbours::Wide(list) => {
-                let mut chunks = list.chunks_exact(LANES);
-                for c in &mut chunks {
-                    let $idx: &[u32; LANES] = c.try_into().unwrap();
-                    let $n = LANES;
-                    let $pad = false;
-                    $body
-                }
-                let rest = chunks.remainder();
-                if !rest.is_empty() {
-                    let mut tail = [$i as u32; LANES];
-                    tail[..rest.len()].copy_from_slice(rest);
-                    let $idx = &tail;
-                    let $n = rest.len();
-                    let $pad = true;
-                    $body
-                }
+                for_each_block!(@decoded list, $i, |e: u32| e, |$idx, $n, $pad| $body)
             }
-            Neighbours::Rows { bases, list } => {
-                let mut chunks = list.chunks_exact(LANES);
-                for c in &mut chunks {
-                    let abs: [u32; LANES] = std::array::from_fn(|l| crate::neighbors::row_index(bases, c[l]));
-                    let $idx = &abs;
-                    let $n = LANES;
-                    let $pad = false;
-                    $body
-                }
-                let rest = chunks.remainder();
-                if !rest.is_empty() {
-                    let mut tail = [$i as u32; LANES];
-                    for (t, &r) in tail.iter_mut().zip(rest) {
-                        *t = crate::neighbors::row_index(bases, r);
-                    }
-                    let $idx = &tail;
-                    let $n = rest.len();
-                    let $pad = true;
-                    $body
-                }
-            }
+            Neighbours::Rows { bases, list } => for_each_block!(
+                @decoded list, $i, |e: u16| crate::neighbors::row_index(bases, e),
+                |$idx, $n, $pad| $body
+            ),
             Neighbours::Narrow { base, list } => {
-                let mut chunks = list.chunks_exact(LANES);
-                for c in &mut chunks {
-                    let abs: [u32; LANES] = std::array::from_fn(|l| base + c[l] as u32);
-                    let $idx = &abs;
-                    let $n = LANES;
-                    let $pad = false;
-                    $body
-                }
-                let rest = chunks.remainder();
-                if !rest.is_empty() {
-                    let mut tail = [$i as u32; LANES];
-                    for (t, &r) in tail.iter_mut().zip(rest) {
-                        *t = base + r as u32;
-                    }
-                    let $idx = &tail;
-                    let $n = rest.len();
-                    let $pad = true;
-                    $body
-                }
+                for_each_block!(@decoded list, $i, |e: u16| base + e as u32, |$idx, $n, $pad| $body)
             }
+        }
+    }};
+    // the entries of a list, `$decode` giving the index of each
+    (@decoded $list:expr, $i:expr, $decode:expr, |$idx:ident, $n:ident, $pad:ident| $body:block) => {{
+        let decode = $decode;
+        let mut chunks = $list.chunks_exact(LANES);
+        for c in &mut chunks {
+            let abs: [u32; LANES] = std::array::from_fn(|l| decode(c[l]));
+            let $idx = &abs;
+            let $n = LANES;
+            let $pad = false;
+            $body
+        }
+        let rest = chunks.remainder();
+        if !rest.is_empty() {
+            let mut tail = [$i as u32; LANES];
+            for (t, &r) in tail.iter_mut().zip(rest) {
+                *t = decode(r);
+            }
+            let $idx = &tail;
+            let $n = rest.len();
+            let $pad = true;
+            $body
         }
     }};
 }
