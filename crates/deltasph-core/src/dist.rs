@@ -4,13 +4,18 @@
 //!
 //! The local arrays of a rank are `[ owned | halo ]`, the halo stored by depth (nearest cell
 //! rows first). The solver runs the single-process passes on them and keeps only the owned
-//! results; the halo is *deep* (`HALO_ROWS` rows of list cells on each side of the owned slab),
-//! so a whole time step, all stages included, is computed without communication inside the
-//! passes: the halo particles near its outer edge get wrong rates (their neighbourhood is cut),
-//! but the error travels one support per pass and never reaches the owned particles. A pass
-//! computes only the halo rows a later pass of the step still needs ([`Scope::targets`]: a
-//! prefix of the local arrays). One exchange per step refreshes the halo's state; the
-//! reductions (energies, powers, the time-step bounds, the list-reuse test) are collective.
+//! results. Two ways to keep the halo ([`HaloMode`]):
+//! - *shallow* (the default): [`SHALLOW_ROWS`] rows of list cells on each side of the owned
+//!   slab; every pass computes the owned particles only, and before each pass the halo gets its
+//!   owners' values of what the pass reads ([`Scope::sync`]);
+//! - *deep*: [`HALO_ROWS`] rows, so a whole time step, all stages included, is computed without
+//!   communication inside the step: the halo particles near its outer edge get wrong rates
+//!   (their neighbourhood is cut), but the error travels one support per pass and never reaches
+//!   the owned particles; a pass computes only the halo rows a later pass of the step still
+//!   needs ([`Scope::targets`]: a prefix of the local arrays).
+//!
+//! Either way an exchange at the start of each step refreshes the halo's state; the reductions
+//! (energies, powers, the time-step bounds, the list-reuse test) are collective.
 //!
 //! Bit-identity with the single-process run (for any rank count and partition) rests on three
 //! rules:
