@@ -37,6 +37,8 @@ pub struct BenchReport {
     pub heap_bytes_per_particle: f64,
     /// The instruction set of the passes ([`crate::simd::Level`]).
     pub simd: String,
+    /// How the neighbour list is stored ([`crate::neighbors::ListFormat`]).
+    pub list: String,
     pub version: String,
 }
 
@@ -172,6 +174,7 @@ fn phases<const D: usize>(
             ],
             heap_bytes_per_particle: sim.heap_bytes() as f64 / n as f64,
             simd: ws.level().name().into(),
+            list: list.format().name().into(),
             version: crate::run::VERSION.into(),
         })
     }
@@ -181,7 +184,7 @@ impl BenchReport {
     pub fn table(&self) -> String {
         let mut s = format!(
             "deltasph bench {}: δ-SPH drop ({}D), R/Δx = {}, {} particles, {} threads, SIMD {}, \
-             {} repetitions (phases: median call; whole step: mean, with its list rebuilds), \
+             list {}, {} repetitions (phases: median call; whole step: mean, with its list rebuilds), \
              {} pairs per pass, {:.0} heap bytes/particle\n",
             self.version,
             self.dimension,
@@ -189,6 +192,7 @@ impl BenchReport {
             self.particles,
             self.threads,
             self.simd,
+            self.list,
             self.steps,
             self.pairs_per_pass,
             self.heap_bytes_per_particle

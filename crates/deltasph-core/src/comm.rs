@@ -12,6 +12,7 @@
 //! rank and independent of the rank count.
 
 use crate::exact::{DIGITS, ExactSum};
+use crate::math::Vector;
 use std::sync::{Arc, Barrier, Mutex};
 
 /// The collectives of a distributed run. Every method is collective: all ranks call it, in the
@@ -272,6 +273,30 @@ impl HaloLinks {
             .fetch_add(t0.elapsed().as_nanos() as u64, Relaxed);
     }
 
+    /// [`Self::exchange`] of the positions, velocities and densities (the local particles from
+    /// `owned` on are the halo): one all-to-all.
+    pub fn exchange_state<const D: usize>(
+        &self,
+        comm: &dyn Comm,
+        owned: usize,
+        (pos, vel, rho): (&mut [Vector<D>], &mut [Vector<D>], &mut [f64]),
+    ) {
+        let o = owned.min(pos.len());
+        let (pos, hpos) = pos.split_at_mut(o);
+        let (vel, hvel) = vel.split_at_mut(o);
+        let (rho, hrho) = rho.split_at_mut(o);
+        let write = |i: usize, w: &mut Writer| {
+            (0..D).for_each(|k| w.f64(pos[i][k]));
+            (0..D).for_each(|k| w.f64(vel[i][k]));
+            w.f64(rho[i]);
+        };
+        self.exchange(comm, write, |j, r| {
+            (0..D).for_each(|k| hpos[j - o][k] = r.f64());
+            (0..D).for_each(|k| hvel[j - o][k] = r.f64());
+            hrho[j - o] = r.f64();
+        });
+    }
+
     /// Bytes sent to other ranks by the exchanges so far.
     pub fn bytes(&self) -> u64 {
         self.bytes.load(std::sync::atomic::Ordering::Relaxed)
@@ -319,6 +344,32 @@ impl Scope<'_> {
     ) {
         if let Some(h) = self.halo {
             h.exchange(self.comm, write, read);
+        }
+    }
+
+    /// [`Self::sync`] of the entries of `v` (the halo's from index `owned` on): `write` the
+    /// owned entries sent, `read` into the halo entries received.
+    pub fn sync_each<T>(
+        &self,
+        v: &mut [T],
+        write: impl Fn(&T, &mut Writer),
+        read: impl Fn(&mut T, &mut Reader<'_>),
+    ) {
+        if self.halo.is_none() {
+            return;
+        }
+        let o = self.owned.min(v.len());
+        let (mine, halo) = v.split_at_mut(o);
+        self.sync(|i, w| write(&mine[i], w), |j, r| read(&mut halo[j - o], r));
+    }
+
+    /// [`Self::sync`] of positions, velocities and densities in one exchange.
+    pub fn sync_state<const D: usize>(
+        &self,
+        state: (&mut [Vector<D>], &mut [Vector<D>], &mut [f64]),
+    ) {
+        if let Some(h) = self.halo {
+            h.exchange_state(self.comm, self.owned, state);
         }
     }
 }

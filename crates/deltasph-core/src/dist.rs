@@ -490,29 +490,9 @@ impl<const D: usize> Domain<D> {
 
     /// Refresh the halo's state (position, velocity, density) from its owners (collective).
     pub fn refresh_halo(&mut self, p: &mut Particles<D>) {
-        // the owned particles are sent, the halo received: disjoint parts of the arrays
-        let o = self.owned;
-        let (pos, hpos) = p.pos.split_at_mut(o);
-        let (vel, hvel) = p.vel.split_at_mut(o);
-        let (rho, hrho) = p.rho.split_at_mut(o);
-        let write = |i: usize, w: &mut Writer| {
-            for k in 0..D {
-                w.f64(pos[i][k]);
-            }
-            for k in 0..D {
-                w.f64(vel[i][k]);
-            }
-            w.f64(rho[i]);
-        };
-        self.links.exchange(self.comm.as_ref(), write, |j, r| {
-            for k in 0..D {
-                hpos[j - o][k] = r.f64();
-            }
-            for k in 0..D {
-                hvel[j - o][k] = r.f64();
-            }
-            hrho[j - o] = r.f64();
-        });
+        let state = (&mut p.pos[..], &mut p.vel[..], &mut p.rho[..]);
+        self.links
+            .exchange_state(self.comm.as_ref(), self.owned, state);
     }
 
     /// The owned particles of every rank, in the single-process order (by key) — for output

@@ -94,47 +94,27 @@ fn targets<'v, T: Copy>(v: &'v mut [T], scope: Scope<'_>, later: usize, zero: T)
     &mut v[..m]
 }
 
-/// With a shallow halo ([`Scope::sync`]), give the halo entries of `v` their owners' values.
+/// With a shallow halo ([`Scope::sync_each`]), give the halo entries of `v` their owners' values.
 fn sync_vectors<const D: usize>(scope: Scope<'_>, v: &mut [Vector<D>]) {
-    if scope.halo.is_none() {
-        return;
-    }
-    let o = scope.owned.min(v.len());
-    let (mine, halo) = v.split_at_mut(o);
-    scope.sync(
-        |i, w| (0..D).for_each(|k| w.f64(mine[i][k])),
-        |j, r| (0..D).for_each(|k| halo[j - o][k] = r.f64()),
+    scope.sync_each(
+        v,
+        |x, w| (0..D).for_each(|k| w.f64(x[k])),
+        |x, r| (0..D).for_each(|k| x[k] = r.f64()),
     );
-}
-
-/// [`sync_vectors`] for scalars.
-fn sync_reals(scope: Scope<'_>, v: &mut [Real]) {
-    if scope.halo.is_none() {
-        return;
-    }
-    let o = scope.owned.min(v.len());
-    let (mine, halo) = v.split_at_mut(o);
-    scope.sync(|i, w| w.f64(mine[i]), |j, r| halo[j - o] = r.f64());
 }
 
 /// [`sync_vectors`] for the state in packed records (position, velocity, ρ − ρ0, V; the
 /// records' ½⟨∇ρ⟩^L is the one of the step's start, written from the synced gradient).
 fn sync_records<const D: usize>(scope: Scope<'_>, recs: &mut [Rec<D>]) {
-    if scope.halo.is_none() {
-        return;
-    }
-    let o = scope.owned.min(recs.len());
-    let (mine, halo) = recs.split_at_mut(o);
-    scope.sync(
-        |i, w| {
-            let m = &mine[i];
+    scope.sync_each(
+        recs,
+        |m, w| {
             (0..D).for_each(|k| w.f64(m.x[k]));
             (0..D).for_each(|k| w.f64(m.u[k]));
             w.f64(m.dr);
             w.f64(m.v);
         },
-        |j, r| {
-            let h = &mut halo[j - o];
+        |h, r| {
             (0..D).for_each(|k| h.x[k] = r.f64());
             (0..D).for_each(|k| h.u[k] = r.f64());
             h.dr = r.f64();

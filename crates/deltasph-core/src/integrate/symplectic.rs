@@ -48,9 +48,7 @@ pub(super) fn complete<const D: usize>(
                 *r = p.rho[i] + out[i].drho * half;
             });
         // (a shallow halo: the half state of the halo from its owners)
-        super::sync_vectors(scope, pos);
-        super::sync_vectors(scope, vel);
-        super::sync_reals(scope, rho);
+        scope.sync_state((&mut pos[..], &mut vel[..], &mut rho[..]));
     }
     report.list_rebuilds += nb.ensure(phys, &s.pos, scope)?;
     // 2. kick: F(r½, ρ½)
