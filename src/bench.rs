@@ -246,6 +246,8 @@ pub struct RanksBench {
     pub identical: bool,
     /// The halo mode (`DELTASPH_HALO`): deep or shallow.
     pub halo: String,
+    /// How the cells are shared (`DELTASPH_DECOMPOSITION`): slabs or curve.
+    pub decomposition: String,
 }
 
 impl RanksBench {
@@ -255,7 +257,7 @@ impl RanksBench {
              (after 5 warm-up steps)\n\
              1 process × {} threads: {:.3e} particle-steps/s\n\
              {} ranks × 1 thread:    {:.3e} particle-steps/s ({:.1}% of the threads)\n\
-             per rank: {:.0} owned, {:.0} halo particles ({:.1}% extra, {} halo); sent per step \
+             per rank: {:.0} owned, {:.0} halo particles ({:.1}% extra, {} halo, {}); sent per step \
              {:.0} B (halo refresh) + {:.0} B (re-sorts, averaged)\n\
              time per step and rank: {:.3} ms halo refresh + {:.3} ms re-sorts (averaged) of \
              {:.2} ms\n\
@@ -275,6 +277,7 @@ impl RanksBench {
             self.halo_per_rank,
             100.0 * self.halo_per_rank / self.owned_per_rank.max(1.0),
             self.halo,
+            self.decomposition,
             self.refresh_bytes_per_step,
             self.resort_bytes_per_step,
             self.refresh_ms_per_step,
@@ -327,6 +330,7 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
         crate::energy::EnergyLedger,
         crate::particles::Particles<2>,
         [f64; 7],
+        String,
     );
     let outs: Vec<anyhow::Result<Out>> = std::thread::scope(|s| {
         let hs: Vec<_> = world
@@ -360,6 +364,8 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
                         comm.max(&mut wall);
                         let d = sim.decomposition().expect("distributed");
                         let (br, sr) = d.refresh_stats();
+                        let (asked, cut) = d.decomposition();
+                        let used = format!("{} → {}", asked.name(), cut.name());
                         let stats = [
                             d.owned as f64,
                             d.halo() as f64,
@@ -369,7 +375,13 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
                             1e3 * (d.seconds_resort - ts0) / steps as f64,
                             per_step(sim.stats.pair_interactions - p0),
                         ];
-                        Ok((wall[0], sim.ledger, sim.gathered().into_owned(), stats))
+                        Ok((
+                            wall[0],
+                            sim.ledger,
+                            sim.gathered().into_owned(),
+                            stats,
+                            used,
+                        ))
                     })
                 })
             })
@@ -404,5 +416,6 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
         pairs_ranks: mean(6) * ranks as f64,
         identical,
         halo: crate::dist::HaloMode::from_env().name().to_string(),
+        decomposition: outs[0].4.clone(),
     })
 }

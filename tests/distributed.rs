@@ -3,7 +3,7 @@
 //! state are those of the single-process run, bit for bit (issue 14; docs/physics.md §12).
 
 use deltasph::comm::{Comm, VirtualWorld};
-use deltasph::dist::{HaloMode, Partition};
+use deltasph::dist::{Decomposition, HaloMode, Partition};
 use deltasph::io::config::{load_case, load_impact, parse_override};
 use deltasph::particles::Particles;
 use deltasph::run::{
@@ -145,18 +145,25 @@ fn drop_on_virtual_ranks_is_the_single_process_run_bit_for_bit() {
             (4, Partition::Fractions(vec![0.4, 0.1, 0.1, 0.4])),
         ];
         for (p, part) in partitions {
-            for mode in [HaloMode::Shallow, HaloMode::Deep] {
+            for (mode, how) in [
+                (HaloMode::Shallow, Decomposition::Slabs),
+                (HaloMode::Deep, Decomposition::Slabs),
+                (HaloMode::Shallow, Decomposition::Curve),
+                (HaloMode::Deep, Decomposition::Curve),
+            ] {
                 let got = ranks(
                     p,
                     |c| {
                         let mut sim = drop_simulation_distributed(&cfg, c, part.clone()).unwrap();
                         sim.set_halo_mode(mode);
+                        sim.set_decomposition(how);
                         sim
                     },
                     steps,
                 );
-                let what =
-                    format!("drop {integrator} skin {skin}, {p} ranks, {part:?}, {mode:?} halo");
+                let what = format!(
+                    "drop {integrator} skin {skin}, {p} ranks, {part:?}, {mode:?} halo, {how:?}"
+                );
                 check(&what, &reference, &got);
             }
         }
@@ -171,16 +178,34 @@ fn impact_on_virtual_ranks_migrates_across_the_cut_bit_for_bit() {
     let cfg = load_impact("patch_impact", &sets).unwrap();
     let steps = 60;
     let reference = single(impact_simulation(&cfg).unwrap(), steps);
-    for (p, part) in [
-        (2, Partition::Balanced),
-        (4, Partition::Fractions(vec![0.1, 0.4, 0.4, 0.1])),
+    for (p, part, how) in [
+        (2, Partition::Balanced, Decomposition::Slabs),
+        (
+            4,
+            Partition::Fractions(vec![0.1, 0.4, 0.4, 0.1]),
+            Decomposition::Slabs,
+        ),
+        (3, Partition::Balanced, Decomposition::Curve),
+        (
+            4,
+            Partition::Fractions(vec![0.1, 0.4, 0.4, 0.1]),
+            Decomposition::Curve,
+        ),
     ] {
         let got = ranks(
             p,
-            |c| impact_simulation_distributed(&cfg, c, part.clone()).unwrap(),
+            |c| {
+                let mut sim = impact_simulation_distributed(&cfg, c, part.clone()).unwrap();
+                sim.set_decomposition(how);
+                sim
+            },
             steps,
         );
-        check(&format!("impact, {p} ranks, {part:?}"), &reference, &got);
+        check(
+            &format!("impact, {p} ranks, {part:?}, {how:?}"),
+            &reference,
+            &got,
+        );
     }
 }
 
@@ -429,14 +454,27 @@ fn every_cell_has_one_owner_and_every_halo_is_complete() {
         }
     }
     let cell = 4.6;
-    for (p, part) in [
-        (2, Partition::Balanced),
-        (3, Partition::Fractions(vec![0.5, 0.2, 0.3])),
-        (4, Partition::Balanced),
+    for (p, part, how) in [
+        (2, Partition::Balanced, Decomposition::Slabs),
+        (
+            3,
+            Partition::Fractions(vec![0.5, 0.2, 0.3]),
+            Decomposition::Slabs,
+        ),
+        (4, Partition::Balanced, Decomposition::Slabs),
+        (3, Partition::Balanced, Decomposition::Curve),
+        (
+            4,
+            Partition::Fractions(vec![0.4, 0.1, 0.2, 0.3]),
+            Decomposition::Curve,
+        ),
+        (7, Partition::Balanced, Decomposition::Curve),
+        (6, Partition::Balanced, Decomposition::Auto),
     ] {
         let all = &all;
         let got = on_ranks(p, |c| {
             let (mut d, mut mine) = Domain::new(c, part.clone(), all.clone());
+            d.set_decomposition(how);
             let frame = d.resort(&mut mine, cell, None).unwrap();
             // the halo holds every particle within the list radius of an owned one
             // (brute force over the whole set) and within the mode's rows
@@ -451,21 +489,37 @@ fn every_cell_has_one_owner_and_every_halo_is_complete() {
                 }
             }
             // the halo is stored by depth: the targets of a pass with k passes after it are
-            // the owned particles and (k ≥ 1) the halo within k + 1 rows of the slab, a prefix
-            let slab = d.slab();
+            // the owned particles and (k ≥ 1) the halo within k + 1 cells of an owned
+            // particle's cell (Chebyshev distance in cells, brute force), a prefix
+            let owned_cells: Vec<[usize; 2]> = mine.pos[..d.owned]
+                .iter()
+                .map(|x| frame.coords(*x))
+                .collect();
             let depth = |x: Vector<2>| {
-                let r = frame.coords(x)[1];
-                if r < slab.start {
-                    slab.start - r
-                } else {
-                    (r + 1).saturating_sub(slab.end)
-                }
+                let c = frame.coords(x);
+                owned_cells
+                    .iter()
+                    .map(|o| c[0].abs_diff(o[0]).max(c[1].abs_diff(o[1])))
+                    .min()
+                    .unwrap_or(usize::MAX)
             };
+            // the halo holds every particle within the mode's rows of cells
+            let rows_ = d.halo_mode().rows();
+            let mut outside = 0;
+            for j in 0..all.len() {
+                if depth(all.pos[j]) <= rows_ && !local.contains(&all.id[j]) {
+                    outside += 1;
+                }
+            }
+            assert_eq!(
+                outside, 0,
+                "{p} ranks, {how:?}: halo misses particles within its rows"
+            );
             let n = mine.len();
             let rows = d.halo_mode().rows();
             assert!(
                 mine.pos.iter().all(|x| depth(*x) <= rows),
-                "{p} ranks: halo too deep"
+                "{p} ranks, {how:?}: halo too deep"
             );
             for k in 0..rows {
                 let m = d.scope().targets(k, n);
@@ -489,7 +543,13 @@ fn every_cell_has_one_owner_and_every_halo_is_complete() {
                 .iter()
                 .map(|x| frame.index(*x))
                 .collect();
-            (mine.id[..d.owned].to_vec(), cells, missing, restricted)
+            (
+                mine.id[..d.owned].to_vec(),
+                cells,
+                missing,
+                restricted,
+                frame.dims[0],
+            )
         });
         assert!(
             got.iter().any(|g| g.3),
@@ -515,6 +575,19 @@ fn every_cell_has_one_owner_and_every_halo_is_complete() {
             got.iter().all(|g| !g.0.is_empty()),
             "{p} ranks: an empty rank"
         );
+        if how == Decomposition::Curve {
+            // the curve's pieces are not slabs: some row of cells has two owners
+            let width = got[0].4;
+            let row_owners = |row: usize| {
+                got.iter()
+                    .filter(|g| g.1.iter().any(|c| c / width == row))
+                    .count()
+            };
+            assert!(
+                (0..100).any(|row| row_owners(row) > 1),
+                "{p} ranks: the curve cut only whole rows"
+            );
+        }
     }
 }
 
@@ -538,4 +611,39 @@ fn a_distributed_run_with_walls_writes_the_one_process_files_wall_forces_include
         forces.starts_with("t,y0_Fx,y0_Fy,x0_Fx,x0_Fy,x1_Fx,x1_Fy\n"),
         "{forces}"
     );
+}
+
+#[test]
+fn the_hilbert_curve_visits_every_cell_once_through_face_neighbours() {
+    use deltasph::dist::hilbert_index;
+    fn check<const D: usize>(bits: u32) {
+        let side = 1usize << bits;
+        let cells = side.pow(D as u32);
+        let mut at = vec![usize::MAX; cells];
+        for c in 0..cells {
+            let mut x = [0usize; D];
+            let mut rest = c;
+            for v in x.iter_mut() {
+                *v = rest % side;
+                rest /= side;
+            }
+            let h = hilbert_index(x, bits) as usize;
+            assert!(h < cells, "D = {D}, bits = {bits}: index {h} out of range");
+            assert_eq!(at[h], usize::MAX, "D = {D}, bits = {bits}: index {h} twice");
+            at[h] = c;
+        }
+        let coords =
+            |c: usize| -> Vec<usize> { (0..D).map(|k| (c / side.pow(k as u32)) % side).collect() };
+        for h in 1..cells {
+            let (a, b) = (coords(at[h - 1]), coords(at[h]));
+            let steps: usize = a.iter().zip(&b).map(|(x, y)| x.abs_diff(*y)).sum();
+            assert_eq!(steps, 1, "D = {D}, bits = {bits}: {a:?} → {b:?} at {h}");
+        }
+    }
+    for bits in 1..=5 {
+        check::<2>(bits);
+    }
+    for bits in 1..=4 {
+        check::<3>(bits);
+    }
 }

@@ -85,7 +85,54 @@ impl HaloMode {
     }
 }
 
-/// How the slabs are cut.
+/// How the cells of the global grid are shared among the ranks (docs/physics.md §12).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Decomposition {
+    /// At each re-sort, the one of [`Self::Slabs`] and [`Self::Curve`] whose halo holds fewer
+    /// particles in all (counted exactly where the grid has at most ~4·10⁷ cell-neighbourhood
+    /// visits; on larger grids the curve from 4 ranks on).
+    #[default]
+    Auto,
+    /// Slabs of whole cell rows along the last axis (the slowest index of the cell order).
+    Slabs,
+    /// Ranges of the cells along a Hilbert curve through the grid: compact blocks, whose halo
+    /// shrinks with the rank count in every direction (a slab's halo does not: its two faces
+    /// are whole cross-sections of the domain).
+    Curve,
+}
+
+impl Decomposition {
+    /// `DELTASPH_DECOMPOSITION=auto|slabs|curve` (read once), auto by default.
+    pub fn from_env() -> Decomposition {
+        static M: std::sync::OnceLock<Decomposition> = std::sync::OnceLock::new();
+        *M.get_or_init(
+            || match std::env::var("DELTASPH_DECOMPOSITION").ok().as_deref() {
+                Some(s) => Decomposition::parse(s).unwrap_or_default(),
+                None => Decomposition::Auto,
+            },
+        )
+    }
+
+    /// `auto`, `slabs` or `curve`.
+    pub fn parse(s: &str) -> Option<Decomposition> {
+        match s {
+            "auto" => Some(Decomposition::Auto),
+            "slabs" => Some(Decomposition::Slabs),
+            "curve" => Some(Decomposition::Curve),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Decomposition::Auto => "auto",
+            Decomposition::Slabs => "slabs",
+            Decomposition::Curve => "curve",
+        }
+    }
+}
+
+/// How the cells are cut: the share of the work each rank gets.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub enum Partition {
     /// Equal work: slabs of equal neighbour-pair counts (from the list being replaced; equal
@@ -109,8 +156,12 @@ pub struct Domain<const D: usize> {
     /// stored by depth).
     links: HaloLinks,
     mode: HaloMode,
-    /// The cell rows of this rank's slab (at the last re-sort or adoption).
-    slab: std::ops::Range<usize>,
+    decomposition: Decomposition,
+    /// The decomposition of the last re-sort (`Auto` resolved).
+    used: Decomposition,
+    /// The Chebyshev distance in cells of every cell of the frame of the last re-sort (or
+    /// adoption) from this rank's occupied cells (capped at the halo's rows + 1).
+    dist: Vec<u8>,
     /// `depths[d]`: the owned particles and the halo particles within `d + 1` cell rows of the
     /// slab (`depths[0]`: the owned ones), a prefix of the local arrays ([`Scope::targets`]).
     depths: Vec<usize>,
@@ -162,23 +213,272 @@ fn sent(out: &[Writer], me: usize) -> u64 {
         .sum()
 }
 
-/// The rank owning cell row `row` for the slab starts `cuts` (`size + 1` entries).
-fn owner_of(cuts: &[usize], row: usize) -> usize {
+/// The rank owning position `k` of a sequence cut at `cuts` (`size + 1` entries).
+fn owner_of(cuts: &[usize], k: usize) -> usize {
     let size = cuts.len() - 1;
-    cuts[1..].partition_point(|&c| c <= row).min(size - 1)
+    cuts[1..].partition_point(|&c| c <= k).min(size - 1)
 }
 
-/// True if cell row `row` is in the `rows` halo rows of rank `t`'s slab (or in the slab).
-fn in_halo(cuts: &[usize], t: usize, row: usize, rows: usize) -> bool {
-    row >= cuts[t].saturating_sub(rows) && row < cuts[t + 1] + rows
+/// The cuts (`size + 1` entries: the first position of each rank and the end) of a sequence of
+/// `weights` into shares of the `fractions` (normalized) of their sum: every rank's share ends
+/// at the last position whose running sum does not pass its goal.
+fn split(weights: &[u64], fractions: &[f64]) -> Vec<usize> {
+    let size = fractions.len();
+    let total: u64 = weights.iter().sum();
+    let sum: f64 = fractions.iter().sum();
+    let mut cuts = vec![0usize; size + 1];
+    let (mut k, mut acc) = (0usize, 0u64);
+    let mut target = 0.0;
+    for q in 1..size {
+        target += fractions[q - 1] / sum;
+        let goal = (target * total as f64).round() as u64;
+        while k < weights.len() && acc + weights[k] <= goal {
+            acc += weights[k];
+            k += 1;
+        }
+        cuts[q] = k;
+    }
+    cuts[size] = weights.len();
+    cuts
 }
 
-/// How many cell rows `row` lies outside rank `t`'s slab (0 inside it).
-fn depth_of(cuts: &[usize], t: usize, row: usize) -> usize {
-    if row < cuts[t] {
-        cuts[t] - row
-    } else {
-        (row + 1).saturating_sub(cuts[t + 1])
+/// The grid coordinates of cell `c` of a `dims` grid (axis 0 fastest).
+fn cell_coords<const D: usize>(dims: &[usize; D], c: usize) -> [usize; D] {
+    let mut x = [0usize; D];
+    let mut rest = c;
+    for k in 0..D {
+        x[k] = rest % dims[k];
+        rest /= dims[k];
+    }
+    x
+}
+
+/// The position of the cell at `coords` along the Hilbert curve through the cube of side
+/// 2^`bits` (J. Skilling, "Programming the Hilbert curve", AIP Conf. Proc. 707, 2004: the
+/// coordinates transposed into the curve's digits, then interleaved). Consecutive positions are
+/// face-adjacent cells.
+pub fn hilbert_index<const D: usize>(coords: [usize; D], bits: u32) -> u128 {
+    let mut x = coords.map(|c| c as u64);
+    if bits > 0 {
+        let m = 1u64 << (bits - 1);
+        // inverse undo
+        let mut q = m;
+        while q > 1 {
+            let p = q - 1;
+            for i in 0..D {
+                if x[i] & q != 0 {
+                    x[0] ^= p;
+                } else {
+                    let t = (x[0] ^ x[i]) & p;
+                    x[0] ^= t;
+                    x[i] ^= t;
+                }
+            }
+            q >>= 1;
+        }
+        // Gray encode
+        for i in 1..D {
+            x[i] ^= x[i - 1];
+        }
+        let mut t = 0u64;
+        let mut q = m;
+        while q > 1 {
+            if x[D - 1] & q != 0 {
+                t ^= q - 1;
+            }
+            q >>= 1;
+        }
+        for v in x.iter_mut() {
+            *v ^= t;
+        }
+    }
+    let mut h = 0u128;
+    for b in (0..bits).rev() {
+        for v in x {
+            h = (h << 1) | ((v >> b) & 1) as u128;
+        }
+    }
+    h
+}
+
+/// Who owns which cell of the global grid (the same on every rank), and what a rank derives
+/// from it: how far each cell lies from its own cells, and which ranks need its particles.
+struct Cut<const D: usize> {
+    dims: [usize; D],
+    owner: Vec<u32>,
+    /// Particles per cell (all ranks).
+    count: Vec<u64>,
+    /// The decomposition it was cut by (never `Auto`).
+    how: Decomposition,
+}
+
+impl<const D: usize> Cut<D> {
+    /// Share the cells of a `dims` grid holding `count` particles (all ranks) with `weights` of
+    /// work, per cell in the cell order, into the `fractions` of the work.
+    fn new(
+        how: Decomposition,
+        dims: [usize; D],
+        count: Vec<u64>,
+        weights: &[u64],
+        fractions: &[f64],
+        rows: usize,
+    ) -> Self {
+        if how == Decomposition::Auto {
+            let size = fractions.len();
+            let (slabs, curve) = (Decomposition::Slabs, Decomposition::Curve);
+            let visits = count.len() as f64 * ((2 * rows + 1) as f64).powi(D as i32);
+            if size == 1 {
+                return Self::new(slabs, dims, count, weights, fractions, rows);
+            }
+            if visits > 4e7 {
+                let pick = if size >= 4 { curve } else { slabs };
+                return Self::new(pick, dims, count, weights, fractions, rows);
+            }
+            let a = Self::new(slabs, dims, count.clone(), weights, fractions, rows);
+            let b = Self::new(curve, dims, count, weights, fractions, rows);
+            return if b.halo_total(rows) < a.halo_total(rows) {
+                b
+            } else {
+                a
+            };
+        }
+        let cells = count.len();
+        let owner = match how {
+            Decomposition::Auto => unreachable!("resolved above"),
+            Decomposition::Slabs => {
+                // the last axis is the slowest index: a row is a run of consecutive cells
+                let per_row = cells / dims[D - 1];
+                let rows: Vec<u64> = weights.chunks(per_row).map(|c| c.iter().sum()).collect();
+                let cuts = split(&rows, fractions);
+                (0..cells)
+                    .map(|c| owner_of(&cuts, c / per_row) as u32)
+                    .collect()
+            }
+            Decomposition::Curve => {
+                let side = dims.iter().copied().max().unwrap_or(1);
+                let bits = usize::BITS - (side.max(2) - 1).leading_zeros();
+                let mut order: Vec<(u128, u32)> = (0..cells)
+                    .map(|c| (hilbert_index(cell_coords(&dims, c), bits), c as u32))
+                    .collect();
+                order.sort_unstable();
+                let w: Vec<u64> = order.iter().map(|&(_, c)| weights[c as usize]).collect();
+                let cuts = split(&w, fractions);
+                let mut owner = vec![0u32; cells];
+                for (k, &(_, c)) in order.iter().enumerate() {
+                    owner[c as usize] = owner_of(&cuts, k) as u32;
+                }
+                owner
+            }
+        };
+        Cut {
+            dims,
+            owner,
+            count,
+            how,
+        }
+    }
+
+    /// The halo particles of all ranks together: every particle once per other rank that needs
+    /// it.
+    fn halo_total(&self, rows: usize) -> u64 {
+        (0..self.owner.len())
+            .filter(|&c| self.count[c] > 0)
+            .map(|c| {
+                let me = self.owner[c] as usize;
+                self.count[c] * self.destinations(me, rows, c).len() as u64
+            })
+            .sum()
+    }
+
+    /// The Chebyshev distance, in cells, of every cell from the occupied cells of rank `me`
+    /// (`rows + 1` for any farther): a box dilation, one cell at a time, axis by axis.
+    fn distances(&self, me: usize, rows: usize) -> Vec<u8> {
+        let cells = self.owner.len();
+        let far = (rows + 1) as u8;
+        let mut mask: Vec<bool> = (0..cells)
+            .map(|c| self.owner[c] as usize == me && self.count[c] > 0)
+            .collect();
+        let mut dist: Vec<u8> = mask.iter().map(|&m| if m { 0 } else { far }).collect();
+        for k in 1..=rows {
+            let mut stride = 1;
+            for axis in 0..D {
+                let n = self.dims[axis];
+                let prev = mask.clone();
+                for c in 0..cells {
+                    if !prev[c] {
+                        let x = (c / stride) % n;
+                        mask[c] = (x > 0 && prev[c - stride]) || (x + 1 < n && prev[c + stride]);
+                    }
+                }
+                stride *= n;
+            }
+            for c in 0..cells {
+                if mask[c] && dist[c] == far {
+                    dist[c] = k as u8;
+                }
+            }
+        }
+        dist
+    }
+
+    /// The ranks other than `me` with an occupied cell within `rows` cells of cell `c`, in
+    /// increasing order.
+    fn destinations(&self, me: usize, rows: usize, c: usize) -> Vec<u32> {
+        let x = cell_coords(&self.dims, c);
+        let lo: [usize; D] = std::array::from_fn(|k| x[k].saturating_sub(rows));
+        let hi: [usize; D] = std::array::from_fn(|k| (x[k] + rows).min(self.dims[k] - 1));
+        let mut out = Vec::new();
+        let mut y = lo;
+        loop {
+            let mut idx = 0;
+            for k in (0..D).rev() {
+                idx = idx * self.dims[k] + y[k];
+            }
+            let o = self.owner[idx];
+            if o as usize != me && self.count[idx] > 0 && !out.contains(&o) {
+                out.push(o);
+            }
+            // the next cell of the box (axis 0 fastest)
+            let mut k = 0;
+            loop {
+                if k == D {
+                    out.sort_unstable();
+                    return out;
+                }
+                if y[k] < hi[k] {
+                    y[k] += 1;
+                    break;
+                }
+                y[k] = lo[k];
+                k += 1;
+            }
+        }
+    }
+}
+
+/// The destinations of the particles of each cell (computed once per cell).
+struct Destinations<'a, const D: usize> {
+    cut: &'a Cut<D>,
+    me: usize,
+    rows: usize,
+    memo: std::collections::HashMap<usize, Vec<u32>>,
+}
+
+impl<'a, const D: usize> Destinations<'a, D> {
+    fn new(cut: &'a Cut<D>, me: usize, rows: usize) -> Self {
+        Destinations {
+            cut,
+            me,
+            rows,
+            memo: std::collections::HashMap::new(),
+        }
+    }
+
+    fn of(&mut self, c: usize) -> &[u32] {
+        let (cut, me, rows) = (self.cut, self.me, self.rows);
+        self.memo
+            .entry(c)
+            .or_insert_with(|| cut.destinations(me, rows, c))
     }
 }
 
@@ -222,14 +522,25 @@ impl<const D: usize> Domain<D> {
     ) -> Result<(Self, Particles<D>, Vec<Vector<D>>, Frame<D>), GridError> {
         let (me, size) = (comm.rank(), comm.size());
         let frame = Frame::local(built, cell)?;
-        let last = D - 1;
-        let row_of = |x: Vector<D>| frame.coords(x)[last];
-        let mut rows = vec![0u64; frame.dims[last]];
-        for x in built {
-            rows[row_of(*x)] += 1;
+        let cells = frame.dims.iter().product::<usize>();
+        let cell_of: Vec<usize> = built.iter().map(|x| frame.index(*x)).collect();
+        let mut count = vec![0u64; cells];
+        for &c in &cell_of {
+            count[c] += 1;
         }
         let mut d = Domain::empty(comm, partition);
-        let cuts = d.cuts(&rows);
+        let rows = d.mode.rows();
+        let weights = count.clone();
+        let cut = Cut::new(
+            d.decomposition,
+            frame.dims,
+            count,
+            &weights,
+            &d.fractions(),
+            rows,
+        );
+        d.used = cut.how;
+        d.dist = cut.distances(me, rows);
         let mut p = Particles::default();
         let mut x = Vec::new();
         let take = |i: usize, p: &mut Particles<D>, x: &mut Vec<Vector<D>>, keys: &mut Vec<u64>| {
@@ -237,7 +548,7 @@ impl<const D: usize> Domain<D> {
             x.push(built[i]);
             keys.push(i as u64);
         };
-        let owners: Vec<usize> = built.iter().map(|b| owner_of(&cuts, row_of(*b))).collect();
+        let owners: Vec<usize> = cell_of.iter().map(|&c| cut.owner[c] as usize).collect();
         for i in 0..all.len() {
             if owners[i] == me {
                 take(i, &mut p, &mut x, &mut d.keys);
@@ -252,25 +563,24 @@ impl<const D: usize> Domain<D> {
             }
             let before = p.len();
             for i in 0..all.len() {
-                if owners[i] == s && in_halo(&cuts, me, row_of(built[i]), d.mode.rows()) {
+                if owners[i] == s && d.dist[cell_of[i]] as usize <= rows {
                     take(i, &mut p, &mut x, &mut d.keys);
                 }
             }
             d.links.recv[s] = p.len() - before;
         }
-        let rows: Vec<usize> = x[d.owned..].iter().map(|b| row_of(*b)).collect();
-        let order = d.order_halo(&cuts, &rows);
+        let depth: Vec<usize> = x[d.owned..]
+            .iter()
+            .map(|b| d.dist[frame.index(*b)] as usize)
+            .collect();
+        let order = d.order_halo(&depth);
         p.permute(&order);
         x = order.iter().map(|&k| x[k as usize]).collect();
         d.keys = order.iter().map(|&k| d.keys[k as usize]).collect();
-        for t in 0..size {
-            if t == me {
-                continue;
-            }
-            for (k, &key) in d.keys[..d.owned].iter().enumerate() {
-                if in_halo(&cuts, t, row_of(built[key as usize]), d.mode.rows()) {
-                    d.links.send[t].push(k as u32);
-                }
+        let mut dest = Destinations::new(&cut, me, rows);
+        for (k, &key) in d.keys[..d.owned].iter().enumerate() {
+            for &t in dest.of(cell_of[key as usize]) {
+                d.links.send[t as usize].push(k as u32);
             }
         }
         Ok((d, p, x, frame))
@@ -285,7 +595,9 @@ impl<const D: usize> Domain<D> {
             keys: Vec::new(),
             links: HaloLinks::new(size),
             mode: HaloMode::from_env(),
-            slab: 0..0,
+            decomposition: Decomposition::from_env(),
+            used: Decomposition::Slabs,
+            dist: Vec::new(),
             depths: Vec::new(),
             bytes_resort: 0,
             seconds_resort: 0.0,
@@ -306,33 +618,16 @@ impl<const D: usize> Domain<D> {
         }
     }
 
-    /// The first row of each rank's slab and the end of the last (`size + 1` cuts) for the
-    /// per-row particle counts `rows`.
-    fn cuts(&self, rows: &[u64]) -> Vec<usize> {
+    /// Each rank's share of the work (not normalized).
+    fn fractions(&self) -> Vec<f64> {
         let size = self.comm.size();
-        let total: u64 = rows.iter().sum();
-        let fractions: Vec<f64> = match &self.partition {
+        match &self.partition {
             Partition::Balanced => vec![1.0; size],
             Partition::Fractions(f) => {
                 assert_eq!(f.len(), size, "one fraction per rank");
                 f.clone()
             }
-        };
-        let sum: f64 = fractions.iter().sum();
-        let mut cuts = vec![0usize; size + 1];
-        let (mut row, mut acc) = (0usize, 0u64);
-        let mut target = 0.0;
-        for q in 1..size {
-            target += fractions[q - 1] / sum;
-            let goal = (target * total as f64).round() as u64;
-            while row < rows.len() && acc + rows[row] <= goal {
-                acc += rows[row];
-                row += 1;
-            }
-            cuts[q] = row;
         }
-        cuts[size] = rows.len();
-        cuts
     }
 
     /// Re-sort at a list rebuild (collective): drop the halo, cut the slabs in the global
@@ -361,30 +656,34 @@ impl<const D: usize> Domain<D> {
         work: Option<&[u64]>,
     ) -> Result<Frame<D>, GridError> {
         let size = self.comm.size();
+        let me = self.comm.rank();
         p.truncate(self.owned);
         self.keys.truncate(self.owned);
         let frame = Frame::global(&p.pos, self.scope(), cell)?;
-        let last = D - 1;
-        let n_rows = frame.dims[last];
-        // 1. slabs balanced over the global row counts
-        let row_of = |x: Vector<D>| frame.coords(x)[last];
-        let mut rows = vec![0u64; n_rows];
-        for (i, x) in p.pos.iter().enumerate() {
-            rows[row_of(*x)] += work.map_or(1, |w| 1 + w[i]);
+        let cells = frame.dims.iter().product::<usize>();
+        // 1. the cells shared over the global counts and work
+        let cell_of: Vec<usize> = p.pos.iter().map(|x| frame.index(*x)).collect();
+        let mut tally = vec![0u64; 2 * cells];
+        for (i, &c) in cell_of.iter().enumerate() {
+            tally[c] += 1;
+            tally[cells + c] += work.map_or(1, |w| 1 + w[i]);
         }
-        self.comm.sum_u64(&mut rows);
-        let cuts = self.cuts(&rows);
+        self.comm.sum_u64(&mut tally);
+        let weights = tally.split_off(cells);
+        let cut = Cut::new(
+            self.decomposition,
+            frame.dims,
+            tally,
+            &weights,
+            &self.fractions(),
+            self.mode.rows(),
+        );
+        self.used = cut.how;
         // 2. migration
         let mut out: Vec<Writer> = (0..size).map(|_| Writer::default()).collect();
-        for i in 0..p.len() {
-            put(
-                &mut out[owner_of(&cuts, row_of(p.pos[i]))],
-                p,
-                i,
-                self.keys[i],
-            );
+        for (i, &c) in cell_of.iter().enumerate() {
+            put(&mut out[cut.owner[c] as usize], p, i, self.keys[i]);
         }
-        let me = self.comm.rank();
         self.bytes_resort += sent(&out, me);
         let got = self.comm.alltoall(out.into_iter().map(|w| w.0).collect());
         let mut q = Particles::default();
@@ -395,31 +694,40 @@ impl<const D: usize> Domain<D> {
                 get(&mut r, &mut q, &mut keys);
             }
         }
-        // 3. the single-process order: by cell, then by key
+        // 3. the single-process order: by cell, then by key; the new keys are the positions in
+        // it (the particles of the cells before, on any rank, then the place in the cell)
         let cell_of: Vec<usize> = q.pos.iter().map(|x| frame.index(*x)).collect();
         let mut order: Vec<u32> = (0..q.len() as u32).collect();
         order.sort_unstable_by_key(|&i| (cell_of[i as usize], keys[i as usize]));
         q.permute(&order);
-        let mut counts = vec![0u64; size];
-        counts[self.comm.rank()] = q.len() as u64;
-        self.comm.sum_u64(&mut counts);
-        let offset: u64 = counts[..self.comm.rank()].iter().sum();
+        let mut next = vec![0u64; cells];
+        let mut before = 0u64;
+        for (c, n) in next.iter_mut().zip(&cut.count) {
+            *c = before;
+            before += n;
+        }
         self.owned = q.len();
-        self.keys = (offset..offset + q.len() as u64).collect();
+        self.keys = order
+            .iter()
+            .map(|&i| {
+                let c = cell_of[i as usize];
+                next[c] += 1;
+                next[c] - 1
+            })
+            .collect();
         *p = q;
-        // 4. the halo: every rank's particles in the rows within HALO_ROWS of my slab
-        let mut out: Vec<Writer> = (0..size).map(|_| Writer::default()).collect();
+        // 4. the halo: every rank's particles within the halo's rows of my occupied cells
         let rows = self.mode.rows();
-        for (t, w) in out.iter_mut().enumerate() {
+        self.dist = cut.distances(me, rows);
+        let mut out: Vec<Writer> = (0..size).map(|_| Writer::default()).collect();
+        for t in 0..size {
             self.links.send[t].clear();
-            if t == me {
-                continue;
-            }
-            for i in 0..self.owned {
-                if in_halo(&cuts, t, row_of(p.pos[i]), rows) {
-                    self.links.send[t].push(i as u32);
-                    put(w, p, i, self.keys[i]);
-                }
+        }
+        let mut dest = Destinations::new(&cut, me, rows);
+        for i in 0..self.owned {
+            for &t in dest.of(frame.index(p.pos[i])) {
+                self.links.send[t as usize].push(i as u32);
+                put(&mut out[t as usize], p, i, self.keys[i]);
             }
         }
         self.bytes_resort += sent(&out, me);
@@ -432,16 +740,31 @@ impl<const D: usize> Domain<D> {
             }
             self.links.recv[s] = p.len() - before;
         }
-        let rows: Vec<usize> = p.pos[self.owned..].iter().map(|x| row_of(*x)).collect();
-        let order = self.order_halo(&cuts, &rows);
+        let depth: Vec<usize> = p.pos[self.owned..]
+            .iter()
+            .map(|x| self.dist[frame.index(*x)] as usize)
+            .collect();
+        let order = self.order_halo(&depth);
         p.permute(&order);
         self.keys = order.iter().map(|&k| self.keys[k as usize]).collect();
         Ok(frame)
     }
 
-    /// The cell rows (along the last axis of the list's frame) of this rank's slab.
-    pub fn slab(&self) -> std::ops::Range<usize> {
-        self.slab.clone()
+    /// How many cells a cell of the frame of the last re-sort lies from this rank's occupied
+    /// cells (Chebyshev distance; the halo's rows + 1 for any farther).
+    pub fn cell_depth(&self, cell: usize) -> usize {
+        self.dist.get(cell).map_or(usize::MAX, |&d| d as usize)
+    }
+
+    /// How the cells are shared among the ranks: as asked, and as cut at the last re-sort
+    /// (`Auto` resolved).
+    pub fn decomposition(&self) -> (Decomposition, Decomposition) {
+        (self.decomposition, self.used)
+    }
+
+    /// Share the cells by `how` from the next re-sort on (every rank must call it).
+    pub fn set_decomposition(&mut self, how: Decomposition) {
+        self.decomposition = how;
     }
 
     /// The number of halo particles.
@@ -465,16 +788,14 @@ impl<const D: usize> Domain<D> {
         (self.links.bytes(), self.links.seconds())
     }
 
-    /// Store the halo (the local particles after the owned ones, in refresh order, whose cell
-    /// rows are `rows`) by depth, nearest rows first, and record where each refreshed particle
-    /// went and the depth prefixes. Returns the local order to apply (owned first, unchanged).
-    fn order_halo(&mut self, cuts: &[usize], rows: &[usize]) -> Vec<u32> {
-        let me = self.comm.rank();
-        self.slab = cuts[me]..cuts[me + 1];
-        let depth: Vec<usize> = rows.iter().map(|&r| depth_of(cuts, me, r)).collect();
-        let mut halo: Vec<u32> = (0..rows.len() as u32).collect();
+    /// Store the halo (the local particles after the owned ones, in refresh order, at `depth`
+    /// cells from the owned ones) by depth, nearest first, and record where each refreshed
+    /// particle went and the depth prefixes. Returns the local order to apply (owned first,
+    /// unchanged).
+    fn order_halo(&mut self, depth: &[usize]) -> Vec<u32> {
+        let mut halo: Vec<u32> = (0..depth.len() as u32).collect();
         halo.sort_by_key(|&k| depth[k as usize]); // stable: refresh order within a depth
-        self.links.slot = vec![0; rows.len()];
+        self.links.slot = vec![0; depth.len()];
         for (new, &k) in halo.iter().enumerate() {
             self.links.slot[k as usize] = (self.owned + new) as u32;
         }

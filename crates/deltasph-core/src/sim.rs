@@ -138,6 +138,16 @@ impl<const D: usize> Simulation<D> {
         }
     }
 
+    /// Share the cells among the ranks by `how` (every rank must call it, before a step): the
+    /// next evaluation re-sorts. No effect in one process.
+    pub fn set_decomposition(&mut self, how: crate::dist::Decomposition) {
+        if let Some(d) = self.domain.as_mut() {
+            d.set_decomposition(how);
+            self.force_rebuild = true;
+            self.pending = None;
+        }
+    }
+
     /// The state checks and energies of a simulation that just became a rank (collective).
     fn joined(mut self) -> Result<Self, SimError> {
         self.pending = None;
