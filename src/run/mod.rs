@@ -109,6 +109,10 @@ pub struct Summary {
     pub threads: usize,
     /// Ranks of a distributed run (1: one process).
     pub ranks: usize,
+    /// How a distributed run shares its cells, as asked and as cut at the last re-sort
+    /// (`auto → slabs`; absent in one process).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub decomposition: Option<String>,
     pub version: String,
     pub e_m0: f64,
     pub e_tot_drift_over_e_m0: f64,
@@ -492,6 +496,10 @@ fn run_inner<const D: usize>(
         wall_reflections: sim.stats.wall_reflections,
         threads,
         ranks,
+        decomposition: sim.decomposition().map(|d| {
+            let (asked, cut) = d.decomposition();
+            format!("{} → {}", asked.name(), cut.name())
+        }),
         version: VERSION.into(),
         e_m0,
         // (the energy table's observer sets it from its first row)
