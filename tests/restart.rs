@@ -91,6 +91,11 @@ fn killed_and_resumed_run_equals_uninterrupted_run() {
         serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["steps"], s_a["steps"]);
     assert_eq!(s["e_tot_drift_over_e_m0"], s_a["e_tot_drift_over_e_m0"]);
+    // the largest row-to-row change counts the rows before the checkpoint too
+    for k in ["e_tot_max_row_change_over_e_m0", "e_tot_max_row_change_t"] {
+        assert!(s_a[k].as_f64().unwrap() > 0.0, "{k}: {}", s_a[k]);
+        assert_eq!(s[k], s_a[k], "{k}");
+    }
 }
 
 #[test]

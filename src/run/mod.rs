@@ -116,6 +116,12 @@ pub struct Summary {
     pub version: String,
     pub e_m0: f64,
     pub e_tot_drift_over_e_m0: f64,
+    /// The largest change of E_tot between two consecutive rows of energy.csv, over E_m0, and
+    /// the time of the later row: where the budget moved most (usually the acoustic start of
+    /// the weakly compressible run; a local time-integration event later in a run, such as a
+    /// step at the edge of stability somewhere, shows as a later time).
+    pub e_tot_max_row_change_over_e_m0: f64,
+    pub e_tot_max_row_change_t: f64,
     pub q_delta_over_e_m0: f64,
     pub e_c_change_over_e_m0: f64,
     /// Drop: max |a − a_exact|/R over the run.
@@ -504,6 +510,8 @@ fn run_inner<const D: usize>(
         e_m0,
         // (the energy table's observer sets it from its first row)
         e_tot_drift_over_e_m0: 0.0,
+        e_tot_max_row_change_over_e_m0: 0.0,
+        e_tot_max_row_change_t: 0.0,
         q_delta_over_e_m0: l.q_delta / e_m0,
         e_c_change_over_e_m0: (l.energies.e_c - e_c0) / e_m0,
         a_error_max: None,

@@ -106,15 +106,50 @@ pub(super) struct EnergyCsv {
     csv: CsvWriter,
     every: u64,
     e_tot0: Option<f64>,
+    /// E_tot of the last row, and the largest change of E_tot between two consecutive rows
+    /// with the time of the later one (a local time-integration event shows as one).
+    last: Option<f64>,
+    jump: (f64, f64),
 }
 
 impl EnergyCsv {
     pub fn new(s: &Setup, every: u64) -> anyhow::Result<Self> {
-        Ok(Self {
-            csv: s.table("energy.csv", ENERGY_HEADER, |c| c.energy)?,
+        let csv = s.table("energy.csv", ENERGY_HEADER, |c| c.energy)?;
+        let mut me = Self {
+            csv,
             every,
             e_tot0: s.resume.and_then(|c| c.run.e_tot0),
-        })
+            last: None,
+            jump: (0.0, 0.0),
+        };
+        if s.resume.is_some() && s.root {
+            // the rows before the checkpoint (the table was just cut to them): their largest
+            // change counts too (they are written exactly, so this is the uninterrupted value;
+            // the other ranks, which have no file, count the resumed part only)
+            let path = s.out.join("energy.csv");
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("cannot read {}", path.display()))?;
+            let (t_col, e_col) = (0, ENERGY_HEADER.iter().position(|h| *h == "E_tot").unwrap());
+            for line in text.lines().skip(1) {
+                let f: Vec<&str> = line.split(',').collect();
+                if let (Some(t), Some(e)) = (f.get(t_col), f.get(e_col))
+                    && let (Ok(t), Ok(e)) = (t.parse::<f64>(), e.parse::<f64>())
+                {
+                    me.track(t, e);
+                }
+            }
+        }
+        Ok(me)
+    }
+
+    fn track(&mut self, t: f64, e_tot: f64) {
+        if let Some(p) = self.last {
+            let d = (e_tot - p).abs();
+            if d > self.jump.0 {
+                self.jump = (d, t);
+            }
+        }
+        self.last = Some(e_tot);
     }
 }
 
@@ -128,6 +163,7 @@ impl<const D: usize> Observer<D> for EnergyCsv {
         let e = l.energies;
         let e_tot = l.e_tot();
         self.e_tot0.get_or_insert(e_tot);
+        self.track(sim.t, e_tot);
         self.csv
             .row(&[
                 sim.t,
@@ -161,6 +197,8 @@ impl<const D: usize> Observer<D> for EnergyCsv {
     fn summarize(&self, sim: &Simulation<D>, s: &mut Summary) {
         let e_tot = sim.ledger.e_tot();
         s.e_tot_drift_over_e_m0 = (e_tot - self.e_tot0.unwrap_or(e_tot)) / s.e_m0;
+        s.e_tot_max_row_change_over_e_m0 = self.jump.0 / s.e_m0;
+        s.e_tot_max_row_change_t = self.jump.1;
     }
 }
 
