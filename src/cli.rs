@@ -2,7 +2,7 @@
 
 use crate::io::config::{builtin_cases, load, parse_overrides};
 use crate::plot::plot_run;
-use crate::reproduce::{ReproduceOptions, Study, reproduce};
+use crate::reproduce::{ReproduceOptions, Study, reproduce_on};
 use crate::run::{RunOptions, VERSION, run_case};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -142,7 +142,10 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     // same directory: only `run` (built with the `mpi` feature) runs as ranks of one run
     if let Some(n) = crate::comm::launcher_ranks().filter(|&n| n > 1) {
         // (`run --print-config` and `run --dry-run` print once, from the first rank)
-        let distributed_run = matches!(cli.command, Command::Run { .. } | Command::Resume { .. });
+        let distributed_run = matches!(
+            cli.command,
+            Command::Run { .. } | Command::Resume { .. } | Command::Reproduce { .. }
+        );
         if !cfg!(feature = "mpi") {
             anyhow::bail!(
                 "started by an MPI launcher with {n} ranks, but this deltasph was built without \
@@ -153,8 +156,8 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
         }
         if !distributed_run {
             anyhow::bail!(
-                "started by an MPI launcher with {n} ranks: only `deltasph run` and `deltasph \
-                 resume` run as the ranks of one run; run this command without mpirun"
+                "started by an MPI launcher with {n} ranks: only `deltasph run`, `deltasph \
+                 resume` and `deltasph reproduce` run as ranks; run this command without mpirun"
             );
         }
     }
@@ -313,7 +316,9 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
                 dry_run,
             };
             install_interrupt_handler();
-            for f in reproduce(&opts)? {
+            // under mpirun (the `mpi` feature) every run of the study on the ranks
+            let comm = distributed_comm()?;
+            for f in reproduce_on(&opts, comm)? {
                 println!("wrote {}", f.display());
             }
             Ok(())

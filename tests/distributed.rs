@@ -647,3 +647,80 @@ fn the_hilbert_curve_visits_every_cell_once_through_face_neighbours() {
         check::<3>(bits);
     }
 }
+
+#[test]
+fn a_distributed_run_writes_the_particle_files_of_the_one_process_run() {
+    // what `reproduce` asks of a run: the initial, final and snapshot particle tables
+    use deltasph::run::{run_case, run_case_on};
+    let sets = overrides(&["resolution=14", "periods=0.3", "threads=1"]);
+    let cfg = deltasph::io::config::load("oscillating_drop", &sets).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let opts = |d: &str| deltasph::run::RunOptions {
+        out: tmp.path().join(d),
+        quiet: true,
+        particles_csv: true,
+        snapshot_times: vec![0.4, 0.9],
+    };
+    run_case(&cfg, &opts("one")).unwrap();
+    on_ranks(3, |c| run_case_on(&cfg, &opts("three"), c).unwrap());
+    let read = |d: &str, f: &str| std::fs::read(tmp.path().join(d).join(f)).unwrap();
+    for f in [
+        "particles_initial.csv",
+        "particles_snap000.csv",
+        "particles_snap001.csv",
+        "particles_final.csv",
+        "snapshots.csv",
+        "energy.csv",
+    ] {
+        assert!(read("one", f) == read("three", f), "{f} differs");
+    }
+}
+
+#[test]
+fn a_study_on_virtual_ranks_writes_the_files_of_the_one_process_study() {
+    // `deltasph reproduce` under mpirun: every run of the study on the ranks (fig 1 needs the
+    // particle tables of its run), rank 0 writing the files and drawing the figure
+    use deltasph::reproduce::{ReproduceOptions, Study, reproduce, reproduce_on};
+    let tmp = tempfile::tempdir().unwrap();
+    let opts = |d: &str| ReproduceOptions {
+        study: Study::parse("drop").unwrap(),
+        out: tmp.path().join(d),
+        quick: true,
+        figure: Some(1),
+        threads: 1,
+        dry_run: false,
+    };
+    let one = reproduce(&opts("one")).unwrap();
+    let got = on_ranks(2, |c| reproduce_on(&opts("two"), Some(c)).unwrap());
+    assert!(got[1].is_empty(), "only rank 0 draws");
+    let names = |v: &[std::path::PathBuf], root: &str| -> Vec<String> {
+        v.iter()
+            .map(|p| {
+                p.strip_prefix(tmp.path().join(root))
+                    .unwrap()
+                    .display()
+                    .to_string()
+            })
+            .collect()
+    };
+    assert_eq!(names(&one, "one"), names(&got[0], "two"));
+    let read = |d: &str, f: &str| std::fs::read(tmp.path().join(d).join(f)).unwrap();
+    let run = "runs/delta_mid";
+    let mut files: Vec<String> = std::fs::read_dir(tmp.path().join("one").join(run))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|f| f.ends_with(".csv"))
+        .collect();
+    files.sort();
+    assert!(
+        files.iter().any(|f| f.starts_with("particles_")),
+        "{files:?}"
+    );
+    for f in &files {
+        let f = format!("{run}/{f}");
+        assert!(read("one", &f) == read("two", &f), "{f} differs");
+    }
+    for f in names(&one, "one").iter().filter(|f| f.ends_with(".csv")) {
+        assert!(read("one", f) == read("two", f), "{f} differs");
+    }
+}

@@ -13,14 +13,16 @@ mod draw;
 mod plan;
 
 use crate::cases::Case;
+use crate::comm::Comm;
 use crate::io::config::{CaseConfig, load, parse_overrides};
-use crate::run::{RunOptions, Summary, resume_into, run_case};
+use crate::run::{RunOptions, Summary, resume_into_on, run_case, run_case_on};
 use anyhow::{Context, bail};
 use draw::draw;
 pub use plan::Study;
 use plan::{Plan, Run, RunSpec, figure};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 use std::time::Instant;
 
 #[derive(Clone, Debug)]
@@ -115,6 +117,17 @@ pub(crate) fn completed(dir: &Path, cfg: &CaseConfig) -> bool {
 
 /// Run a study (all figures or one) and draw the figures.
 pub fn reproduce(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
+    reproduce_on(opts, None)
+}
+
+/// [`reproduce`] with every run of the study on the ranks of `comm` (collective: every rank
+/// calls it with the same options; None: one process). Rank 0 writes the runs' files, which are
+/// those of the one-process study byte for byte, prints the progress and draws the figures.
+pub fn reproduce_on(
+    opts: &ReproduceOptions,
+    comm: Option<Arc<dyn Comm>>,
+) -> anyhow::Result<Vec<PathBuf>> {
+    let root = comm.as_ref().is_none_or(|c| c.rank() == 0);
     let plan = Plan::new(opts.study, opts.quick);
     let all = opts.study.figures();
     let figs: Vec<u32> = match opts.figure {
@@ -150,6 +163,17 @@ pub fn reproduce(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
         .filter(|(s, c)| !done(&runs_dir.join(&s.name), s, c))
         .collect();
     todo.sort_by(|a, b| cost(&a.1).total_cmp(&cost(&b.1)));
+    // every rank decides from the same files: which runs resume, before any rank writes
+    let resumes: Vec<bool> = todo
+        .iter()
+        .map(|(s, c)| resumable(&runs_dir.join(&s.name), c))
+        .collect();
+    if let Some(c) = &comm {
+        c.any(false); // (a barrier)
+    }
+    if opts.dry_run && !root {
+        return Ok(Vec::new());
+    }
     if opts.dry_run {
         println!("run,state,particles,steps,particle_steps");
         for (s, c) in &specs {
@@ -171,25 +195,37 @@ pub fn reproduce(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
         }
         return Ok(Vec::new());
     }
-    std::fs::create_dir_all(&runs_dir)
-        .with_context(|| format!("cannot create {}", runs_dir.display()))?;
+    if root {
+        std::fs::create_dir_all(&runs_dir)
+            .with_context(|| format!("cannot create {}", runs_dir.display()))?;
+    }
+    if let Some(c) = &comm {
+        c.any(false); // (the directory exists for every rank)
+    }
+    let say = |m: String| {
+        if root {
+            eprintln!("{m}");
+        }
+    };
     let total_cost: f64 = todo.iter().map(|(_, c)| cost(c)).sum();
     // a conservative first guess of the speed, replaced by the measured one
     let mut rate = 4.0e5;
-    eprintln!(
-        "reproduce {}{}: {} runs ({} already done), ~{:.2e} particle-steps, first estimate {:.0} min",
+    say(format!(
+        "reproduce {}{}: {} runs ({} already done), ~{:.2e} particle-steps, first estimate {:.0} min{}",
         opts.study.name(),
         if opts.quick { " --quick" } else { "" },
         specs.len(),
         specs.len() - todo.len(),
         total_cost,
-        total_cost / rate / 60.0
-    );
+        total_cost / rate / 60.0,
+        comm.as_ref()
+            .map_or(String::new(), |c| format!(", on {} ranks", c.size()))
+    ));
     let start = Instant::now();
     let mut done_cost = 0.0;
     for (k, (spec, cfg)) in todo.iter().enumerate() {
         let dir = runs_dir.join(&spec.name);
-        eprintln!(
+        say(format!(
             "[{}/{}] {}: {} {}, ~{:.0} steps; remaining ~{:.1} min",
             k + 1,
             todo.len(),
@@ -198,25 +234,28 @@ pub fn reproduce(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
             spec.sets.join(" "),
             estimated_steps(cfg),
             (total_cost - done_cost) / rate / 60.0
-        );
+        ));
         let ro = RunOptions {
             out: dir.clone(),
             quiet: true,
             particles_csv: spec.particles_csv,
             snapshot_times: spec.snapshots.clone(),
         };
-        let s: Summary = if resumable(&dir, cfg) {
-            eprintln!(
+        let s: Summary = if resumes[k] {
+            say(format!(
                 "      resuming from {}",
                 dir.join("checkpoint.bin").display()
-            );
+            ));
             let threads = [(
                 "threads".to_string(),
                 toml::Value::Integer(opts.threads as i64),
             )];
-            resume_into(&ro, &threads)
+            resume_into_on(&ro, &threads, comm.clone())
         } else {
-            run_case(cfg, &ro)
+            match &comm {
+                Some(c) => run_case_on(cfg, &ro, c.clone()),
+                None => run_case(cfg, &ro),
+            }
         }
         .with_context(|| {
             format!(
@@ -227,10 +266,13 @@ pub fn reproduce(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
         })?;
         done_cost += cost(cfg);
         rate = done_cost / start.elapsed().as_secs_f64().max(1e-3);
-        eprintln!(
+        say(format!(
             "      done in {:.1} s: E_tot drift {:.2e}, Q_δ {:.3e}, E_C−E_C0 {:.2e} (× E_m0)",
             s.wall_s, s.e_tot_drift_over_e_m0, s.q_delta_over_e_m0, s.e_c_change_over_e_m0
-        );
+        ));
+    }
+    if !root {
+        return Ok(Vec::new());
     }
     let mut written = Vec::new();
     let mut report = String::new();

@@ -162,16 +162,13 @@ pub fn run_case(cfg: &CaseConfig, opts: &RunOptions) -> anyhow::Result<Summary> 
 /// [`run_case`] as one rank of a distributed run (collective: every rank calls it with the
 /// same configuration and options and its own `comm`). Rank 0 writes the outputs, which are
 /// those of the one-process run byte for byte (energy.csv, probes.csv, checkpoints; summary.json
-/// records the ranks; ParaView snapshots in pieces, one per rank, with a .pvtu index). Not yet
-/// in distributed runs: the particle CSV files of the studies.
+/// records the ranks; ParaView snapshots in pieces, one per rank, with a .pvtu index; the
+/// particle CSV files of the studies from the particles of all ranks in the one-process order).
 pub fn run_case_on(
     cfg: &CaseConfig,
     opts: &RunOptions,
     comm: Arc<dyn Comm>,
 ) -> anyhow::Result<Summary> {
-    if comm.size() > 1 && (opts.particles_csv || !opts.snapshot_times.is_empty()) {
-        anyhow::bail!("particle CSV files are not written by distributed runs yet");
-    }
     run_with(cfg, opts, None, Some(comm))
 }
 
@@ -219,7 +216,8 @@ pub fn resume_into(
     resume_into_on(opts, overrides, None)
 }
 
-fn resume_into_on(
+/// [`resume_into`] on the ranks of `comm` (collective; None: one process).
+pub fn resume_into_on(
     opts: &RunOptions,
     overrides: &[(String, toml::Value)],
     comm: Option<Arc<dyn Comm>>,

@@ -427,6 +427,8 @@ impl<const D: usize> Observer<D> for Snapshots {
 /// `snapshots.csv` lists index and time). One process only.
 pub(super) struct ParticleCsv {
     out: PathBuf,
+    /// Rank 0 (or the one process) writes; every rank takes part in the gathering.
+    root: bool,
     all: bool,
     times: Vec<f64>,
     written: Vec<f64>,
@@ -452,10 +454,11 @@ impl ParticleCsv {
                 .collect(),
         };
         if all && s.resume.is_none() {
-            write_particles(&s.out.join("particles_initial.csv"), sim)?;
+            write_gathered(&s.out.join("particles_initial.csv"), sim, s.root)?;
         }
         Ok(Self {
             out: s.out.to_path_buf(),
+            root: s.root,
             all,
             times: times.to_vec(),
             written,
@@ -474,21 +477,24 @@ impl<const D: usize> Observer<D> for ParticleCsv {
     fn after_step(&mut self, sim: &Simulation<D>) -> Result<(), LoopErr> {
         let k = self.written.len();
         if k < self.times.len() && sim.t >= self.times[k] * (1.0 - 1e-12) {
-            write_particles(&self.out.join(format!("particles_snap{k:03}.csv")), sim)
+            let path = self.out.join(format!("particles_snap{k:03}.csv"));
+            write_gathered(&path, sim, self.root)
                 .map_err(|e| LoopErr::Io(std::io::Error::other(format!("{e:#}"))))?;
             self.written.push(sim.t);
-            let mut idx = String::from("index,t\n");
-            for (k, t) in self.written.iter().enumerate() {
-                idx.push_str(&format!("{k},{t:e}\n"));
+            if self.root {
+                let mut idx = String::from("index,t\n");
+                for (k, t) in self.written.iter().enumerate() {
+                    idx.push_str(&format!("{k},{t:e}\n"));
+                }
+                std::fs::write(self.out.join("snapshots.csv"), idx).map_err(LoopErr::Io)?;
             }
-            std::fs::write(self.out.join("snapshots.csv"), idx).map_err(LoopErr::Io)?;
         }
         Ok(())
     }
 
     fn on_finish(&mut self, sim: &mut Simulation<D>, _f: &mut Finish) -> anyhow::Result<()> {
         if self.all {
-            write_particles(&self.out.join("particles_final.csv"), sim)?;
+            write_gathered(&self.out.join("particles_final.csv"), sim, self.root)?;
         }
         Ok(())
     }
@@ -813,7 +819,30 @@ fn write_snapshot<const D: usize>(path: &Path, sim: &Simulation<D>) -> std::io::
 
 /// The particle state as CSV: x, y, u, v, rho, p, m, id (2D) or x, y, z, u, v, w, rho, p, m,
 /// id (3D).
+/// [`write_particles`] of the particles of all ranks in the one-process order (collective in a
+/// distributed run: every rank gathers, `root` writes).
+fn write_gathered<const D: usize>(
+    path: &Path,
+    sim: &Simulation<D>,
+    root: bool,
+) -> anyhow::Result<()> {
+    let all = sim.gathered();
+    if root {
+        write_particle_table(path, sim, &all)?;
+    }
+    Ok(())
+}
+
+/// The particles of a one-process simulation as a CSV table (x, y[, z], u, v[, w], ρ, p, m, id).
 pub fn write_particles<const D: usize>(path: &Path, sim: &Simulation<D>) -> anyhow::Result<()> {
+    write_particle_table(path, sim, &sim.particles)
+}
+
+fn write_particle_table<const D: usize>(
+    path: &Path,
+    sim: &Simulation<D>,
+    p: &crate::particles::Particles<D>,
+) -> anyhow::Result<()> {
     let header: &[&str] = if D == 3 {
         &["x", "y", "z", "u", "v", "w", "rho", "p", "m", "id"]
     } else {
@@ -821,7 +850,6 @@ pub fn write_particles<const D: usize>(path: &Path, sim: &Simulation<D>) -> anyh
     };
     let mut w = CsvWriter::create(path, header)
         .with_context(|| format!("cannot write {}", path.display()))?;
-    let p = &sim.particles;
     let mut row = Vec::with_capacity(2 * D + 4);
     for i in 0..p.len() {
         row.clear();
