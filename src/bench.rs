@@ -246,7 +246,7 @@ pub struct RanksBench {
     pub identical: bool,
     /// The halo mode (`DELTASPH_HALO`): deep or shallow.
     pub halo: String,
-    /// How the cells are shared (`DELTASPH_DECOMPOSITION`): slabs or curve.
+    /// How the cells are shared (`DELTASPH_DECOMPOSITION`), as asked → as cut (`auto → slabs`).
     pub decomposition: String,
 }
 

@@ -127,16 +127,11 @@ impl EnergyCsv {
             // change counts too (they are written exactly, so this is the uninterrupted value;
             // the other ranks, which have no file, count the resumed part only)
             let path = s.out.join("energy.csv");
-            let text = std::fs::read_to_string(&path)
+            let (_, rows) = crate::io::read_csv(&path)
                 .with_context(|| format!("cannot read {}", path.display()))?;
-            let (t_col, e_col) = (0, ENERGY_HEADER.iter().position(|h| *h == "E_tot").unwrap());
-            for line in text.lines().skip(1) {
-                let f: Vec<&str> = line.split(',').collect();
-                if let (Some(t), Some(e)) = (f.get(t_col), f.get(e_col))
-                    && let (Ok(t), Ok(e)) = (t.parse::<f64>(), e.parse::<f64>())
-                {
-                    me.track(t, e);
-                }
+            let e_col = ENERGY_HEADER.iter().position(|h| *h == "E_tot").unwrap();
+            for r in rows {
+                me.track(r[0], r[e_col]);
             }
         }
         Ok(me)

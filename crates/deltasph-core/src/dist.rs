@@ -23,13 +23,16 @@
 //!    candidates of a cell by a global key (the particle's index in the single-process order),
 //!    so every owned particle sees its neighbours in the single-process order;
 //! 2. the re-sort at a rebuild orders the owned particles by (cell, key), which is the
-//!    single-process counting sort restricted to the rank, and the new keys are the ranks'
-//!    offsets plus the local index (the cells of rank r all come before those of rank r + 1);
+//!    single-process counting sort restricted to the rank, and the new keys are the positions
+//!    in the single-process order: the particles of all lower cells, over all ranks (a prefix
+//!    of the global per-cell counts), plus the place in the cell;
 //! 3. the global sums are exact ([`crate::exact::ExactSum`]).
 //!
-//! Decomposition: slabs of whole cell rows along the last axis (the slowest index of the cell
-//! order), cut at each re-sort so that the ranks hold equal particle counts (or given
-//! fractions). Particles migrate only at re-sorts.
+//! Decomposition ([`Decomposition`]): slabs of whole cell rows along the last axis (the
+//! slowest index of the cell order) or stretches of a Hilbert curve through the cells, cut at
+//! each re-sort into equal work (or given fractions); `auto` takes the one with the smaller
+//! halo. The halo of a rank is every particle within its mode's rows of cells (Chebyshev
+//! distance) of a cell holding one of its particles. Particles migrate only at re-sorts.
 
 use crate::comm::{Comm, HaloLinks, Reader, Scope, Writer};
 use crate::math::{Real, Vector};
@@ -135,7 +138,7 @@ impl Decomposition {
 /// How the cells are cut: the share of the work each rank gets.
 #[derive(Clone, Debug, PartialEq, Default)]
 pub enum Partition {
-    /// Equal work: slabs of equal neighbour-pair counts (from the list being replaced; equal
+    /// Equal work: shares of equal neighbour-pair counts (from the list being replaced; equal
     /// particle counts at the first cut).
     #[default]
     Balanced,
@@ -162,8 +165,9 @@ pub struct Domain<const D: usize> {
     /// The Chebyshev distance in cells of every cell of the frame of the last re-sort (or
     /// adoption) from this rank's occupied cells (capped at the halo's rows + 1).
     dist: Vec<u8>,
-    /// `depths[d]`: the owned particles and the halo particles within `d + 1` cell rows of the
-    /// slab (`depths[0]`: the owned ones), a prefix of the local arrays ([`Scope::targets`]).
+    /// `depths[d]`: the owned particles and the halo particles within `d + 1` cells of an
+    /// occupied owned cell (`depths[0]`: the owned ones), a prefix of the local arrays
+    /// ([`Scope::targets`]).
     depths: Vec<usize>,
     /// Bytes this rank sent in re-sorts (migration and halo gather; the refreshes:
     /// [`Self::refresh_stats`]).
@@ -399,11 +403,12 @@ impl<const D: usize> Cut<D> {
             .map(|c| self.owner[c] as usize == me && self.count[c] > 0)
             .collect();
         let mut dist: Vec<u8> = mask.iter().map(|&m| if m { 0 } else { far }).collect();
+        let mut prev = mask.clone();
         for k in 1..=rows {
             let mut stride = 1;
             for axis in 0..D {
                 let n = self.dims[axis];
-                let prev = mask.clone();
+                prev.copy_from_slice(&mask);
                 for c in 0..cells {
                     if !prev[c] {
                         let x = (c / stride) % n;
@@ -630,8 +635,8 @@ impl<const D: usize> Domain<D> {
         }
     }
 
-    /// Re-sort at a list rebuild (collective): drop the halo, cut the slabs in the global
-    /// frame of the owned positions, move every particle to its slab's rank, order the owned
+    /// Re-sort at a list rebuild (collective): drop the halo, cut the cells of the global
+    /// frame of the owned positions, move every particle to its cell's rank, order the owned
     /// particles by (cell, key), give them their new keys, and gather the halo. Returns the
     /// frame (the list is then built in it).
     ///
@@ -707,10 +712,10 @@ impl<const D: usize> Domain<D> {
             before += n;
         }
         self.owned = q.len();
-        self.keys = order
+        let cells_sorted: Vec<usize> = order.iter().map(|&i| cell_of[i as usize]).collect();
+        self.keys = cells_sorted
             .iter()
-            .map(|&i| {
-                let c = cell_of[i as usize];
+            .map(|&c| {
                 next[c] += 1;
                 next[c] - 1
             })
@@ -724,8 +729,8 @@ impl<const D: usize> Domain<D> {
             self.links.send[t].clear();
         }
         let mut dest = Destinations::new(&cut, me, rows);
-        for i in 0..self.owned {
-            for &t in dest.of(frame.index(p.pos[i])) {
+        for (i, &c) in cells_sorted.iter().enumerate() {
+            for &t in dest.of(c) {
                 self.links.send[t as usize].push(i as u32);
                 put(&mut out[t as usize], p, i, self.keys[i]);
             }
@@ -748,12 +753,6 @@ impl<const D: usize> Domain<D> {
         p.permute(&order);
         self.keys = order.iter().map(|&k| self.keys[k as usize]).collect();
         Ok(frame)
-    }
-
-    /// How many cells a cell of the frame of the last re-sort lies from this rank's occupied
-    /// cells (Chebyshev distance; the halo's rows + 1 for any farther).
-    pub fn cell_depth(&self, cell: usize) -> usize {
-        self.dist.get(cell).map_or(usize::MAX, |&d| d as usize)
     }
 
     /// How the cells are shared among the ranks: as asked, and as cut at the last re-sort
