@@ -414,20 +414,29 @@ fn a_large_3d_cloud_is_stored_with_row_bases() {
     let sorted: Vec<Vector<3>> = order.iter().map(|&o| pos[o as usize]).collect();
     let rows = NeighborList::build(&sorted, cutoff, skin).unwrap();
     assert_eq!(rows.format(), ListFormat::Rows);
+    // the gaps (asked for): the same list in less memory
+    let mut gaps = NeighborList::default();
+    gaps.force_format(Some(ListFormat::Gaps));
+    gaps.rebuild(&sorted, cutoff, skin).unwrap();
+    assert_eq!(gaps.format(), ListFormat::Gaps);
+    assert!(gaps.heap_bytes() < rows.heap_bytes());
     let mut wide = NeighborList::default();
     wide.force_format(Some(ListFormat::Wide));
     wide.rebuild(&sorted, cutoff, skin).unwrap();
     assert_eq!(wide.format(), ListFormat::Wide);
     assert_eq!(rows.pairs(), wide.pairs());
     for level in Level::available() {
-        let mut at = NeighborList::default();
-        at.rebuild_at(level, &sorted, cutoff, skin).unwrap();
-        assert_eq!(at.format(), ListFormat::Rows);
-        for i in 0..sorted.len() {
-            assert!(
-                at.of(i).into_iter().eq(wide.of(i)),
-                "particle {i}: the row-based list ({level:?}) differs"
-            );
+        for format in [ListFormat::Rows, ListFormat::Gaps] {
+            let mut at = NeighborList::default();
+            at.force_format(Some(format));
+            at.rebuild_at(level, &sorted, cutoff, skin).unwrap();
+            assert_eq!(at.format(), format);
+            for i in 0..sorted.len() {
+                assert!(
+                    at.of(i).into_iter().eq(wide.of(i)),
+                    "particle {i}: the {format:?} list ({level:?}) differs"
+                );
+            }
         }
     }
     // a narrow list is refused where it cannot hold the spans, even when asked for
@@ -449,7 +458,81 @@ fn a_large_3d_cloud_is_stored_with_row_bases() {
     }
     // unsorted (lattice order: a row of cells holds particles of two lattice planes, 40k
     // indices apart): absolute indices
+    // indices (the gaps, asked for, hold it too, with absolute escapes)
     let unsorted = NeighborList::build(&pos, cutoff, skin).unwrap();
     assert_eq!(unsorted.format(), ListFormat::Wide);
     assert_eq!(unsorted.pairs(), rows.pairs());
+    let mut unsorted_gaps = NeighborList::default();
+    unsorted_gaps.force_format(Some(ListFormat::Gaps));
+    unsorted_gaps.rebuild(&pos, cutoff, skin).unwrap();
+    assert_eq!(unsorted_gaps.format(), ListFormat::Gaps);
+    for i in (0..pos.len()).step_by(97) {
+        assert!(
+            unsorted_gaps.of(i).into_iter().eq(unsorted.of(i)),
+            "particle {i}"
+        );
+    }
+}
+
+/// The gap code round-trips every kind of step: 1–15 in a nibble, up to 2¹⁶ + 15 in five,
+/// anything else (a step back, a far row, 0 and u32::MAX themselves) as an absolute index.
+#[test]
+fn gap_streams_round_trip() {
+    use deltasph::neighbors::{GapStream, encode_gaps};
+    let cases: Vec<Vec<u32>> = vec![
+        vec![],
+        vec![0],
+        vec![14],
+        vec![15],
+        vec![u32::MAX],
+        vec![0, 1, 16, 31, 32, 47, 48 + 0xfffe, 48 + 0xfffe + 0xffff + 16],
+        vec![
+            5,
+            4,
+            3,
+            100_000,
+            100_001,
+            100_001 + 15,
+            100_001 + 30,
+            7,
+            u32::MAX - 1,
+            u32::MAX,
+        ],
+        (0..1000u32)
+            .map(|k| k * k % 7919 + (k / 3) * 40_000)
+            .collect(),
+        // runs of small steps broken by escapes at every phase of the nibbles
+        (0..997u32)
+            .scan(0u32, |j, k| {
+                *j += if k % 7 == 3 { 20 + k } else { 1 + k % 15 };
+                Some(*j)
+            })
+            .collect(),
+    ];
+    for js in &cases {
+        for pad in [false, true] {
+            // a stream that starts after another one (bytes appended, a fresh byte each)
+            let mut bytes = Vec::new();
+            if pad {
+                encode_gaps(&[3, 9, 200], &mut bytes);
+            }
+            let start = bytes.len();
+            encode_gaps(js, &mut bytes);
+            let mut s = GapStream::new(&bytes[start..]);
+            let back: Vec<u32> = js.iter().map(|_| s.next_index()).collect();
+            assert_eq!(&back, js);
+            // four at a time (the passes' blocks), the rest one by one
+            let mut s = GapStream::new(&bytes[start..]);
+            let mut back = Vec::new();
+            for _ in 0..js.len() / 4 {
+                back.extend(s.next4());
+            }
+            back.extend((0..js.len() % 4).map(|_| s.next_index()));
+            assert_eq!(&back, js);
+        }
+    }
+    // one nibble per small step: 1000 steps of 1 take 500 bytes
+    let mut bytes = Vec::new();
+    encode_gaps(&(0..1000u32).map(|k| k + 1).collect::<Vec<_>>(), &mut bytes);
+    assert_eq!(bytes.len(), 500);
 }

@@ -66,12 +66,18 @@ fn absurd_thread_counts_and_oversized_case_files_are_refused() {
         .unwrap();
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && e.contains("not a case file"), "{e}");
-    assert!(deltasph::run::check_memory("x", 2, 5e7, 16e9).is_err());
-    assert!(deltasph::run::check_memory("x", 2, 1e5, 16e9).is_ok());
-    // 3D needs ~5× the bytes per particle (its neighbour list): 5e6 particles fit 16 GB in 2D,
-    // not in 3D
-    assert!(deltasph::run::check_memory("x", 2, 5e6, 16e9).is_ok());
-    assert!(deltasph::run::check_memory("x", 3, 5e6, 16e9).is_err());
+    use deltasph::io::config::ListMode::{Compact, Fast};
+    use deltasph::run::check_memory;
+    assert!(check_memory("x", (2, Fast), 5e7, 16e9).is_err());
+    assert!(check_memory("x", (2, Fast), 1e5, 16e9).is_ok());
+    // 3D needs ~3× the bytes per particle (its neighbour list): 1e7 particles fit 16 GB in 2D,
+    // not in 3D, where the compact list fits them and the message says so
+    assert!(check_memory("x", (2, Fast), 1e7, 16e9).is_ok());
+    let e = check_memory("x", (3, Fast), 1e7, 16e9)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("neighbour_list = \"compact\""), "{e}");
+    assert!(check_memory("x", (3, Compact), 1e7, 16e9).is_ok());
 }
 
 #[test]

@@ -262,7 +262,7 @@ fn passes_over_a_wide_list() {
     }
 }
 
-/// The three list formats (one base per particle, row bases, absolute indices) hold the same
+/// The four list formats (one base per particle, row bases, absolute indices, coded steps) hold the same
 /// neighbours in the same order: every pass gives the same bits over each, at every level.
 #[test]
 fn every_list_format_gives_the_same_bits() {
@@ -272,7 +272,12 @@ fn every_list_format_gives_the_same_bits() {
         let st = state(p);
         let n = p.len();
         let mut reference: Option<(Vec<Vec<u32>>, Vec<u64>)> = None;
-        for format in [ListFormat::Narrow, ListFormat::Rows, ListFormat::Wide] {
+        for format in [
+            ListFormat::Narrow,
+            ListFormat::Rows,
+            ListFormat::Wide,
+            ListFormat::Gaps,
+        ] {
             let mut nl = NeighborList::default();
             nl.force_format(Some(format));
             nl.rebuild(&p.pos, support, skin).unwrap();

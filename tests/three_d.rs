@@ -204,9 +204,12 @@ fn drop3d_run_is_thread_independent_resumable_and_writes_3d_outputs() {
     let vtu = std::fs::read(a.join("particles/000001.vtu")).unwrap();
     let header = String::from_utf8_lossy(&vtu[..vtu.len().min(4000)]);
     assert!(header.contains("<Points>"), "{header}");
-    // interrupted (SIGINT on a row step) and resumed: the same files as the uninterrupted run
+    // interrupted (SIGINT on a row step) and resumed, with the compact neighbour list: the
+    // same files as the uninterrupted run
+    let mut compact = drop3d_args(c.to_str().unwrap(), "2");
+    compact.extend(["--set", "neighbour_list=compact"]);
     let child = Command::new(BIN)
-        .args(drop3d_args(c.to_str().unwrap(), "2"))
+        .args(compact)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -220,8 +223,9 @@ fn drop3d_run_is_thread_independent_resumable_and_writes_3d_outputs() {
     let out = child.wait_with_output().unwrap();
     assert_eq!(out.status.code(), Some(130), "the run was not interrupted");
     run_cli(&["resume", c.to_str().unwrap(), "-q", "--threads", "1"]);
+    assert!(read(&c, "config.toml").contains("neighbour_list = \"compact\""));
     for f in ["energy.csv", "probes.csv"] {
-        assert!(read(&a, f) == read(&c, f), "{f}: resumed run differs");
+        assert!(read(&a, f) == read(&c, f), "{f}: resumed compact run differs");
     }
 }
 

@@ -5,7 +5,7 @@
 //! (temporary file, fsync, rename), so a run killed while writing keeps the previous checkpoint.
 //! A file with a wrong magic, version, length or hash is refused, never loaded.
 
-use crate::io::write_atomic;
+use crate::io::write_atomic_with;
 use crate::math::Vector;
 use crate::particles::Particles;
 pub use crate::sim::RunStats;
@@ -162,20 +162,82 @@ pub fn fnv1a_extend(mut h: u64, bytes: &[u8]) -> u64 {
     h
 }
 
-struct W(Vec<u8>);
+/// Where the payload goes: a vector ([`Checkpoint::encode`]), a count and hash (the first of
+/// the two passes of [`Checkpoint::write`]) or a file (the second).
+pub trait Sink {
+    fn put(&mut self, bytes: &[u8]);
+}
 
-impl W {
+impl Sink for Vec<u8> {
+    fn put(&mut self, bytes: &[u8]) {
+        self.extend_from_slice(bytes);
+    }
+}
+
+/// The length and FNV-1a hash of what is put.
+struct Measure {
+    len: u64,
+    hash: u64,
+}
+
+impl Sink for Measure {
+    fn put(&mut self, bytes: &[u8]) {
+        self.len += bytes.len() as u64;
+        self.hash = fnv1a_extend(self.hash, bytes);
+    }
+}
+
+/// A writer, keeping the first error.
+struct Stream<T: std::io::Write> {
+    w: T,
+    err: Option<std::io::Error>,
+}
+
+impl<T: std::io::Write> Sink for Stream<T> {
+    fn put(&mut self, bytes: &[u8]) {
+        if self.err.is_none()
+            && let Err(e) = self.w.write_all(bytes)
+        {
+            self.err = Some(e);
+        }
+    }
+}
+
+struct W<'s>(&'s mut dyn Sink);
+
+impl W<'_> {
     fn u64(&mut self, v: u64) {
-        self.0.extend_from_slice(&v.to_le_bytes());
+        self.0.put(&v.to_le_bytes());
     }
     fn f64(&mut self, v: f64) {
-        self.0.extend_from_slice(&v.to_le_bytes());
+        self.0.put(&v.to_le_bytes());
     }
     fn f64s(&mut self, v: &[f64]) {
         self.u64(v.len() as u64);
         for &x in v {
             self.f64(x);
         }
+    }
+}
+
+/// Writers of the two large parts of the payload, the particle block and the list's build
+/// positions, from the run's own arrays ([`Checkpoint::write_state`]).
+type Parts<'a> = (&'a dyn Fn(&mut W<'_>), &'a dyn Fn(&mut W<'_>));
+
+/// The particle block: dimension, count, then per particle position, velocity, ρ, m, id.
+fn put_particles<const D: usize>(w: &mut W<'_>, p: &Particles<D>) {
+    w.u64(D as u64);
+    w.u64(p.len() as u64);
+    for i in 0..p.len() {
+        for k in 0..D {
+            w.f64(p.pos[i][k]);
+        }
+        for k in 0..D {
+            w.f64(p.vel[i][k]);
+        }
+        w.f64(p.rho[i]);
+        w.f64(p.mass[i]);
+        w.u64(p.id[i] as u64);
     }
 }
 
@@ -214,9 +276,23 @@ impl R<'_> {
 
 impl Checkpoint {
     pub fn encode(&self) -> Vec<u8> {
-        let mut w = W(Vec::new());
+        let mut payload = Vec::new();
+        self.payload(&mut payload, None);
+        let mut out = Vec::with_capacity(payload.len() + 28);
+        out.extend_from_slice(MAGIC);
+        out.extend_from_slice(&VERSION.to_le_bytes());
+        out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        out.extend_from_slice(&payload);
+        out.extend_from_slice(&fnv1a(&payload).to_le_bytes());
+        out
+    }
+
+    /// The payload into `sink`, its particle block and list positions from `parts` where given
+    /// (else from the checkpoint's own).
+    fn payload(&self, sink: &mut dyn Sink, parts: Option<Parts<'_>>) {
+        let mut w = W(sink);
         w.u64(self.config_toml.len() as u64);
-        w.0.extend_from_slice(self.config_toml.as_bytes());
+        w.0.put(self.config_toml.as_bytes());
         w.f64(self.t);
         w.u64(self.step);
         w.f64(self.last_dt);
@@ -235,20 +311,25 @@ impl Checkpoint {
         ] {
             w.u64(x);
         }
-        let p = &self.particles;
-        let d = p.dim;
-        w.u64(d as u64);
-        w.u64(p.len() as u64);
-        for i in 0..p.len() {
-            for k in 0..d {
-                w.f64(p.pos[d * i + k]);
+        match parts {
+            Some((particles, _)) => particles(&mut w),
+            None => {
+                let p = &self.particles;
+                let d = p.dim;
+                w.u64(d as u64);
+                w.u64(p.len() as u64);
+                for i in 0..p.len() {
+                    for k in 0..d {
+                        w.f64(p.pos[d * i + k]);
+                    }
+                    for k in 0..d {
+                        w.f64(p.vel[d * i + k]);
+                    }
+                    w.f64(p.rho[i]);
+                    w.f64(p.mass[i]);
+                    w.u64(p.id[i] as u64);
+                }
             }
-            for k in 0..d {
-                w.f64(p.vel[d * i + k]);
-            }
-            w.f64(p.rho[i]);
-            w.f64(p.mass[i]);
-            w.u64(p.id[i] as u64);
         }
         let r = &self.run;
         for x in [
@@ -271,15 +352,10 @@ impl Checkpoint {
         }
         w.f64s(&self.snapshots);
         w.f64s(&self.probe);
-        w.f64s(&self.list_positions);
-        let payload = w.0;
-        let mut out = Vec::with_capacity(payload.len() + 28);
-        out.extend_from_slice(MAGIC);
-        out.extend_from_slice(&VERSION.to_le_bytes());
-        out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-        out.extend_from_slice(&payload);
-        out.extend_from_slice(&fnv1a(&payload).to_le_bytes());
-        out
+        match parts {
+            Some((_, list_positions)) => list_positions(&mut w),
+            None => w.f64s(&self.list_positions),
+        }
     }
 
     /// Decode, refusing anything that is not a complete, intact checkpoint of this version.
@@ -397,7 +473,52 @@ impl Checkpoint {
     }
 
     pub fn write(&self, path: &Path) -> std::io::Result<()> {
-        write_atomic(path, &self.encode())
+        self.write_with(path, None)
+    }
+
+    /// [`Self::write`] with the particles and the list's build positions (in particle order)
+    /// read from the run's arrays rather than from `self` (whose own are then ignored): the
+    /// same file as a checkpoint holding copies of them, without the copies or the encoded
+    /// file in memory (two passes over the state: its length and hash, then the file).
+    pub fn write_state<const D: usize>(
+        &self,
+        path: &Path,
+        particles: &Particles<D>,
+        list_positions: &[Vector<D>],
+    ) -> std::io::Result<()> {
+        let p = |w: &mut W<'_>| put_particles(w, particles);
+        let l = |w: &mut W<'_>| {
+            w.u64((D * list_positions.len()) as u64);
+            for x in list_positions {
+                for k in 0..D {
+                    w.f64(x[k]);
+                }
+            }
+        };
+        self.write_with(path, Some((&p, &l)))
+    }
+
+    fn write_with(&self, path: &Path, parts: Option<Parts<'_>>) -> std::io::Result<()> {
+        let mut m = Measure {
+            len: 0,
+            hash: FNV_OFFSET,
+        };
+        self.payload(&mut m, parts);
+        write_atomic_with(path, |f| {
+            let mut s = Stream {
+                w: std::io::BufWriter::with_capacity(1 << 20, f),
+                err: None,
+            };
+            s.put(MAGIC);
+            s.put(&VERSION.to_le_bytes());
+            s.put(&m.len.to_le_bytes());
+            self.payload(&mut s, parts);
+            s.put(&m.hash.to_le_bytes());
+            if let Some(e) = s.err {
+                return Err(e);
+            }
+            std::io::Write::flush(&mut s.w)
+        })
     }
 
     pub fn read(path: &Path) -> Result<Self, CheckpointError> {
@@ -457,6 +578,33 @@ mod tests {
             probe: vec![1.25, 0.3, 1.1, 0.001],
             list_positions: vec![0.1, -0.2, 0.0, 1e-300],
         }
+    }
+
+    /// Written from the run's arrays (two passes, streamed) or from the checkpoint's own
+    /// copies: the same file, and it reads back.
+    #[test]
+    fn a_streamed_state_is_the_encoded_checkpoint() {
+        let c = sample();
+        let p = c.particles.to_particles::<2>().unwrap();
+        let list: Vec<Vector<2>> = c
+            .list_positions
+            .chunks_exact(2)
+            .map(|x| Vector([x[0], x[1]]))
+            .collect();
+        let dir = std::env::temp_dir().join(format!("deltasph-ckpt-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("checkpoint.bin");
+        let mut bare = c.clone();
+        bare.particles = StoredParticles::default();
+        bare.list_positions = Vec::new();
+        bare.write_state(&path, &p, &list).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        assert_eq!(bytes, c.encode());
+        assert_eq!(Checkpoint::read(&path).unwrap(), c);
+        // and the plain write
+        c.write(&path).unwrap();
+        assert_eq!(std::fs::read(&path).unwrap(), c.encode());
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -109,6 +109,28 @@ pub fn integrator_label(i: IntegratorKind) -> &'static str {
     }
 }
 
+/// How the neighbour list is stored (`neighbour_list`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ListMode {
+    /// 2 bytes per pair where the indices allow it (4 beyond): the fastest passes.
+    #[default]
+    Fast,
+    /// The steps between neighbours in nibbles, ~0.7 bytes per pair: about half a 3D run's
+    /// memory, passes slower by decoding (docs/performance.md).
+    Compact,
+}
+
+impl ListMode {
+    /// The list format this mode asks for (`None`: the most compact of the fast ones).
+    pub fn format(self) -> Option<crate::neighbors::ListFormat> {
+        match self {
+            ListMode::Fast => None,
+            ListMode::Compact => Some(crate::neighbors::ListFormat::Gaps),
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SchemeKind {
@@ -137,6 +159,10 @@ const NUMERICS_KEYS: &[(&str, &str)] = &[
     (
         "skin_over_h",
         "a number in [0, 2] (neighbour-list skin / h)",
+    ),
+    (
+        "neighbour_list",
+        "one of \"fast\", \"compact\" (compact: ~0.7 bytes per pair, slower passes)",
     ),
     ("h_over_dx", "a number in [1, 4]"),
     ("rho0", "a number > 0"),
@@ -593,6 +619,7 @@ pub struct NumericsKeys {
     pub threads: usize,
     pub energy_every: u64,
     pub skin_over_h: f64,
+    pub neighbour_list: ListMode,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub checkpoint_every: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -614,6 +641,7 @@ impl Default for NumericsKeys {
             threads: 0,
             energy_every: 10,
             skin_over_h: 0.3,
+            neighbour_list: ListMode::Fast,
             checkpoint_every: None,
             snapshot_every: None,
         }
@@ -634,6 +662,7 @@ impl NumericsKeys {
             threads: self.threads,
             energy_every: self.energy_every,
             skin_over_h: self.skin_over_h,
+            neighbour_list: self.neighbour_list,
             h_over_dx: self.h_over_dx,
             rho0: self.rho0,
             checkpoint_every: self.checkpoint_every,
@@ -666,6 +695,7 @@ pub struct Numerics {
     pub threads: usize,
     pub energy_every: u64,
     pub skin_over_h: f64,
+    pub neighbour_list: ListMode,
     pub h_over_dx: f64,
     pub rho0: f64,
     pub checkpoint_every: Option<f64>,

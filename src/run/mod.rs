@@ -4,6 +4,7 @@
 use crate::comm::Comm;
 use crate::io::checkpoint::Checkpoint;
 use crate::io::config::CaseConfig;
+use crate::io::config::ListMode;
 use crate::io::{CsvWriter, write_atomic};
 use crate::math::Vector;
 use crate::sim::{SimError, Simulation};
@@ -321,6 +322,8 @@ fn run_inner<const D: usize>(
         }
         (None, _) => {}
     }
+    // (the format does not change the bits: tests/simd.rs)
+    sim.set_list_format(numerics.neighbour_list.format());
     if let Some(c) = &resume {
         // check every table before cutting any: a failed resume leaves them as they are (rank
         // 0's files: the other ranks follow their lengths and hashes)
@@ -657,16 +660,20 @@ pub const MAX_STEPS: f64 = 1e9;
 /// particle at 500k particles, docs/performance.md).
 pub const BYTES_PER_PARTICLE: f64 = 600.0;
 
-/// The same in 3D, where the neighbour list holds ~400 candidates per particle (measured: 2.41 GB
-/// peak RSS at 998 592 particles, 2.4 KB per particle, docs/performance.md "3D").
-pub const BYTES_PER_PARTICLE_3D: f64 = 3000.0;
+/// The same in 3D, where the neighbour list holds ~400 candidates per particle (measured: 1.33 GB
+/// peak RSS at 998 592 particles, 1334 B per particle, docs/performance.md "3D").
+pub const BYTES_PER_PARTICLE_3D: f64 = 1700.0;
 
-/// Bytes per particle at the peak of a run in `dimension` 2 or 3.
-pub fn bytes_per_particle(dimension: usize) -> f64 {
-    if dimension == 3 {
-        BYTES_PER_PARTICLE_3D
-    } else {
-        BYTES_PER_PARTICLE
+/// The same in 3D with `neighbour_list = "compact"` (measured: 774 B per particle).
+pub const BYTES_PER_PARTICLE_3D_COMPACT: f64 = 1000.0;
+
+/// Bytes per particle at the peak of a run in `dimension` 2 or 3 with the neighbour list
+/// stored as `list` asks.
+pub fn bytes_per_particle(dimension: usize, list: ListMode) -> f64 {
+    match (dimension, list) {
+        (3, ListMode::Compact) => BYTES_PER_PARTICLE_3D_COMPACT,
+        (3, ListMode::Fast) => BYTES_PER_PARTICLE_3D,
+        _ => BYTES_PER_PARTICLE,
     }
 }
 
@@ -736,24 +743,36 @@ pub(crate) fn preflight_t_end(cfg: &CaseConfig) -> anyhow::Result<f64> {
     Ok(crate::io::config::with_case!(cfg, |c| Case::t_end(c)))
 }
 
-/// The case ready to run.
+/// The case ready to run, its neighbour list stored as `neighbour_list` asks (from the first
+/// build on: the preflight's too).
 fn prepare(cfg: &CaseConfig) -> Result<AnyPrepared, SimError> {
-    crate::io::config::with_case!(cfg, |c| c.prepare())
+    let mut p = crate::io::config::with_case!(cfg, |c| c.prepare())?;
+    let format = cfg.numerics().neighbour_list.format();
+    match &mut p {
+        AnyPrepared::Two(p) => p.sim.set_list_format(format),
+        AnyPrepared::Three(p) => p.sim.set_list_format(format),
+    }
+    Ok(p)
 }
 
-/// Refuse a run of ~`particles` in `dimension` 2 or 3 that would not fit in `available` bytes
-/// (90% of them).
+/// Refuse a run of ~`particles` in `dimension` 2 or 3 (its list stored as `list` asks) that
+/// would not fit in `available` bytes (90% of them).
 pub fn check_memory(
     case: &str,
-    dimension: usize,
+    (dimension, list): (usize, ListMode),
     particles: f64,
     available: f64,
 ) -> anyhow::Result<()> {
-    let memory = particles * bytes_per_particle(dimension);
+    let memory = particles * bytes_per_particle(dimension, list);
     if memory > 0.9 * available {
+        let hint = if dimension == 3 && list == ListMode::Fast {
+            " (or set neighbour_list = \"compact\": about 60% of the memory, slower passes)"
+        } else {
+            ""
+        };
         anyhow::bail!(
             "{case}: ~{particles:.3e} particles need ~{:.1} GiB, this machine has {:.1} GiB \
-             available: lower `resolution`",
+             available: lower `resolution`{hint}",
             memory / f64::powi(1024.0, 3),
             available / f64::powi(1024.0, 3)
         );
@@ -768,7 +787,8 @@ pub fn check_memory(
 pub fn preflight(cfg: &CaseConfig) -> anyhow::Result<Preflight> {
     let est = crate::reproduce::estimated_particles(cfg);
     if let Some(avail) = available_memory() {
-        check_memory(cfg.name(), cfg.dimension(), est, avail)?;
+        let list = cfg.numerics().neighbour_list;
+        check_memory(cfg.name(), (cfg.dimension(), list), est, avail)?;
     }
     match prepare(cfg).map_err(|e| anyhow::anyhow!("{e}"))? {
         AnyPrepared::Two(p) => preflight_of(cfg, p),
@@ -847,7 +867,8 @@ fn preflight_of<const D: usize>(cfg: &CaseConfig, p: Prepared<D>) -> anyhow::Res
         t_end: p.t_end,
         steps,
         threads,
-        memory_bytes: sim.particles.len() as f64 * bytes_per_particle(D),
+        memory_bytes: sim.particles.len() as f64
+            * bytes_per_particle(D, cfg.numerics().neighbour_list),
         dimension: D,
         wall_s: sim.particles.len() as f64 * steps / (assumed_rate(D) * threads as f64),
     })

@@ -656,7 +656,8 @@ impl Checkpointer {
                 q_s_hat: sim.ledger.q_s_hat,
             },
             stats: sim.stats,
-            particles: crate::io::checkpoint::StoredParticles::from_particles(&sim.gathered()),
+            // (written from the run's arrays below)
+            particles: Default::default(),
             run: crate::io::checkpoint::RunTotals {
                 e_m0: totals.0,
                 e_c0: totals.1,
@@ -668,13 +669,16 @@ impl Checkpointer {
             probes: Table::default(),
             snapshots: Vec::new(),
             probe: Vec::new(),
-            list_positions: sim.list_positions().iter().flat_map(|x| x.0).collect(),
+            list_positions: Vec::new(),
         };
         for o in observers {
             o.save(&mut c);
         }
+        // (collectives: every rank takes part; the root writes)
+        let (particles, list) = (sim.gathered(), sim.list_positions());
         if self.root {
-            c.write(&self.path).map_err(LoopErr::Io)
+            c.write_state(&self.path, &particles, &list)
+                .map_err(LoopErr::Io)
         } else {
             Ok(())
         }

@@ -408,6 +408,11 @@ pub struct NeighborList<const D: usize> {
     base: Vec<u32>,
     /// The row bases of [`ListFormat::Rows`]: 3^(D−1) per particle (empty otherwise).
     row_base: Vec<u32>,
+    /// [`ListFormat::Gaps`]: the coded entries ([`encode_gaps`]), one stream; each chunk's (of
+    /// [`CHUNK`] particles) first byte in it and each particle's first byte from its chunk's.
+    gaps: Vec<u8>,
+    gap_chunk: Vec<usize>,
+    gap_start: Vec<u32>,
     format: ListFormat,
     /// The format the next builds use where it fits (tests, benchmarks; `DELTASPH_LIST`).
     forced: Option<ListFormat>,
@@ -439,16 +444,22 @@ pub enum ListFormat {
     Rows,
     /// Absolute 32-bit indices: always fits (4 bytes per pair).
     Wide,
+    /// The differences of consecutive entries coded in nibbles ([`GapStream`]): one nibble for
+    /// a step of 1–15 (~90% of the entries of a cell-sorted cloud), 5 for up to 2¹⁶, 13 for any
+    /// other index: ~0.7 bytes per pair in 3D (`neighbour_list = "compact"`), decoded by the
+    /// passes particle by particle (slower passes).
+    Gaps,
 }
 
 impl ListFormat {
-    /// The format `DELTASPH_LIST=narrow|rows|wide` asks for, if any (read once).
+    /// The format `DELTASPH_LIST=narrow|rows|wide|gaps` asks for, if any (read once).
     pub fn from_env() -> Option<ListFormat> {
         static F: std::sync::OnceLock<Option<ListFormat>> = std::sync::OnceLock::new();
         *F.get_or_init(|| match std::env::var("DELTASPH_LIST").ok().as_deref() {
             Some("narrow") => Some(ListFormat::Narrow),
             Some("rows") => Some(ListFormat::Rows),
             Some("wide") => Some(ListFormat::Wide),
+            Some("gaps") => Some(ListFormat::Gaps),
             _ => None,
         })
     }
@@ -458,6 +469,7 @@ impl ListFormat {
             ListFormat::Narrow => "narrow",
             ListFormat::Rows => "rows",
             ListFormat::Wide => "wide",
+            ListFormat::Gaps => "gaps",
         }
     }
 }
@@ -573,12 +585,22 @@ impl<const D: usize> NeighborList<D> {
                 count_chunk(args, counts, bases)
             })
             .reduce(|| (0, 0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
+        for i in 0..n {
+            self.offsets[i + 1] += self.offsets[i];
+        }
+        let offsets = &self.offsets;
         let fits = |f: ListFormat| match f {
             ListFormat::Narrow => span <= u16::MAX as u32,
             ListFormat::Rows => row_span <= ROW_MASK as u32 && rows_of(D) <= 16,
             ListFormat::Wide => true,
+            // every particle's start addressable by a u32 from its chunk's (≤ 6.5 bytes per
+            // entry, 1 of padding per particle)
+            ListFormat::Gaps => (0..n.div_ceil(CHUNK)).all(|c| {
+                let (s, e) = (c * CHUNK, ((c + 1) * CHUNK).min(n));
+                7 * (offsets[e] - offsets[s]) + (e - s) <= u32::MAX as usize
+            }),
         };
-        // the forced format where it fits, else the most compact one that does
+        // the forced format where it fits, else the most compact of the fast ones that does
         let format = match self.forced.or_else(ListFormat::from_env) {
             Some(f) if fits(f) => f,
             _ => [ListFormat::Narrow, ListFormat::Rows, ListFormat::Wide]
@@ -586,9 +608,6 @@ impl<const D: usize> NeighborList<D> {
                 .find(|&f| fits(f))
                 .expect("the wide format always fits"),
         };
-        for i in 0..n {
-            self.offsets[i + 1] += self.offsets[i];
-        }
         // 2. fill, into the format chosen (the others' memory is released)
         let total = self.offsets[n];
         let sweep = (g, sorted.as_slice(), pos, r2max);
@@ -597,11 +616,13 @@ impl<const D: usize> NeighborList<D> {
             ListFormat::Narrow => {
                 self.indices = Vec::new();
                 self.row_base = Vec::new();
+                (self.gaps, self.gap_chunk, self.gap_start) = Default::default();
                 let entries = (&self.offsets[..], &self.base[..], None);
                 fill_all(&mut self.narrow, total, entries, sweep, cut2, avx2);
             }
             ListFormat::Rows => {
                 self.indices = Vec::new();
+                (self.gaps, self.gap_chunk, self.gap_start) = Default::default();
                 self.row_base.clear();
                 self.row_base.resize(n * rows_of(D), 0);
                 let entries = (
@@ -614,9 +635,19 @@ impl<const D: usize> NeighborList<D> {
             ListFormat::Wide => {
                 self.narrow = Vec::new();
                 self.row_base = Vec::new();
+                (self.gaps, self.gap_chunk, self.gap_start) = Default::default();
                 self.base.iter_mut().for_each(|b| *b = 0);
                 let entries = (&self.offsets[..], &self.base[..], None);
                 fill_all(&mut self.indices, total, entries, sweep, cut2, avx2);
+            }
+            ListFormat::Gaps => {
+                self.narrow = Vec::new();
+                self.indices = Vec::new();
+                self.row_base = Vec::new();
+                // (the per-particle bases serve the narrow format only)
+                self.base = Vec::new();
+                let sink = (&mut self.gaps, &mut self.gap_chunk, &mut self.gap_start);
+                fill_gaps(sink, &self.offsets, sweep, cut2, avx2);
             }
         }
         self.format = format;
@@ -657,6 +688,12 @@ impl<const D: usize> NeighborList<D> {
                 }
             }
             ListFormat::Wide => Neighbours::Wide(&self.indices[r]),
+            ListFormat::Gaps => Neighbours::Gaps {
+                stream: GapStream::new(
+                    &self.gaps[self.gap_chunk[i / CHUNK] + self.gap_start[i] as usize..],
+                ),
+                len: r.len(),
+            },
         }
     }
 
@@ -857,6 +894,9 @@ impl<const D: usize> NeighborList<D> {
             + self.narrow.capacity() * 2
             + self.base.capacity() * 4
             + self.row_base.capacity() * 4
+            + self.gaps.capacity()
+            + self.gap_chunk.capacity() * std::mem::size_of::<usize>()
+            + self.gap_start.capacity() * 4
             + self.sorted.capacity() * std::mem::size_of::<Real>()
             + self.cell_motion.capacity() * std::mem::size_of::<(Vector<D>, Real)>()
             + self.grid.as_ref().map_or(0, |g| g.heap_bytes())
@@ -985,6 +1025,185 @@ fn fill_all<const D: usize, T: Entry>(
         let _ = avx2;
         fill_chunk(args, seg, out, b, rb);
     });
+}
+
+/// Fill the [`ListFormat::Gaps`] stream: batches of chunks are swept in parallel, each chunk's
+/// neighbours as absolute indices into a scratch (the sweeps of the other formats, so the same
+/// entries in the same order) and coded into its own scratch, then appended in chunk order to
+/// the one stream (reused from build to build: no second copy of the list is ever held).
+fn fill_gaps<const D: usize>(
+    (stream, chunk_base, starts): (&mut Vec<u8>, &mut Vec<usize>, &mut Vec<u32>),
+    offsets: &[usize],
+    (g, sorted, pos, r2max): Sweep<'_, D>,
+    cutoff2: Real,
+    avx2: bool,
+) {
+    /// Chunks coded before they are appended (a few MB of scratch).
+    const BATCH: usize = 64;
+    let n = offsets.len() - 1;
+    let nc = n.div_ceil(CHUNK);
+    stream.clear();
+    // room for ~0.75 bytes per entry (a cell-sorted 3D cloud needs ~0.7); more grows it
+    stream.reserve(offsets[n] * 3 / 4 + n);
+    starts.clear();
+    starts.resize(n, 0);
+    chunk_base.clear();
+    chunk_base.reserve_exact(nc);
+    let zero = [0u32; CHUNK];
+    let mut coded: Vec<Vec<u8>> = Vec::new();
+    for b0 in (0..nc).step_by(BATCH) {
+        let b1 = (b0 + BATCH).min(nc);
+        coded.resize_with(b1 - b0, Vec::new);
+        coded
+            .par_iter_mut()
+            .zip(starts[b0 * CHUNK..(b1 * CHUNK).min(n)].par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each_init(Vec::new, |abs, (k, (code, st))| {
+                let (s0, e0) = ((b0 + k) * CHUNK, ((b0 + k + 1) * CHUNK).min(n));
+                abs.clear();
+                abs.resize(offsets[e0] - offsets[s0], 0u32);
+                let seg = Segments {
+                    offsets: &offsets[s0..=e0],
+                    cutoff2,
+                };
+                let (args, b) = ((g, sorted, pos, r2max, s0), &zero[..e0 - s0]);
+                #[cfg(target_arch = "x86_64")]
+                if avx2 {
+                    // SAFETY: the caller passes avx2 only on CPUs with AVX2
+                    unsafe { fill_chunk_avx2(args, seg, abs, b, None) };
+                } else {
+                    fill_chunk(args, seg, abs, b, None);
+                }
+                #[cfg(not(target_arch = "x86_64"))]
+                {
+                    let _ = avx2;
+                    fill_chunk(args, seg, abs, b, None);
+                }
+                code.clear();
+                for (m, st) in st.iter_mut().enumerate() {
+                    *st = code.len() as u32;
+                    let (a, b) = (
+                        offsets[s0 + m] - offsets[s0],
+                        offsets[s0 + m + 1] - offsets[s0],
+                    );
+                    encode_gaps(&abs[a..b], code);
+                }
+            });
+        for code in &coded[..b1 - b0] {
+            chunk_base.push(stream.len());
+            stream.extend_from_slice(code);
+        }
+    }
+}
+
+/// Code the indices `js` of one particle ([`ListFormat::Gaps`]) as nibbles appended to `out`
+/// from a fresh byte (low half of a byte first): with `prev` the previous index (initially
+/// u32::MAX, so that the first step is j + 1, wrapping), the step d = j − prev is
+/// - one nibble d for 1 ≤ d ≤ 15 (~90% of the entries of a cell-sorted 3D cloud);
+/// - a 0 then d − 16 in 4 nibbles for 16 ≤ d < 16 + 0xffff;
+/// - a 0, the 4 nibbles 0xffff, then j in 8 nibbles for any other (a step back, a far row).
+pub fn encode_gaps(js: &[u32], out: &mut Vec<u8>) {
+    let mut half = false;
+    let mut put = |v: u32, k: u32| {
+        for s in 0..k {
+            let x = ((v >> (4 * s)) & 15) as u8;
+            if half {
+                *out.last_mut().expect("a half-filled byte") |= x << 4;
+            } else {
+                out.push(x);
+            }
+            half = !half;
+        }
+    };
+    let mut prev = u32::MAX;
+    for &j in js {
+        let d = j.wrapping_sub(prev);
+        if (1..=15).contains(&d) {
+            put(d, 1);
+        } else if (16..16 + 0xffff).contains(&d) {
+            put(0, 1);
+            put(d - 16, 4);
+        } else {
+            put(0, 1);
+            put(0xffff, 4);
+            put(j, 8);
+        }
+        prev = j;
+    }
+}
+
+/// A reader of one particle's [`ListFormat::Gaps`] entries ([`encode_gaps`]).
+#[derive(Clone, Copy, Debug)]
+pub struct GapStream<'a> {
+    bytes: &'a [u8],
+    nib: usize,
+    prev: u32,
+}
+
+impl<'a> GapStream<'a> {
+    /// The stream whose first nibble is the low half of `bytes[0]`.
+    pub fn new(bytes: &'a [u8]) -> Self {
+        GapStream {
+            bytes,
+            nib: 0,
+            prev: u32::MAX,
+        }
+    }
+
+    #[inline(always)]
+    fn nibbles(&mut self, k: usize) -> u32 {
+        let mut v = 0;
+        for s in 0..k {
+            let b = self.bytes[self.nib >> 1];
+            v |= (((b >> ((self.nib & 1) << 2)) & 15) as u32) << (4 * s);
+            self.nib += 1;
+        }
+        v
+    }
+
+    /// The next four indices (the caller knows there are four more): at once where the next
+    /// four nibbles are four small steps (the usual case), else one at a time.
+    #[inline(always)]
+    pub fn next4(&mut self) -> [u32; 4] {
+        let at = self.nib >> 1;
+        if let Some(w) = self.bytes.get(at..at + 4) {
+            let w = u32::from_le_bytes([w[0], w[1], w[2], w[3]]) >> ((self.nib & 1) << 2);
+            let q = w & 0xffff;
+            // no nibble of q is 0 (the escape): four steps of 1–15
+            if (q.wrapping_sub(0x1111) & !q & 0x8888) == 0 {
+                let a0 = self.prev.wrapping_add(q & 15);
+                let a1 = a0 + ((q >> 4) & 15);
+                let a2 = a1 + ((q >> 8) & 15);
+                let a3 = a2 + (q >> 12);
+                self.prev = a3;
+                self.nib += 4;
+                return [a0, a1, a2, a3];
+            }
+        }
+        [
+            self.next_index(),
+            self.next_index(),
+            self.next_index(),
+            self.next_index(),
+        ]
+    }
+
+    /// The next index (the caller knows how many there are).
+    #[inline(always)]
+    pub fn next_index(&mut self) -> u32 {
+        let v = self.nibbles(1);
+        self.prev = if v != 0 {
+            self.prev.wrapping_add(v)
+        } else {
+            let x = self.nibbles(4);
+            if x != 0xffff {
+                self.prev.wrapping_add(16 + x)
+            } else {
+                self.nibbles(8)
+            }
+        };
+        self.prev
+    }
 }
 
 /// The base and tag of row `o` (of the candidates `order[s..e]`) for particle `m` of a chunk:
@@ -1264,6 +1483,11 @@ pub enum Neighbours<'a> {
         list: &'a [u16],
     },
     Wide(&'a [u32]),
+    /// `len` indices coded as steps ([`ListFormat::Gaps`]): read in order.
+    Gaps {
+        stream: GapStream<'a>,
+        len: usize,
+    },
 }
 
 impl<'a> Neighbours<'a> {
@@ -1271,6 +1495,7 @@ impl<'a> Neighbours<'a> {
         match self {
             Neighbours::Narrow { list, .. } | Neighbours::Rows { list, .. } => list.len(),
             Neighbours::Wide(l) => l.len(),
+            Neighbours::Gaps { len, .. } => *len,
         }
     }
 
@@ -1278,13 +1503,22 @@ impl<'a> Neighbours<'a> {
         self.len() == 0
     }
 
-    /// The k-th neighbour's index.
+    /// The k-th neighbour's index (for [`ListFormat::Gaps`] by decoding the k before it:
+    /// iterate instead).
     #[inline(always)]
     pub fn get(&self, k: usize) -> u32 {
         match self {
             Neighbours::Narrow { base, list } => base + list[k] as u32,
             Neighbours::Rows { bases, list } => row_index(bases, list[k]),
             Neighbours::Wide(l) => l[k],
+            Neighbours::Gaps { stream, len } => {
+                assert!(k < *len, "neighbour {k} of {len}");
+                let mut s = *stream;
+                (0..k).for_each(|_| {
+                    s.next_index();
+                });
+                s.next_index()
+            }
         }
     }
 
@@ -1331,7 +1565,10 @@ impl Iterator for NeighboursIter<'_> {
     fn next(&mut self) -> Option<u32> {
         if self.k < self.nb.len() {
             self.k += 1;
-            Some(self.nb.get(self.k - 1))
+            Some(match &mut self.nb {
+                Neighbours::Gaps { stream, .. } => stream.next_index(),
+                nb => nb.get(self.k - 1),
+            })
         } else {
             None
         }

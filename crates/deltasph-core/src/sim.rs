@@ -592,6 +592,18 @@ impl<const D: usize> Simulation<D> {
         Ok(())
     }
 
+    /// Store the neighbour list in `format` from the next build on where it fits (`None`: the
+    /// most compact of the fast formats): every format holds the same list, so the run gives
+    /// the same bits (tests/simd.rs).
+    pub fn set_list_format(&mut self, format: Option<crate::neighbors::ListFormat>) {
+        self.list.force_format(format);
+    }
+
+    /// How the current neighbour list is stored.
+    pub fn list_format(&self) -> crate::neighbors::ListFormat {
+        self.list.format()
+    }
+
     /// Heap bytes held by the solver state (particles, neighbour list, integrator scratch).
     pub fn heap_bytes(&self) -> usize {
         let p = &self.particles;

@@ -319,6 +319,65 @@ fn gather<const D: usize, const PAD: bool>(
     b
 }
 
+/// `nb` with the entries of a [`Neighbours::Gaps`] list decoded into `buf` (as
+/// [`Neighbours::Wide`]), other formats as they are: what the passes visit in blocks. Decoding
+/// first, outside the vectorized blocks, keeps the code's branches out of the pass's work.
+#[inline(always)]
+pub(crate) fn decoded<'a>(nb: Neighbours<'a>, buf: &'a mut GapBuffer) -> Neighbours<'a> {
+    match nb {
+        Neighbours::Gaps { stream, len } => Neighbours::Wide(buf.decode(stream, len)),
+        nb => nb,
+    }
+}
+
+/// Room for the decoded indices of a [`Neighbours::Gaps`] list: on the stack up to
+/// [`GapBuffer::STACK`] neighbours (left uninitialized until decoded), else on the heap.
+pub(crate) struct GapBuffer {
+    stack: std::mem::MaybeUninit<[u32; GapBuffer::STACK]>,
+    heap: Vec<u32>,
+}
+
+impl GapBuffer {
+    const STACK: usize = 1024;
+
+    #[inline(always)]
+    pub(crate) fn new() -> Self {
+        GapBuffer {
+            stack: std::mem::MaybeUninit::uninit(),
+            heap: Vec::new(),
+        }
+    }
+
+    /// The `len` indices of `stream`.
+    #[inline(always)]
+    pub(crate) fn decode(
+        &mut self,
+        mut stream: crate::neighbors::GapStream<'_>,
+        len: usize,
+    ) -> &[u32] {
+        if len > Self::STACK {
+            self.heap.clear();
+            self.heap.extend((0..len).map(|_| stream.next_index()));
+            return &self.heap;
+        }
+        let base = self.stack.as_mut_ptr() as *mut u32;
+        let mut k = 0;
+        while k + LANES <= len {
+            let b = stream.next4();
+            // SAFETY: k + 4 <= len <= STACK
+            unsafe { std::ptr::copy_nonoverlapping(b.as_ptr(), base.add(k), LANES) };
+            k += LANES;
+        }
+        while k < len {
+            // SAFETY: k < len <= STACK
+            unsafe { base.add(k).write(stream.next_index()) };
+            k += 1;
+        }
+        // SAFETY: the first len entries were written above
+        unsafe { std::slice::from_raw_parts(base, len) }
+    }
+}
+
 /// Visit the neighbour list of particle `i` in blocks of [`LANES`]: the body runs for every
 /// full block, then for the rest padded with index `i` (a macro rather than a function taking
 /// closures, so that everything inlines into the `target_feature` task).
@@ -329,6 +388,8 @@ macro_rules! for_each_block {
             Neighbours::Wide(list) => {
                 for_each_block!(@decoded list, $i, |e: u32| e, |$idx, $n, $pad| $body)
             }
+            // decoded by the passes before they reach the blocks ([`decoded`])
+            Neighbours::Gaps { .. } => unreachable!("a gap list reached the blocks undecoded"),
             Neighbours::Rows { bases, list } => for_each_block!(
                 @decoded list, $i, |e: u16| crate::neighbors::row_index(bases, e),
                 |$idx, $n, $pad| $body
@@ -478,13 +539,15 @@ impl<const D: usize> GradientKernel<'_, D> {
 
     #[inline(always)]
     fn accumulate(&self, i: usize) -> GradAcc<D> {
+        let mut buf = GapBuffer::new();
+        let nb = decoded(self.nb.of(i), &mut buf);
         #[cfg(target_arch = "x86_64")]
         if D == 2 && self.level == Level::Avx2 {
             // SAFETY: D == 2, so the records are `Rec<2>` and the accumulators `GradAcc<2>`
             // (the same types); the level is Avx2 only on CPUs with AVX2.
             unsafe {
                 let pack = &*(self.pack as *const [Rec<D>] as *const [Rec<2>]);
-                let a = avx2::gradient(&self.c, self.nb.of(i), pack, i);
+                let a = avx2::gradient(&self.c, nb, pack, i);
                 return std::mem::transmute_copy::<GradAcc<2>, GradAcc<D>>(&a);
             }
         }
@@ -494,13 +557,13 @@ impl<const D: usize> GradientKernel<'_, D> {
             // the level is Avx2 only on CPUs with AVX2.
             unsafe {
                 let pack = &*(self.pack as *const [Rec<D>] as *const [Rec<3>]);
-                let a = avx2_3d::gradient(&self.c, self.nb.of(i), pack, i);
+                let a = avx2_3d::gradient(&self.c, nb, pack, i);
                 return std::mem::transmute_copy::<GradAcc<3>, GradAcc<D>>(&a);
             }
         }
         let mut a = GradAcc::zero();
         let me = &self.pack[i];
-        for_each_block!(self.nb.of(i), i, |idx, n, pad| {
+        for_each_block!(nb, i, |idx, n, pad| {
             if pad {
                 self.block::<true>(me, self.pack, idx, n, &mut a)
             } else {
@@ -706,13 +769,15 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool>
 
     #[inline(always)]
     fn accumulate(&self, i: usize) -> StageAcc<D> {
+        let mut buf = GapBuffer::new();
+        let nb = decoded(self.nb.of(i), &mut buf);
         #[cfg(target_arch = "x86_64")]
         if D == 2 && DELTA_FORM && self.level == Level::Avx2 {
             // SAFETY: D == 2, so the records are `Rec<2>` and the accumulators `StageAcc<2>`
             // (the same types); the level is Avx2 only on CPUs with AVX2.
             unsafe {
                 let pack = &*(self.pack as *const [Rec<D>] as *const [Rec<2>]);
-                let a = avx2::stage::<DIFF, VISC>(&self.c, self.nb.of(i), pack, i);
+                let a = avx2::stage::<DIFF, VISC>(&self.c, nb, pack, i);
                 return std::mem::transmute_copy::<StageAcc<2>, StageAcc<D>>(&a);
             }
         }
@@ -722,14 +787,14 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool>
             // the level is Avx2 only on CPUs with AVX2.
             unsafe {
                 let pack = &*(self.pack as *const [Rec<D>] as *const [Rec<3>]);
-                let a = avx2_3d::stage::<DIFF, VISC>(&self.c, self.nb.of(i), pack, i);
+                let a = avx2_3d::stage::<DIFF, VISC>(&self.c, nb, pack, i);
                 return std::mem::transmute_copy::<StageAcc<3>, StageAcc<D>>(&a);
             }
         }
         let mut a = StageAcc::<D>::zero();
         let me = &self.pack[i];
         let (p, m) = (self.pack, self.mass);
-        for_each_block!(self.nb.of(i), i, |idx, n, pad| {
+        for_each_block!(nb, i, |idx, n, pad| {
             if pad {
                 self.block::<true, false>(me, p, m, &[], idx, n, &mut a)
             } else {
