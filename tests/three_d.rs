@@ -54,9 +54,9 @@ fn drop3d(set: &[&str]) -> (f64, f64, f64) {
 
 #[test]
 fn drop3d_follows_its_ode_over_one_period() {
-    // measured (δ-SPH, RK4, CFL 2, h/Δx = 2): max error/R 4.25% at R/Δx = 10, 1.29% at 15
-    // (the flattened drop at t ≈ 0.75 T is a disc 0.93R thick: 9 particles at R/Δx = 10), so
-    // the 2% at R/Δx = 10 is not met; what holds: below 5% at 10 and falling with
+    // measured (δ-SPH, RK4, CFL 2, h/Δx = 2): max error/R 4.25% at R/Δx = 10, 1.29% at 15,
+    // largest at t = T: the SPH period is 0.91% longer at R/Δx = 10 (0.24% at 15), so the
+    // issue's 2% at R/Δx = 10 is not met; what holds: below 5% at 10 and falling with
     // resolution (docs/physics.md §11)
     let (e10, sym10, drift10) = drop3d(&["resolution=10", "periods=1"]);
     let (e12, sym12, drift12) = drop3d(&["resolution=12", "periods=1"]);
