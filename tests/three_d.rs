@@ -225,7 +225,10 @@ fn drop3d_run_is_thread_independent_resumable_and_writes_3d_outputs() {
     run_cli(&["resume", c.to_str().unwrap(), "-q", "--threads", "1"]);
     assert!(read(&c, "config.toml").contains("neighbour_list = \"compact\""));
     for f in ["energy.csv", "probes.csv"] {
-        assert!(read(&a, f) == read(&c, f), "{f}: resumed compact run differs");
+        assert!(
+            read(&a, f) == read(&c, f),
+            "{f}: resumed compact run differs"
+        );
     }
 }
 
