@@ -322,8 +322,6 @@ fn run_inner<const D: usize>(
         }
         (None, _) => {}
     }
-    // (the format does not change the bits: tests/simd.rs)
-    sim.set_list_format(numerics.neighbour_list.format());
     if let Some(c) = &resume {
         // check every table before cutting any: a failed resume leaves them as they are (rank
         // 0's files: the other ranks follow their lengths and hashes)

@@ -714,6 +714,11 @@ impl<const D: usize> NeighborList<D> {
         self.forced = format;
     }
 
+    /// The format [`Self::force_format`] asked for.
+    pub fn forced_format(&self) -> Option<ListFormat> {
+        self.forced
+    }
+
     pub fn len(&self) -> usize {
         self.offsets.len().saturating_sub(1)
     }
@@ -1016,15 +1021,28 @@ fn fill_all<const D: usize, T: Entry>(
             offsets: &offsets[s0..=e0],
             cutoff2,
         };
-        #[cfg(target_arch = "x86_64")]
-        if avx2 {
-            // SAFETY: the caller passes avx2 only on CPUs with AVX2
-            unsafe { fill_chunk_avx2(args, seg, out, b, rb) };
-            return;
-        }
-        let _ = avx2;
-        fill_chunk(args, seg, out, b, rb);
+        fill_chunk_at(avx2, args, seg, out, b, rb);
     });
+}
+
+/// [`fill_chunk`], with the AVX2 sweep if `avx2` (which the caller has checked the CPU has).
+#[inline(always)]
+fn fill_chunk_at<const D: usize, T: Entry>(
+    avx2: bool,
+    args: SweepArgs<'_, D>,
+    seg: Segments<'_>,
+    out: &mut [T],
+    bases: &[u32],
+    rows: Option<&mut [u32]>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if avx2 {
+        // SAFETY: the caller passes avx2 only on CPUs with AVX2
+        unsafe { fill_chunk_avx2(args, seg, out, bases, rows) };
+        return;
+    }
+    let _ = avx2;
+    fill_chunk(args, seg, out, bases, rows);
 }
 
 /// Fill the [`ListFormat::Gaps`] stream: batches of chunks are swept in parallel, each chunk's
@@ -1066,19 +1084,8 @@ fn fill_gaps<const D: usize>(
                     offsets: &offsets[s0..=e0],
                     cutoff2,
                 };
-                let (args, b) = ((g, sorted, pos, r2max, s0), &zero[..e0 - s0]);
-                #[cfg(target_arch = "x86_64")]
-                if avx2 {
-                    // SAFETY: the caller passes avx2 only on CPUs with AVX2
-                    unsafe { fill_chunk_avx2(args, seg, abs, b, None) };
-                } else {
-                    fill_chunk(args, seg, abs, b, None);
-                }
-                #[cfg(not(target_arch = "x86_64"))]
-                {
-                    let _ = avx2;
-                    fill_chunk(args, seg, abs, b, None);
-                }
+                let args = (g, sorted, pos, r2max, s0);
+                fill_chunk_at(avx2, args, seg, abs, &zero[..e0 - s0], None);
                 code.clear();
                 for (m, st) in st.iter_mut().enumerate() {
                     *st = code.len() as u32;

@@ -184,7 +184,10 @@ impl<const D: usize> Simulation<D> {
         )
         .map_err(|e| self.grid_error(e))?;
         self.particles = mine;
+        // a fresh list, stored as the old one was asked to be
+        let format = self.list.forced_format();
         self.list = NeighborList::default();
+        self.list.force_format(format);
         self.list
             .rebuild_in(
                 crate::simd::Level::detect(),
@@ -597,11 +600,6 @@ impl<const D: usize> Simulation<D> {
     /// the same bits (tests/simd.rs).
     pub fn set_list_format(&mut self, format: Option<crate::neighbors::ListFormat>) {
         self.list.force_format(format);
-    }
-
-    /// How the current neighbour list is stored.
-    pub fn list_format(&self) -> crate::neighbors::ListFormat {
-        self.list.format()
     }
 
     /// Heap bytes held by the solver state (particles, neighbour list, integrator scratch).
