@@ -1,7 +1,7 @@
 //! Neighbour search against the O(N²) brute force.
 
 use deltasph::Vector;
-use deltasph::neighbors::{CellGrid, NeighborList, brute_force_pairs};
+use deltasph::neighbors::{BuildPositions, CellGrid, NeighborList, brute_force_pairs};
 
 /// Deterministic pseudo-random numbers (splitmix64), so the tests need no RNG crate.
 fn rng(seed: &mut u64) -> f64 {
@@ -535,4 +535,70 @@ fn gap_streams_round_trip() {
     let mut bytes = Vec::new();
     encode_gaps(&(0..1000u32).map(|k| k + 1).collect::<Vec<_>>(), &mut bytes);
     assert_eq!(bytes.len(), 500);
+}
+
+/// The look-ahead test is the plain test at the positions a step of τ would reach:
+/// `covers_ahead_in(pos, (vel, τ))` = `covers(pos + τ vel)`, for τ from 0 to past the list's
+/// life; and a list still covering `pos` can already fail ahead.
+#[test]
+fn covers_ahead_is_covers_at_the_advanced_positions() {
+    use deltasph::comm::Scope;
+    let mut s = 5;
+    let pos: Vec<Vector<2>> = (0..900)
+        .map(|_| Vector([rng(&mut s), rng(&mut s) * 0.5]))
+        .collect();
+    // a shear with some jitter: neighbours part at different rates
+    let vel: Vec<Vector<2>> = pos
+        .iter()
+        .map(|p| Vector([2.0 * p[1] + 0.1 * (rng(&mut s) - 0.5), 0.0]))
+        .collect();
+    let (cutoff, skin) = (0.05, 0.01);
+    let mut nl = NeighborList::build(&pos, cutoff, skin).unwrap();
+    let (mut yes, mut no) = (0, 0);
+    for k in 0..40 {
+        let tau = k as f64 * 0.001;
+        let moved: Vec<Vector<2>> = pos.iter().zip(&vel).map(|(p, v)| *p + *v * tau).collect();
+        let plain = nl.covers(&moved);
+        let ahead = nl.covers_ahead_in(&pos, Some((&vel, tau)), Scope::alone(pos.len()));
+        assert_eq!(plain, ahead, "τ = {tau}");
+        if ahead {
+            yes += 1;
+        } else {
+            no += 1;
+        }
+    }
+    assert!(
+        yes > 0 && no > 0,
+        "the look-ahead both keeps and refuses ({yes}, {no})"
+    );
+    assert!(nl.covers(&pos));
+    assert!(!nl.covers_ahead_in(&pos, Some((&vel, 0.039)), Scope::alone(pos.len())));
+}
+
+/// The in-place view of a list's build positions is the copy, for a sorted cloud (identity
+/// order: read straight from the build's copy) and an unsorted one (through the inverse).
+#[test]
+fn the_build_positions_view_is_the_copy() {
+    let mut s = 9;
+    let pos: Vec<Vector<3>> = (0..3000)
+        .map(|_| Vector([rng(&mut s), rng(&mut s), rng(&mut s) * 0.5]))
+        .collect();
+    let grid = CellGrid::new(&pos, 0.12).unwrap();
+    let sorted: Vec<Vector<3>> = grid.order().iter().map(|&o| pos[o as usize]).collect();
+    for cloud in [&pos, &sorted] {
+        let nl = NeighborList::build(cloud, 0.1, 0.02).unwrap();
+        let copy = nl.build_positions();
+        let view = nl.build_positions_view();
+        let in_order = matches!(view, BuildPositions::Sorted { slot: None, .. });
+        assert_eq!(
+            in_order,
+            std::ptr::eq(cloud, &sorted),
+            "read in place when sorted"
+        );
+        assert_eq!(view.len(), copy.len());
+        for (i, x) in copy.iter().enumerate() {
+            assert_eq!(view.get(i), *x);
+            assert_eq!(*x, cloud[i]);
+        }
+    }
 }

@@ -7,6 +7,7 @@
 
 use crate::io::write_atomic_with;
 use crate::math::Vector;
+use crate::neighbors::BuildPositions;
 use crate::particles::Particles;
 pub use crate::sim::RunStats;
 use std::path::Path;
@@ -484,12 +485,13 @@ impl Checkpoint {
         &self,
         path: &Path,
         particles: &Particles<D>,
-        list_positions: &[Vector<D>],
+        list_positions: &BuildPositions<'_, D>,
     ) -> std::io::Result<()> {
         let p = |w: &mut W<'_>| put_particles(w, particles);
         let l = |w: &mut W<'_>| {
             w.u64((D * list_positions.len()) as u64);
-            for x in list_positions {
+            for i in 0..list_positions.len() {
+                let x = list_positions.get(i);
                 for k in 0..D {
                     w.f64(x[k]);
                 }
@@ -597,7 +599,8 @@ mod tests {
         let mut bare = c.clone();
         bare.particles = StoredParticles::default();
         bare.list_positions = Vec::new();
-        bare.write_state(&path, &p, &list).unwrap();
+        bare.write_state(&path, &p, &BuildPositions::Owned(list))
+            .unwrap();
         let bytes = std::fs::read(&path).unwrap();
         assert_eq!(bytes, c.encode());
         assert_eq!(Checkpoint::read(&path).unwrap(), c);

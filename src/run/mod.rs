@@ -352,6 +352,7 @@ fn run_inner<const D: usize>(
         sim.t,
         log.handle(),
         start,
+        sim.stats.particle_steps,
     )));
     obs.push(Box::new(observers::Snapshots::new(
         &setup,

@@ -503,6 +503,9 @@ pub(super) struct Progress {
     t_end: f64,
     start: Instant,
     last_log: Instant,
+    /// The particle-steps done before `start` (a resumed run's, from its checkpoint): the
+    /// rate shown is this process's own.
+    done_before: u64,
 }
 
 enum Show {
@@ -512,8 +515,16 @@ enum Show {
 }
 
 impl Progress {
-    /// `log`: a handle on run.log; `start`: the wall clock of this process's part of the run.
-    pub fn new(quiet: bool, t_end: f64, t: f64, log: RunLog, start: Instant) -> Self {
+    /// `log`: a handle on run.log; `start`: the wall clock of this process's part of the run,
+    /// `done_before` the particle-steps done before it.
+    pub fn new(
+        quiet: bool,
+        t_end: f64,
+        t: f64,
+        log: RunLog,
+        start: Instant,
+        done_before: u64,
+    ) -> Self {
         use std::io::IsTerminal;
         let show = if quiet {
             Show::Quiet
@@ -537,19 +548,25 @@ impl Progress {
             t_end,
             start,
             last_log: Instant::now(),
+            done_before,
         }
+    }
+
+    /// Particle-steps per second of this process's part of the run.
+    fn rate<const D: usize>(&self, sim: &Simulation<D>) -> f64 {
+        let wall = self.start.elapsed().as_secs_f64().max(1e-9);
+        sim.stats.particle_steps.saturating_sub(self.done_before) as f64 / wall
     }
 
     /// One progress line (the non-terminal form of the bar).
     fn line<const D: usize>(&self, sim: &Simulation<D>) -> String {
-        let wall = self.start.elapsed().as_secs_f64().max(1e-9);
         format!(
             "  t = {:.4} / {:.4} ({:.1}%), step {}, {:.3e} particle-steps/s",
             sim.t,
             self.t_end,
             100.0 * (sim.t / self.t_end).clamp(0.0, 1.0),
             sim.step,
-            sim.stats.particle_steps as f64 / wall
+            self.rate(sim)
         )
     }
 }
@@ -557,9 +574,8 @@ impl Progress {
 impl<const D: usize> Observer<D> for Progress {
     fn after_step(&mut self, sim: &Simulation<D>) -> Result<(), LoopErr> {
         let t_end = self.t_end;
-        let wall = self.start.elapsed().as_secs_f64().max(1e-9);
         let frac = (sim.t / t_end).clamp(0.0, 1.0);
-        let rate = sim.stats.particle_steps as f64 / wall;
+        let rate = self.rate(sim);
         match &mut self.show {
             Show::Quiet => {}
             Show::Bar(bar) => {

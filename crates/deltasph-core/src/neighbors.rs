@@ -734,6 +734,34 @@ impl<const D: usize> NeighborList<D> {
 
     /// The positions the list was built from, in particle order (empty before the first
     /// build): rebuilding from them gives the same list (a resumed run does).
+    /// [`Self::build_positions`] read in place, without the copy (24 bytes per particle in 3D):
+    /// straight from the build's cell-ordered copy where the grid order is the identity (a
+    /// list built right after the sort), else through the inverse order (4 bytes per
+    /// particle).
+    pub fn build_positions_view(&self) -> BuildPositions<'_, D> {
+        let Some(g) = &self.grid else {
+            return BuildPositions::Owned(Vec::new());
+        };
+        let n = g.order().len();
+        let identity = g
+            .order()
+            .par_iter()
+            .enumerate()
+            .all(|(m, &o)| o as usize == m);
+        let slot = (!identity).then(|| {
+            let mut slot = vec![0u32; n];
+            for (m, &o) in g.order().iter().enumerate() {
+                slot[o as usize] = m as u32;
+            }
+            slot
+        });
+        BuildPositions::Sorted {
+            sorted: &self.sorted[..D * n],
+            n,
+            slot,
+        }
+    }
+
     pub fn build_positions(&self) -> Vec<Vector<D>> {
         let Some(g) = &self.grid else {
             return Vec::new();
@@ -770,17 +798,35 @@ impl<const D: usize> NeighborList<D> {
     /// particles in one process. Each rank tests the cells that hold an owned particle, against
     /// cells of the list's grid up to 2 away: the halo must hold those cells whole.
     pub fn covers_in(&mut self, pos: &[Vector<D>], scope: crate::comm::Scope<'_>) -> bool {
-        let local = self.covers_local(pos, scope);
+        self.covers_ahead_in(pos, None, scope)
+    }
+
+    /// [`Self::covers_in`] for the positions `pos + τ·vel` where `ahead` = (vel, τ) is given
+    /// (the positions a step of τ would reach at constant velocity; `pos` itself for `None`).
+    pub fn covers_ahead_in(
+        &mut self,
+        pos: &[Vector<D>],
+        ahead: Option<(&[Vector<D>], Real)>,
+        scope: crate::comm::Scope<'_>,
+    ) -> bool {
+        let local = self.covers_local(pos, ahead, scope);
         match local {
             Covers::Decided(v) => v,
             Covers::Cells(v) => !scope.comm.any(!v),
         }
     }
 
-    fn covers_local(&mut self, pos: &[Vector<D>], scope: crate::comm::Scope<'_>) -> Covers {
+    fn covers_local(
+        &mut self,
+        pos: &[Vector<D>],
+        ahead: Option<(&[Vector<D>], Real)>,
+        scope: crate::comm::Scope<'_>,
+    ) -> Covers {
         let alone = scope.comm.size() == 1;
         let ready = match self.grid.as_ref() {
-            Some(g) => g.order.len() == pos.len(),
+            Some(g) => {
+                g.order.len() == pos.len() && ahead.is_none_or(|(v, _)| v.len() == pos.len())
+            }
             None => false,
         };
         let Some(grid) = self.grid.as_ref().filter(|_| ready) else {
@@ -795,7 +841,10 @@ impl<const D: usize> NeighborList<D> {
         // displacement since the build of the particle in slot m of the cell order
         let disp = |m: usize| {
             let i = grid.order[m] as usize;
-            let mut d = pos[i];
+            let mut d = match ahead {
+                None => pos[i],
+                Some((vel, tau)) => pos[i] + vel[i] * tau,
+            };
             for k in 0..D {
                 d[k] -= sorted[k * n + m];
             }
@@ -905,6 +954,44 @@ impl<const D: usize> NeighborList<D> {
             + self.sorted.capacity() * std::mem::size_of::<Real>()
             + self.cell_motion.capacity() * std::mem::size_of::<(Vector<D>, Real)>()
             + self.grid.as_ref().map_or(0, |g| g.heap_bytes())
+    }
+}
+
+/// The positions a list was built from, in particle order ([`NeighborList::build_positions_view`]).
+pub enum BuildPositions<'a, const D: usize> {
+    /// A copy.
+    Owned(Vec<Vector<D>>),
+    /// The build's copy in cell order (axis by axis), with the slot of each particle in it
+    /// (None: particle i in slot i).
+    Sorted {
+        sorted: &'a [Real],
+        n: usize,
+        slot: Option<Vec<u32>>,
+    },
+}
+
+impl<const D: usize> BuildPositions<'_, D> {
+    pub fn len(&self) -> usize {
+        match self {
+            BuildPositions::Owned(v) => v.len(),
+            BuildPositions::Sorted { n, .. } => *n,
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The build position of particle `i`.
+    #[inline]
+    pub fn get(&self, i: usize) -> Vector<D> {
+        match self {
+            BuildPositions::Owned(v) => v[i],
+            BuildPositions::Sorted { sorted, n, slot } => {
+                let m = slot.as_ref().map_or(i, |s| s[i] as usize);
+                Vector(std::array::from_fn(|k| sorted[k * n + m]))
+            }
+        }
     }
 }
 

@@ -3,6 +3,9 @@
 use crate::math::{Real, Vector};
 use rayon::prelude::*;
 
+/// From this many particles on, [`Particles::permute`] works in place.
+pub const PERMUTE_IN_PLACE_FROM: usize = 1 << 18;
+
 /// Fluid particles: the evolved state (position, velocity, density) plus the constant mass and a
 /// global id that survives the re-sorting by cell.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -50,18 +53,65 @@ impl<const D: usize> Particles<D> {
         self.id.truncate(n);
     }
 
-    /// Reorder all arrays so that new index `k` holds old particle `order[k]`.
+    /// Reorder all arrays so that new index `k` holds old particle `order[k]` (a permutation).
+    /// A large cloud is reordered in place (no copy of an array at the peak of a 3D run), a
+    /// small one by parallel gathers: the same arrays either way.
     pub fn permute(&mut self, order: &[u32]) {
+        self.permute_with(order, self.len() >= PERMUTE_IN_PLACE_FROM);
+    }
+
+    /// [`Self::permute`], in place or by gathers as asked.
+    pub fn permute_with(&mut self, order: &[u32], in_place: bool) {
         assert_eq!(order.len(), self.len());
-        fn apply<T: Copy + Send + Sync>(v: &mut Vec<T>, order: &[u32]) {
-            let new: Vec<T> = order.par_iter().map(|&k| v[k as usize]).collect();
-            *v = new;
+        if !in_place {
+            fn apply<T: Copy + Send + Sync>(v: &mut Vec<T>, order: &[u32]) {
+                let new: Vec<T> = order.par_iter().map(|&k| v[k as usize]).collect();
+                *v = new;
+            }
+            apply(&mut self.pos, order);
+            apply(&mut self.vel, order);
+            apply(&mut self.rho, order);
+            apply(&mut self.mass, order);
+            apply(&mut self.id, order);
+            return;
         }
-        apply(&mut self.pos, order);
-        apply(&mut self.vel, order);
-        apply(&mut self.rho, order);
-        apply(&mut self.mass, order);
-        apply(&mut self.id, order);
+        // follow each cycle of the permutation once: slot k takes the particle of slot
+        // order[k], the cycle's first particle is held aside until the cycle closes
+        let n = self.len();
+        let mut seen = vec![0u64; n.div_ceil(64)];
+        for start in 0..n {
+            if seen[start / 64] >> (start % 64) & 1 == 1 {
+                continue;
+            }
+            let held = (
+                self.pos[start],
+                self.vel[start],
+                self.rho[start],
+                self.mass[start],
+                self.id[start],
+            );
+            let mut k = start;
+            loop {
+                seen[k / 64] |= 1 << (k % 64);
+                let from = order[k] as usize;
+                if from == start {
+                    (
+                        self.pos[k],
+                        self.vel[k],
+                        self.rho[k],
+                        self.mass[k],
+                        self.id[k],
+                    ) = held;
+                    break;
+                }
+                self.pos[k] = self.pos[from];
+                self.vel[k] = self.vel[from];
+                self.rho[k] = self.rho[from];
+                self.mass[k] = self.mass[from];
+                self.id[k] = self.id[from];
+                k = from;
+            }
+        }
     }
 
     /// Total linear momentum Σ m u.
@@ -87,5 +137,47 @@ impl<const D: usize> Particles<D> {
             }
         }
         l
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_in_place_permutation_is_the_gathered_one() {
+        let n = 1000;
+        let mut p = Particles::<3>::default();
+        for i in 0..n {
+            let x = i as Real;
+            p.push(
+                Vector([x, -x, 0.5 * x]),
+                Vector([1.0, x, 2.0]),
+                1.0 + x,
+                0.1 * x,
+            );
+        }
+        // a shuffle (with fixed points and cycles of every length), the identity, a reversal
+        let mut shuffled: Vec<u32> = (0..n as u32).collect();
+        let mut s = 12345u64;
+        for i in (1..n).rev() {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            shuffled.swap(i, (s >> 33) as usize % (i + 1));
+        }
+        for order in [
+            shuffled,
+            (0..n as u32).collect(),
+            (0..n as u32).rev().collect(),
+        ] {
+            let (mut a, mut b) = (p.clone(), p.clone());
+            a.permute_with(&order, true);
+            b.permute_with(&order, false);
+            assert_eq!(a, b);
+            for (k, &o) in order.iter().enumerate() {
+                assert_eq!(a.id[k], o);
+            }
+        }
     }
 }

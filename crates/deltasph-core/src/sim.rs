@@ -6,7 +6,7 @@ use crate::dist::{Domain, Partition};
 use crate::energy::{self, EnergyLedger};
 use crate::integrate::{Evaluation, Integrator, IntegratorKind, Neighbors};
 use crate::math::{Real, Vector};
-use crate::neighbors::{CellGrid, GridError, NeighborList};
+use crate::neighbors::{BuildPositions, CellGrid, GridError, NeighborList};
 use crate::particles::Particles;
 use crate::scheme::{Physics, StageOut};
 use crate::timestep::TimeStep;
@@ -15,6 +15,11 @@ use std::sync::Arc;
 
 /// Steps between re-sorts of the particles by cell (and fresh neighbour lists).
 pub const RESORT_EVERY: u64 = 16;
+
+/// How far ahead, in last time steps, the list must still cover at the start of a step (at
+/// the step-start velocities) to be kept: the stages of the coming step reach about one step
+/// ahead, and the step may be a little longer than the last.
+pub const LOOKAHEAD: Real = 1.25;
 
 /// Why a run stopped early (the step, the time and, for a diverged state, the first bad
 /// particle's id and index).
@@ -317,7 +322,12 @@ impl<const D: usize> Simulation<D> {
         let support = self.phys.kernel.support();
         let rebuild = resort_due || {
             let scope = scope_of(&self.domain, self.particles.len());
-            !self.list.covers_in(&self.particles.pos, scope)
+            let p = &self.particles;
+            // a list that would not last the coming step is replaced now, sorted (rebuilt
+            // inside the step it would be in the unsorted order: less compact, slower)
+            let ahead = (self.last_dt > 0.0).then_some((&p.vel[..], LOOKAHEAD * self.last_dt));
+            !self.list.covers_in(&p.pos, scope)
+                || ahead.is_some_and(|a| !self.list.covers_ahead_in(&p.pos, Some(a), scope))
         };
         if rebuild {
             if let Some(d) = self.domain.as_mut() {
@@ -526,14 +536,14 @@ impl<const D: usize> Simulation<D> {
     /// the first evaluation), for a checkpoint.
     /// In a distributed run (collective) those of the owned particles of all ranks, in the
     /// single-process order: the list a one-process resume rebuilds from them is the ranks'.
-    pub fn list_positions(&self) -> Vec<Vector<D>> {
-        let x = self.list.build_positions();
+    pub fn list_positions(&self) -> BuildPositions<'_, D> {
         let Some(d) = &self.domain else {
-            return x;
+            return self.list.build_positions_view();
         };
+        let x = self.list.build_positions();
         // (collective: every rank answers, built or not)
         if d.comm().any(x.len() < d.owned) {
-            return Vec::new();
+            return BuildPositions::Owned(Vec::new());
         }
         let mut w = Writer::default();
         for i in 0..d.owned {
@@ -555,7 +565,7 @@ impl<const D: usize> Simulation<D> {
             }
         }
         all.sort_unstable_by_key(|e| e.0);
-        all.into_iter().map(|e| e.1).collect()
+        BuildPositions::Owned(all.into_iter().map(|e| e.1).collect())
     }
 
     /// Replace the state by a saved one (a checkpoint): particles, time, step, heats, counters,
