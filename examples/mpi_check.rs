@@ -72,14 +72,11 @@ fn main() {
     )
     .unwrap();
     let impact = load_impact("patch_impact", &set(&["resolution=16", "scheme=delta"])).unwrap();
-    let reference = rows(&mut drop_simulation(&drop_cfg).unwrap(), steps);
-    let reference_final = {
-        let mut s = drop_simulation(&drop_cfg).unwrap();
-        for _ in 0..steps {
-            s.step(None).unwrap();
-        }
-        s.particles
-    };
+    // (the final state after the same calls as the distributed run's: the evaluation after
+    // the last step may rebuild the list, re-sorting the particles)
+    let mut single = drop_simulation(&drop_cfg).unwrap();
+    let reference = rows(&mut single, steps);
+    let reference_final = single.particles.clone();
     {
         let mut sim =
             drop_simulation_distributed(&drop_cfg, world.clone(), Partition::Balanced).unwrap();

@@ -62,12 +62,19 @@ fn config(spec: &RunSpec, threads: usize) -> anyhow::Result<CaseConfig> {
 
 /// The parameters of a configuration without its thread count (which does not change a result).
 fn parameters(cfg: &CaseConfig) -> Option<serde_json::Value> {
-    serde_json::to_value(cfg).ok().map(without_threads)
+    serde_json::to_value(cfg).ok().map(without_neutral)
 }
 
-fn without_threads(mut v: serde_json::Value) -> serde_json::Value {
+/// Keys that leave a run's results bit for bit the same (tested: thread counts in
+/// tests/conservation.rs, list formats in tests/simd.rs and tests/three_d.rs): a finished run
+/// is that run whatever they were, also one written before a key existed.
+const NEUTRAL_KEYS: [&str; 2] = ["threads", "neighbour_list"];
+
+fn without_neutral(mut v: serde_json::Value) -> serde_json::Value {
     if let Some(o) = v.as_object_mut() {
-        o.remove("threads");
+        for k in NEUTRAL_KEYS {
+            o.remove(k);
+        }
     }
     v
 }
@@ -113,7 +120,7 @@ pub(crate) fn completed(dir: &Path, cfg: &CaseConfig) -> bool {
     let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
         return false;
     };
-    let theirs = without_threads(v["parameters"].clone());
+    let theirs = without_neutral(v["parameters"].clone());
     // a suspect run finished too (its budget did not close: what figs 7-8 and 15 are about)
     (v["status"] == "completed" || v["status"] == "suspect") && parameters(cfg) == Some(theirs)
 }
@@ -306,6 +313,49 @@ mod tests {
     /// A finished impact run at the middle resolution (which also writes the Fig. 11
     /// snapshots) counts as done for the figures that read only its energy.csv: the study's
     /// committed reduced outputs must not make `--figure 12` (or 13, 15) run it again.
+    /// A run finished before `neighbour_list` existed (its summary.json lacks the key), or
+    /// with another list format or thread count, is done: those keys do not change a result.
+    /// Any other parameter does.
+    #[test]
+    fn a_finished_run_is_done_whatever_its_list_format_and_threads() {
+        let cfg = load("patch_impact", &[]).unwrap();
+        let dir = std::env::temp_dir().join(format!("deltasph-neutral-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let ours = serde_json::to_value(&cfg).unwrap();
+        let write = |edit: &dyn Fn(&mut serde_json::Map<String, serde_json::Value>)| {
+            let mut p = ours.clone();
+            edit(p.as_object_mut().unwrap());
+            let summary = serde_json::json!({"status": "completed", "parameters": p});
+            std::fs::write(dir.join("summary.json"), summary.to_string()).unwrap();
+        };
+        assert!(ours.get("neighbour_list").is_some());
+        write(&|p| {
+            p.remove("neighbour_list");
+        });
+        assert!(completed(&dir, &cfg), "written before the key existed");
+        write(&|p| {
+            p.insert("neighbour_list".into(), "compact".into());
+            p.insert("threads".into(), 7.into());
+        });
+        assert!(
+            completed(&dir, &cfg),
+            "another list format and thread count"
+        );
+        write(&|p| {
+            p.insert("cfl".into(), 0.123.into());
+        });
+        assert!(!completed(&dir, &cfg), "another CFL is another run");
+        write(&|p| {
+            p.remove("cfl");
+        });
+        assert!(
+            !completed(&dir, &cfg),
+            "a run without a physics key is not this one"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     #[test]
     fn a_run_without_its_particle_files_is_done_unless_a_requested_figure_draws_them() {
         let plan = Plan::new(Study::Impact, true);
