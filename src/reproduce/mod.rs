@@ -60,7 +60,8 @@ fn config(spec: &RunSpec, threads: usize) -> anyhow::Result<CaseConfig> {
     Ok(load(spec.case, &o)?)
 }
 
-/// The parameters of a configuration without its thread count (which does not change a result).
+/// The parameters of a configuration without the keys that do not change a result
+/// ([`NEUTRAL_KEYS`]).
 fn parameters(cfg: &CaseConfig) -> Option<serde_json::Value> {
     serde_json::to_value(cfg).ok().map(without_neutral)
 }
@@ -310,9 +311,6 @@ mod tests {
     use super::plan::Res;
     use super::*;
 
-    /// A finished impact run at the middle resolution (which also writes the Fig. 11
-    /// snapshots) counts as done for the figures that read only its energy.csv: the study's
-    /// committed reduced outputs must not make `--figure 12` (or 13, 15) run it again.
     /// A run finished before `neighbour_list` existed (its summary.json lacks the key), or
     /// with another list format or thread count, is done: those keys do not change a result.
     /// Any other parameter does.
@@ -356,6 +354,9 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
     }
 
+    /// A finished impact run at the middle resolution (which also writes the Fig. 11
+    /// snapshots) counts as done for the figures that read only its energy.csv: the study's
+    /// committed reduced outputs must not make `--figure 12` (or 13, 15) run it again.
     #[test]
     fn a_run_without_its_particle_files_is_done_unless_a_requested_figure_draws_them() {
         let plan = Plan::new(Study::Impact, true);

@@ -732,8 +732,6 @@ impl<const D: usize> NeighborList<D> {
         self.offsets.last().copied().unwrap_or(0)
     }
 
-    /// The positions the list was built from, in particle order (empty before the first
-    /// build): rebuilding from them gives the same list (a resumed run does).
     /// [`Self::build_positions`] read in place, without the copy (24 bytes per particle in 3D):
     /// straight from the build's cell-ordered copy where the grid order is the identity (a
     /// list built right after the sort), else through the inverse order (4 bytes per
@@ -762,6 +760,8 @@ impl<const D: usize> NeighborList<D> {
         }
     }
 
+    /// The positions the list was built from, in particle order (empty before the first
+    /// build): rebuilding from them gives the same list (a resumed run does).
     pub fn build_positions(&self) -> Vec<Vector<D>> {
         let Some(g) = &self.grid else {
             return Vec::new();

@@ -309,9 +309,9 @@ impl<const D: usize> Simulation<D> {
             return Ok(ev);
         }
         // the list of an earlier step serves while no two particles have moved more than the skin
-        // relative to each other since it was built (a stage that exceeds it rebuilds the list
-        // inside the step, without re-sorting); every RESORT_EVERY steps the particles are
-        // re-sorted by cell for locality
+        // relative to each other since it was built, now and LOOKAHEAD steps ahead; a rebuild
+        // here re-sorts the particles by cell (at least every RESORT_EVERY steps), one inside a
+        // step (a stage that outran the look-ahead) does not
         let resort_due = self.force_rebuild || self.step.is_multiple_of(RESORT_EVERY);
         if let Some(d) = self.domain.as_mut()
             && !resort_due
