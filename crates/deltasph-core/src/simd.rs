@@ -8,7 +8,8 @@ use std::sync::OnceLock;
 pub enum Level {
     /// Plain Rust lane arrays (auto-vectorized for the target's baseline).
     Baseline,
-    /// x86-64 AVX2 intrinsics (the δ-form passes in 2D and 3D and the neighbour-list count; the rest uses the lane arrays).
+    /// x86-64 AVX2 intrinsics (the gradient pass, the fluid part of the stage pass of both forms
+    /// in 2D and 3D, and the neighbour-list count; the wall images use the lane arrays).
     Avx2,
 }
 

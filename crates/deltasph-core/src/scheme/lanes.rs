@@ -174,6 +174,24 @@ impl<const D: usize> Workspace<D> {
             });
     }
 
+    /// Write what the standard form's AVX2 passes read of each neighbour into the records'
+    /// gradient slots (unused by that form): `gh[0]` = m_j and `gh[1]` = c0² (ρ_j − ρ0)/ρ_j²,
+    /// the very operations the lane arrays do per pair (so the same bits), once per particle.
+    pub(super) fn set_standard_terms(&mut self, mass: &[Real], c: &Consts) {
+        assert_eq!(mass.len(), self.pack.len(), "mass array length");
+        assert!(D >= 2, "the standard terms take two gradient slots");
+        self.pack
+            .par_chunks_mut(PACK_CHUNK)
+            .zip(mass.par_chunks(PACK_CHUNK))
+            .for_each(|(recs, m)| {
+                for (r, &m) in recs.iter_mut().zip(m) {
+                    r.gh = [0.0; D];
+                    r.gh[0] = m;
+                    r.gh[1] = standard_pi_rho2(c, r.dr);
+                }
+            });
+    }
+
     /// The packed records, resized to `n`: an integrator writes its stage state here directly
     /// ([`Rec::set`]) and then runs [`crate::scheme::Physics::stage_packed`] on them.
     pub(crate) fn records_mut(&mut self, n: usize) -> &mut [Rec<D>] {
@@ -637,6 +655,14 @@ impl<const D: usize> Kernel for GradientKernel<'_, D> {
     }
 }
 
+/// p_i/ρ_i² of the standard form from ρ_i − ρ0: c0²(ρ_i − ρ0)/ρ_i² (one definition for the lane
+/// arrays, the intrinsics and [`Workspace::set_standard_terms`], so they share their bits).
+#[inline(always)]
+fn standard_pi_rho2(c: &Consts, dr: Real) -> Real {
+    let rho = dr + c.rho0;
+    c.c02 * dr / (rho * rho)
+}
+
 /// Pass B: rates and powers of one stage; see [`Physics::stage`].
 pub(super) struct StageKernel<
     'a,
@@ -707,8 +733,7 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool>
                 coef[l] = (b.dr[l] + dri) * fv[l]; // (p_j + p_i) F_ij V_j / c0²
             }
         } else {
-            let rhoi = dri + c.rho0;
-            let pi_rho2 = c.c02 * dri / (rhoi * rhoi);
+            let pi_rho2 = standard_pi_rho2(&c, dri);
             for l in 0..LANES {
                 let (rj, mj) = (b.dr[l] + c.rho0, cmass[idx[l] as usize]);
                 let mf = mj * f[l];
@@ -772,22 +797,23 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool>
         let mut buf = GapBuffer::new();
         let nb = decoded(self.nb.of(i), &mut buf);
         #[cfg(target_arch = "x86_64")]
-        if D == 2 && DELTA_FORM && self.level == Level::Avx2 {
+        if D == 2 && self.level == Level::Avx2 {
             // SAFETY: D == 2, so the records are `Rec<2>` and the accumulators `StageAcc<2>`
-            // (the same types); the level is Avx2 only on CPUs with AVX2.
+            // (the same types); the level is Avx2 only on CPUs with AVX2; the standard form's
+            // records hold m_j and c0²(ρ_j − ρ0)/ρ_j² (`Workspace::set_standard_terms`).
             unsafe {
                 let pack = &*(self.pack as *const [Rec<D>] as *const [Rec<2>]);
-                let a = avx2::stage::<DIFF, VISC>(&self.c, nb, pack, i);
+                let a = avx2::stage::<DIFF, VISC, DELTA_FORM>(&self.c, nb, pack, i);
                 return std::mem::transmute_copy::<StageAcc<2>, StageAcc<D>>(&a);
             }
         }
         #[cfg(target_arch = "x86_64")]
-        if D == 3 && DELTA_FORM && self.level == Level::Avx2 {
+        if D == 3 && self.level == Level::Avx2 {
             // SAFETY: D == 3, so the records are `Rec<3>` and the accumulators `StageAcc<3>`;
-            // the level is Avx2 only on CPUs with AVX2.
+            // the level is Avx2 only on CPUs with AVX2 (the standard form: as in 2D).
             unsafe {
                 let pack = &*(self.pack as *const [Rec<D>] as *const [Rec<3>]);
-                let a = avx2_3d::stage::<DIFF, VISC>(&self.c, nb, pack, i);
+                let a = avx2_3d::stage::<DIFF, VISC, DELTA_FORM>(&self.c, nb, pack, i);
                 return std::mem::transmute_copy::<StageAcc<3>, StageAcc<D>>(&a);
             }
         }
@@ -924,7 +950,8 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool> K
     }
 }
 
-/// The 2D δ-form blocks with AVX2 intrinsics: op for op the lane-array code above.
+/// The 2D blocks with AVX2 intrinsics (the δ form, and the standard form from the records'
+/// m_j and p_j/ρ_j²): op for op the lane-array code above.
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use super::{Consts, DIFF_COMPUTE, GradAcc, LANES, Lane, Neighbours, Rec, StageAcc};
@@ -1085,7 +1112,7 @@ mod avx2 {
 
     #[inline]
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn stage<const DIFF: u8, const VISC: bool>(
+    pub(super) unsafe fn stage<const DIFF: u8, const VISC: bool, const DELTA_FORM: bool>(
         c: &Consts,
         list: Neighbours<'_>,
         pack: &[Rec<2>],
@@ -1094,6 +1121,7 @@ mod avx2 {
         let me = me_of(pack, i);
         let far = _mm256_set1_pd(c.far);
         let dri = _mm256_set1_pd(pack[i].dr);
+        let pi_rho2 = _mm256_set1_pd(super::standard_pi_rho2(c, pack[i].dr));
         let (kv, eta2) = (_mm256_set1_pd(c.k_visc), _mm256_set1_pd(c.eta2));
         let (gix, giy) = (_mm256_set1_pd(pack[i].gh[0]), _mm256_set1_pd(pack[i].gh[1]));
         let sign = _mm256_set1_pd(-0.0);
@@ -1109,8 +1137,15 @@ mod avx2 {
             let (f, inside) = kernel_f(c, r2, ok);
             let fv = _mm256_mul_pd(f, b[1]);
             let ur = _mm256_add_pd(_mm256_mul_pd(r[2], r[0]), _mm256_mul_pd(r[3], r[1]));
-            div = _mm256_add_pd(div, _mm256_mul_pd(ur, fv));
-            let coef = _mm256_mul_pd(_mm256_add_pd(b[0], dri), fv);
+            let coef = if DELTA_FORM {
+                div = _mm256_add_pd(div, _mm256_mul_pd(ur, fv));
+                _mm256_mul_pd(_mm256_add_pd(b[0], dri), fv)
+            } else {
+                // m_j F_ij and (p_j/ρ_j² + p_i/ρ_i²)/… from the records' m_j, c0²(ρ_j − ρ0)/ρ_j²
+                let mf = _mm256_mul_pd(b[2], f);
+                div = _mm256_add_pd(div, _mm256_mul_pd(ur, mf));
+                _mm256_mul_pd(_mm256_add_pd(b[3], pi_rho2), mf)
+            };
             apx = _mm256_add_pd(apx, _mm256_mul_pd(r[0], coef));
             apy = _mm256_add_pd(apy, _mm256_mul_pd(r[1], coef));
             if VISC {
@@ -1147,7 +1182,7 @@ mod avx2 {
     }
 }
 
-/// The 3D δ-form blocks with AVX2 intrinsics: op for op the lane-array code above (as the 2D
+/// The 3D blocks with AVX2 intrinsics (both forms): op for op the lane-array code above (as the 2D
 /// module; a 3D record is 16 f64, of which 11 are fields).
 #[cfg(target_arch = "x86_64")]
 mod avx2_3d {
@@ -1303,7 +1338,7 @@ mod avx2_3d {
 
     #[inline]
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn stage<const DIFF: u8, const VISC: bool>(
+    pub(super) unsafe fn stage<const DIFF: u8, const VISC: bool, const DELTA_FORM: bool>(
         c: &Consts,
         list: Neighbours<'_>,
         pack: &[Rec<3>],
@@ -1312,6 +1347,7 @@ mod avx2_3d {
         let me = me_of(pack, i);
         let far = _mm256_set1_pd(c.far);
         let dri = _mm256_set1_pd(pack[i].dr);
+        let pi_rho2 = _mm256_set1_pd(super::standard_pi_rho2(c, pack[i].dr));
         let (kv, eta2) = (_mm256_set1_pd(c.k_visc), _mm256_set1_pd(c.eta2));
         let gi = pack[i].gh.map(|g| _mm256_set1_pd(g));
         let sign = _mm256_set1_pd(-0.0);
@@ -1328,8 +1364,15 @@ mod avx2_3d {
             let rr = [r[0], r[1], r[2]];
             let fv = _mm256_mul_pd(f, b[1]);
             let ur = dot([r[3], r[4], r[5]], rr);
-            div = _mm256_add_pd(div, _mm256_mul_pd(ur, fv));
-            let coef = _mm256_mul_pd(_mm256_add_pd(b[0], dri), fv);
+            let coef = if DELTA_FORM {
+                div = _mm256_add_pd(div, _mm256_mul_pd(ur, fv));
+                _mm256_mul_pd(_mm256_add_pd(b[0], dri), fv)
+            } else {
+                // the standard form, as in 2D
+                let mf = _mm256_mul_pd(b[2], f);
+                div = _mm256_add_pd(div, _mm256_mul_pd(ur, mf));
+                _mm256_mul_pd(_mm256_add_pd(b[3], pi_rho2), mf)
+            };
             for k in 0..3 {
                 ap[k] = _mm256_add_pd(ap[k], _mm256_mul_pd(rr[k], coef));
             }

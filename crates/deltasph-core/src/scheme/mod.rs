@@ -307,6 +307,11 @@ impl<const D: usize> Physics<D> {
         } else {
             self.fill_tail(ws, nb);
         }
+        let delta_form = self.form == Form::Delta;
+        if !delta_form && level == Level::Avx2 {
+            // the intrinsics read m_j and p_j/ρ_j² from the records (the lane arrays gather them)
+            ws.set_standard_terms(mass, &lanes::Consts::new(self));
+        }
         let tail = self.tail_of(ws);
         let pack = ws.records();
         macro_rules! go {
@@ -325,7 +330,6 @@ impl<const D: usize> Physics<D> {
             }};
         }
         let empty_d: &[Real] = &[];
-        let delta_form = self.form == Form::Delta;
         match (delta_form, diffusion, visc) {
             (false, _, false) => go!(false, DIFF_OFF, false, empty_d),
             (false, _, true) => go!(false, DIFF_OFF, true, empty_d),
