@@ -1110,6 +1110,32 @@ mod avx2 {
         }
     }
 
+    /// The form's continuity term, added to `div`, and its momentum coefficient (the lane arrays'
+    /// `coef`), from u_ji·r_ji, F, F V_j, j's (ρ − ρ0, slot gh[0], slot gh[1]) and i's ρ − ρ0 and
+    /// p_i/ρ_i². δ form: u_ji·r_ji F V_j and (ρ_j − ρ0 + ρ_i − ρ0) F V_j. Standard form, from the
+    /// records' m_j and c0²(ρ_j − ρ0)/ρ_j²: u_ji·r_ji m_j F and (p_j/ρ_j² + p_i/ρ_i²) m_j F.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn form_terms<const DELTA_FORM: bool>(
+        ur: __m256d,
+        f: __m256d,
+        fv: __m256d,
+        [drj, mj, pj_rho2]: [__m256d; 3],
+        dri: __m256d,
+        pi_rho2: __m256d,
+        div: &mut __m256d,
+    ) -> __m256d {
+        if DELTA_FORM {
+            *div = _mm256_add_pd(*div, _mm256_mul_pd(ur, fv));
+            _mm256_mul_pd(_mm256_add_pd(drj, dri), fv)
+        } else {
+            let mf = _mm256_mul_pd(mj, f);
+            *div = _mm256_add_pd(*div, _mm256_mul_pd(ur, mf));
+            _mm256_mul_pd(_mm256_add_pd(pj_rho2, pi_rho2), mf)
+        }
+    }
+
     #[inline]
     #[target_feature(enable = "avx2")]
     pub(super) unsafe fn stage<const DIFF: u8, const VISC: bool, const DELTA_FORM: bool>(
@@ -1137,15 +1163,8 @@ mod avx2 {
             let (f, inside) = kernel_f(c, r2, ok);
             let fv = _mm256_mul_pd(f, b[1]);
             let ur = _mm256_add_pd(_mm256_mul_pd(r[2], r[0]), _mm256_mul_pd(r[3], r[1]));
-            let coef = if DELTA_FORM {
-                div = _mm256_add_pd(div, _mm256_mul_pd(ur, fv));
-                _mm256_mul_pd(_mm256_add_pd(b[0], dri), fv)
-            } else {
-                // m_j F_ij and (p_j/ρ_j² + p_i/ρ_i²)/… from the records' m_j, c0²(ρ_j − ρ0)/ρ_j²
-                let mf = _mm256_mul_pd(b[2], f);
-                div = _mm256_add_pd(div, _mm256_mul_pd(ur, mf));
-                _mm256_mul_pd(_mm256_add_pd(b[3], pi_rho2), mf)
-            };
+            let coef =
+                form_terms::<DELTA_FORM>(ur, f, fv, [b[0], b[2], b[3]], dri, pi_rho2, &mut div);
             apx = _mm256_add_pd(apx, _mm256_mul_pd(r[0], coef));
             apy = _mm256_add_pd(apy, _mm256_mul_pd(r[1], coef));
             if VISC {
@@ -1186,7 +1205,7 @@ mod avx2 {
 /// module; a 3D record is 16 f64, of which 11 are fields).
 #[cfg(target_arch = "x86_64")]
 mod avx2_3d {
-    use super::avx2::{blocks, kernel_f, store};
+    use super::avx2::{blocks, form_terms, kernel_f, store};
     use super::{Consts, DIFF_COMPUTE, GradAcc, LANES, Neighbours, Rec, StageAcc};
     use std::arch::x86_64::*;
 
@@ -1364,15 +1383,8 @@ mod avx2_3d {
             let rr = [r[0], r[1], r[2]];
             let fv = _mm256_mul_pd(f, b[1]);
             let ur = dot([r[3], r[4], r[5]], rr);
-            let coef = if DELTA_FORM {
-                div = _mm256_add_pd(div, _mm256_mul_pd(ur, fv));
-                _mm256_mul_pd(_mm256_add_pd(b[0], dri), fv)
-            } else {
-                // the standard form, as in 2D
-                let mf = _mm256_mul_pd(b[2], f);
-                div = _mm256_add_pd(div, _mm256_mul_pd(ur, mf));
-                _mm256_mul_pd(_mm256_add_pd(b[3], pi_rho2), mf)
-            };
+            let coef =
+                form_terms::<DELTA_FORM>(ur, f, fv, [b[0], b[2], b[3]], dri, pi_rho2, &mut div);
             for k in 0..3 {
                 ap[k] = _mm256_add_pd(ap[k], _mm256_mul_pd(rr[k], coef));
             }
