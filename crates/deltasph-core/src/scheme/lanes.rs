@@ -49,7 +49,9 @@ pub struct Rec<const D: usize> {
     pub(crate) dr: Real,
     /// V = m/ρ.
     pub(crate) v: Real,
-    /// ½⟨∇ρ⟩^L (read only by a pass that computes 𝒟, which writes it first).
+    /// ½⟨∇ρ⟩^L (δ form: read only by a pass that computes 𝒟, which writes it first). The
+    /// standard form's AVX2 stage pass keeps m and c0²(ρ − ρ0)/ρ² in slots 0 and 1 instead
+    /// ([`Workspace::set_standard_terms`]).
     pub(crate) gh: [Real; D],
 }
 
@@ -655,8 +657,9 @@ impl<const D: usize> Kernel for GradientKernel<'_, D> {
     }
 }
 
-/// p_i/ρ_i² of the standard form from ρ_i − ρ0: c0²(ρ_i − ρ0)/ρ_i² (one definition for the lane
-/// arrays, the intrinsics and [`Workspace::set_standard_terms`], so they share their bits).
+/// p_i/ρ_i² of the standard form (eq 1, p = c0²(ρ − ρ0)) from ρ_i − ρ0: c0²(ρ_i − ρ0)/ρ_i², for
+/// the lane arrays' i term, the intrinsics and [`Workspace::set_standard_terms`]; the lane
+/// arrays' per-pair j term writes the same operations out, so all share their bits.
 #[inline(always)]
 fn standard_pi_rho2(c: &Consts, dr: Real) -> Real {
     let rho = dr + c.rho0;
@@ -1112,8 +1115,10 @@ mod avx2 {
 
     /// The form's continuity term, added to `div`, and its momentum coefficient (the lane arrays'
     /// `coef`), from u_ji·r_ji, F, F V_j, j's (ρ − ρ0, slot gh[0], slot gh[1]) and i's ρ − ρ0 and
-    /// p_i/ρ_i². δ form: u_ji·r_ji F V_j and (ρ_j − ρ0 + ρ_i − ρ0) F V_j. Standard form, from the
-    /// records' m_j and c0²(ρ_j − ρ0)/ρ_j²: u_ji·r_ji m_j F and (p_j/ρ_j² + p_i/ρ_i²) m_j F.
+    /// p_i/ρ_i². δ form (eq 3; docs/physics.md §3): u_ji·r_ji F V_j and (ρ_j − ρ0 + ρ_i − ρ0) F V_j.
+    /// Standard form (eq 1, §3), from the records' m_j and c0²(ρ_j − ρ0)/ρ_j²: u_ji·r_ji m_j F and
+    /// (p_j/ρ_j² + p_i/ρ_i²) m_j F. The signs and the constant factors are applied per particle
+    /// in `StageKernel::run`.
     #[inline]
     #[target_feature(enable = "avx2")]
     #[allow(clippy::too_many_arguments)]
