@@ -222,7 +222,8 @@ pub fn reproduce_on(
             eprintln!("{m}");
         }
     };
-    let total_cost: f64 = todo.iter().map(|(_, c, _)| cost(c)).sum();
+    // a fold from +0 (an empty f64 sum is −0, which printed "~-0.00e0")
+    let total_cost = todo.iter().fold(0.0, |a, (_, c, _)| a + cost(c));
     // a conservative first guess of the speed, replaced by the measured one
     let mut rate = 4.0e5;
     say(format!(
@@ -301,9 +302,58 @@ pub fn reproduce_on(
         written.extend(draw(f, &plan, &runs_dir, &opts.out, &mut report)?);
     }
     let rep = opts.out.join("reproduction_summary.md");
+    // `--figure N` draws one figure: the rows of the others, from an earlier run of the same
+    // study in this directory, stay
+    let report = match std::fs::read_to_string(&rep) {
+        Ok(old) => merge_summary(&old, &report),
+        Err(_) => report,
+    };
     std::fs::write(&rep, report).with_context(|| format!("cannot write {}", rep.display()))?;
     written.push(rep);
     Ok(written)
+}
+
+/// The summary `new` with the rows of `old` whose figure `new` did not draw, figures in name
+/// order (each figure's rows in the order they were written). An `old` of another study, or
+/// of `--quick` against a full study, is replaced.
+fn merge_summary(old: &str, new: &str) -> String {
+    let header = |s: &str| s.lines().next().unwrap_or("").to_string();
+    if header(old) != header(new) {
+        return new.to_string();
+    }
+    // the table's rows: the lines after its `|---|` line
+    let rows = |s: &str| -> Vec<(String, String)> {
+        s.lines()
+            .skip_while(|l| !l.starts_with("|---"))
+            .skip(1)
+            .filter(|l| l.starts_with('|'))
+            .map(|l| {
+                let fig = l.split('|').nth(1).unwrap_or("").trim().to_string();
+                (fig, l.to_string())
+            })
+            .collect()
+    };
+    let fresh = rows(new);
+    let drawn: std::collections::BTreeSet<&str> = fresh.iter().map(|(f, _)| f.as_str()).collect();
+    let mut all: Vec<(String, String)> = rows(old)
+        .into_iter()
+        .filter(|(f, _)| !drawn.contains(f.as_str()))
+        .collect();
+    all.extend(fresh.iter().cloned());
+    all.sort_by(|a, b| a.0.cmp(&b.0)); // stable: a figure's rows keep their order
+    let mut out = String::new();
+    for l in new.lines() {
+        out.push_str(l);
+        out.push('\n');
+        if l.starts_with("|---") {
+            break;
+        }
+    }
+    for (_, l) in all {
+        out.push_str(&l);
+        out.push('\n');
+    }
+    out
 }
 
 #[cfg(test)]
@@ -393,5 +443,30 @@ mod tests {
             vec![Run::Delta(Res::Mid)]
         );
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// `--figure N` replaces figure N's rows and keeps the others; another study's summary is
+    /// replaced whole.
+    #[test]
+    fn drawing_one_figure_keeps_the_other_figures_rows() {
+        let head = "# impact study: measured values\n\n| figure | curve | final | min | max |\n|---|---|---|---|---|\n";
+        let old = format!(
+            "{head}| fig12_a | L = 50 | 1 | | |\n| fig12_a | L = 100 | 2 | | |\n| fig15_b | L = 50 | 3 | | |\n| fig16_c | L = 50 | 4 | | |\n"
+        );
+        let new = format!("{head}| fig15_b | L = 50 | 5 | | |\n| fig15_b | L = 100 | 6 | | |\n");
+        let merged = merge_summary(&old, &new);
+        assert_eq!(
+            merged,
+            format!(
+                "{head}| fig12_a | L = 50 | 1 | | |\n| fig12_a | L = 100 | 2 | | |\n| fig15_b | L = 50 | 5 | | |\n| fig15_b | L = 100 | 6 | | |\n| fig16_c | L = 50 | 4 | | |\n"
+            )
+        );
+        let quick = new.replace("study:", "study (--quick):");
+        assert_eq!(merge_summary(&old, &quick), quick);
+        assert_eq!(
+            merge_summary(&merged, &new),
+            merged,
+            "drawing again changes nothing"
+        );
     }
 }

@@ -658,8 +658,8 @@ impl<const D: usize> Kernel for GradientKernel<'_, D> {
 }
 
 /// p_i/ρ_i² of the standard form (eq 1, p = c0²(ρ − ρ0)) from ρ_i − ρ0: c0²(ρ_i − ρ0)/ρ_i², for
-/// the lane arrays' i term, the intrinsics and [`Workspace::set_standard_terms`]; the lane
-/// arrays' per-pair j term writes the same operations out, so all share their bits.
+/// the lane arrays' i and j terms, the intrinsics and [`Workspace::set_standard_terms`], so all
+/// share their bits.
 #[inline(always)]
 fn standard_pi_rho2(c: &Consts, dr: Real) -> Real {
     let rho = dr + c.rho0;
@@ -738,10 +738,9 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool>
         } else {
             let pi_rho2 = standard_pi_rho2(&c, dri);
             for l in 0..LANES {
-                let (rj, mj) = (b.dr[l] + c.rho0, cmass[idx[l] as usize]);
-                let mf = mj * f[l];
+                let mf = cmass[idx[l] as usize] * f[l];
                 a.div[l] += ur[l] * mf; // eq 1, continuity: m_j u_ji·∇_iW_ij
-                coef[l] = (c.c02 * b.dr[l] / (rj * rj) + pi_rho2) * mf;
+                coef[l] = (standard_pi_rho2(&c, b.dr[l]) + pi_rho2) * mf;
             }
         }
         for k in 0..D {
