@@ -303,10 +303,18 @@ pub fn reproduce_on(
     }
     let rep = opts.out.join("reproduction_summary.md");
     // `--figure N` draws one figure: the rows of the others, from an earlier run of the same
-    // study in this directory, stay
-    let report = match std::fs::read_to_string(&rep) {
-        Ok(old) => merge_summary(&old, &report),
-        Err(_) => report,
+    // study in this directory, stay (the whole study rewrites the summary)
+    let report = match (opts.figure, std::fs::read_to_string(&rep)) {
+        (Some(_), Ok(old)) => merge_summary(&old, &report),
+        (Some(_), Err(e)) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(e).with_context(|| {
+                format!(
+                    "cannot read {} to keep its other figures' rows",
+                    rep.display()
+                )
+            });
+        }
+        _ => report,
     };
     std::fs::write(&rep, report).with_context(|| format!("cannot write {}", rep.display()))?;
     written.push(rep);
