@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Do two deltasph binaries give the same outputs? Runs a set of small cases (the paper's drop
 # with snapshots and checkpoints, the 2D impact, the 3D drop, a symplectic drop, the dam break
-# against a wall) with each binary and compares every file they write, byte for byte, except
+# against a wall, its standard-form, no-slip and viscous variants, the 3D dam break and impact,
+# the compact list) with each binary and compares every file they write, byte for byte, except
 # the ones that hold timings (summary.json is compared field by field without them, run.log and
 # checkpoint.bin not at all) and config.toml (compared as a set of lines: a refactor may reorder
-# the keys). Exit 0 when everything agrees. Used for the refactors of issue 12:
+# the keys). Exit 0 when everything agrees. For a refactor (run it once more with
+# DELTASPH_SIMD=baseline for the portable passes):
 #   bench/compare_outputs.sh /path/to/old/deltasph target/release/deltasph
 set -euo pipefail
 old=${1:?usage: compare_outputs.sh OLD_BINARY NEW_BINARY}
@@ -17,6 +19,13 @@ runs=(
   "imp patch_impact --set resolution=12 --set t_end=0.5"
   "d3 oscillating_drop_3d --set resolution=6 --set t_end=0.5"
   "sym oscillating_drop --set resolution=10 --set periods=0.3 --set integrator=symplectic"
+  "std oscillating_drop --set resolution=10 --set periods=0.3 --set scheme=standard"
+  "alpha patch_impact --set resolution=12 --set t_end=0.3 --set scheme=alpha"
+  "noslip dam_break_wall --set resolution=10 --set t_end=1 --set slip=no --set nu=0.002"
+  "stdwall dam_break_wall --set resolution=10 --set t_end=1 --set scheme=standard"
+  "db3 dam_break_3d --set resolution=8 --set t_end=0.5"
+  "imp3 patch_impact_3d --set resolution=6 --set t_end=0.2 --set scheme=standard"
+  "compact oscillating_drop --set resolution=10 --set periods=0.3 --set neighbour_list=compact"
 )
 status=0
 for r in "${runs[@]}"; do

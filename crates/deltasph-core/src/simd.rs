@@ -8,8 +8,8 @@ use std::sync::OnceLock;
 pub enum Level {
     /// Plain Rust lane arrays (auto-vectorized for the target's baseline).
     Baseline,
-    /// x86-64 AVX2 intrinsics (the gradient pass, the fluid part of the stage pass of both forms
-    /// in 2D and 3D, and the neighbour-list count; the wall images use the lane arrays).
+    /// x86-64 AVX2 intrinsics (both passes, both forms, 2D and 3D, fluid and tail neighbours;
+    /// and the neighbour-list count).
     Avx2,
 }
 

@@ -12,10 +12,12 @@
 //! The terms are chosen at compile time (const generic flags dispatched once per pass), so a run
 //! with δ = 0 or μ = 0 pays nothing for them.
 //!
-//! Where each equation of the paper is written (the scalar statement first, `terms.rs` for the
-//! pair terms the reference pass sums; the lane and AVX2
-//! kernels of `lanes.rs` are its deliberate, tested duplicates, pinned bit for bit by
-//! tests/simd.rs):
+//! The solver's passes are `passes.rs`: every pair term once, generic over the lanes
+//! (`lane.rs`: plain Rust or AVX2, the same bits) and the dimension, over the packed records of
+//! `records.rs`. The reference pass ([`mod@reference`], summing the scalar pair terms of
+//! `terms.rs` one neighbour at a time) is the independent statement the passes are tested
+//! against (tests/simd.rs, to round-off). Where each equation of the paper is written (the
+//! scalar statement):
 //!
 //! | eq | what | where |
 //! |---|---|---|
@@ -32,15 +34,19 @@
 //! | body force | −B²r (the drop), g | `body_force.rs` |
 
 pub mod body_force;
-mod lanes;
+mod lane;
+mod passes;
+mod records;
 pub mod reference;
 pub mod tail;
 pub mod terms;
+mod visit;
 
 pub use crate::simd::Level;
 pub use body_force::BodyForce;
-pub(crate) use lanes::Rec;
-pub use lanes::{LANES, Workspace};
+pub use lane::LANES;
+pub(crate) use records::Rec;
+pub use records::Workspace;
 
 use crate::comm::Scope;
 use crate::energy::{PowerSums, Powers};
@@ -231,14 +237,13 @@ impl<const D: usize> Physics<D> {
         let level = ws.level();
         ws.pack(&st, self.rho0);
         self.fill_tail(ws, nb);
-        let k = lanes::GradientKernel {
-            c: lanes::Consts::new(self),
+        let k = passes::GradientKernel {
+            c: passes::Consts::new(self),
             nb,
             pack: ws.records(),
             tail: self.tail_of(ws),
-            level,
         };
-        lanes::run_pass(level, &k, out)
+        passes::run_pass(level, &k, out)
     }
 
     /// Pass B: the rates of one stage and the per-particle powers: continuity, momentum, body
@@ -302,31 +307,33 @@ impl<const D: usize> Physics<D> {
         if ws.tail_fresh && matches!(diffusion, Diffusion::Compute(_)) {
             // the images of this state exist: only their gradients are new
             let prm = self.image_params();
-            let lanes::WorkspaceParts { pack, tail } = ws.parts();
+            let records::WorkspaceParts { pack, tail } = ws.parts();
             tail.write_records(&self.walls, prm, pack);
         } else {
             self.fill_tail(ws, nb);
         }
         let delta_form = self.form == Form::Delta;
-        if !delta_form && level == Level::Avx2 {
-            // the intrinsics read m_j and p_j/ρ_j² from the records (the lane arrays gather them)
-            ws.set_standard_terms(mass, &lanes::Consts::new(self));
+        let consts = passes::Consts::new(self);
+        if !delta_form {
+            // the standard form reads m_j and p_j/ρ_j² from the records' gradient slots
+            ws.set_standard_terms(mass, &consts);
+            if !self.walls.is_empty() {
+                ws.tail.set_standard_terms(&consts);
+            }
         }
         let tail = self.tail_of(ws);
         let pack = ws.records();
         macro_rules! go {
             ($form:expr, $diff:expr, $visc:expr, $d:expr) => {{
-                let k = lanes::StageKernel::<D, { $form }, { $diff }, { $visc }> {
+                let k = passes::StageKernel::<D, { $form }, { $diff }, { $visc }> {
                     phys: self,
-                    c: lanes::Consts::new(self),
+                    c: consts,
                     nb,
                     pack,
-                    mass,
                     frozen: $d,
                     tail,
-                    level,
                 };
-                lanes::run_pass(level, &k, out)
+                passes::run_pass(level, &k, out)
             }};
         }
         let empty_d: &[Real] = &[];
@@ -376,7 +383,7 @@ impl<const D: usize> Physics<D> {
             return;
         }
         let prm = self.image_params();
-        let lanes::WorkspaceParts { pack, tail } = ws.parts();
+        let records::WorkspaceParts { pack, tail } = ws.parts();
         tail.fill(&self.walls, prm, pack, nb);
         ws.tail_fresh = true;
     }

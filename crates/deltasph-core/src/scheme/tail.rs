@@ -12,7 +12,8 @@
 //! images are the images of i itself and of its fluid neighbours. Everything is built in
 //! particle order over fixed chunks: the same tail and the same lists for any thread count.
 
-use super::lanes::Rec;
+use super::passes::Consts;
+use super::records::{Rec, write_standard_terms};
 use crate::math::{Real, Vector};
 use crate::neighbors::NeighborList;
 use crate::walls::{ImageParams, Walls};
@@ -275,6 +276,12 @@ impl<const D: usize> Tail<D> {
                     }
                 });
         }
+    }
+
+    /// Write the standard form's m_k and p_k/ρ_k² into the images' gradient slots (what the
+    /// stage pass reads of them in that form, as of the fluid's records).
+    pub(super) fn set_standard_terms(&mut self, c: &Consts) {
+        write_standard_terms(&mut self.recs, &self.mass, c);
     }
 
     /// Drop every image (a run without walls).

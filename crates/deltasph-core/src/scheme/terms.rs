@@ -1,8 +1,9 @@
 //! The terms of the equations, each written once as the scalar function of one pair (or one
 //! particle) with its citation (the paper's equation, docs/physics.md §3); the reference pass
-//! (`reference.rs`) sums them, for the fluid neighbours and the wall images alike. The lane and
-//! AVX2 kernels of `lanes.rs` are their deliberate duplicates, pinned bit for bit by
-//! tests/simd.rs; the equation of state is [`super::Physics::pressure`], the body force
+//! (`reference.rs`) sums them, for the fluid neighbours and the wall images alike: the
+//! independent statement that the solver's block form (`passes.rs`, the same terms over lanes of
+//! four neighbours) is tested against to round-off (tests/simd.rs); the equation of state is
+//! [`super::Physics::pressure`], the body force
 //! `body_force.rs`, the wall images `walls.rs` and `tail.rs`.
 //!
 //! Notation of a pair: r_ji = x_j − x_i, u_ji = u_j − u_i, ∇_iW_ij = F_ij r_ji, V_j = m_j/ρ_j.

@@ -1,0 +1,196 @@
+//! The packed records the passes read: one 64-byte record per particle in 2D ([`Rec`]:
+//! position, velocity, ρ − ρ0, V = m/ρ and two free slots per dimension), so a neighbour's data
+//! is one cache line (the RK4 integrator writes its stage states into the records directly),
+//! and the [`Workspace`] that holds them with the tail (the neighbours that are not
+//! integrated) from pass to pass.
+
+use super::State;
+use super::passes::{Consts, standard_pi_rho2};
+use super::tail::Tail;
+use crate::math::{Real, Vector};
+use crate::simd::Level;
+use rayon::prelude::*;
+
+/// Records per task of the packing loops.
+const PACK_CHUNK: usize = 1024;
+
+/// One particle's data as the passes read it. 64 bytes in 2D (one cache line).
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+pub struct Rec<const D: usize> {
+    pub(crate) x: [Real; D],
+    pub(crate) u: [Real; D],
+    /// ρ − ρ0: exact for 0.5ρ0 ≤ ρ ≤ 2ρ0 (Sterbenz), the range every accepted state is in, so
+    /// ρ = (ρ − ρ0) + ρ0 and ρ_j − ρ_i = (ρ_j − ρ0) − (ρ_i − ρ0) bit for bit there.
+    pub(crate) dr: Real,
+    /// V = m/ρ.
+    pub(crate) v: Real,
+    /// ½⟨∇ρ⟩^L (δ form: read only by a pass that computes 𝒟, which writes it first). The
+    /// standard form's AVX2 stage pass keeps m and c0²(ρ − ρ0)/ρ² in slots 0 and 1 instead
+    /// ([`Workspace::set_standard_terms`]).
+    pub(crate) gh: [Real; D],
+}
+
+impl<const D: usize> Rec<D> {
+    /// The state of one particle: position, velocity, density (stored as ρ − ρ0) and V = m/ρ
+    /// (what [`Workspace::pack`] writes).
+    #[inline(always)]
+    pub(crate) fn set(&mut self, x: Vector<D>, u: Vector<D>, rho: Real, mass: Real, rho0: Real) {
+        self.x = x.0;
+        self.u = u.0;
+        self.dr = rho - rho0;
+        self.v = mass / rho;
+    }
+
+    /// The velocity.
+    #[inline(always)]
+    pub(crate) fn velocity(&self) -> Vector<D> {
+        Vector(self.u)
+    }
+
+    /// ρ (exact in the range of [`Rec::dr`]).
+    #[inline(always)]
+    pub(crate) fn rho(&self, rho0: Real) -> Real {
+        self.dr + rho0
+    }
+}
+
+impl<const D: usize> Default for Rec<D> {
+    fn default() -> Self {
+        Rec {
+            x: [0.0; D],
+            u: [0.0; D],
+            dr: 0.0,
+            v: 0.0,
+            gh: [0.0; D],
+        }
+    }
+}
+
+/// Scratch memory of the passes (the packed records), reused from call to call.
+#[derive(Clone, Debug)]
+pub struct Workspace<const D: usize> {
+    pack: Vec<Rec<D>>,
+    level: Level,
+    /// The wall images of the packed state (empty without walls).
+    pub(crate) tail: Tail<D>,
+    /// True while `tail` was built from the current records (positions, velocities,
+    /// densities; the gradients are rewritten separately).
+    pub(crate) tail_fresh: bool,
+}
+
+impl<const D: usize> Default for Workspace<D> {
+    fn default() -> Self {
+        Self::with_level(Level::detect())
+    }
+}
+
+impl<const D: usize> Workspace<D> {
+    /// A workspace whose passes run at `level` (the baseline if this CPU lacks it).
+    pub fn with_level(level: Level) -> Self {
+        let level = if Level::available().contains(&level) {
+            level
+        } else {
+            Level::Baseline
+        };
+        Self {
+            pack: Vec::new(),
+            level,
+            tail: Tail::default(),
+            tail_fresh: false,
+        }
+    }
+
+    pub fn level(&self) -> Level {
+        self.level
+    }
+
+    pub fn heap_bytes(&self) -> usize {
+        self.pack.capacity() * std::mem::size_of::<Rec<D>>() + self.tail.heap_bytes()
+    }
+
+    /// The records and the tail, borrowed apart.
+    pub(crate) fn parts(&mut self) -> WorkspaceParts<'_, D> {
+        WorkspaceParts {
+            pack: &self.pack,
+            tail: &mut self.tail,
+        }
+    }
+
+    /// The tail (wall images) of the last pass.
+    pub fn tail(&self) -> &Tail<D> {
+        &self.tail
+    }
+
+    /// Pack `st` into the records (⟨∇ρ⟩^L zeroed).
+    pub(super) fn pack(&mut self, st: &State<'_, D>, rho0: Real) {
+        let n = st.pos.len();
+        self.tail_fresh = false;
+        self.pack.resize(n, Rec::default());
+        self.pack
+            .par_chunks_mut(PACK_CHUNK)
+            .enumerate()
+            .for_each(|(c, chunk)| {
+                for (m, r) in chunk.iter_mut().enumerate() {
+                    let i = c * PACK_CHUNK + m;
+                    r.set(st.pos[i], st.vel[i], st.rho[i], st.mass[i], rho0);
+                    r.gh = [0.0; D];
+                }
+            });
+    }
+
+    /// Write ½⟨∇ρ⟩^L into the packed records (exact: a power-of-two scaling).
+    pub(super) fn set_gradient(&mut self, grad: &[Vector<D>]) {
+        assert_eq!(grad.len(), self.pack.len(), "gradient array length");
+        self.pack
+            .par_chunks_mut(PACK_CHUNK)
+            .zip(grad.par_chunks(PACK_CHUNK))
+            .for_each(|(recs, g)| {
+                for (r, g) in recs.iter_mut().zip(g) {
+                    r.gh = (*g * 0.5).0;
+                }
+            });
+    }
+
+    /// Write what the standard form's stage pass reads of each neighbour into the records'
+    /// gradient slots ([`write_standard_terms`]).
+    pub(super) fn set_standard_terms(&mut self, mass: &[Real], c: &Consts) {
+        write_standard_terms(&mut self.pack, mass, c);
+    }
+
+    /// The packed records, resized to `n`: an integrator writes its stage state here directly
+    /// ([`Rec::set`]) and then runs [`crate::scheme::Physics::stage_packed`] on them.
+    pub(crate) fn records_mut(&mut self, n: usize) -> &mut [Rec<D>] {
+        self.tail_fresh = false;
+        self.pack.resize(n, Rec::default());
+        &mut self.pack
+    }
+
+    /// The packed records.
+    pub(crate) fn records(&self) -> &[Rec<D>] {
+        &self.pack
+    }
+}
+
+/// [`Workspace::parts`].
+pub(crate) struct WorkspaceParts<'a, const D: usize> {
+    pub pack: &'a [Rec<D>],
+    pub tail: &'a mut Tail<D>,
+}
+
+/// Write what the standard form's stage pass reads of each neighbour into the records' gradient
+/// slots (unused by that form): `gh[0]` = m_j and `gh[1]` = c0² (ρ_j − ρ0)/ρ_j² (eq 1), once
+/// per particle rather than once per pair.
+pub(super) fn write_standard_terms<const D: usize>(recs: &mut [Rec<D>], mass: &[Real], c: &Consts) {
+    assert_eq!(mass.len(), recs.len(), "mass array length");
+    assert!(D >= 2, "the standard terms take two gradient slots");
+    recs.par_chunks_mut(PACK_CHUNK)
+        .zip(mass.par_chunks(PACK_CHUNK))
+        .for_each(|(recs, m)| {
+            for (r, &m) in recs.iter_mut().zip(m) {
+                r.gh = [0.0; D];
+                r.gh[0] = m;
+                r.gh[1] = standard_pi_rho2(c, r.dr);
+            }
+        });
+}
