@@ -7,8 +7,8 @@
 //! outputs, the figures, the studies, the benchmarks and the command line (docs/architecture.md).
 
 pub use deltasph_core::{
-    Real, Vector, comm, dist, energy, exact, integrate, kernel, math, neighbors, particles, scheme,
-    sim, simd, timestep, walls,
+    Real, Vector, boundary, comm, dist, energy, exact, integrate, kernel, math, neighbors,
+    particles, scheme, sim, simd, timestep, walls,
 };
 
 pub mod bench;

@@ -7,7 +7,7 @@
 //! 209–226): the Wendland kernel ([`kernel`]), particles ([`particles`]), neighbour lists
 //! ([`neighbors`]), the two passes of every scheme ([`scheme`]), RK4 with frozen diffusion and
 //! the symplectic scheme ([`integrate`]), the ledger of energies, powers and heats ([`energy`],
-//! summed exactly: [`exact`]), mirror-image walls ([`walls`]), the time step ([`timestep`]), the
+//! summed exactly: [`exact`]), the boundaries ([`boundary`]: mirror-image walls), the time step ([`timestep`]), the
 //! time loop ([`sim`]) and distributed runs ([`comm`], [`dist`]).
 //!
 //! # Example: an oscillating drop, and its energy budget
@@ -79,6 +79,7 @@
 //! assert!(drift2 < drift1 / 12.0, "drift {drift1:e} → {drift2:e} for Δt/2");
 //! ```
 
+pub mod boundary;
 pub mod comm;
 pub mod dist;
 pub mod energy;
@@ -92,6 +93,8 @@ pub mod scheme;
 pub mod sim;
 pub mod simd;
 pub mod timestep;
-pub mod walls;
 
 pub use math::{Real, Vector};
+
+/// The mirror-image walls ([`boundary::mirror`]) under their earlier path.
+pub use boundary::mirror as walls;

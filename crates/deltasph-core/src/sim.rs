@@ -434,12 +434,13 @@ impl<const D: usize> Simulation<D> {
         self.last_dt = dt;
         self.stats.steps += 1;
         let owned = self.owned();
-        let mut counts = [
-            owned as u64,
-            self.phys
-                .walls
-                .reflect_behind_first(&mut self.particles, owned, &self.phys.body),
-        ];
+        // the boundaries' safety nets (docs/physics.md §9)
+        let put_back: u64 = self
+            .phys
+            .boundaries()
+            .map(|b| b.put_back(&mut self.particles, owned, &self.phys.body))
+            .sum();
+        let mut counts = [owned as u64, put_back];
         if let Some(d) = &self.domain {
             d.comm().sum_u64(&mut counts);
         }

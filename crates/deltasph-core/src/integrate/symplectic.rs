@@ -82,7 +82,7 @@ pub(super) fn complete<const D: usize>(
                 sums[0].add(p.mass[i] * vel[i].dot(out[i].acc_visc));
             }
         }
-        if !phys.walls.is_empty() {
+        if phys.has_boundaries() {
             // P_s = Σ m ū·a^W from the same accelerations (E_k changes by Δt Σ m ū·F½)
             for i in 0..owned {
                 sums[1].add(p.mass[i] * vel[i].dot(out[i].acc_wall));

@@ -27,7 +27,7 @@
 //! | 3 | δ-SPH continuity and momentum | [`terms::continuity_delta`], [`terms::momentum_delta`] |
 //! | 4 | diffusive term 𝒟_i | [`terms::diffusion`] (summed by [`Physics::reference_stage`]) |
 //! | 5 | ψ_ji; renormalized gradient L_i, ⟨∇ρ⟩^L | [`terms::psi`]; [`Physics::reference_renormalized_gradient`] |
-//! | 9, 13 | the wall powers P_s, P̂_s (images of `walls.rs`) | `tail.rs` (the tail accumulators), [`StageOut`] |
+//! | 9, 13 | the wall powers P_s, P̂_s (the tails of [`crate::boundary`]) | `passes.rs` (the tail accumulators), [`StageOut`] |
 //! | 14 | compressible energy E_C | `energy.rs` |
 //! | 15–17 | P_δ, P_ν per particle | [`Physics::power_delta`], [`Physics::power_nu`], [`Physics::summarize_powers`] |
 //! | 11, 18 | heats, E_tot | `energy.rs` (the ledger), `integrate/` (each integrator's weights) |
@@ -35,10 +35,9 @@
 
 pub mod body_force;
 mod lane;
-mod passes;
-mod records;
+pub(crate) mod passes;
+pub(crate) mod records;
 pub mod reference;
-pub mod tail;
 pub mod terms;
 mod visit;
 
@@ -48,15 +47,16 @@ pub use lane::LANES;
 pub(crate) use records::Rec;
 pub use records::Workspace;
 
+pub use crate::boundary::Tail;
+use crate::boundary::mirror::Walls;
+use crate::boundary::{Boundary, ImageParams};
 use crate::comm::Scope;
 use crate::energy::{PowerSums, Powers};
 use crate::exact::ExactSum;
 use crate::kernel::Wendland;
 use crate::math::{Real, Vector};
 use crate::neighbors::NeighborList;
-use crate::walls::{ImageParams, Walls};
 use rayon::prelude::*;
-pub use tail::Tail;
 
 /// The passes index every array by particle and by neighbour index: the state arrays and the
 /// list must agree, and the output (the targets: a prefix of the particles,
@@ -236,12 +236,12 @@ impl<const D: usize> Physics<D> {
         check_lengths(nb, &st, out.len());
         let level = ws.level();
         ws.pack(&st, self.rho0);
-        self.fill_tail(ws, nb);
+        let nt = self.fill_tails(ws, nb);
         let k = passes::GradientKernel {
             c: passes::Consts::new(self),
             nb,
             pack: ws.records(),
-            tail: self.tail_of(ws),
+            tails: &ws.tails[..nt],
         };
         passes::run_pass(level, &k, out)
     }
@@ -304,24 +304,29 @@ impl<const D: usize> Physics<D> {
             Diffusion::Frozen(d) => assert_eq!(d.len(), n, "frozen diffusion array length"),
             Diffusion::Off => {}
         }
-        if ws.tail_fresh && matches!(diffusion, Diffusion::Compute(_)) {
-            // the images of this state exist: only their gradients are new
+        let nt = if ws.tail_fresh && matches!(diffusion, Diffusion::Compute(_)) {
+            // the tails of this state exist: only their gradients are new
             let prm = self.image_params();
-            let records::WorkspaceParts { pack, tail } = ws.parts();
-            tail.write_records(&self.walls, prm, pack);
+            let records::WorkspaceParts { pack, tails } = ws.parts();
+            let mut nt = 0;
+            for (b, tail) in self.boundaries().zip(tails.iter_mut()) {
+                b.refresh(tail, &prm, pack);
+                nt += 1;
+            }
+            nt
         } else {
-            self.fill_tail(ws, nb);
-        }
+            self.fill_tails(ws, nb)
+        };
         let delta_form = self.form == Form::Delta;
         let consts = passes::Consts::new(self);
         if !delta_form {
             // the standard form reads m_j and p_j/ρ_j² from the records' gradient slots
             ws.set_standard_terms(mass, &consts);
-            if !self.walls.is_empty() {
-                ws.tail.set_standard_terms(&consts);
+            for tail in &mut ws.tails[..nt] {
+                tail.set_standard_terms(&consts);
             }
         }
-        let tail = self.tail_of(ws);
+        let tails = &ws.tails[..nt];
         let pack = ws.records();
         macro_rules! go {
             ($form:expr, $diff:expr, $visc:expr, $d:expr) => {{
@@ -331,7 +336,7 @@ impl<const D: usize> Physics<D> {
                     nb,
                     pack,
                     frozen: $d,
-                    tail,
+                    tails,
                 };
                 passes::run_pass(level, &k, out)
             }};
@@ -374,26 +379,39 @@ impl<const D: usize> Physics<D> {
         }
     }
 
-    /// Build the wall images of the packed state of `ws` (nothing without walls).
-    fn fill_tail(&self, ws: &mut Workspace<D>, nb: &NeighborList<D>) {
-        if self.walls.is_empty() {
-            if !ws.tail.is_empty() {
-                ws.tail.clear();
-            }
-            return;
-        }
-        let prm = self.image_params();
-        let records::WorkspaceParts { pack, tail } = ws.parts();
-        tail.fill(&self.walls, prm, pack, nb);
-        ws.tail_fresh = true;
+    /// The boundaries of this run that add something, in a fixed order (the registration of
+    /// [`crate::boundary`]: a new kind of boundary is a field of `Physics` and one entry here).
+    pub fn boundaries(&self) -> impl Iterator<Item = &dyn Boundary<D>> {
+        [&self.walls as &dyn Boundary<D>]
+            .into_iter()
+            .filter(|b| !b.is_empty())
     }
 
-    fn tail_of<'a>(&self, ws: &'a Workspace<D>) -> Option<&'a Tail<D>> {
-        if self.walls.is_empty() {
-            None
-        } else {
-            Some(&ws.tail)
+    /// True if some boundary adds candidates (and so the wall part of the rates and powers).
+    pub fn has_boundaries(&self) -> bool {
+        self.boundaries().next().is_some()
+    }
+
+    /// Build every boundary's tail of the packed state of `ws`; returns how many there are
+    /// (the tails `ws.tails[..n]`; the others are emptied).
+    fn fill_tails(&self, ws: &mut Workspace<D>, nb: &NeighborList<D>) -> usize {
+        let prm = self.image_params();
+        let records::WorkspaceParts { pack, tails } = ws.parts();
+        let mut n = 0;
+        for b in self.boundaries() {
+            if tails.len() == n {
+                tails.push(Tail::default());
+            }
+            b.fill(&mut tails[n], &prm, pack, nb);
+            n += 1;
         }
+        for t in tails.iter_mut().skip(n) {
+            if !t.is_empty() {
+                t.clear();
+            }
+        }
+        ws.tail_fresh = true;
+        n
     }
 
     /// Particle i's shares of the wall powers: (m_i u_i·a_i^W, m_i (p_i/ρ_i²)(dρ_i/dt)^W).
@@ -405,7 +423,7 @@ impl<const D: usize> Physics<D> {
         vel: Vector<D>,
         o: &StageOut<D>,
     ) -> (Real, Real) {
-        if self.walls.is_empty() {
+        if !self.has_boundaries() {
             return (0.0, 0.0);
         }
         (
@@ -439,7 +457,7 @@ impl<const D: usize> Physics<D> {
         scope: Scope<'_>,
     ) -> StageSummary {
         let h = self.kernel.h();
-        let walls = !self.walls.is_empty();
+        let walls = self.has_boundaries();
         let n = scope.owned.min(out.len());
         // per block: the powers, [wall force (3), body power] and [max acc, −cfl time]
         type Part = (PowerSums, [ExactSum; 4], [Real; 2]);

@@ -16,9 +16,9 @@
 
 use super::lane::{Lanes, Me, Nbrs, Portable, dot, hmax, hsum};
 use super::records::Rec;
-use super::tail::Tail;
 use super::visit::{GapBuffer, decoded, for_each_block};
 use super::{DIFF_COMPUTE, DIFF_FROZEN, Physics, RENORMALIZATION_GUARD, StageOut, viscous_k};
+use crate::boundary::Tail;
 use crate::math::{Matrix, Real, Vector};
 use crate::neighbors::{NeighborList, Neighbours};
 use crate::simd::Level;
@@ -78,7 +78,7 @@ pub(super) fn run_pass<K: Kernel>(level: Level, k: &K, out: &mut [K::Out]) -> u6
 /// locals (the same operations in the same order as [`crate::kernel::Wendland::f`] and
 /// [`Physics::pressure`]).
 #[derive(Clone, Copy)]
-pub(super) struct Consts {
+pub(crate) struct Consts {
     /// (2h)².
     s2: Real,
     /// 1/(2h): F = α_F (1 − r/(2h))³ (kernel.rs), α_F applied to the sums, not to each pair.
@@ -95,7 +95,7 @@ pub(super) struct Consts {
 }
 
 impl Consts {
-    pub(super) fn new<const D: usize>(phys: &Physics<D>) -> Self {
+    pub(crate) fn new<const D: usize>(phys: &Physics<D>) -> Self {
         let h = phys.kernel.h();
         Consts {
             s2: phys.kernel.support().powi(2),
@@ -186,8 +186,8 @@ pub(super) struct GradientKernel<'a, const D: usize> {
     pub c: Consts,
     pub nb: &'a NeighborList<D>,
     pub pack: &'a [Rec<D>],
-    /// The filled tail (wall images), if any.
-    pub tail: Option<&'a Tail<D>>,
+    /// The filled tails (one per boundary; none without boundaries).
+    pub tails: &'a [Tail<D>],
 }
 
 impl<const D: usize> Kernel for GradientKernel<'_, D> {
@@ -201,15 +201,15 @@ impl<const D: usize> Kernel for GradientKernel<'_, D> {
         let nb = decoded(self.nb.of(i), &mut buf);
         let mut a = GradAcc::zero();
         for_each_block!(nb, i, |idx, n| a.add(c, &me, self.pack, idx, n));
-        // the tail's sums (None if i has no tail neighbour)
-        let w = self.tail.and_then(|t| {
+        // the tails' sums (None if i has no tail neighbour)
+        let mut w: Option<GradAcc<L, D>> = None;
+        for t in self.tails {
             let list = t.of(i);
-            let pad = *list.first()? as usize;
-            let mut w = GradAcc::zero();
-            for_each_block!(Neighbours::Wide(list), pad, |idx, n| w
+            let Some(&pad) = list.first() else { continue };
+            let w = w.get_or_insert_with(GradAcc::zero);
+            for_each_block!(Neighbours::Wide(list), pad as usize, |idx, n| w
                 .add(c, &me, &t.recs, idx, n));
-            Some(w)
-        });
+        }
         let mut linv = Matrix::<D>::ZERO;
         let mut raw = Vector::<D>::ZERO;
         let alpha = c.alpha_f;
@@ -340,9 +340,9 @@ pub(super) struct StageKernel<
     /// The packed records (in the standard form with m and p/ρ² in the gradient slots).
     pub pack: &'a [Rec<D>],
     pub frozen: &'a [Real],
-    /// The filled tail (wall images), if any: its sums are kept apart (the wall part of the
-    /// rates, [`StageOut::drho_wall`], [`StageOut::acc_wall`]).
-    pub tail: Option<&'a Tail<D>>,
+    /// The filled tails (one per boundary): their sums are kept apart (the boundary part of
+    /// the rates, [`StageOut::drho_wall`], [`StageOut::acc_wall`]).
+    pub tails: &'a [Tail<D>],
 }
 
 impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool> Kernel
@@ -373,12 +373,13 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool> K
             idx,
             n
         ));
-        // the tail's sums (None if i has no tail neighbour)
-        let w = self.tail.and_then(|t| {
+        // the tails' sums (None if i has no tail neighbour)
+        let mut w: Option<StageAcc<L, D>> = None;
+        for t in self.tails {
             let list = t.of(i);
-            let pad = *list.first()? as usize;
-            let mut w = StageAcc::<L, D>::zero();
-            let (recs, uv) = (&t.recs[..], &t.u_visc[..]);
+            let Some(&pad) = list.first() else { continue };
+            let w = w.get_or_insert_with(StageAcc::zero);
+            let (recs, uv, pad) = (&t.recs[..], &t.u_visc[..], pad as usize);
             if VISC && !uv.is_empty() {
                 for_each_block!(Neighbours::Wide(list), pad, |idx, n| w
                     .add::<DELTA_FORM, DIFF, VISC, true>(c, &me, pi_rho2, recs, uv, idx, n));
@@ -386,8 +387,7 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool> K
                 for_each_block!(Neighbours::Wide(list), pad, |idx, n| w
                     .add::<DELTA_FORM, DIFF, VISC, false>(c, &me, pi_rho2, recs, uv, idx, n));
             }
-            Some(w)
-        });
+        }
         let (ri, rhoi) = (Vector(rec.x), rec.rho(c.rho0));
         let s = |x: L| hsum(x.to_array());
         // the constant factors the block sums leave out (see `StageAcc::add`)

@@ -1,12 +1,12 @@
 //! The packed records the passes read: one 64-byte record per particle in 2D ([`Rec`]:
 //! position, velocity, ρ − ρ0, V = m/ρ and two free slots per dimension), so a neighbour's data
 //! is one cache line (the RK4 integrator writes its stage states into the records directly),
-//! and the [`Workspace`] that holds them with the tail (the neighbours that are not
+//! and the [`Workspace`] that holds them with the tails (the neighbours that are not
 //! integrated) from pass to pass.
 
 use super::State;
 use super::passes::{Consts, standard_pi_rho2};
-use super::tail::Tail;
+use crate::boundary::Tail;
 use crate::math::{Real, Vector};
 use crate::simd::Level;
 use rayon::prelude::*;
@@ -72,9 +72,10 @@ impl<const D: usize> Default for Rec<D> {
 pub struct Workspace<const D: usize> {
     pack: Vec<Rec<D>>,
     level: Level,
-    /// The wall images of the packed state (empty without walls).
-    pub(crate) tail: Tail<D>,
-    /// True while `tail` was built from the current records (positions, velocities,
+    /// The tails of the packed state, one per boundary of the run (at least one, empty
+    /// without boundaries).
+    pub(crate) tails: Vec<Tail<D>>,
+    /// True while `tails` were built from the current records (positions, velocities,
     /// densities; the gradients are rewritten separately).
     pub(crate) tail_fresh: bool,
 }
@@ -96,7 +97,7 @@ impl<const D: usize> Workspace<D> {
         Self {
             pack: Vec::new(),
             level,
-            tail: Tail::default(),
+            tails: vec![Tail::default()],
             tail_fresh: false,
         }
     }
@@ -106,20 +107,26 @@ impl<const D: usize> Workspace<D> {
     }
 
     pub fn heap_bytes(&self) -> usize {
-        self.pack.capacity() * std::mem::size_of::<Rec<D>>() + self.tail.heap_bytes()
+        self.pack.capacity() * std::mem::size_of::<Rec<D>>()
+            + self.tails.iter().map(Tail::heap_bytes).sum::<usize>()
     }
 
-    /// The records and the tail, borrowed apart.
+    /// The records and the tails, borrowed apart.
     pub(crate) fn parts(&mut self) -> WorkspaceParts<'_, D> {
         WorkspaceParts {
             pack: &self.pack,
-            tail: &mut self.tail,
+            tails: &mut self.tails,
         }
     }
 
-    /// The tail (wall images) of the last pass.
+    /// The tail of the first boundary (the walls' images) of the last pass.
     pub fn tail(&self) -> &Tail<D> {
-        &self.tail
+        &self.tails[0]
+    }
+
+    /// The tails of the last pass, one per boundary (see [`super::Physics::boundaries`]).
+    pub fn tails(&self) -> &[Tail<D>] {
+        &self.tails
     }
 
     /// Pack `st` into the records (⟨∇ρ⟩^L zeroed).
@@ -175,13 +182,13 @@ impl<const D: usize> Workspace<D> {
 /// [`Workspace::parts`].
 pub(crate) struct WorkspaceParts<'a, const D: usize> {
     pub pack: &'a [Rec<D>],
-    pub tail: &'a mut Tail<D>,
+    pub tails: &'a mut Vec<Tail<D>>,
 }
 
 /// Write what the standard form's stage pass reads of each neighbour into the records' gradient
 /// slots (unused by that form): `gh[0]` = m_j and `gh[1]` = c0² (ρ_j − ρ0)/ρ_j² (eq 1), once
 /// per particle rather than once per pair.
-pub(super) fn write_standard_terms<const D: usize>(recs: &mut [Rec<D>], mass: &[Real], c: &Consts) {
+pub(crate) fn write_standard_terms<const D: usize>(recs: &mut [Rec<D>], mass: &[Real], c: &Consts) {
     assert_eq!(mass.len(), recs.len(), "mass array length");
     assert!(D >= 2, "the standard terms take two gradient slots");
     recs.par_chunks_mut(PACK_CHUNK)

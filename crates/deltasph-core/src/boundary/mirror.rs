@@ -23,9 +23,12 @@
 //! state. Its floor residual for the exact (exponential) hydrostatic state of the linear EOS is
 //! ~1% of ρ0g/(c0²h), of the order of the bulk curvature term times 60 (docs/physics.md §9).
 
+pub use super::ImageParams;
+use super::{Boundary, Tail};
 use crate::math::{Real, Vector};
+use crate::neighbors::NeighborList;
 use crate::particles::Particles;
-use crate::scheme::BodyForce;
+use crate::scheme::{BodyForce, Rec};
 use rayon::prelude::*;
 
 /// The slip condition of a wall (what the viscous term sees).
@@ -107,17 +110,6 @@ pub struct Image<const D: usize> {
     pub drho: Real,
     /// ⟨∇ρ⟩_k for the parent's gradient `grad`.
     pub grad: Vector<D>,
-}
-
-/// What an image needs from the run's physics.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ImageParams<const D: usize> {
-    /// Gravity (for the hydrostatic shift; zero for other body forces).
-    pub g: Vector<D>,
-    pub rho0: Real,
-    pub c0: Real,
-    /// The kernel support 2h (images are made for walls closer than this).
-    pub support: Real,
 }
 
 /// The walls of a run. Empty for the free-surface cases.
@@ -320,6 +312,209 @@ impl Walls {
                 n
             })
             .sum()
+    }
+}
+
+/// Particles per task of the image builds.
+const CHUNK: usize = 512;
+/// One chunk's images (parent, wall set) and its targets near a wall.
+type ChunkImages = (Vec<(u32, u32)>, Vec<u32>);
+
+/// Below this many images their records are written in one task.
+const SEQUENTIAL: usize = 8192;
+
+/// The walls as a boundary: their images are the tail candidates, rebuilt from the packed state
+/// before every pass with an exact list (no skin): an image k = S(j) is within the support of
+/// target i only if j is (for points on the fluid side of axis-aligned walls,
+/// |r_i − S r_j| ≥ |r_i − r_j|), so the candidates of i's images are the images of i itself and
+/// of its fluid neighbours. Everything is built in particle order over fixed chunks: the same
+/// tail and the same lists for any thread count.
+impl<const D: usize> Boundary<D> for Walls {
+    fn is_empty(&self) -> bool {
+        self.walls.is_empty()
+    }
+
+    /// The images of `pack` and the tail list of every target. Two parallel sweeps (each a
+    /// fixed chunking, concatenated in order) over the particles that can be near a wall while
+    /// `nb` is in use: the images and the targets near a wall, then the lists of those targets
+    /// only.
+    fn fill(
+        &self,
+        tail: &mut Tail<D>,
+        prm: &ImageParams<D>,
+        pack: &[Rec<D>],
+        nb: &NeighborList<D>,
+    ) {
+        let walls = self;
+        let prm = *prm;
+        let n = pack.len();
+        // 0. the particles that may come near a wall with this fluid list (once per list)
+        if tail.near_of != Some(nb.build_id()) || tail.of_parent.len() != n {
+            let reach = prm.support + 2.0 * nb.max_displacement();
+            let chunks: Vec<Vec<u32>> = pack
+                .par_chunks(CHUNK)
+                .enumerate()
+                .map(|(c, recs)| {
+                    (0..recs.len())
+                        .filter(|&m| walls.near(&recs[m].x, reach) != 0)
+                        .map(|m| (c * CHUNK + m) as u32)
+                        .collect()
+                })
+                .collect();
+            tail.near = chunks.concat();
+            tail.near_of = Some(nb.build_id());
+        }
+        if tail.of_parent.len() != n {
+            tail.of_parent.clear();
+            tail.of_parent.resize(n, [0, 0]);
+            tail.of_target.clear();
+            tail.of_target.resize(n, [0, 0]);
+        } else {
+            for &p in &tail.parent {
+                tail.of_parent[p as usize] = [0, 0];
+            }
+            for &t in &tail.targets {
+                tail.of_target[t as usize] = [0, 0];
+            }
+        }
+        // 1. which images (parent, set) in particle order then set order, and which targets
+        // are closer to a wall than the support (only they can see an image)
+        let chunks: Vec<ChunkImages> = tail
+            .near
+            .par_chunks(CHUNK)
+            .map(|idx| {
+                let (mut v, mut near_targets) = (Vec::new(), Vec::new());
+                for &i in idx {
+                    let near = walls.near(&pack[i as usize].x, prm.support);
+                    if near != 0 {
+                        near_targets.push(i);
+                        walls.for_each_set(near, |s| v.push((i, s)));
+                    }
+                }
+                (v, near_targets)
+            })
+            .collect();
+        tail.parent.clear();
+        tail.set.clear();
+        tail.targets.clear();
+        for (v, t) in &chunks {
+            for &(p, s) in v {
+                tail.parent.push(p);
+                tail.set.push(s);
+            }
+            tail.targets.extend_from_slice(t);
+        }
+        for (k, &p) in tail.parent.iter().enumerate() {
+            let e = &mut tail.of_parent[p as usize];
+            if e[1] == 0 {
+                e[0] = k as u32;
+            }
+            e[1] += 1;
+        }
+        // 2. their records
+        self.refresh(tail, &prm, pack);
+        // 3. the lists of the targets near a wall: the images of the target itself and of its
+        // fluid neighbours inside the support
+        let s2 = prm.support * prm.support;
+        let (recs, of_parent) = (&tail.recs, &tail.of_parent);
+        let lists: Vec<(Vec<u32>, Vec<u32>)> = tail
+            .targets
+            .par_chunks(CHUNK / 8)
+            .map(|ts| {
+                let (mut counts, mut list) = (Vec::with_capacity(ts.len()), Vec::new());
+                for &i in ts {
+                    let i = i as usize;
+                    let start = list.len();
+                    let xi = Vector(pack[i].x);
+                    let mut visit = |j: usize| {
+                        let [a, c] = of_parent[j];
+                        for k in a..a + c {
+                            if (Vector(recs[k as usize].x) - xi).norm2() < s2 {
+                                list.push(k);
+                            }
+                        }
+                    };
+                    visit(i);
+                    for j in nb.of(i) {
+                        visit(j as usize);
+                    }
+                    counts.push((list.len() - start) as u32);
+                }
+                (counts, list)
+            })
+            .collect();
+        // where each target's list starts (those far from every wall have empty lists)
+        tail.list.clear();
+        let mut t = tail.targets.iter();
+        let mut start = 0u32;
+        for (counts, list) in &lists {
+            for &c in counts {
+                let i = *t.next().expect("one count per target") as usize;
+                tail.of_target[i] = [start, c];
+                start += c;
+            }
+            tail.list.extend_from_slice(list);
+        }
+    }
+
+    /// (Re)write the image records from their parents' records (positions, velocities,
+    /// densities and, where the records hold them, the halved density gradients): the whole
+    /// record of every image, so this also serves [`Self::fill`].
+    fn refresh(&self, tail: &mut Tail<D>, prm: &ImageParams<D>, pack: &[Rec<D>]) {
+        let (walls, prm) = (self, *prm);
+        let m = tail.parent.len();
+        tail.recs.resize(m, Rec::default());
+        tail.mass.resize(m, 0.0);
+        let no_slip = walls.any_no_slip();
+        tail.u_visc.resize(if no_slip { m } else { 0 }, [0.0; D]);
+        let (parent, set) = (&tail.parent, &tail.set);
+        let uv = &mut tail.u_visc;
+        let fill = |k: usize, r: &mut Rec<D>, mk: &mut Real| -> [Real; D] {
+            let p = &pack[parent[k] as usize];
+            let grad = Vector(p.gh) * 2.0;
+            let im = walls.image(set[k], Vector(p.x), Vector(p.u), grad, &prm);
+            r.x = im.x.0;
+            r.u = im.u.0;
+            r.dr = p.dr + im.drho;
+            r.v = p.v;
+            r.gh = (im.grad * 0.5).0;
+            *mk = (r.dr + prm.rho0) * r.v;
+            im.u_visc.0
+        };
+        if m < SEQUENTIAL {
+            // a few thousand images: one task (a parallel loop would cost more in wake-ups)
+            for k in 0..m {
+                let u = fill(k, &mut tail.recs[k], &mut tail.mass[k]);
+                if no_slip {
+                    uv[k] = u;
+                }
+            }
+        } else if no_slip {
+            tail.recs
+                .par_chunks_mut(CHUNK)
+                .zip(tail.mass.par_chunks_mut(CHUNK))
+                .zip(uv.par_chunks_mut(CHUNK))
+                .enumerate()
+                .for_each(|(c, ((rs, ms), us))| {
+                    for q in 0..rs.len() {
+                        us[q] = fill(c * CHUNK + q, &mut rs[q], &mut ms[q]);
+                    }
+                });
+        } else {
+            tail.recs
+                .par_chunks_mut(CHUNK)
+                .zip(tail.mass.par_chunks_mut(CHUNK))
+                .enumerate()
+                .for_each(|(c, (rs, ms))| {
+                    for q in 0..rs.len() {
+                        fill(c * CHUNK + q, &mut rs[q], &mut ms[q]);
+                    }
+                });
+        }
+    }
+
+    fn put_back(&self, p: &mut Particles<D>, owned: usize, body: &BodyForce<D>) -> u64 {
+        self.reflect_behind_first(p, owned, body)
     }
 }
 

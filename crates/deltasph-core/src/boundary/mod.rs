@@ -1,0 +1,61 @@
+//! Boundaries: whatever adds neighbours that are not integrated. Each boundary is one
+//! implementation of [`Boundary`] in a file of this folder; [`crate::scheme::Physics::boundaries`]
+//! lists those of a run (the registration), and the passes, the integrators and the time loop
+//! reach them only through this trait: none of them branches on a boundary's kind.
+//!
+//! A boundary fills a [`Tail`] of its own before every pass: the packed records of its
+//! candidates (position, velocity, ρ − ρ0, V, the gradient slots), their masses, their viscous
+//! velocities where they differ (no-slip), and the list of candidates of every target. Every pass
+//! gathers over the owned targets, first over the fluid candidates, then over each boundary's
+//! tail, into separate accumulators: the boundary part of the rates, a_i^W and (dρ_i/dt)^W, from
+//! which the powers P_s = Σ m_i u_i·a_i^W (eq 9) and P̂_s = Σ m_i (p_i/ρ_i²)(dρ_i/dt)^W (eq 13)
+//! and the force on the boundary follow (docs/physics.md §9; the ledger identity holds on any
+//! state for any boundary whose candidates are not integrated).
+//!
+//! Implementations:
+//! - [`mirror`]: planar, axis-aligned walls at rest by mirror images (docs/physics.md §9).
+
+pub mod mirror;
+pub mod tail;
+
+pub use tail::Tail;
+
+use crate::math::{Real, Vector};
+use crate::neighbors::NeighborList;
+use crate::particles::Particles;
+use crate::scheme::{BodyForce, Rec};
+
+/// What a boundary's candidates need from the run's physics.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImageParams<const D: usize> {
+    /// Gravity (for the hydrostatic shift; zero for other body forces).
+    pub g: Vector<D>,
+    pub rho0: Real,
+    pub c0: Real,
+    /// The kernel support 2h (candidates are made for targets closer than this).
+    pub support: Real,
+}
+
+/// One kind of boundary (see the module doc). Its methods run once per pass or once per step,
+/// never per pair: the pair terms are the passes' own, the same for the fluid and every tail.
+pub trait Boundary<const D: usize>: Sync {
+    /// True if it adds nothing to this run (no candidates, no safety net): it is then left out
+    /// of [`crate::scheme::Physics::boundaries`].
+    fn is_empty(&self) -> bool;
+
+    /// Build the candidates of the packed state `pack` (owned particles and halo) into `tail`:
+    /// their records and masses (and viscous velocities, if some differ from the velocities)
+    /// and the list of candidates of every target within the support 2h. `nb` is the fluid
+    /// list in use (its build id and largest displacement let a boundary keep work from one
+    /// build to the next). The result must not depend on the thread count.
+    fn fill(&self, tail: &mut Tail<D>, env: &ImageParams<D>, pack: &[Rec<D>], nb: &NeighborList<D>);
+
+    /// Rewrite the candidates' records of `tail` (built by [`Self::fill`] from the same
+    /// positions) after the records of `pack` changed in their gradient slots only.
+    fn refresh(&self, tail: &mut Tail<D>, env: &ImageParams<D>, pack: &[Rec<D>]);
+
+    /// The safety net after a step: put back the first `owned` particles of `p` that crossed
+    /// the boundary, keeping their energy under the body force `body`; returns how many were
+    /// put back (0 in a run the boundary holds by itself).
+    fn put_back(&self, p: &mut Particles<D>, owned: usize, body: &BodyForce<D>) -> u64;
+}
