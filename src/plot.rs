@@ -1,6 +1,7 @@
 //! Figures from the CSV outputs (plotters, bitmap backend, embedded DejaVu Sans font: no system
 //! fonts or C libraries needed).
 
+use crate::energy::LEDGER;
 use crate::io::read_csv;
 use anyhow::{Context, bail};
 use plotters::prelude::*;
@@ -289,8 +290,6 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let t: Vec<f64> = energy.col("t")?.iter().map(|x| x * tscale).collect();
     let e_m = energy.col("E_m")?;
     let e_c = energy.col("E_c")?;
-    let q_d = energy.col("Q_delta")?;
-    let q_n = energy.col("Q_nu")?;
     let e_tot = energy.col("E_tot")?;
     let (e_m0, e_c0, e_tot0) = (e_m[0], e_c[0], e_tot[0]);
     let norm = |v: &[f64], off: f64| v.iter().map(|x| (x - off) / e_m0).collect::<Vec<_>>();
@@ -299,21 +298,26 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let mut series = vec![
         Series::new("E_M/E_M0 − 1", t.clone(), norm(&e_m, e_m0), COLORS[0]),
         Series::new("(E_C − E_C0)/E_M0", t.clone(), norm(&e_c, e_c0), COLORS[1]),
-        Series::new("Q_δ/E_M0", t.clone(), norm(&q_d, 0.0), COLORS[2]),
     ];
-    // the heats that are not zero throughout (Q_ν with viscosity, Q_s and Q̂_s with walls)
-    for (col, label, color) in [
-        ("Q_nu", "Q_ν/E_M0", COLORS[4]),
-        ("Q_s", "Q_s/E_M0", COLORS[3]),
-        ("Q_s_hat", "Q̂_s/E_M0", RGBColor(0, 170, 200)),
-    ] {
-        if let Ok(q) = energy.col(col)
-            && q.iter().any(|&x| x != 0.0)
-        {
-            series.push(Series::new(label, t.clone(), norm(&q, 0.0), color));
+    // the heats of the ledger (Q_δ always: the paper's headline; the others where they are not
+    // zero throughout: Q_ν with viscosity, Q_s and Q̂_s with walls)
+    let heat_colors = [COLORS[2], COLORS[4], COLORS[3], RGBColor(0, 170, 200)];
+    for (k, entry) in LEDGER.iter().enumerate() {
+        let always = entry.heat == "Q_delta";
+        let q = match energy.col(entry.heat) {
+            Ok(q) => q,
+            Err(_) if !always => continue,
+            Err(e) => return Err(e),
+        };
+        if always || q.iter().any(|&x| x != 0.0) {
+            let color = heat_colors
+                .get(k)
+                .copied()
+                .unwrap_or(COLORS[k % COLORS.len()]);
+            let label = format!("{}/E_M0", entry.symbol);
+            series.push(Series::new(&label, t.clone(), norm(&q, 0.0), color));
         }
     }
-    let _ = &q_n;
     series.push(Series::new(
         "(E_tot − E_tot0)/E_M0",
         t.clone(),

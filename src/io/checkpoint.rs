@@ -5,6 +5,7 @@
 //! (temporary file, fsync, rename), so a run killed while writing keeps the previous checkpoint.
 //! A file with a wrong magic, version, length or hash is refused, never loaded.
 
+use crate::energy::ENTRIES;
 use crate::io::write_atomic_with;
 use crate::math::Vector;
 use crate::neighbors::BuildPositions;
@@ -40,7 +41,9 @@ pub struct Checkpoint {
     pub t: f64,
     pub step: u64,
     pub last_dt: f64,
-    pub heats: Heats,
+    /// The heats at the checkpoint, in the order of the ledger's entries
+    /// ([`crate::energy::LEDGER`]).
+    pub heats: [f64; ENTRIES],
     /// The run's counters (the wall reflections since format version 2).
     pub stats: RunStats,
     /// The particles, in any dimension.
@@ -58,15 +61,6 @@ pub struct Checkpoint {
     /// any state, not only from one where the list was fresh (format version 3). Empty: build
     /// a fresh list at the saved state.
     pub list_positions: Vec<f64>,
-}
-
-/// The heats at the checkpoint.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
-pub struct Heats {
-    pub q_delta: f64,
-    pub q_nu: f64,
-    pub q_s: f64,
-    pub q_s_hat: f64,
 }
 
 /// Run-level numbers at the checkpoint.
@@ -297,8 +291,7 @@ impl Checkpoint {
         w.f64(self.t);
         w.u64(self.step);
         w.f64(self.last_dt);
-        let h = &self.heats;
-        for q in [h.q_delta, h.q_nu, h.q_s, h.q_s_hat] {
+        for &q in &self.heats {
             w.f64(q);
         }
         let s = &self.stats;
@@ -390,12 +383,10 @@ impl Checkpoint {
         let t = r.f64()?;
         let step = r.u64()?;
         let last_dt = r.f64()?;
-        let heats = Heats {
-            q_delta: r.f64()?,
-            q_nu: r.f64()?,
-            q_s: r.f64()?,
-            q_s_hat: r.f64()?,
-        };
+        let mut heats = [0.0; ENTRIES];
+        for q in &mut heats {
+            *q = r.f64()?;
+        }
         let stats = RunStats {
             steps: r.u64()?,
             particle_steps: r.u64()?,
@@ -548,10 +539,7 @@ mod tests {
             t: 1.25,
             step: 42,
             last_dt: 0.01,
-            heats: Heats {
-                q_delta: 1e-3,
-                ..Default::default()
-            },
+            heats: [1e-3, 0.0, 0.0, 0.0],
             stats: RunStats {
                 steps: 42,
                 particle_steps: 84,

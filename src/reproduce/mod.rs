@@ -284,7 +284,10 @@ pub fn reproduce_on(
         rate = done_cost / start.elapsed().as_secs_f64().max(1e-3);
         say(format!(
             "      done in {:.1} s: E_tot drift {:.2e}, Q_δ {:.3e}, E_C−E_C0 {:.2e} (× E_m0)",
-            s.wall_s, s.e_tot_drift_over_e_m0, s.q_delta_over_e_m0, s.e_c_change_over_e_m0
+            s.wall_s,
+            s.e_tot_drift_over_e_m0,
+            s.heat_over_e_m0("Q_delta"),
+            s.e_c_change_over_e_m0
         ));
     }
     if !root {

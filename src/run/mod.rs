@@ -33,16 +33,25 @@ pub use crate::cases::patch_impact::{
 pub use crate::cases::patch_impact_3d::{impact3d_geometry, impact3d_physics, impact3d_simulation};
 use crate::cases::{AnyPrepared, Case, Prepared};
 pub use crate::cases::{physics, simulation};
+use crate::energy::LEDGER;
 
 mod observers;
 pub use observers::write_particles;
 use observers::{LoopErr, Observer, RunLog};
 
-/// The header of `energy.csv` (DESIGN.md output contract).
-pub const ENERGY_HEADER: &[&str] = &[
-    "t", "step", "dt", "E_k", "E_p", "E_c", "E_m", "Q_delta", "Q_nu", "Q_s", "Q_s_hat", "E_tot",
-    "P_delta", "P_nu", "P_s", "P_s_hat",
-];
+/// The header of `energy.csv` (docs/architecture.md, the output contract): `t,step,dt`, the
+/// energies `E_k,E_p,E_c,E_m`, the heats of the ledger's entries, `E_tot`, their powers (in the
+/// order of [`LEDGER`]: `Q_delta,Q_nu,Q_s,Q_s_hat,E_tot,P_delta,P_nu,P_s,P_s_hat`).
+pub fn energy_header() -> &'static [&'static str] {
+    static HEADER: std::sync::LazyLock<Vec<&'static str>> = std::sync::LazyLock::new(|| {
+        let mut h = vec!["t", "step", "dt", "E_k", "E_p", "E_c", "E_m"];
+        h.extend(LEDGER.iter().map(|e| e.heat));
+        h.push("E_tot");
+        h.extend(LEDGER.iter().map(|e| e.power));
+        h
+    });
+    &HEADER
+}
 
 /// |E_tot − E_tot0|/E_m0 above which a completed run is reported `suspect`: the budget of a
 /// sound run closes to time-integration level (1e-8 to 1e-3 in every case we test; the impact at
@@ -54,14 +63,16 @@ pub const SUSPECT_DRIFT: f64 = 1e-2;
 fn suspect_reason(s: &Summary) -> Option<String> {
     let mut figures = vec![
         ("e_tot_drift_over_e_m0", Some(s.e_tot_drift_over_e_m0)),
-        ("q_delta_over_e_m0", Some(s.q_delta_over_e_m0)),
         ("e_c_change_over_e_m0", Some(s.e_c_change_over_e_m0)),
-        ("q_s_over_e_m0", Some(s.q_s_over_e_m0)),
-        ("q_s_hat_over_e_m0", Some(s.q_s_hat_over_e_m0)),
         ("e_m0", Some(s.e_m0)),
         ("a_error_max", s.a_error_max),
         ("e_m_final_over_e_m0", s.e_m_final_over_e_m0),
     ];
+    figures.extend(
+        s.heats_over_e_m0
+            .iter()
+            .map(|(k, &v)| (k.as_str(), Some(v))),
+    );
     figures.retain(|(_, v)| v.is_some_and(|v| !v.is_finite()));
     if let Some((name, _)) = figures.first() {
         return Some(format!(
@@ -123,7 +134,10 @@ pub struct Summary {
     /// step at the edge of stability somewhere, shows as a later time).
     pub e_tot_max_row_change_over_e_m0: f64,
     pub e_tot_max_row_change_t: f64,
-    pub q_delta_over_e_m0: f64,
+    /// Each heat of the ledger over E_m0 (`q_delta_over_e_m0`, `q_nu_over_e_m0`,
+    /// `q_s_over_e_m0`, `q_s_hat_over_e_m0`: [`deltasph_core::energy::LedgerEntry::summary_key`]).
+    #[serde(flatten)]
+    pub heats_over_e_m0: std::collections::BTreeMap<String, f64>,
     pub e_c_change_over_e_m0: f64,
     /// Drop: max |a − a_exact|/R over the run.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -137,9 +151,18 @@ pub struct Summary {
     /// The gravity cases' reference numbers (exact floor pressure, linear ω, Martin & Moyce).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reference: Option<serde_json::Value>,
-    /// Q_s and Q̂_s (the heats of the wall powers) over E_m0.
-    pub q_s_over_e_m0: f64,
-    pub q_s_hat_over_e_m0: f64,
+}
+
+impl Summary {
+    /// The heat of the ledger's column `heat` (`Q_delta`, …) over E_m0 (NaN if there is none).
+    pub fn heat_over_e_m0(&self, heat: &str) -> f64 {
+        let key = LEDGER
+            .iter()
+            .find(|e| e.heat == heat)
+            .map(|e| e.summary_key());
+        key.and_then(|k| self.heats_over_e_m0.get(&k).copied())
+            .unwrap_or(f64::NAN)
+    }
 }
 
 /// Options of a run that are not physics.
@@ -512,15 +535,17 @@ fn run_inner<const D: usize>(
         e_tot_drift_over_e_m0: 0.0,
         e_tot_max_row_change_over_e_m0: 0.0,
         e_tot_max_row_change_t: 0.0,
-        q_delta_over_e_m0: l.q_delta / e_m0,
+        heats_over_e_m0: LEDGER
+            .iter()
+            .zip(l.heats())
+            .map(|(e, q)| (e.summary_key(), q / e_m0))
+            .collect(),
         e_c_change_over_e_m0: (l.energies.e_c - e_c0) / e_m0,
         a_error_max: None,
         e_m_final_over_e_m0: None,
         e_m_plateau_over_e_m0: None,
         heap_bytes_per_particle: sim.heap_bytes() as f64 / sim.owned().max(1) as f64,
         reference: None,
-        q_s_over_e_m0: l.q_s / e_m0,
-        q_s_hat_over_e_m0: l.q_s_hat / e_m0,
     };
     for o in &obs {
         o.summarize(&sim, &mut summary);
@@ -574,9 +599,7 @@ fn restore<const D: usize>(sim: &mut Simulation<D>, c: &Checkpoint) -> anyhow::R
         .particles
         .to_particles::<D>()
         .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))?;
-    let h = c.heats;
-    let heats = [h.q_delta, h.q_nu, h.q_s, h.q_s_hat];
-    sim.restore(particles, c.t, c.step, c.last_dt, heats, c.stats, list)
+    sim.restore(particles, c.t, c.step, c.last_dt, c.heats, c.stats, list)
         .map_err(|e| anyhow::anyhow!("checkpoint state: {e}"))
 }
 
@@ -591,7 +614,7 @@ fn check_tables<const D: usize>(
     let probe_header: Vec<&str> = probe_header.iter().map(|s| s.as_str()).collect();
     let energy = out.join("energy.csv");
     [
-        (&energy, ENERGY_HEADER, c.energy),
+        (&energy, energy_header(), c.energy),
         (&out.join("probes.csv"), &probe_header[..], c.probes),
     ]
     .into_iter()
@@ -621,7 +644,7 @@ fn summary_line(s: &Summary) -> String {
         s.particle_steps_per_s,
         s.pair_interactions_per_s,
         s.e_tot_drift_over_e_m0,
-        s.q_delta_over_e_m0,
+        s.heat_over_e_m0("Q_delta"),
         match (s.a_error_max, s.e_m_final_over_e_m0) {
             (Some(a), _) => format!(", max |a − a_exact|/R {a:.3e}"),
             (_, Some(e)) => format!(

@@ -9,7 +9,7 @@
 //! calls inside — gathering the particles, the wall forces — need it); only rank 0 writes files
 //! (the other ranks' CSV writers are sinks that follow the length and hash).
 
-use super::{ENERGY_HEADER, Summary};
+use super::{Summary, energy_header};
 use crate::cases::CaseProbe;
 use crate::io::CsvWriter;
 use crate::io::checkpoint::{Checkpoint, Table};
@@ -114,7 +114,7 @@ pub(super) struct EnergyCsv {
 
 impl EnergyCsv {
     pub fn new(s: &Setup, every: u64) -> anyhow::Result<Self> {
-        let csv = s.table("energy.csv", ENERGY_HEADER, |c| c.energy)?;
+        let csv = s.table("energy.csv", energy_header(), |c| c.energy)?;
         let mut me = Self {
             csv,
             every,
@@ -129,7 +129,7 @@ impl EnergyCsv {
             let path = s.out.join("energy.csv");
             let (_, rows) = crate::io::read_csv(&path)
                 .with_context(|| format!("cannot read {}", path.display()))?;
-            let e_col = ENERGY_HEADER.iter().position(|h| *h == "E_tot").unwrap();
+            let e_col = energy_header().iter().position(|h| *h == "E_tot").unwrap();
             for r in rows {
                 me.track(r[0], r[e_col]);
             }
@@ -159,26 +159,20 @@ impl<const D: usize> Observer<D> for EnergyCsv {
         let e_tot = l.e_tot();
         self.e_tot0.get_or_insert(e_tot);
         self.track(sim.t, e_tot);
-        self.csv
-            .row(&[
-                sim.t,
-                sim.step as f64,
-                sim.last_dt,
-                e.e_k,
-                e.e_p,
-                e.e_c,
-                e.e_m(),
-                l.q_delta,
-                l.q_nu,
-                l.q_s,
-                l.q_s_hat,
-                e_tot,
-                l.powers.p_delta,
-                l.powers.p_nu,
-                l.powers.p_s,
-                l.powers.p_s_hat,
-            ])
-            .map_err(LoopErr::Io)
+        // the columns of `energy_header()`
+        let mut row = vec![
+            sim.t,
+            sim.step as f64,
+            sim.last_dt,
+            e.e_k,
+            e.e_p,
+            e.e_c,
+            e.e_m(),
+        ];
+        row.extend(l.heats());
+        row.push(e_tot);
+        row.extend(l.powers.values());
+        self.csv.row(&row).map_err(LoopErr::Io)
     }
 
     fn save(&self, c: &mut Checkpoint) {
@@ -665,12 +659,7 @@ impl Checkpointer {
             t: sim.t,
             step: sim.step,
             last_dt: sim.last_dt,
-            heats: crate::io::checkpoint::Heats {
-                q_delta: sim.ledger.q_delta,
-                q_nu: sim.ledger.q_nu,
-                q_s: sim.ledger.q_s,
-                q_s_hat: sim.ledger.q_s_hat,
-            },
+            heats: sim.ledger.heats(),
             stats: sim.stats,
             // (written from the run's arrays below)
             particles: Default::default(),

@@ -5,6 +5,7 @@
 //! d/dt (E_k + E_p + E_C) = P_δ + P_ν + P_s + P̂_s                             (eq 15)
 //! Q_x = −∫ P_x dt,  E_tot = E_k + E_p + E_C + Q_δ + Q_ν + Q_s + Q̂_s = const   (eq 11, 18)
 //! ```
+//! The entries (P_x, Q_x) are declared once ([`LEDGER`]); the outputs iterate them.
 //! The powers are summed by the stage pass from the same arrays as the rates
 //! ([`crate::scheme::StageOut`]); the heats are integrated by the time integrator with its own
 //! stage weights ([`Heat`]), so E_tot − E_tot0 measures the time-integration error only.
@@ -16,34 +17,108 @@ use crate::particles::Particles;
 use crate::scheme::Physics;
 use rayon::prelude::*;
 
-/// Powers of the budget at one state (eq 15–17, 9, 13); the wall powers are zero without walls.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Powers {
-    pub p_delta: Real,
-    pub p_nu: Real,
-    pub p_s: Real,
-    pub p_s_hat: Real,
+/// One entry of the energy budget: a power P_x of d(E_k + E_p + E_C)/dt (eq 15) and its heat
+/// Q_x = −∫P_x dt (eq 11), with the names the outputs give them. [`LEDGER`] lists them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LedgerEntry {
+    /// The power's column in energy.csv (`P_delta`).
+    pub power: &'static str,
+    /// The heat's column in energy.csv (`Q_delta`); summary.json reports it over E_m0 as
+    /// `q_delta_over_e_m0` ([`LedgerEntry::summary_key`]).
+    pub heat: &'static str,
+    /// The heat as the figures write it (`Q_δ`).
+    pub symbol: &'static str,
+}
+
+impl LedgerEntry {
+    /// The heat over E_m0 in summary.json: the heat's column in lower case, `_over_e_m0`.
+    pub fn summary_key(&self) -> String {
+        format!("{}_over_e_m0", self.heat.to_lowercase())
+    }
+}
+
+/// Declares the budget's entries once: the fields of [`Powers`] and [`EnergyLedger`], their
+/// arrays in this order and the names of [`LEDGER`]. energy.csv's heat and power columns, the
+/// closure E_tot, the checkpoints' heats, summary.json and the energy figure iterate [`LEDGER`]
+/// (docs/architecture.md, "add a ledger entry").
+macro_rules! ledger_entries {
+    ($( $(#[$doc:meta])* $p:ident, $q:ident: $pcol:literal, $qcol:literal, $sym:literal; )*) => {
+        /// The entries of the energy budget, in the order of the outputs.
+        pub const LEDGER: &[LedgerEntry] = &[
+            $( LedgerEntry { power: $pcol, heat: $qcol, symbol: $sym }, )*
+        ];
+
+        /// Powers of the budget at one state (eq 15–17, 9, 13); the boundary powers are zero
+        /// without boundaries. One field per entry of [`LEDGER`].
+        #[derive(Clone, Copy, Debug, Default, PartialEq)]
+        pub struct Powers {
+            $( $(#[$doc])* pub $p: Real, )*
+        }
+
+        impl Powers {
+            /// The powers in the order of [`LEDGER`].
+            pub fn values(&self) -> [Real; ENTRIES] {
+                [$(self.$p),*]
+            }
+
+            /// The powers from their values in the order of [`LEDGER`].
+            pub fn from_values(v: [Real; ENTRIES]) -> Powers {
+                let [$($p),*] = v;
+                Powers { $($p),* }
+            }
+        }
+
+        /// The running budget: heats integrated in time and the energies of the current state.
+        #[derive(Clone, Copy, Debug, Default, PartialEq)]
+        pub struct EnergyLedger {
+            $( pub $q: Real, )*
+            /// Energies of the current state.
+            pub energies: Energies,
+            /// Powers at the current state (the last evaluation at it).
+            pub powers: Powers,
+        }
+
+        impl EnergyLedger {
+            /// The heats in the order of [`LEDGER`].
+            pub fn heats(&self) -> [Real; ENTRIES] {
+                [$(self.$q),*]
+            }
+
+            /// Set the heats from their values in the order of [`LEDGER`] (a checkpoint's).
+            pub fn set_heats(&mut self, v: [Real; ENTRIES]) {
+                let [$($q),*] = v;
+                $( self.$q = $q; )*
+            }
+        }
+    };
+}
+
+/// The number of entries of the budget.
+pub const ENTRIES: usize = 4;
+const _: () = assert!(LEDGER.len() == ENTRIES);
+
+ledger_entries! {
+    /// P_δ = Σ (p_i/ρ_i) δhc0 𝒟_i V_i, the diffusive term's power (eq 16).
+    p_delta, q_delta: "P_delta", "Q_delta", "Q_δ";
+    /// P_ν = Σ m_i u_i·a_i^ν, the viscous power (eq 17).
+    p_nu, q_nu: "P_nu", "Q_nu", "Q_ν";
+    /// P_s = Σ m_i u_i·a_i^W, the boundaries' power through the momentum equation (eq 9).
+    p_s, q_s: "P_s", "Q_s", "Q_s";
+    /// P̂_s = Σ m_i (p_i/ρ_i²)(dρ_i/dt)^W, through the continuity equation (eq 13).
+    p_s_hat, q_s_hat: "P_s_hat", "Q_s_hat", "Q̂_s";
 }
 
 impl Powers {
     /// s·self, component-wise.
     pub fn scaled(self, s: Real) -> Powers {
-        Powers {
-            p_delta: s * self.p_delta,
-            p_nu: s * self.p_nu,
-            p_s: s * self.p_s,
-            p_s_hat: s * self.p_s_hat,
-        }
+        let v = self.values();
+        Powers::from_values(std::array::from_fn(|k| s * v[k]))
     }
 
     /// self + o, component-wise.
     pub fn plus(self, o: Powers) -> Powers {
-        Powers {
-            p_delta: self.p_delta + o.p_delta,
-            p_nu: self.p_nu + o.p_nu,
-            p_s: self.p_s + o.p_s,
-            p_s_hat: self.p_s_hat + o.p_s_hat,
-        }
+        let (a, b) = (self.values(), o.values());
+        Powers::from_values(std::array::from_fn(|k| a[k] + b[k]))
     }
 
     /// The block sums in order.
@@ -52,13 +127,14 @@ impl Powers {
     }
 }
 
-/// The four powers summed exactly ([`ExactSum`]): the same bits for any order of the particles,
-/// so for any thread count, partition and rank count.
+/// The powers summed exactly ([`ExactSum`]): the same bits for any order of the particles, so
+/// for any thread count, partition and rank count.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct PowerSums(pub [ExactSum; 4]);
+pub struct PowerSums(pub [ExactSum; ENTRIES]);
 
 impl PowerSums {
-    /// Add particle i's shares of the four powers (from its stage output).
+    /// Add particle i's shares of the powers (from its stage output), in the order of
+    /// [`LEDGER`].
     #[inline]
     pub fn add_particle<const D: usize>(
         &mut self,
@@ -94,13 +170,7 @@ impl PowerSums {
     /// The global powers: these sums combined over the ranks of `scope`, rounded.
     pub fn powers(mut self, scope: Scope<'_>) -> Powers {
         scope.comm.sum_exact(&mut self.0);
-        let [d, nu, s, sh] = &self.0;
-        Powers {
-            p_delta: d.value(),
-            p_nu: nu.value(),
-            p_s: s.value(),
-            p_s_hat: sh.value(),
-        }
+        Powers::from_values(std::array::from_fn(|k| self.0[k].value()))
     }
 }
 
@@ -171,31 +241,23 @@ pub fn measure_in<const D: usize>(
     }
 }
 
-/// The running budget: heats integrated in time and the energies of the current state.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct EnergyLedger {
-    pub q_delta: Real,
-    pub q_nu: Real,
-    pub q_s: Real,
-    pub q_s_hat: Real,
-    /// Energies of the current state.
-    pub energies: Energies,
-    /// Powers at the current state (the last evaluation at it).
-    pub powers: Powers,
-}
-
 impl EnergyLedger {
     /// Add one step's heat increments.
     pub fn advance(&mut self, heat: Heat) {
-        self.q_delta += heat.p_delta;
-        self.q_nu += heat.p_nu;
-        self.q_s += heat.p_s;
-        self.q_s_hat += heat.p_s_hat;
+        let (mut q, h) = (self.heats(), heat.values());
+        for k in 0..ENTRIES {
+            q[k] += h[k];
+        }
+        self.set_heats(q);
     }
 
+    /// E_tot = E_k + E_p + E_C + Σ Q_x over the entries of [`LEDGER`] (eq 18), summed in that
+    /// order.
     pub fn e_tot(&self) -> Real {
         let e = &self.energies;
-        e.e_k + e.e_p + e.e_c + self.q_delta + self.q_nu + self.q_s + self.q_s_hat
+        self.heats()
+            .iter()
+            .fold(e.e_k + e.e_p + e.e_c, |s, q| s + q)
     }
 }
 

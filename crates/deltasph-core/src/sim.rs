@@ -579,7 +579,7 @@ impl<const D: usize> Simulation<D> {
         t: Real,
         step: u64,
         last_dt: Real,
-        heats: [Real; 4],
+        heats: [Real; crate::energy::ENTRIES],
         stats: RunStats,
         list_positions: Option<&[Vector<D>]>,
     ) -> Result<(), SimError> {
@@ -588,10 +588,7 @@ impl<const D: usize> Simulation<D> {
         self.step = step;
         self.last_dt = last_dt;
         self.stats = stats;
-        self.ledger.q_delta = heats[0];
-        self.ledger.q_nu = heats[1];
-        self.ledger.q_s = heats[2];
-        self.ledger.q_s_hat = heats[3];
+        self.ledger.set_heats(heats);
         self.pending = None;
         self.force_rebuild = true;
         if let Some(x) = list_positions.filter(|x| x.len() == self.particles.len()) {
