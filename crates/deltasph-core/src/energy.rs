@@ -7,15 +7,13 @@
 //! ```
 //! The entries (P_x, Q_x) are declared once ([`LEDGER`]); the outputs iterate them.
 //! The powers are summed by the stage pass from the same arrays as the rates
-//! ([`crate::scheme::StageOut`]); the heats are integrated by the time integrator with its own
+//! ([`crate::scheme::StageOut`], [`crate::scheme::Physics::add_powers`]; the energies:
+//! [`crate::scheme::Physics::energies`]); the heats are integrated by the time integrator with its own
 //! stage weights ([`Heat`]), so E_tot − E_tot0 measures the time-integration error only.
 
 use crate::comm::Scope;
 use crate::exact::ExactSum;
 use crate::math::Real;
-use crate::particles::Particles;
-use crate::scheme::Physics;
-use rayon::prelude::*;
 
 /// One entry of the energy budget: a power P_x of d(E_k + E_p + E_C)/dt (eq 15) and its heat
 /// Q_x = −∫P_x dt (eq 11), with the names the outputs give them. [`LEDGER`] lists them.
@@ -133,25 +131,6 @@ impl Powers {
 pub struct PowerSums(pub [ExactSum; ENTRIES]);
 
 impl PowerSums {
-    /// Add particle i's shares of the powers (from its stage output), in the order of
-    /// [`LEDGER`].
-    #[inline]
-    pub fn add_particle<const D: usize>(
-        &mut self,
-        phys: &Physics<D>,
-        mass: Real,
-        rho: Real,
-        vel: crate::math::Vector<D>,
-        o: &crate::scheme::StageOut<D>,
-    ) {
-        let [d, nu, s, sh] = &mut self.0;
-        d.add(phys.power_delta(mass, rho, o));
-        nu.add(phys.power_nu(mass, vel, o));
-        let (ps, psh) = phys.power_wall(mass, rho, vel, o);
-        s.add(ps);
-        sh.add(psh);
-    }
-
     pub fn merge(&mut self, o: &PowerSums) {
         for (a, b) in self.0.iter_mut().zip(o.0.iter()) {
             a.merge(b);
@@ -198,47 +177,6 @@ impl Energies {
 pub fn compressible_energy_density(c0: Real, rho0: Real, rho: Real) -> Real {
     let x = (rho - rho0) / rho0;
     c0 * c0 * (x.ln_1p() - x / (1.0 + x))
-}
-
-/// E_k, E_p, E_C of a particle set, summed exactly ([`ExactSum`]): the same bits for any order
-/// of the particles and any thread count.
-pub fn measure<const D: usize>(phys: &Physics<D>, p: &Particles<D>) -> Energies {
-    measure_in(phys, p, Scope::alone(p.len()))
-}
-
-/// [`measure`] over the owned particles of `scope`, combined over its ranks.
-pub fn measure_in<const D: usize>(
-    phys: &Physics<D>,
-    p: &Particles<D>,
-    scope: Scope<'_>,
-) -> Energies {
-    const BLOCK: usize = 2048;
-    let n = scope.owned.min(p.len());
-    let parts: Vec<[ExactSum; 3]> = (0..n.div_ceil(BLOCK))
-        .into_par_iter()
-        .map(|b| {
-            let mut e: [ExactSum; 3] = Default::default();
-            for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
-                let m = p.mass[i];
-                e[0].add(0.5 * m * p.vel[i].norm2());
-                e[1].add(-(m * phys.body.potential(p.pos[i])));
-                e[2].add(m * compressible_energy_density(phys.c0, phys.rho0, p.rho[i]));
-            }
-            e
-        })
-        .collect();
-    let mut t: [ExactSum; 3] = Default::default();
-    for b in &parts {
-        for k in 0..3 {
-            t[k].merge(&b[k]);
-        }
-    }
-    scope.comm.sum_exact(&mut t);
-    Energies {
-        e_k: t[0].value(),
-        e_p: t[1].value(),
-        e_c: t[2].value(),
-    }
 }
 
 impl EnergyLedger {

@@ -79,6 +79,7 @@
 //! assert!(drift2 < drift1 / 12.0, "drift {drift1:e} → {drift2:e} for Δt/2");
 //! ```
 
+pub mod body_force;
 pub mod boundary;
 pub mod comm;
 pub mod dist;
@@ -89,6 +90,7 @@ pub mod kernel;
 pub mod math;
 pub mod neighbors;
 pub mod particles;
+pub mod record;
 pub mod scheme;
 pub mod sim;
 pub mod simd;

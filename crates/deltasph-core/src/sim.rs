@@ -3,7 +3,7 @@
 
 use crate::comm::{Comm, Reader, Scope, Writer};
 use crate::dist::{Domain, Partition};
-use crate::energy::{self, EnergyLedger};
+use crate::energy::EnergyLedger;
 use crate::integrate::{Evaluation, Integrator, IntegratorKind, Neighbors};
 use crate::math::{Real, Vector};
 use crate::neighbors::{BuildPositions, CellGrid, GridError, NeighborList};
@@ -102,7 +102,7 @@ impl<const D: usize> Simulation<D> {
         let mut sim =
             Self::new_unchecked(phys, particles, integrator, timestep, skin_over_h, domain);
         sim.check_state()?;
-        sim.ledger.energies = energy::measure(&sim.phys, &sim.particles);
+        sim.ledger.energies = sim.phys.energies(&sim.particles);
         Ok(sim)
     }
 
@@ -157,7 +157,7 @@ impl<const D: usize> Simulation<D> {
     fn joined(mut self) -> Result<Self, SimError> {
         self.pending = None;
         self.check_state()?;
-        self.ledger.energies = energy::measure_in(&self.phys, &self.particles, self.scope());
+        self.ledger.energies = self.phys.energies_in(&self.particles, self.scope());
         Ok(self)
     }
 
@@ -449,7 +449,7 @@ impl<const D: usize> Simulation<D> {
         self.stats.mid_step_rebuilds += report.list_rebuilds as u64;
         self.stats.wall_reflections += counts[1];
         self.check_state()?;
-        self.ledger.energies = energy::measure_in(&self.phys, &self.particles, self.scope());
+        self.ledger.energies = self.phys.energies_in(&self.particles, self.scope());
         Ok(dt)
     }
 
@@ -599,7 +599,7 @@ impl<const D: usize> Simulation<D> {
             self.force_rebuild = false;
         }
         self.check_state()?;
-        self.ledger.energies = energy::measure(&self.phys, &self.particles);
+        self.ledger.energies = self.phys.energies(&self.particles);
         Ok(())
     }
 

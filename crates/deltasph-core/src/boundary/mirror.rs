@@ -28,7 +28,8 @@ use super::{Boundary, Tail};
 use crate::math::{Real, Vector};
 use crate::neighbors::NeighborList;
 use crate::particles::Particles;
-use crate::scheme::{BodyForce, Rec};
+use crate::body_force::BodyForce;
+use crate::record::Rec;
 use rayon::prelude::*;
 
 /// The slip condition of a wall (what the viscous term sees).

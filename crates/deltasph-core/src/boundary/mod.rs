@@ -23,7 +23,8 @@ pub use tail::Tail;
 use crate::math::{Real, Vector};
 use crate::neighbors::NeighborList;
 use crate::particles::Particles;
-use crate::scheme::{BodyForce, Rec};
+use crate::body_force::BodyForce;
+use crate::record::Rec;
 
 /// What a boundary's candidates need from the run's physics.
 #[derive(Clone, Copy, Debug, PartialEq)]

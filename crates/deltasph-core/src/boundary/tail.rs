@@ -7,8 +7,7 @@
 //! that is where the boundary part of the rates, and so P_s and P̂_s, come from.
 
 use crate::math::{Real, Vector};
-use crate::scheme::passes::Consts;
-use crate::scheme::records::{Rec, write_standard_terms};
+use crate::record::Rec;
 
 /// The filled tail and its neighbour list (targets = the owned fluid particles). The fields
 /// after the masses and viscous velocities are the boundary's bookkeeping: for candidates
@@ -87,12 +86,6 @@ impl<const D: usize> Tail<D> {
                 + self.list.capacity()
                 + self.near.capacity())
                 * 4
-    }
-
-    /// Write the standard form's m_k and p_k/ρ_k² into the images' gradient slots (what the
-    /// stage pass reads of them in that form, as of the fluid's records).
-    pub(crate) fn set_standard_terms(&mut self, c: &Consts) {
-        write_standard_terms(&mut self.recs, &self.mass, c);
     }
 
     /// Drop every image (a run without walls).

@@ -170,7 +170,7 @@ fn block_powers<const D: usize>(
     let m = recs.len().min(owned.saturating_sub(i0));
     for (k, r) in recs[..m].iter().enumerate() {
         let (i, o) = (i0 + k, &out[i0 + k]);
-        p.add_particle(phys, mass[i], r.rho(phys.rho0), r.velocity(), o);
+        phys.add_powers(&mut p, mass[i], r.rho(phys.rho0), r.velocity(), o);
     }
     p
 }

@@ -13,7 +13,7 @@
 //! m_j and p_j/ρ_j² in the gradient slots). Lanes `n..` of a short block are padding: a record
 //! moved to r_ji = (far, 0, …), outside the support.
 
-use super::records::Rec;
+use crate::record::Rec;
 use crate::math::Real;
 use std::ops::{Add, Div, Mul, Sub};
 

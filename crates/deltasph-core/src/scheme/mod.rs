@@ -33,25 +33,26 @@
 //! | 11, 18 | heats, E_tot | `energy.rs` (the ledger), `integrate/` (each integrator's weights) |
 //! | body force | −B²r (the drop), g | `body_force.rs` |
 
-pub mod body_force;
 mod lane;
 pub(crate) mod passes;
-pub(crate) mod records;
+pub(crate) mod workspace;
 pub mod reference;
 pub mod terms;
 mod visit;
 
 pub use crate::simd::Level;
-pub use body_force::BodyForce;
+pub use crate::body_force::BodyForce;
 pub use lane::LANES;
-pub(crate) use records::Rec;
-pub use records::Workspace;
+pub use crate::body_force;
+pub(crate) use crate::record::Rec;
+pub use workspace::Workspace;
 
 pub use crate::boundary::Tail;
 use crate::boundary::mirror::Walls;
 use crate::boundary::{Boundary, ImageParams};
 use crate::comm::Scope;
-use crate::energy::{PowerSums, Powers};
+use crate::energy::{Energies, PowerSums, Powers, compressible_energy_density};
+use crate::particles::Particles;
 use crate::exact::ExactSum;
 use crate::kernel::Wendland;
 use crate::math::{Real, Vector};
@@ -307,7 +308,7 @@ impl<const D: usize> Physics<D> {
         let nt = if ws.tail_fresh && matches!(diffusion, Diffusion::Compute(_)) {
             // the tails of this state exist: only their gradients are new
             let prm = self.image_params();
-            let records::WorkspaceParts { pack, tails } = ws.parts();
+            let workspace::WorkspaceParts { pack, tails } = ws.parts();
             let mut nt = 0;
             for (b, tail) in self.boundaries().zip(tails.iter_mut()) {
                 b.refresh(tail, &prm, pack);
@@ -323,7 +324,7 @@ impl<const D: usize> Physics<D> {
             // the standard form reads m_j and p_j/ρ_j² from the records' gradient slots
             ws.set_standard_terms(mass, &consts);
             for tail in &mut ws.tails[..nt] {
-                tail.set_standard_terms(&consts);
+                workspace::write_standard_terms(&mut tail.recs, &tail.mass, &consts);
             }
         }
         let tails = &ws.tails[..nt];
@@ -396,7 +397,7 @@ impl<const D: usize> Physics<D> {
     /// (the tails `ws.tails[..n]`; the others are emptied).
     fn fill_tails(&self, ws: &mut Workspace<D>, nb: &NeighborList<D>) -> usize {
         let prm = self.image_params();
-        let records::WorkspaceParts { pack, tails } = ws.parts();
+        let workspace::WorkspaceParts { pack, tails } = ws.parts();
         let mut n = 0;
         for b in self.boundaries() {
             if tails.len() == n {
@@ -430,6 +431,62 @@ impl<const D: usize> Physics<D> {
             mass * vel.dot(o.acc_wall),
             mass * (self.pressure(rho) / (rho * rho)) * o.drho_wall,
         )
+    }
+
+    /// Add particle i's shares of the powers (from its stage output) to `sums`, in the order of
+    /// [`crate::energy::LEDGER`].
+    #[inline]
+    pub fn add_powers(
+        &self,
+        sums: &mut PowerSums,
+        mass: Real,
+        rho: Real,
+        vel: Vector<D>,
+        o: &StageOut<D>,
+    ) {
+        let [d, nu, s, sh] = &mut sums.0;
+        d.add(self.power_delta(mass, rho, o));
+        nu.add(self.power_nu(mass, vel, o));
+        let (ps, psh) = self.power_wall(mass, rho, vel, o);
+        s.add(ps);
+        sh.add(psh);
+    }
+
+    /// E_k, E_p, E_C of a particle set (docs/physics.md §5), summed exactly ([`ExactSum`]): the
+    /// same bits for any order of the particles and any thread count.
+    pub fn energies(&self, p: &Particles<D>) -> Energies {
+        self.energies_in(p, Scope::alone(p.len()))
+    }
+
+    /// [`Self::energies`] over the owned particles of `scope`, combined over its ranks.
+    pub fn energies_in(&self, p: &Particles<D>, scope: Scope<'_>) -> Energies {
+        const BLOCK: usize = 2048;
+        let n = scope.owned.min(p.len());
+        let parts: Vec<[ExactSum; 3]> = (0..n.div_ceil(BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                let mut e: [ExactSum; 3] = Default::default();
+                for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
+                    let m = p.mass[i];
+                    e[0].add(0.5 * m * p.vel[i].norm2());
+                    e[1].add(-(m * self.body.potential(p.pos[i])));
+                    e[2].add(m * compressible_energy_density(self.c0, self.rho0, p.rho[i]));
+                }
+                e
+            })
+            .collect();
+        let mut t: [ExactSum; 3] = Default::default();
+        for b in &parts {
+            for k in 0..3 {
+                t[k].merge(&b[k]);
+            }
+        }
+        scope.comm.sum_exact(&mut t);
+        Energies {
+            e_k: t[0].value(),
+            e_p: t[1].value(),
+            e_c: t[2].value(),
+        }
     }
 
     /// Particle i's share of P_ν: m_i u_i·a_i^visc (0 without viscosity).
@@ -470,7 +527,7 @@ impl<const D: usize> Physics<D> {
                 let mut ext = [0.0, Real::NEG_INFINITY];
                 for (k, o) in block.iter().enumerate() {
                     let i = c * SUM_BLOCK + k;
-                    pw.add_particle(self, st.mass[i], st.rho[i], st.vel[i], o);
+                    self.add_powers(&mut pw, st.mass[i], st.rho[i], st.vel[i], o);
                     if walls {
                         for k in 0..D {
                             f[k].add(st.mass[i] * o.acc_wall[k]);
@@ -531,7 +588,7 @@ impl<const D: usize> Physics<D> {
                 let mut p = PowerSums::default();
                 for (k, o) in block.iter().enumerate() {
                     let i = c * SUM_BLOCK + k;
-                    p.add_particle(self, st.mass[i], st.rho[i], st.vel[i], o);
+                    self.add_powers(&mut p, st.mass[i], st.rho[i], st.vel[i], o);
                 }
                 p
             })

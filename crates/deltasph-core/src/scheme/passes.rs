@@ -15,7 +15,7 @@
 //! V_j = m_j/ρ_j rounded once).
 
 use super::lane::{Lanes, Me, Nbrs, Portable, dot, hmax, hsum};
-use super::records::Rec;
+use crate::record::Rec;
 use super::visit::{GapBuffer, decoded, for_each_block};
 use super::{DIFF_COMPUTE, DIFF_FROZEN, Physics, RENORMALIZATION_GUARD, StageOut, viscous_k};
 use crate::boundary::Tail;
@@ -112,7 +112,7 @@ impl Consts {
 
 /// p_i/ρ_i² of the standard form (eq 1, p = c0²(ρ − ρ0)) from ρ_i − ρ0: c0²(ρ_i − ρ0)/ρ_i², for
 /// the target of the stage pass and the neighbours' records
-/// ([`super::records::write_standard_terms`]), so both share their bits.
+/// ([`super::workspace::write_standard_terms`]), so both share their bits.
 #[inline(always)]
 pub(super) fn standard_pi_rho2(c: &Consts, dr: Real) -> Real {
     let rho = dr + c.rho0;
