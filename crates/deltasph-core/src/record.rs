@@ -57,4 +57,3 @@ impl<const D: usize> Default for Rec<D> {
         }
     }
 }
-

@@ -25,10 +25,10 @@
 
 pub use super::ImageParams;
 use super::{Boundary, Tail};
+use crate::body_force::BodyForce;
 use crate::math::{Real, Vector};
 use crate::neighbors::NeighborList;
 use crate::particles::Particles;
-use crate::body_force::BodyForce;
 use crate::record::Rec;
 use rayon::prelude::*;
 

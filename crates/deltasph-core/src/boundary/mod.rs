@@ -20,10 +20,10 @@ pub mod tail;
 
 pub use tail::Tail;
 
+use crate::body_force::BodyForce;
 use crate::math::{Real, Vector};
 use crate::neighbors::NeighborList;
 use crate::particles::Particles;
-use crate::body_force::BodyForce;
 use crate::record::Rec;
 
 /// What a boundary's candidates need from the run's physics.

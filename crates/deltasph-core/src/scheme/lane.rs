@@ -13,8 +13,8 @@
 //! m_j and p_j/ρ_j² in the gradient slots). Lanes `n..` of a short block are padding: a record
 //! moved to r_ji = (far, 0, …), outside the support.
 
-use crate::record::Rec;
 use crate::math::Real;
+use crate::record::Rec;
 use std::ops::{Add, Div, Mul, Sub};
 
 /// Neighbours processed together (4 f64 = one AVX2 register).

@@ -35,16 +35,16 @@
 
 mod lane;
 pub(crate) mod passes;
-pub(crate) mod workspace;
 pub mod reference;
 pub mod terms;
 mod visit;
+pub(crate) mod workspace;
 
-pub use crate::simd::Level;
-pub use crate::body_force::BodyForce;
-pub use lane::LANES;
 pub use crate::body_force;
+pub use crate::body_force::BodyForce;
 pub(crate) use crate::record::Rec;
+pub use crate::simd::Level;
+pub use lane::LANES;
 pub use workspace::Workspace;
 
 pub use crate::boundary::Tail;
@@ -52,11 +52,11 @@ use crate::boundary::mirror::Walls;
 use crate::boundary::{Boundary, ImageParams};
 use crate::comm::Scope;
 use crate::energy::{Energies, PowerSums, Powers, compressible_energy_density};
-use crate::particles::Particles;
 use crate::exact::ExactSum;
 use crate::kernel::Wendland;
 use crate::math::{Real, Vector};
 use crate::neighbors::NeighborList;
+use crate::particles::Particles;
 use rayon::prelude::*;
 
 /// The passes index every array by particle and by neighbour index: the state arrays and the

@@ -15,12 +15,12 @@
 //! V_j = m_j/ρ_j rounded once).
 
 use super::lane::{Lanes, Me, Nbrs, Portable, dot, hmax, hsum};
-use crate::record::Rec;
 use super::visit::{GapBuffer, decoded, for_each_block};
 use super::{DIFF_COMPUTE, DIFF_FROZEN, Physics, RENORMALIZATION_GUARD, StageOut, viscous_k};
 use crate::boundary::Tail;
 use crate::math::{Matrix, Real, Vector};
 use crate::neighbors::{NeighborList, Neighbours};
+use crate::record::Rec;
 use crate::simd::Level;
 use rayon::prelude::*;
 

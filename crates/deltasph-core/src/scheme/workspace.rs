@@ -3,10 +3,10 @@
 //! the tails (the neighbours that are not integrated), kept from pass to pass.
 
 use super::State;
-pub use crate::record::Rec;
 use super::passes::{Consts, standard_pi_rho2};
 use crate::boundary::Tail;
 use crate::math::{Real, Vector};
+pub use crate::record::Rec;
 use crate::simd::Level;
 use rayon::prelude::*;
 
