@@ -6,7 +6,7 @@
 //! ```
 //! with q = r/h ∈ [0, 2]. The gradient is ∇_i W_ij = F_ij r_ji (r_ji = r_j − r_i, §1).
 
-use crate::math::{Real, Vector};
+use crate::math::{Dim, Real, Vector};
 use std::f64::consts::PI;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -27,10 +27,10 @@ impl<const D: usize> Wendland<D> {
             h > 0.0 && h.is_finite(),
             "smoothing length must be positive"
         );
-        let alpha_w = match D {
-            2 => 7.0 / (4.0 * PI * h * h),
-            3 => 21.0 / (16.0 * PI * h * h * h),
-            _ => panic!("the Wendland C2 kernel is implemented for D = 2 and 3"),
+        let alpha_w = if Dim::<D>::IS_3D {
+            21.0 / (16.0 * PI * h * h * h)
+        } else {
+            7.0 / (4.0 * PI * h * h)
         };
         Self {
             h,

@@ -12,6 +12,22 @@ pub type Real = f64;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Vector<const D: usize>(pub [Real; D]);
 
+/// The dimension D of a generic item, checked where the item is instantiated: naming
+/// [`Dim::IS_3D`] (or [`Dim::CHECKED`]) makes it fail to compile for any D other than 2 and 3,
+/// the dimensions the solver supports, so code that differs between them chooses with an `if`
+/// and has no run-time failure arm.
+pub struct Dim<const D: usize>;
+
+impl<const D: usize> Dim<D> {
+    /// A compile-time error for D ∉ {2, 3}.
+    pub const CHECKED: () = assert!(D == 2 || D == 3, "deltasph supports D = 2 and D = 3");
+    /// True in 3D, false in 2D.
+    pub const IS_3D: bool = {
+        let () = Self::CHECKED;
+        D == 3
+    };
+}
+
 impl<const D: usize> Default for Vector<D> {
     fn default() -> Self {
         Self([0.0; D])
@@ -174,15 +190,12 @@ impl<const D: usize> Matrix<D> {
 
     pub fn determinant(&self) -> Real {
         let m = &self.0;
-        match D {
-            1 => m[0][0],
-            2 => m[0][0] * m[1][1] - m[0][1] * m[1][0],
-            3 => {
-                m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-                    - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-                    + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
-            }
-            _ => unimplemented!("determinant only for D <= 3"),
+        if Dim::<D>::IS_3D {
+            m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+        } else {
+            m[0][0] * m[1][1] - m[0][1] * m[1][0]
         }
     }
 
@@ -194,25 +207,20 @@ impl<const D: usize> Matrix<D> {
         }
         let m = &self.0;
         let mut r = Self::ZERO;
-        match D {
-            1 => r.0[0][0] = 1.0 / m[0][0],
-            2 => {
-                r.0[0][0] = m[1][1] / det;
-                r.0[0][1] = -m[0][1] / det;
-                r.0[1][0] = -m[1][0] / det;
-                r.0[1][1] = m[0][0] / det;
-            }
-            3 => {
-                for a in 0..3 {
-                    for b in 0..3 {
-                        // cofactor of (b, a) gives the adjugate entry (a, b)
-                        let (r0, r1) = ((b + 1) % 3, (b + 2) % 3);
-                        let (c0, c1) = ((a + 1) % 3, (a + 2) % 3);
-                        r.0[a][b] = (m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0]) / det;
-                    }
+        if Dim::<D>::IS_3D {
+            for a in 0..3 {
+                for b in 0..3 {
+                    // cofactor of (b, a) gives the adjugate entry (a, b)
+                    let (r0, r1) = ((b + 1) % 3, (b + 2) % 3);
+                    let (c0, c1) = ((a + 1) % 3, (a + 2) % 3);
+                    r.0[a][b] = (m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0]) / det;
                 }
             }
-            _ => unimplemented!("inverse only for D <= 3"),
+        } else {
+            r.0[0][0] = m[1][1] / det;
+            r.0[0][1] = -m[0][1] / det;
+            r.0[1][0] = -m[1][0] / det;
+            r.0[1][1] = m[0][0] / det;
         }
         Some(r)
     }
@@ -221,35 +229,26 @@ impl<const D: usize> Matrix<D> {
     /// solution of the characteristic cubic for D = 3).
     pub fn min_eigenvalue_sym(&self) -> Real {
         let m = &self.0;
-        match D {
-            1 => m[0][0],
-            2 => {
-                let tr = 0.5 * (m[0][0] + m[1][1]);
-                let d = 0.5 * (m[0][0] - m[1][1]);
-                tr - (d * d + m[0][1] * m[0][1]).sqrt()
-            }
-            3 => {
-                let p1 = m[0][1] * m[0][1] + m[0][2] * m[0][2] + m[1][2] * m[1][2];
-                let q = (m[0][0] + m[1][1] + m[2][2]) / 3.0;
-                if p1 == 0.0 {
-                    return m[0][0].min(m[1][1]).min(m[2][2]);
-                }
-                let p2 = (m[0][0] - q).powi(2)
-                    + (m[1][1] - q).powi(2)
-                    + (m[2][2] - q).powi(2)
-                    + 2.0 * p1;
-                let p = (p2 / 6.0).sqrt();
-                let mut b = *self;
-                for a in 0..3 {
-                    b.0[a][a] -= q;
-                }
-                let r = (Matrix::<D>(b.0).determinant() / (2.0 * p * p * p)).clamp(-1.0, 1.0);
-                let phi = r.acos() / 3.0;
-                // eigenvalues q + 2p cos(phi + 2πk/3); the smallest is k = 1
-                q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos()
-            }
-            _ => unimplemented!("eigenvalues only for D <= 3"),
+        if !Dim::<D>::IS_3D {
+            let tr = 0.5 * (m[0][0] + m[1][1]);
+            let d = 0.5 * (m[0][0] - m[1][1]);
+            return tr - (d * d + m[0][1] * m[0][1]).sqrt();
         }
+        let p1 = m[0][1] * m[0][1] + m[0][2] * m[0][2] + m[1][2] * m[1][2];
+        let q = (m[0][0] + m[1][1] + m[2][2]) / 3.0;
+        if p1 == 0.0 {
+            return m[0][0].min(m[1][1]).min(m[2][2]);
+        }
+        let p2 = (m[0][0] - q).powi(2) + (m[1][1] - q).powi(2) + (m[2][2] - q).powi(2) + 2.0 * p1;
+        let p = (p2 / 6.0).sqrt();
+        let mut b = *self;
+        for a in 0..3 {
+            b.0[a][a] -= q;
+        }
+        let r = (Matrix::<D>(b.0).determinant() / (2.0 * p * p * p)).clamp(-1.0, 1.0);
+        let phi = r.acos() / 3.0;
+        // eigenvalues q + 2p cos(phi + 2πk/3); the smallest is k = 1
+        q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos()
     }
 }
 

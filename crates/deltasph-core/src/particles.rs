@@ -1,6 +1,6 @@
 //! Particle state in structure-of-arrays form.
 
-use crate::math::{Real, Vector};
+use crate::math::{Dim, Real, Vector};
 use rayon::prelude::*;
 
 /// From this many particles on, [`Particles::permute`] works in place.
@@ -128,9 +128,9 @@ impl<const D: usize> Particles<D> {
         let mut l = [0.0; 3];
         for i in 0..self.len() {
             let (r, u, m) = (self.pos[i], self.vel[i], self.mass[i]);
-            if D == 2 {
+            if !Dim::<D>::IS_3D {
                 l[2] += m * (r[0] * u[1] - r[1] * u[0]);
-            } else if D == 3 {
+            } else {
                 l[0] += m * (r[1] * u[2] - r[2] * u[1]);
                 l[1] += m * (r[2] * u[0] - r[0] * u[2]);
                 l[2] += m * (r[0] * u[1] - r[1] * u[0]);
