@@ -8,7 +8,7 @@
 //! ([`neighbors`]), the two passes of every scheme ([`scheme`]), RK4 with frozen diffusion and
 //! the symplectic scheme ([`integrate`]), the ledger of energies, powers and heats ([`energy`],
 //! summed exactly: [`exact`]), the boundaries ([`boundary`]: mirror-image walls), the time step ([`timestep`]), the
-//! time loop ([`sim`]) and distributed runs ([`comm`], [`dist`]).
+//! corrections after a step ([`correction`]), the time loop ([`sim`]) and distributed runs ([`comm`], [`dist`]).
 //!
 //! # Example: an oscillating drop, and its energy budget
 //!
@@ -82,6 +82,7 @@
 pub mod body_force;
 pub mod boundary;
 pub mod comm;
+pub mod correction;
 pub mod dist;
 pub mod energy;
 pub mod exact;

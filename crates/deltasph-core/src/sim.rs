@@ -2,6 +2,7 @@
 //! divergence checks. Output is the caller's business (see [`crate::io`]).
 
 use crate::comm::{Comm, Reader, Scope, Writer};
+use crate::correction::{Context, Correction};
 use crate::dist::{Domain, Partition};
 use crate::energy::EnergyLedger;
 use crate::integrate::{Evaluation, Integrator, IntegratorKind, Neighbors};
@@ -79,6 +80,8 @@ pub struct Simulation<const D: usize> {
     force_rebuild: bool,
     /// This rank's part of a distributed run (None: one process owning every particle).
     domain: Option<Domain<D>>,
+    /// The corrections applied after every step, in order ([`crate::correction`]).
+    corrections: Vec<Box<dyn Correction<D>>>,
 }
 
 /// The scope of the reductions: the owned particles and the ranks of `domain`, or all `n`
@@ -231,9 +234,50 @@ impl<const D: usize> Simulation<D> {
             pending: None,
             force_rebuild: true,
             domain: None,
+            corrections: Vec::new(),
             phys,
             particles,
         }
+    }
+
+    /// Register a correction, applied after every step after those registered before it
+    /// ([`crate::correction`]).
+    pub fn add_correction(&mut self, c: Box<dyn Correction<D>>) {
+        self.corrections.push(c);
+    }
+
+    /// Apply the registered corrections to the state after a step of `dt`, booking their heats.
+    fn correct(&mut self, dt: Real) -> Result<(), SimError> {
+        if self.corrections.is_empty() {
+            return Ok(());
+        }
+        let owned = self.owned();
+        let scope = scope_of(&self.domain, self.particles.len());
+        let mut nb = Neighbors {
+            list: &mut self.list,
+            skin: self.skin,
+            keys: self.domain.as_ref().map(|d| &d.keys[..]),
+        };
+        for c in &self.corrections {
+            let mut cx = Context {
+                phys: &self.phys,
+                particles: &mut self.particles,
+                owned,
+                scope,
+                nb: &mut nb,
+                t: self.t,
+                dt,
+            };
+            let heat = c.apply(&mut cx).map_err(|reason| SimError::Diverged {
+                step: self.step,
+                t: self.t,
+                index: 0,
+                id: 0,
+                reason: format!("in the correction `{}`: {reason}", c.name()),
+            })?;
+            self.ledger.advance(heat);
+        }
+        Ok(())
     }
 
     /// The reductions' scope: the owned particles (all of them in one process).
@@ -448,6 +492,7 @@ impl<const D: usize> Simulation<D> {
         self.stats.pair_interactions += report.pairs;
         self.stats.mid_step_rebuilds += report.list_rebuilds as u64;
         self.stats.wall_reflections += counts[1];
+        self.correct(dt)?;
         self.check_state()?;
         self.ledger.energies = self.phys.energies_in(&self.particles, self.scope());
         Ok(dt)
