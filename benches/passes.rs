@@ -3,7 +3,8 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use deltasph::Vector;
-use deltasph::io::config::{load_case, parse_override};
+use deltasph::cases::registry::load_case;
+use deltasph::io::config::parse_override;
 use deltasph::neighbors::{CellGrid, NeighborList};
 use deltasph::run::drop_simulation;
 use deltasph::scheme::{Diffusion, StageOut, Workspace};

@@ -8,9 +8,10 @@
 //!     target/release/examples/mpi_check [THREADS_PER_RANK]
 //! ```
 
+use deltasph::cases::registry::{load_case, load_impact};
 use deltasph::comm::{Comm, mpi_world};
 use deltasph::dist::Partition;
-use deltasph::io::config::{load_case, load_impact, parse_override};
+use deltasph::io::config::parse_override;
 use deltasph::run::{
     drop_simulation, drop_simulation_distributed, impact_simulation, impact_simulation_distributed,
 };

@@ -3,7 +3,8 @@
 //!
 //! `cargo run --release --example wall_cost -- [a/Δx = 100] [steps = 300] [threads = 1]`
 
-use deltasph::io::config::{CaseConfig, load, parse_override};
+use deltasph::cases::registry::{CaseConfig, load};
+use deltasph::io::config::parse_override;
 use deltasph::neighbors::NeighborList;
 use deltasph::run::gravity_simulation;
 use deltasph::scheme::{Diffusion, State, Workspace};

@@ -6,7 +6,8 @@
 //! and whole time steps. Reported: wall time per call, particle-steps (or particle-passes) per
 //! second, pair interactions per second and ns per pair per core.
 
-use crate::io::config::{CaseConfig, load, load_case, parse_override};
+use crate::cases::registry::{CaseConfig, load, load_case};
+use crate::io::config::parse_override;
 use crate::math::Vector;
 use crate::neighbors::{CellGrid, NeighborList};
 use crate::run::{drop_simulation, drop3d_simulation};
@@ -314,7 +315,7 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
         ),
         ("scheme".to_string(), toml::Value::String("delta".into())),
     ];
-    let cfg = crate::io::config::load_case("oscillating_drop", &sets)?;
+    let cfg = load_case("oscillating_drop", &sets)?;
     let warm = 5;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(ranks).build()?;
     let per_step = |pairs: u64| pairs as f64 / steps as f64;

@@ -1,6 +1,7 @@
 //! Command-line interface: raw arguments become a validated configuration here, once.
 
-use crate::io::config::{builtin_cases, load, parse_overrides};
+use crate::cases::registry::{builtin_cases, describe_keys, load};
+use crate::io::config::parse_overrides;
 use crate::plot::plot_run;
 use crate::reproduce::{ReproduceOptions, Study, reproduce_on};
 use crate::run::{RunOptions, VERSION, run_case};
@@ -174,13 +175,13 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
                     .map_or("", |(_, d)| *d);
                 if !keys {
                     if desc.is_empty() {
-                        crate::io::config::describe_keys(name)?; // the error names the case
+                        describe_keys(name)?; // the error names the case
                     }
                     println!("{name:<20} {desc}");
                     continue;
                 }
                 println!("{name}: {desc}");
-                for (k, default, allowed) in crate::io::config::describe_keys(name)? {
+                for (k, default, allowed) in describe_keys(name)? {
                     println!("  {k:<18} {default:<24} {allowed}");
                 }
                 println!();
@@ -211,7 +212,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
                     );
                 }
                 // every key, the unset ones as comments
-                for (k, default, allowed) in crate::io::config::describe_keys(cfg.name())? {
+                for (k, default, allowed) in describe_keys(cfg.name())? {
                     if default == "unset" {
                         println!("# {k} = …  (unset; allowed: {allowed})");
                     }

@@ -18,4 +18,5 @@ pub mod io;
 pub mod plot;
 pub mod reproduce;
 pub mod run;
+pub mod summary;
 pub mod validate;

@@ -8,7 +8,8 @@ use crate::cases::gravity::{
     MARTIN_MOYCE, hydrostatic_pressure, hydrostatic_side_force, interpolate, martin_moyce_offset,
     martin_moyce_speed_ratio, standing_wave_omega,
 };
-use crate::io::config::{CaseConfig, load, parse_overrides};
+use crate::cases::registry::{CaseConfig, load};
+use crate::io::config::parse_overrides;
 use crate::io::write_atomic;
 use crate::plot::{COLORS, Series, Table, line_chart};
 use crate::run::{RunOptions, run_case};

@@ -5,7 +5,8 @@
 //! 2026-12-12, 2 cores: ~3.0M executions in 100 s, coverage 3002 edges, no crash.
 #![no_main]
 
-use deltasph::io::config::{parse_override, CaseConfig};
+use deltasph::cases::registry::CaseConfig;
+use deltasph::io::config::parse_override;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {

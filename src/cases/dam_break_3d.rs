@@ -134,7 +134,7 @@ impl CaseProbe<3> for DamBreak3dProbe {
         row
     }
 
-    fn summarize(&self, s: &mut crate::run::Summary) {
+    fn summarize(&self, s: &mut crate::summary::Summary) {
         s.reference = Some(serde_json::json!({
             "sensor_heights_over_H": SENSORS.to_vec(),
             "rho0_g_H": self.geo.rho0 * self.geo.g * self.geo.h,

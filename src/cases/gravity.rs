@@ -434,7 +434,7 @@ impl CaseProbe<2> for GravityProbe {
         gravity_row(&self.geo, sim, p)
     }
 
-    fn summarize(&self, s: &mut crate::run::Summary) {
+    fn summarize(&self, s: &mut crate::summary::Summary) {
         s.reference = Some(gravity_reference(&self.geo));
     }
 }

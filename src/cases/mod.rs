@@ -2,16 +2,21 @@
 //! configuration (the struct of its keys, their defaults and checks), its geometry and initial
 //! particles, its analytic or experimental reference, its physics, its probe (`probes.csv`) and
 //! its [`Case`] implementation, which is what the run driver (`run/`), the studies
-//! (`reproduce/`) and the pre-flight ask of it. `io/config.rs` reads and checks any case's
-//! configuration and registers the cases (`case_registry!`, which generates `with_case!`).
+//! (`reproduce/`) and the pre-flight ask of it. `io/config.rs` reads and checks a configuration
+//! of any case; `registry.rs` registers the built-in cases (`case_registry!`, from which follow
+//! `CaseConfig`, reading a case by its name, `with_case!` and `Case` for `CaseConfig`).
 
 pub mod dam_break_3d;
+mod dim;
 pub mod gravity;
 pub mod oscillating_drop;
 pub mod oscillating_drop_3d;
 pub mod patch_impact;
 pub mod patch_impact_3d;
+pub mod registry;
 pub mod tank;
+
+pub use dim::{CaseDim, Three, Two};
 
 use crate::io::config::Numerics;
 use crate::io::config::SchemeKind;
@@ -52,7 +57,7 @@ pub trait CaseProbe<const D: usize> {
     /// order (the simulation's own particles in one process).
     fn row(&mut self, sim: &Simulation<D>, p: &Particles<D>) -> Vec<f64>;
     /// The case's numbers in the summary (its time unit is set).
-    fn summarize(&self, _s: &mut crate::run::Summary) {}
+    fn summarize(&self, _s: &mut crate::summary::Summary) {}
 }
 
 /// A case ready to run.

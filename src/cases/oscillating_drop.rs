@@ -10,11 +10,12 @@
 //! v = −A0 y, the analytic pressure p = ρ0 P0 (1 − r²/R²) with P0 = (A0² + B²)R²/2,
 //! ρ = ρ0 + p/c0², m = ρΔx².
 
-use super::{AnyPrepared, Case, CaseProbe, Prepared, nan_max, physics, simulation, strings};
+use super::{
+    AnyPrepared, Case, CaseDim, CaseProbe, Prepared, Two, nan_max, physics, simulation, strings,
+};
 use crate::comm::Comm;
 use crate::io::config::{
-    CaseDim, CaseSettings, ConfigError, Numerics, NumericsKeys, Two, check_case, key_err, positive,
-    within,
+    CaseSettings, ConfigError, Numerics, NumericsKeys, check_case, key_err, positive, within,
 };
 use crate::math::{Real, Vector};
 use crate::particles::Particles;
@@ -232,10 +233,7 @@ pub fn drop_times(cfg: &DropConfig) -> (f64, f64) {
 }
 
 /// The period and the end time of a drop (`t_end`, or `periods` periods, 12 by default).
-pub(crate) fn period_and_end<K: crate::io::config::CaseDim>(
-    cfg: &DropConfig<K>,
-    period: f64,
-) -> (f64, f64) {
+pub(crate) fn period_and_end<K: CaseDim>(cfg: &DropConfig<K>, period: f64) -> (f64, f64) {
     let t_end = match (cfg.t_end, cfg.periods) {
         (Some(t), _) => t,
         (None, Some(p)) => p * period,
@@ -296,7 +294,7 @@ impl CaseProbe<2> for DropProbe {
         vec![sim.t, a, b, self.ode.a, self.ode.b(), ea, eb]
     }
 
-    fn summarize(&self, s: &mut crate::run::Summary) {
+    fn summarize(&self, s: &mut crate::summary::Summary) {
         s.period = Some(s.time_unit);
         s.a_error_max = Some(self.a_err_max);
     }

@@ -10,14 +10,17 @@
 //! A = (−A0/2, −A0/2, A0), a_k = R, with the analytic pressure P0 = (A0²/4 + B²/2)R²,
 //! ρ = ρ0 + p/c0², m = ρΔx³ on a Cartesian lattice (centres at (i+½)Δx) inside |r| < R.
 
-use super::oscillating_drop::period_and_end;
+use super::Three;
+use super::oscillating_drop::{DropConfig, period_and_end};
 use super::{AnyPrepared, Case, CaseProbe, Prepared, nan_max, physics, simulation, strings};
-use crate::io::config::Drop3dConfig;
 use crate::math::{Real, Vector};
 use crate::particles::Particles;
 use crate::scheme::{BodyForce, Physics};
 use crate::sim::{SimError, Simulation};
 use std::f64::consts::PI;
+
+/// The 3D drop's configuration.
+pub type Drop3dConfig = DropConfig<Three>;
 
 /// Geometry and flow parameters of the 3D drop.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -310,7 +313,7 @@ impl CaseProbe<3> for Drop3dProbe {
         row
     }
 
-    fn summarize(&self, s: &mut crate::run::Summary) {
+    fn summarize(&self, s: &mut crate::summary::Summary) {
         s.period = Some(s.time_unit);
         s.a_error_max = Some(self.a_err_max);
     }

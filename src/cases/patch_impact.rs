@@ -9,11 +9,11 @@
 //! ```
 //! after which E_m = E_m0 (1 − ΔE/E0) stays constant.
 
-use super::{AnyPrepared, Case, CaseProbe, Prepared, physics, simulation, strings};
+use super::{AnyPrepared, Case, CaseDim, CaseProbe, Prepared, Two, physics, simulation, strings};
 use crate::comm::Comm;
 use crate::io::config::{
-    CaseDim, CaseSettings, ConfigError, Numerics, NumericsKeys, Two, allowed, check_case, key_err,
-    known_keys, positive, whole_spacings, within,
+    CaseSettings, ConfigError, Numerics, NumericsKeys, allowed, check_case, key_err, known_keys,
+    positive, whole_spacings, within,
 };
 use crate::math::{Real, Vector};
 use crate::particles::Particles;
@@ -191,7 +191,7 @@ impl<const D: usize> CaseProbe<D> for ImpactProbe {
         vec![sim.t, e_m, exact]
     }
 
-    fn summarize(&self, s: &mut crate::run::Summary) {
+    fn summarize(&self, s: &mut crate::summary::Summary) {
         s.e_m_final_over_e_m0 = Some(self.last);
         s.e_m_plateau_over_e_m0 = Some(1.0 - self.loss);
     }

@@ -9,15 +9,18 @@
 //! ```
 //! (0.170065 for cubes; the 2D formula is its W → ∞ limit).
 
-use super::patch_impact::ImpactProbe;
+use super::Three;
+use super::patch_impact::{ImpactConfig, ImpactProbe};
 use super::{AnyPrepared, Case, Prepared, physics, simulation};
-use crate::io::config::Impact3dConfig;
 use crate::math::{Real, Vector};
 use crate::particles::Particles;
 use crate::scheme::{BodyForce, Physics};
 use crate::sim::{SimError, Simulation};
 use crate::walls::{Slip, Wall, Walls};
 use std::f64::consts::PI;
+
+/// The 3D impact's configuration.
+pub type Impact3dConfig = ImpactConfig<Three>;
 
 /// The double series truncated at m, n < `n`, odd.
 fn loss_partial(l: Real, h: Real, w: Real, n: u64) -> Real {

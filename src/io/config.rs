@@ -1,21 +1,14 @@
-//! Case configuration: built-in names or TOML files, `--set key=value` overrides, validation;
-//! the registry of the built-in cases (each case's own configuration struct is in its module
-//! under `cases/`, re-exported here).
+//! Reading and checking a case's configuration, for any case: TOML tables and files, `--set
+//! key=value` overrides, the numerics keys every case shares ([`NumericsKeys`]), the range checks,
+//! [`ConfigError`]. Which cases there are is not known here: each case's configuration struct is
+//! in its module under `cases/` (a [`CaseSettings`]), and the registry of the built-in cases
+//! (`cases/registry.rs`: `CaseConfig`, `load`) reads them by name through [`from_table`].
 //!
-//! Raw input becomes a validated [`CaseConfig`] once, here, at the edge: unknown keys, wrong types
-//! and out-of-range values are rejected with the source (file or `--set`), the key and what is
+//! Raw input becomes a validated configuration once, at the edge: unknown keys, wrong types and
+//! out-of-range values are rejected with the source (file or `--set`), the key and what is
 //! allowed. [`CaseSettings::validated`] fills every default so `--print-config` shows exactly what
 //! runs.
 
-pub use crate::cases::dam_break_3d::DamBreak3dConfig;
-pub use crate::cases::gravity::{
-    DamKind, DamWallKind, GravityConfig, GravityKind, TankKind, WaveKind,
-};
-pub use crate::cases::oscillating_drop::DropConfig;
-use crate::cases::oscillating_drop::{DROP_KEYS, DROP3D_KEYS};
-pub use crate::cases::patch_impact::ImpactConfig;
-use crate::cases::patch_impact::{IMPACT_KEYS, IMPACT3D_KEYS};
-pub use crate::cases::tank::{FluidBlock, GaugeSpec, ProbeSpec, TankConfig, WallSpec};
 use crate::integrate::IntegratorKind;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -48,7 +41,7 @@ impl ConfigError {
     }
 
     /// An error about `key`.
-    fn at(key: &str, message: impl Into<String>) -> Self {
+    pub(crate) fn at(key: &str, message: impl Into<String>) -> Self {
         Self {
             key: Some(key.to_string()),
             ..Self::new(message)
@@ -143,7 +136,7 @@ pub enum SchemeKind {
 }
 
 /// The numerics keys every case shares, with the values they allow.
-const NUMERICS_KEYS: &[(&str, &str)] = &[
+pub(crate) const NUMERICS_KEYS: &[(&str, &str)] = &[
     ("scheme", "one of \"standard\", \"delta\", \"alpha\""),
     ("delta", "a number >= 0"),
     ("alpha", "a number >= 0"),
@@ -175,65 +168,6 @@ const NUMERICS_KEYS: &[(&str, &str)] = &[
         "a number > 0 (simulated time between ParaView snapshots)",
     ),
 ];
-
-/// The dimension of a paper case: its name, keys and default resolution in 2D and 3D (the
-/// drop and the impact have the same keys in both, the 3D impact adds the width W).
-pub trait CaseDim:
-    Clone + Copy + std::fmt::Debug + PartialEq + Default + Send + Sync + 'static
-{
-    const D: usize;
-    const DROP_NAME: &'static str;
-    const DROP_KEYS: &'static [(&'static str, &'static str)];
-    const IMPACT_NAME: &'static str;
-    const IMPACT_KEYS: &'static [(&'static str, &'static str)];
-    /// What the drop and the impact of this dimension are (`deltasph cases`).
-    const DROP_DESCRIPTION: &'static str;
-    const IMPACT_DESCRIPTION: &'static str;
-    /// The default resolution (R/Δx, L/Δx): 50 in 2D (the paper's lowest), 20 in 3D (34k
-    /// drop particles, 16k impact particles: minutes on a laptop).
-    const RESOLUTION: u32;
-    /// The largest resolution accepted.
-    const MAX_RESOLUTION: f64;
-}
-
-/// The plane (the paper's cases).
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
-pub struct Two;
-
-/// Space (our extension of the paper's cases).
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
-pub struct Three;
-
-impl CaseDim for Two {
-    const D: usize = 2;
-    const DROP_NAME: &'static str = "oscillating_drop";
-    const DROP_DESCRIPTION: &'static str = "2D drop under a central force -B²r oscillating as an ellipse (paper Sec. V), analytic a(t)";
-    const IMPACT_DESCRIPTION: &'static str =
-        "2D impact of two fluid patches at ±U (paper Sec. VI), analytic incompressible energy loss";
-    const DROP_KEYS: &'static [(&'static str, &'static str)] = DROP_KEYS;
-    const IMPACT_NAME: &'static str = "patch_impact";
-    const IMPACT_KEYS: &'static [(&'static str, &'static str)] = IMPACT_KEYS;
-    const RESOLUTION: u32 = 50;
-    const MAX_RESOLUTION: f64 = 4000.0;
-}
-
-impl CaseDim for Three {
-    const D: usize = 3;
-    const DROP_NAME: &'static str = "oscillating_drop_3d";
-    const DROP_DESCRIPTION: &'static str = "3D drop under a central force -B²r oscillating as an ellipsoid (our extension), analytic semi-axes";
-    const IMPACT_DESCRIPTION: &'static str =
-        "3D impact of two fluid boxes at ±U (our extension), analytic incompressible energy loss";
-    const DROP_KEYS: &'static [(&'static str, &'static str)] = DROP3D_KEYS;
-    const IMPACT_NAME: &'static str = "patch_impact_3d";
-    const IMPACT_KEYS: &'static [(&'static str, &'static str)] = IMPACT3D_KEYS;
-    const RESOLUTION: u32 = 20;
-    const MAX_RESOLUTION: f64 = 400.0;
-}
-
-/// The 3D drop's configuration.
-pub type Drop3dConfig = DropConfig<Three>;
-/// The 3D impact's configuration.
-pub type Impact3dConfig = ImpactConfig<Three>;
 
 /// A case configuration type: its name, its keys, its validation.
 pub trait CaseSettings: Sized + Serialize + serde::de::DeserializeOwned {
@@ -298,16 +232,20 @@ pub fn parse_overrides(
 }
 
 /// Where a configuration table came from (for messages).
-fn describe_source(file: Option<&Path>) -> String {
+pub(crate) fn describe_source(file: Option<&Path>) -> String {
     match file {
         Some(p) => format!("{}", p.display()),
         None => "the built-in case".into(),
     }
 }
 
-/// " (`key` is a key of CASE, …)" when other built-in cases have the key this one lacks.
-fn key_of_other_cases(key: &str, this: &str) -> String {
-    let owners: Vec<&str> = CASE_KEYS
+/// Every built-in case's name and keys (the registry's list, given to [`from_table`]).
+pub type CaseKeys = [(&'static str, &'static [(&'static str, &'static str)])];
+
+/// " (`key` is a key of CASE, …)" when other built-in cases (of `cases`) have the key this one
+/// lacks.
+fn key_of_other_cases(key: &str, this: &str, cases: &CaseKeys) -> String {
+    let owners: Vec<&str> = cases
         .iter()
         .filter(|(n, keys)| *n != this && keys.iter().any(|(k, _)| *k == key))
         .map(|(n, _)| *n)
@@ -319,11 +257,13 @@ fn key_of_other_cases(key: &str, this: &str) -> String {
     }
 }
 
-/// Deserialize a case from a table with `overrides` applied; `file` names the source in errors.
+/// Deserialize a case from a table with `overrides` applied; `file` names the source in errors,
+/// `cases` (every built-in case's keys) the other cases that have a key this one lacks.
 pub fn from_table<T: CaseSettings>(
     mut table: toml::Table,
     overrides: &[(String, toml::Value)],
     file: Option<&Path>,
+    cases: &CaseKeys,
 ) -> Result<T, ConfigError> {
     for (k, v) in overrides {
         if !T::KEYS.iter().chain(NUMERICS_KEYS).any(|(key, _)| key == k) {
@@ -332,7 +272,7 @@ pub fn from_table<T: CaseSettings>(
                 format!(
                     "--set {k}: unknown key for case {}{}{} (known keys: {})",
                     T::NAME,
-                    key_of_other_cases(k, T::NAME),
+                    key_of_other_cases(k, T::NAME, cases),
                     did_you_mean(k, T::KEYS.iter().chain(NUMERICS_KEYS).map(|(k, _)| *k)),
                     known_keys::<T>()
                 ),
@@ -348,8 +288,8 @@ pub fn from_table<T: CaseSettings>(
             numerics.insert(k.to_string(), v);
         }
     }
-    let mut cfg: T = deserialize::<T, T>(table, &from_set, file)?;
-    *cfg.numerics_mut() = deserialize::<NumericsKeys, T>(numerics, &from_set, file)?;
+    let mut cfg: T = deserialize::<T, T>(table, &from_set, file, cases)?;
+    *cfg.numerics_mut() = deserialize::<NumericsKeys, T>(numerics, &from_set, file, cases)?;
     // a range error of a key given with --set says so
     cfg.validated().map_err(|e| match e.key.clone() {
         Some(key) if from_set.contains(&key.as_str()) && !e.message.starts_with("--set") => {
@@ -365,6 +305,7 @@ fn deserialize<U: serde::de::DeserializeOwned, T: CaseSettings>(
     table: toml::Table,
     from_set: &[&str],
     file: Option<&Path>,
+    cases: &CaseKeys,
 ) -> Result<U, ConfigError> {
     serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
         let key = e.path().to_string();
@@ -390,7 +331,7 @@ fn deserialize<U: serde::de::DeserializeOwned, T: CaseSettings>(
             format!(
                 "{src}: unknown key `{key}` for case {}{}{} (known keys: {})",
                 T::NAME,
-                key_of_other_cases(&key, T::NAME),
+                key_of_other_cases(&key, T::NAME, cases),
                 did_you_mean(&key, T::KEYS.iter().chain(NUMERICS_KEYS).map(|(k, _)| *k)),
                 known_keys::<T>()
             )
@@ -451,7 +392,7 @@ pub fn did_you_mean<'a>(given: &str, known: impl Iterator<Item = &'a str>) -> St
 
 /// Name the file and the line of the key an error is about (`file:line:` and "(line N)"); an
 /// error about an override (`--set`) names no line of the file.
-fn locate(e: ConfigError, path: &Path, text: &str, table: &toml::Table) -> ConfigError {
+pub(crate) fn locate(e: ConfigError, path: &Path, text: &str, table: &toml::Table) -> ConfigError {
     let prefix = format!("{}:", path.display());
     if e.message.starts_with("--set") {
         return e;
@@ -749,154 +690,12 @@ fn validate_numerics<T: CaseSettings>(
     Ok(cfl)
 }
 
-/// The built-in cases, registered once: for each, its variant of [`CaseConfig`] and its
-/// configuration type (which implements [`CaseSettings`] here and `cases::Case` in its module).
-/// From this list come the enum, reading a configuration by its case name
-/// (`CaseConfig::from_named`), every case's keys (`CASE_KEYS`) and `with_case!`, the dispatch
-/// over the configurations. (`$d` is the `$` of the generated macro.)
-macro_rules! case_registry {
-    ($d:tt $($v:ident($ty:ty)),* $(,)?) => {
-        /// A validated configuration of any built-in case.
-        #[derive(Clone, Debug, PartialEq, Serialize)]
-        #[serde(untagged)]
-        pub enum CaseConfig {
-            $($v($ty),)*
-        }
-
-        /// Every built-in case that runs by its name, and what it is (`deltasph cases`).
-        pub fn builtin_cases() -> Vec<(&'static str, &'static str)> {
-            [$((<$ty as CaseSettings>::NAME, <$ty as CaseSettings>::DESCRIPTION),)*]
-                .into_iter()
-                .filter_map(|(n, d)| Some((n, d?)))
-                .collect()
-        }
-
-        /// Every case's name and keys.
-        const CASE_KEYS: &[(&str, &[(&str, &str)])] =
-            &[$((<$ty as CaseSettings>::NAME, <$ty as CaseSettings>::KEYS),)*];
-
-        impl CaseConfig {
-            /// The configuration of case `name` from `table` with `overrides` (`file` names
-            /// the source in errors).
-            fn from_named(
-                name: &str,
-                table: toml::Table,
-                overrides: &[(String, toml::Value)],
-                file: Option<&Path>,
-            ) -> Result<Self, ConfigError> {
-                $(
-                    if name == <$ty as CaseSettings>::NAME {
-                        return from_table::<$ty>(table, overrides, file).map(CaseConfig::$v);
-                    }
-                )*
-                key_err(
-                    "case",
-                    format!(
-                        "{}: invalid value for `case`: \"{name}\" (allowed: {})",
-                        describe_source(file),
-                        case_names()
-                    ),
-                )
-            }
-        }
-
-        /// Apply `$f` to the configuration of any built-in case (`$c` bound to it).
-        macro_rules! with_case {
-            ($d cfg:expr, |$d c:ident| $d f:expr) => {
-                match $d cfg {
-                    $($crate::io::config::CaseConfig::$v($d c) => $d f,)*
-                }
-            };
-        }
-        pub(crate) use with_case;
-    };
-}
-
-case_registry! {$
-    Drop(DropConfig),
-    Impact(ImpactConfig),
-    Drop3d(Drop3dConfig),
-    Impact3d(Impact3dConfig),
-    Tank(GravityConfig<TankKind>),
-    Wave(GravityConfig<WaveKind>),
-    DamBreak(GravityConfig<DamKind>),
-    DamBreakWall(GravityConfig<DamWallKind>),
-    DamBreak3d(DamBreak3dConfig),
-    UserTank(TankConfig),
-}
-
-impl CaseConfig {
-    /// The dimension of the case's space (2 or 3).
-    pub fn dimension(&self) -> usize {
-        match self {
-            CaseConfig::Drop3d(_) | CaseConfig::Impact3d(_) | CaseConfig::DamBreak3d(_) => 3,
-            CaseConfig::UserTank(t) => t.dimension as usize,
-            _ => 2,
-        }
-    }
-
-    pub fn name(&self) -> &str {
-        /// The name of a case's configuration type.
-        fn name_of<T: CaseSettings>(_: &T) -> &'static str {
-            T::NAME
-        }
-        crate::io::config::with_case!(self, |c| name_of(c))
-    }
-
-    pub fn numerics(&self) -> Numerics {
-        crate::io::config::with_case!(self, |c| c.numerics())
-    }
-
-    /// The resolved configuration as TOML (runnable again).
-    pub fn to_toml(&self) -> String {
-        crate::io::config::with_case!(self, |c| toml::to_string(c))
-            .expect("a config always serializes")
-    }
-
-    /// Read a TOML case file (its `case` key names the case).
-    pub fn from_file(
-        path: &Path,
-        overrides: &[(String, toml::Value)],
-    ) -> Result<Self, ConfigError> {
-        let text = read_bounded(path)?;
-        let table: toml::Table = toml::from_str(&text).map_err(|e| {
-            ConfigError::new(format!("{}: {}", path.display(), e.to_string().trim()))
-        })?;
-        let name = match table.get("case") {
-            Some(toml::Value::String(s)) => s.clone(),
-            Some(_) => {
-                return Err(locate(
-                    ConfigError::at(
-                        "case",
-                        format!("`case` must be a string (allowed: {})", case_names()),
-                    ),
-                    path,
-                    &text,
-                    &table,
-                ));
-            }
-            None => {
-                return key_err(
-                    "case",
-                    format!(
-                        "{}: missing key `case` (allowed: {})",
-                        path.display(),
-                        case_names()
-                    ),
-                );
-            }
-        };
-        Self::from_named(&name, table.clone(), overrides, Some(path))
-            .map_err(|e| locate(e, path, &text, &table))
-    }
-}
-
 /// Case files larger than this are refused (a case is a few hundred bytes).
 pub const MAX_CASE_FILE: u64 = 1 << 20;
 
 /// Read a case file of at most [`MAX_CASE_FILE`] bytes (also from a device or a pipe, which
 /// report no length: read at most one byte more than allowed).
-fn read_bounded(path: &Path) -> Result<String, ConfigError> {
+pub(crate) fn read_bounded(path: &Path) -> Result<String, ConfigError> {
     use std::io::Read;
     let cannot = |e: std::io::Error| {
         ConfigError::new(format!("cannot read case file {}: {e}", path.display()))
@@ -915,215 +714,4 @@ fn read_bounded(path: &Path) -> Result<String, ConfigError> {
     }
     String::from_utf8(bytes)
         .map_err(|_| ConfigError::new(format!("case file {}: not UTF-8 text", path.display())))
-}
-
-fn case_names() -> String {
-    builtin_cases()
-        .iter()
-        .map(|(n, _)| format!("\"{n}\""))
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
-impl CaseConfig {
-    /// Parse a resolved configuration (as stored in a checkpoint).
-    pub fn from_toml_str(text: &str, what: &str) -> Result<Self, ConfigError> {
-        let table: toml::Table = toml::from_str(text)
-            .map_err(|e| ConfigError::new(format!("{what}: {}", e.to_string().trim())))?;
-        let name = table
-            .get("case")
-            .and_then(|v| v.as_str())
-            .ok_or_else(|| ConfigError::at("case", format!("{what}: missing key `case`")))?
-            .to_string();
-        Self::from_named(&name, table, &[], None)
-    }
-
-    /// A stored configuration with `overrides` applied: a resume may change only the duration
-    /// (`t_end`, `periods`) and the thread count, which do not change the trajectory so far.
-    pub fn from_toml_str_with(
-        text: &str,
-        what: &str,
-        overrides: &[(String, toml::Value)],
-    ) -> Result<Self, ConfigError> {
-        let mut table: toml::Table = toml::from_str(text)
-            .map_err(|e| ConfigError::new(format!("{what}: {}", e.to_string().trim())))?;
-        for (k, _) in overrides {
-            match k.as_str() {
-                // the duration is given one way: the new key replaces the other
-                "t_end" => {
-                    table.remove("periods");
-                }
-                "periods" => {
-                    table.remove("t_end");
-                }
-                "threads" => {}
-                other => {
-                    return err(format!(
-                        "--set {other}: a resumed run can change only t_end, periods and threads \
-                         (the rest would change the run it continues)"
-                    ));
-                }
-            }
-        }
-        let name = table
-            .get("case")
-            .and_then(|v| v.as_str())
-            .ok_or_else(|| ConfigError::at("case", format!("{what}: missing key `case`")))?
-            .to_string();
-        Self::from_named(&name, table, overrides, None)
-    }
-}
-
-/// Every key of a built-in case with its default (from the resolved default configuration;
-/// "unset" where it has none) and what it allows: `deltasph cases --keys`.
-pub fn describe_keys(case: &str) -> Result<Vec<(String, String, String)>, ConfigError> {
-    let Some(&(_, keys)) = CASE_KEYS.iter().find(|(n, _)| *n == case) else {
-        return err(format!(
-            "unknown case `{case}`{} (allowed: {})",
-            did_you_mean(case, builtin_cases().iter().map(|(n, _)| *n)),
-            case_names()
-        ));
-    };
-    let text = if case == TankConfig::NAME {
-        // (a tank needs its fluid blocks: show the defaults of the other keys)
-        toml::to_string(&TankConfig::default()).expect("a config always serializes")
-    } else {
-        load(case, &[])?.to_toml()
-    };
-    let resolved: toml::Table = toml::from_str(&text).expect("own TOML");
-    Ok(keys
-        .iter()
-        .copied()
-        .chain(NUMERICS_KEYS.iter().copied())
-        .map(|(k, allowed)| {
-            let default = resolved
-                .get(k)
-                .map_or_else(|| "unset".to_string(), |v| v.to_string());
-            (k.to_string(), default, allowed.to_string())
-        })
-        .collect())
-}
-
-/// Resolve a case argument: a built-in name or a path to a TOML file.
-pub fn load(case: &str, overrides: &[(String, toml::Value)]) -> Result<CaseConfig, ConfigError> {
-    if builtin_cases().iter().any(|(n, _)| *n == case) {
-        let mut t = toml::Table::new();
-        t.insert("case".into(), toml::Value::String(case.into()));
-        return CaseConfig::from_named(case, t, overrides, None);
-    }
-    let path = Path::new(case);
-    if path.extension().is_some_and(|e| e == "toml") || path.exists() {
-        return CaseConfig::from_file(path, overrides);
-    }
-    err(format!(
-        "unknown case `{case}`{}: not a built-in case ({}) and not a TOML file",
-        did_you_mean(case, builtin_cases().iter().map(|(n, _)| *n)),
-        case_names()
-    ))
-}
-
-/// [`load`] for a drop configuration (an error for any other case).
-pub fn load_case(
-    case: &str,
-    overrides: &[(String, toml::Value)],
-) -> Result<DropConfig, ConfigError> {
-    match load(case, overrides)? {
-        CaseConfig::Drop(c) => Ok(c),
-        other => err(format!("case {} is not the oscillating drop", other.name())),
-    }
-}
-
-/// [`load`] for an impact configuration (an error for any other case).
-pub fn load_impact(
-    case: &str,
-    overrides: &[(String, toml::Value)],
-) -> Result<ImpactConfig, ConfigError> {
-    match load(case, overrides)? {
-        CaseConfig::Impact(c) => Ok(c),
-        other => err(format!("case {} is not the patch impact", other.name())),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn set(s: &[&str]) -> Vec<(String, toml::Value)> {
-        s.iter().map(|x| parse_override(x).unwrap()).collect()
-    }
-
-    #[test]
-    fn defaults_and_overrides() {
-        let c = load_case("oscillating_drop", &set(&["resolution=40", "scheme=alpha"])).unwrap();
-        assert_eq!(c.resolution, 40);
-        assert_eq!(c.numerics.scheme, SchemeKind::Alpha);
-        assert_eq!(c.periods, Some(12.0));
-        assert_eq!(c.numerics.cfl, Some(2.0));
-        let again: DropConfig = from_table(
-            toml::from_str(&toml::to_string(&c).unwrap()).unwrap(),
-            &[],
-            None,
-        )
-        .unwrap();
-        assert_eq!(again, c);
-        assert_eq!(
-            CaseConfig::from_toml_str(&CaseConfig::Drop(c.clone()).to_toml(), "x").unwrap(),
-            CaseConfig::Drop(c.clone())
-        );
-    }
-
-    #[test]
-    fn bad_values_name_the_key() {
-        // the message names the key and what is allowed; the error carries the key
-        let check = |sets: &[&str], key: Option<&str>, parts: &[&str]| {
-            let e = load_case("oscillating_drop", &set(sets)).unwrap_err();
-            assert_eq!(e.key.as_deref(), key, "{e}");
-            for p in parts {
-                assert!(e.message.contains(p), "{e} lacks {p}");
-            }
-        };
-        check(&["cfl=-1"], Some("cfl"), &["`cfl`", "(0, 10]", "--set cfl"]);
-        check(
-            &["resolution=-5"],
-            Some("resolution"),
-            &["`resolution`", "[2, 4000]"],
-        );
-        check(&["delta=-0.1"], Some("delta"), &["`delta`", ">= 0"]);
-        check(
-            &["resolution=abc"],
-            Some("resolution"),
-            &["`resolution`", "--set"],
-        );
-        check(&["foo=1"], Some("foo"), &["unknown key", "foo"]);
-        check(&["scheme=fast"], Some("scheme"), &["`scheme`", "standard"]);
-        check(&["periods=2", "t_end=1"], Some("periods"), &["both"]);
-        // a file's error names its line, found from the key (and the entry of [[fluid]])
-        let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("t.toml");
-        std::fs::write(
-            &p,
-            "case = \"tank\"\ndx = 0.1\nt_end = 1\n\n[[fluid]]\nx = [0, 1]\ny = [0, 1]\n\n\
-             [[fluid]]\nx = [2, 1]\ny = [0, 1]\n",
-        )
-        .unwrap();
-        let e = load(p.to_str().unwrap(), &[]).unwrap_err();
-        assert_eq!(
-            (e.key.as_deref(), e.entry, e.line),
-            (Some("fluid"), Some(2), Some(9)),
-            "{e}"
-        );
-        assert!(
-            e.message.contains("t.toml:9:") && e.message.ends_with("(line 9)"),
-            "{e}"
-        );
-        std::fs::write(&p, "case = \"oscillating_drop\"\nR = 1\nresolution = 1\n").unwrap();
-        let e = load(p.to_str().unwrap(), &[]).unwrap_err();
-        assert_eq!(e.line, Some(3), "{e}");
-        assert!(
-            e.message
-                .contains("t.toml:3: invalid value for `resolution`"),
-            "{e}"
-        );
-        assert!(parse_override("noequals").is_err());
-    }
 }

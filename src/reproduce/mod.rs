@@ -13,9 +13,11 @@ mod draw;
 mod plan;
 
 use crate::cases::Case;
+use crate::cases::registry::{CaseConfig, load};
 use crate::comm::Comm;
-use crate::io::config::{CaseConfig, load, parse_overrides};
-use crate::run::{RunOptions, Summary, resume_into_on, run_case, run_case_on};
+use crate::io::config::parse_overrides;
+use crate::run::{RunOptions, resume_into_on, run_case, run_case_on};
+use crate::summary::Summary;
 use anyhow::{Context, bail};
 use draw::draw;
 pub use plan::Study;
@@ -49,10 +51,10 @@ const STUDY_CHECKPOINTS: f64 = 24.0;
 fn config(spec: &RunSpec, threads: usize) -> anyhow::Result<CaseConfig> {
     let mut o = parse_overrides(&spec.sets, Some(threads))?;
     let cfg = load(spec.case, &o)?;
-    let steps = estimated_steps(&cfg);
+    let steps = cfg.estimated_steps();
     let every = (steps / STUDY_ROWS).ceil().max(1.0) as i64;
     o.push(("energy_every".into(), toml::Value::Integer(every)));
-    let t_end = crate::run::preflight_t_end(&cfg)?;
+    let t_end = cfg.t_end();
     o.push((
         "checkpoint_every".into(),
         toml::Value::Float(t_end / STUDY_CHECKPOINTS),
@@ -90,16 +92,6 @@ fn resumable(dir: &Path, cfg: &CaseConfig) -> bool {
     };
     let theirs = parameters(&theirs);
     theirs.is_some() && theirs == parameters(cfg)
-}
-
-/// Steps of a run, estimated from the CFL bound at the initial velocity scale.
-pub(crate) fn estimated_steps(cfg: &CaseConfig) -> f64 {
-    crate::io::config::with_case!(cfg, |c| Case::estimated_steps(c))
-}
-
-/// Particles of a run, estimated from its configuration (before allocating anything).
-pub(crate) fn estimated_particles(cfg: &CaseConfig) -> f64 {
-    crate::io::config::with_case!(cfg, |c| Case::estimated_particles(c))
 }
 
 /// True if `dir` holds a completed run of `spec`, with the particle files it asks for when
@@ -171,7 +163,7 @@ pub fn reproduce_on(
             Ok((s, c, drawn.contains(&r)))
         })
         .collect::<anyhow::Result<_>>()?;
-    let cost = |c: &CaseConfig| estimated_particles(c) * estimated_steps(c);
+    let cost = |c: &CaseConfig| c.estimated_particles() * c.estimated_steps();
     // cheapest first: an interrupted study has finished (and can commit) the most runs
     let mut todo: Vec<&(RunSpec, CaseConfig, bool)> = specs
         .iter()
@@ -203,8 +195,8 @@ pub fn reproduce_on(
             println!(
                 "{},{state},{:.0},{:.0},{:.3e}",
                 s.name,
-                estimated_particles(c),
-                estimated_steps(c),
+                c.estimated_particles(),
+                c.estimated_steps(),
                 cost(c)
             );
         }
@@ -248,7 +240,7 @@ pub fn reproduce_on(
             spec.name,
             spec.case,
             spec.sets.join(" "),
-            estimated_steps(cfg),
+            cfg.estimated_steps(),
             (total_cost - done_cost) / rate / 60.0
         ));
         let ro = RunOptions {

@@ -1,15 +1,14 @@
 //! Running a configured case end to end: build the simulation, advance it, write
 //! `energy.csv`, `probes.csv` and (last, atomically) `summary.json`.
 
+use crate::cases::registry::CaseConfig;
 use crate::comm::Comm;
 use crate::io::checkpoint::Checkpoint;
-use crate::io::config::CaseConfig;
 use crate::io::config::ListMode;
 use crate::io::{CsvWriter, write_atomic};
 use crate::math::Vector;
 use crate::sim::{SimError, Simulation};
 use anyhow::Context;
-use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -36,6 +35,7 @@ pub use crate::cases::{physics, simulation};
 use crate::energy::LEDGER;
 
 mod observers;
+pub use crate::summary::Summary;
 pub use observers::write_particles;
 use observers::{LoopErr, Observer, RunLog};
 
@@ -92,79 +92,6 @@ fn suspect_reason(s: &Summary) -> Option<String> {
 
 pub const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (", env!("DELTASPH_GIT"), ")");
 
-#[derive(Serialize, Debug, Clone)]
-pub struct Summary {
-    pub case: String,
-    pub parameters: serde_json::Value,
-    pub status: String,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub message: Option<String>,
-    pub particles: usize,
-    pub steps: u64,
-    pub t: f64,
-    pub t_end: f64,
-    /// The drop's period T (only for the drop).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub period: Option<f64>,
-    /// The time unit of the figures: T (drop) or L/U (impact).
-    pub time_unit: f64,
-    pub time_unit_name: String,
-    pub wall_s: f64,
-    pub particle_steps_per_s: f64,
-    pub pair_interactions_per_s: f64,
-    pub pair_interactions: u64,
-    /// Neighbour lists built at step starts, and rebuilt inside steps (skin exceeded).
-    pub list_builds: u64,
-    pub mid_step_rebuilds: u64,
-    /// Particles found behind a wall and reflected back (the safety net; 0 in a sound run).
-    pub wall_reflections: u64,
-    pub threads: usize,
-    /// Ranks of a distributed run (1: one process).
-    pub ranks: usize,
-    /// How a distributed run shares its cells, as asked and as cut at the last re-sort
-    /// (`auto → slabs`; absent in one process).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub decomposition: Option<String>,
-    pub version: String,
-    pub e_m0: f64,
-    pub e_tot_drift_over_e_m0: f64,
-    /// The largest change of E_tot between two consecutive rows of energy.csv, over E_m0, and
-    /// the time of the later row: where the budget moved most (usually the acoustic start of
-    /// the weakly compressible run; a local time-integration event later in a run, such as a
-    /// step at the edge of stability somewhere, shows as a later time).
-    pub e_tot_max_row_change_over_e_m0: f64,
-    pub e_tot_max_row_change_t: f64,
-    /// Each heat of the ledger over E_m0 (`q_delta_over_e_m0`, `q_nu_over_e_m0`,
-    /// `q_s_over_e_m0`, `q_s_hat_over_e_m0`: [`deltasph_core::energy::LedgerEntry::summary_key`]).
-    #[serde(flatten)]
-    pub heats_over_e_m0: std::collections::BTreeMap<String, f64>,
-    pub e_c_change_over_e_m0: f64,
-    /// Drop: max |a − a_exact|/R over the run.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub a_error_max: Option<f64>,
-    /// Impact: final E_m/E_m0 and the analytic plateau 1 − ΔE/E0.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub e_m_final_over_e_m0: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub e_m_plateau_over_e_m0: Option<f64>,
-    pub heap_bytes_per_particle: f64,
-    /// The gravity cases' reference numbers (exact floor pressure, linear ω, Martin & Moyce).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub reference: Option<serde_json::Value>,
-}
-
-impl Summary {
-    /// The heat of the ledger's column `heat` (`Q_delta`, …) over E_m0 (NaN if there is none).
-    pub fn heat_over_e_m0(&self, heat: &str) -> f64 {
-        let key = LEDGER
-            .iter()
-            .find(|e| e.heat == heat)
-            .map(|e| e.summary_key());
-        key.and_then(|k| self.heats_over_e_m0.get(&k).copied())
-            .unwrap_or(f64::NAN)
-    }
-}
-
 /// Options of a run that are not physics.
 #[derive(Clone, Debug)]
 pub struct RunOptions {
@@ -197,14 +124,10 @@ pub fn run_case_on(
 }
 
 /// Continue the run of a directory from its `checkpoint.bin` (written by `checkpoint_every`
-/// or on Ctrl-C). The outputs continue exactly as if the run had never stopped.
-pub fn resume_run(dir: &Path, quiet: bool) -> anyhow::Result<Summary> {
-    resume_with(dir, quiet, &[])
-}
-
-/// Resume with `overrides` of the duration (`t_end`, `periods`) or the thread count: extend a
-/// finished run, or continue on another machine. A completed run without a longer duration is
-/// not recomputed: it says so.
+/// or on Ctrl-C), with `overrides` of the duration (`t_end`, `periods`) or the thread count:
+/// extend a finished run, or continue on another machine. The outputs continue exactly as if the
+/// run had never stopped. A completed run without a longer duration is not recomputed: it says
+/// so.
 pub fn resume_with(
     dir: &Path,
     quiet: bool,
@@ -232,15 +155,8 @@ pub fn resume_on(
 }
 
 /// Resume the run in `opts.out` with the extra outputs of `opts` (the particle CSVs and
-/// snapshots a study asks for: those written before the checkpoint are kept).
-pub fn resume_into(
-    opts: &RunOptions,
-    overrides: &[(String, toml::Value)],
-) -> anyhow::Result<Summary> {
-    resume_into_on(opts, overrides, None)
-}
-
-/// [`resume_into`] on the ranks of `comm` (collective; None: one process).
+/// snapshots a study asks for: those written before the checkpoint are kept), on the ranks of
+/// `comm` (collective; None: one process).
 pub fn resume_into_on(
     opts: &RunOptions,
     overrides: &[(String, toml::Value)],
@@ -258,7 +174,7 @@ pub fn resume_into_on(
         && s["status"] == "completed"
     {
         let done = s["t"].as_f64().unwrap_or(0.0);
-        let t_end = preflight_t_end(&cfg)?;
+        let t_end = cfg.t_end();
         if t_end <= done * (1.0 + 1e-12) {
             anyhow::bail!(
                 "the run in {} is complete (t = {done}); to extend it: deltasph resume {} --set \
@@ -760,15 +676,10 @@ fn available_memory() -> Option<f64> {
     Some(kb * 1024.0)
 }
 
-/// The end time a configuration runs to.
-pub(crate) fn preflight_t_end(cfg: &CaseConfig) -> anyhow::Result<f64> {
-    Ok(crate::io::config::with_case!(cfg, |c| Case::t_end(c)))
-}
-
 /// The case ready to run, its neighbour list stored as `neighbour_list` asks (from the first
 /// build on: the preflight's too).
 fn prepare(cfg: &CaseConfig) -> Result<AnyPrepared, SimError> {
-    let mut p = crate::io::config::with_case!(cfg, |c| c.prepare())?;
+    let mut p = cfg.prepare()?;
     let format = cfg.numerics().neighbour_list.format();
     match &mut p {
         AnyPrepared::Two(p) => p.sim.set_list_format(format),
@@ -807,7 +718,7 @@ pub fn check_memory(
 /// overflow and underflow, and the output intervals against the first Δt (an interval shorter
 /// than Δt would shorten every step to land on it).
 pub fn preflight(cfg: &CaseConfig) -> anyhow::Result<Preflight> {
-    let est = crate::reproduce::estimated_particles(cfg);
+    let est = cfg.estimated_particles();
     if let Some(avail) = available_memory() {
         let list = cfg.numerics().neighbour_list;
         check_memory(cfg.name(), (cfg.dimension(), list), est, avail)?;

@@ -9,13 +9,14 @@
 //! calls inside — gathering the particles, the wall forces — need it); only rank 0 writes files
 //! (the other ranks' CSV writers are sinks that follow the length and hash).
 
-use super::{Summary, energy_header};
+use super::energy_header;
 use crate::cases::CaseProbe;
 use crate::io::CsvWriter;
 use crate::io::checkpoint::{Checkpoint, Table};
 use crate::io::vtk::{PointField, PvdCollection, VtuExtras, write_vtu_with};
 use crate::math::Vector;
 use crate::sim::{SimError, Simulation};
+use crate::summary::Summary;
 use anyhow::Context;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
