@@ -4,7 +4,7 @@
 //! independent statement that the solver's block form (`passes.rs`, the same terms over lanes of
 //! four neighbours) is tested against to round-off (tests/simd.rs); the equation of state is
 //! [`super::Physics::pressure`], the body force
-//! `body_force.rs`, the wall images `walls.rs` and `tail.rs`.
+//! `body_force.rs`, the wall images `boundary/mirror.rs` and `boundary/tail.rs`.
 //!
 //! Notation of a pair: r_ji = x_j − x_i, u_ji = u_j − u_i, ∇_iW_ij = F_ij r_ji, V_j = m_j/ρ_j.
 
