@@ -2,9 +2,10 @@
 //! for P = 1–4 ranks and several partitions, every rank's energy rows and the final particle
 //! state are those of the single-process run, bit for bit (issue 14; docs/physics.md §12).
 
+use deltasph::cases::registry::{load_case, load_impact};
 use deltasph::comm::{Comm, VirtualWorld};
 use deltasph::dist::{Decomposition, HaloMode, Partition};
-use deltasph::io::config::{load_case, load_impact, parse_override};
+use deltasph::io::config::parse_override;
 use deltasph::particles::Particles;
 use deltasph::run::{
     drop_simulation, drop_simulation_distributed, impact_simulation, impact_simulation_distributed,
@@ -212,7 +213,7 @@ fn impact_on_virtual_ranks_migrates_across_the_cut_bit_for_bit() {
 /// The impact turned by 90°: the patches move along ±y and meet at y = 0, so that the slabs'
 /// cuts (along y) lie across the impact: parallel to the contact plane, on it for two equal
 /// ranks.
-fn turned_impact(cfg: &deltasph::io::config::ImpactConfig) -> Simulation<2> {
+fn turned_impact(cfg: &deltasph::cases::registry::ImpactConfig) -> Simulation<2> {
     use deltasph::cases::patch_impact::{impact_geometry, impact_physics};
     use deltasph::math::Vector;
     let turn = |v: Vector<2>| Vector([v[1], v[0]]);
@@ -336,7 +337,7 @@ fn a_distributed_run_writes_the_files_of_the_one_process_run() {
         "threads=1",
         "snapshot_every=0.5",
     ]);
-    let cfg = deltasph::io::config::load("oscillating_drop", &sets).unwrap();
+    let cfg = deltasph::cases::registry::load("oscillating_drop", &sets).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let opts = |d: &str| quiet_into(tmp.path(), d);
     let one = run_case(&cfg, &opts("one")).unwrap();
@@ -409,7 +410,7 @@ fn a_checkpoint_written_on_two_ranks_resumes_on_three_as_the_uninterrupted_run()
     let load = |extra: &str| {
         let mut sets = base.to_vec();
         sets.push(extra);
-        deltasph::io::config::load("oscillating_drop", &overrides(&sets)).unwrap()
+        deltasph::cases::registry::load("oscillating_drop", &overrides(&sets)).unwrap()
     };
     let tmp = tempfile::tempdir().unwrap();
     let opts = |d: &str| quiet_into(tmp.path(), d);
@@ -597,7 +598,7 @@ fn a_distributed_run_with_walls_writes_the_one_process_files_wall_forces_include
     // the per-wall forces summed exactly over the ranks
     use deltasph::run::{run_case, run_case_on};
     let sets = overrides(&["resolution=16", "t_end=3", "threads=1"]);
-    let cfg = deltasph::io::config::load("dam_break_wall", &sets).unwrap();
+    let cfg = deltasph::cases::registry::load("dam_break_wall", &sets).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let opts = |d: &str| quiet_into(tmp.path(), d);
     run_case(&cfg, &opts("one")).unwrap();
@@ -653,7 +654,7 @@ fn a_distributed_run_writes_the_particle_files_of_the_one_process_run() {
     // what `reproduce` asks of a run: the initial, final and snapshot particle tables
     use deltasph::run::{run_case, run_case_on};
     let sets = overrides(&["resolution=14", "periods=0.3", "threads=1"]);
-    let cfg = deltasph::io::config::load("oscillating_drop", &sets).unwrap();
+    let cfg = deltasph::cases::registry::load("oscillating_drop", &sets).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let opts = |d: &str| deltasph::run::RunOptions {
         out: tmp.path().join(d),

@@ -4,15 +4,15 @@
 //! bit, the energy identity with the wall powers, and 𝒟 = 0 for the hydrostatic state in the
 //! corners.
 
-mod common;
-
-use common::rng;
-use deltasph::Vector;
-use deltasph::kernel::Wendland;
-use deltasph::neighbors::NeighborList;
-use deltasph::particles::Particles;
-use deltasph::scheme::{BodyForce, Diffusion, Form, Level, Physics, StageOut, State, Workspace};
-use deltasph::walls::{Slip, Wall, Walls};
+use crate::common::rng;
+use deltasph_core::Vector;
+use deltasph_core::kernel::Wendland;
+use deltasph_core::neighbors::NeighborList;
+use deltasph_core::particles::Particles;
+use deltasph_core::scheme::{
+    BodyForce, Diffusion, Form, Level, Physics, StageOut, State, Workspace,
+};
+use deltasph_core::walls::{Slip, Wall, Walls};
 
 const DX: f64 = 0.1;
 

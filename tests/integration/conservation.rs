@@ -1,11 +1,10 @@
 //! Pair antisymmetry: linear and angular momentum conserved to round-off for every scheme and
 //! both integrators; serial and parallel runs give identical bits.
 
-mod common;
-
-use common::{SCHEMES, perturbed_patch, physics};
+use crate::common::{SCHEMES, perturbed_patch, physics};
+use deltasph::cases::registry::load_case;
 use deltasph::integrate::IntegratorKind;
-use deltasph::io::config::{load_case, parse_override};
+use deltasph::io::config::parse_override;
 use deltasph::particles::Particles;
 use deltasph::run::drop_simulation;
 use deltasph::scheme::BodyForce;

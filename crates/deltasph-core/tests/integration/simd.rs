@@ -3,14 +3,14 @@
 //! combination of form, diffusion and viscosity, in 2D and 3D, on random states whose neighbour
 //! lists have every length modulo the lane count (so the padding of the last block is covered).
 
-mod common;
+use crate::common;
 
-use common::rng;
-use deltasph::kernel::Wendland;
-use deltasph::math::Vector;
-use deltasph::neighbors::{ListFormat, NeighborList};
-use deltasph::particles::Particles;
-use deltasph::scheme::{
+use crate::common::rng;
+use deltasph_core::kernel::Wendland;
+use deltasph_core::math::Vector;
+use deltasph_core::neighbors::{ListFormat, NeighborList};
+use deltasph_core::particles::Particles;
+use deltasph_core::scheme::{
     BodyForce, Diffusion, Form, LANES, Level, Physics, StageOut, State, Workspace,
 };
 

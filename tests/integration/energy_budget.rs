@@ -1,8 +1,6 @@
 //! The energy budget of docs/physics.md §5 closed to time-integration accuracy (issue 3).
 
-mod common;
-
-use common::{drift, run_drop_samples};
+use crate::common::{drift, run_drop_samples};
 
 #[test]
 fn rk4_closes_e_tot_over_one_period_at_cfl_2() {

@@ -5,10 +5,10 @@
 
 use deltasph::cases::dam_break_3d::DamBreak3dGeometry;
 use deltasph::cases::gravity::interpolate;
-use deltasph::io::config::{CaseConfig, load, parse_override};
+use deltasph::cases::registry::{CaseConfig, load};
+use deltasph::io::config::parse_override;
 
-mod common;
-use common::{config, run, table};
+use crate::common::{config, run, table};
 
 #[test]
 fn the_free_slip_box_keeps_the_flow_two_dimensional() {

@@ -1,13 +1,11 @@
 //! Operators of the schemes (docs/physics.md §3) against analytic references.
 
-mod common;
-
-use common::{SCHEMES, disc, perturbed_patch, physics};
-use deltasph::Vector;
-use deltasph::energy::compressible_energy_density;
-use deltasph::neighbors::NeighborList;
-use deltasph::particles::Particles;
-use deltasph::scheme::{BodyForce, Diffusion, Physics, StageOut, State};
+use crate::common::{SCHEMES, disc, perturbed_patch, physics};
+use deltasph_core::Vector;
+use deltasph_core::energy::compressible_energy_density;
+use deltasph_core::neighbors::NeighborList;
+use deltasph_core::particles::Particles;
+use deltasph_core::scheme::{BodyForce, Diffusion, Physics, StageOut, State};
 
 fn state(p: &Particles<2>) -> State<'_, 2> {
     State {

@@ -1,7 +1,7 @@
 //! Neighbour search against the O(N²) brute force.
 
-use deltasph::Vector;
-use deltasph::neighbors::{BuildPositions, CellGrid, NeighborList, brute_force_pairs};
+use deltasph_core::Vector;
+use deltasph_core::neighbors::{BuildPositions, CellGrid, NeighborList, brute_force_pairs};
 
 /// Deterministic pseudo-random numbers (splitmix64), so the tests need no RNG crate.
 fn rng(seed: &mut u64) -> f64 {
@@ -235,7 +235,7 @@ fn far_outliers_are_clamped_into_edge_cells_and_still_found() {
 /// baseline matches the brute force (2D and 3D; clustered and sparse particles, duplicates).
 #[test]
 fn every_level_builds_the_same_list() {
-    use deltasph::scheme::Level;
+    use deltasph_core::scheme::Level;
     let mut s = 5;
     let mut pos2: Vec<Vector<2>> = (0..3000)
         .map(|_| Vector([rng(&mut s) * 0.8, rng(&mut s) * 0.5]))
@@ -278,7 +278,7 @@ fn every_level_builds_the_same_list() {
 /// are outside the support): checked for every level, in 2D and 3D, in both storage formats.
 #[test]
 fn the_skin_shell_comes_last_in_every_list() {
-    use deltasph::scheme::Level;
+    use deltasph_core::scheme::Level;
     let mut s = 23;
     let pos2: Vec<Vector<2>> = (0..4000)
         .map(|_| Vector([rng(&mut s) * 0.9, rng(&mut s) * 0.6]))
@@ -393,8 +393,8 @@ fn wide_and_narrow_storage_hold_the_same_pairs() {
 /// the brute-force neighbours; a shuffled cloud falls back to absolute indices.
 #[test]
 fn a_large_3d_cloud_is_stored_with_row_bases() {
-    use deltasph::neighbors::ListFormat;
-    use deltasph::scheme::Level;
+    use deltasph_core::neighbors::ListFormat;
+    use deltasph_core::scheme::Level;
     let mut s = 23;
     let (nx, ny, nz, dx) = (200usize, 200usize, 6usize, 1.0);
     let mut pos: Vec<Vector<3>> = Vec::with_capacity(nx * ny * nz);
@@ -478,7 +478,7 @@ fn a_large_3d_cloud_is_stored_with_row_bases() {
 /// anything else (a step back, a far row, 0 and u32::MAX themselves) as an absolute index.
 #[test]
 fn gap_streams_round_trip() {
-    use deltasph::neighbors::{GapStream, encode_gaps};
+    use deltasph_core::neighbors::{GapStream, encode_gaps};
     let cases: Vec<Vec<u32>> = vec![
         vec![],
         vec![0],
@@ -542,7 +542,7 @@ fn gap_streams_round_trip() {
 /// life; and a list still covering `pos` can already fail ahead.
 #[test]
 fn covers_ahead_is_covers_at_the_advanced_positions() {
-    use deltasph::comm::Scope;
+    use deltasph_core::comm::Scope;
     let mut s = 5;
     let pos: Vec<Vector<2>> = (0..900)
         .map(|_| Vector([rng(&mut s), rng(&mut s) * 0.5]))

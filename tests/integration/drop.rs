@@ -1,8 +1,6 @@
 //! The oscillating drop against its analytic solution (docs/physics.md §6) at small resolutions.
 
-mod common;
-
-use common::{Sample, drift, run_drop_samples};
+use crate::common::{Sample, drift, run_drop_samples};
 
 /// max |a − a_exact|/a_exact for t ≤ t_max.
 fn a_error(s: &[Sample], t_max: f64) -> f64 {

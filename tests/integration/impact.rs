@@ -1,7 +1,8 @@
 //! The impact of two fluid patches against the incompressible energy loss (docs/physics.md §7).
 
 use deltasph::cases::patch_impact::energy_loss_ratio;
-use deltasph::io::config::{load_impact, parse_override};
+use deltasph::cases::registry::load_impact;
+use deltasph::io::config::parse_override;
 use deltasph::run::impact_simulation;
 
 struct Outcome {

@@ -7,10 +7,10 @@ use deltasph::cases::gravity::{
     MARTIN_MOYCE, hydrostatic_pressure, hydrostatic_side_force, interpolate, martin_moyce_offset,
     martin_moyce_speed_ratio, standing_wave_omega,
 };
-use deltasph::io::config::{load, parse_override};
+use deltasph::cases::registry::load;
+use deltasph::io::config::parse_override;
 
-mod common;
-use common::{run, table};
+use crate::common::{run, table};
 
 #[test]
 fn hydrostatic_tank_stays_at_rest_with_the_exact_pressure() {
@@ -58,8 +58,8 @@ fn hydrostatic_tank_stays_at_rest_with_the_exact_pressure() {
         "{}",
         s.e_tot_drift_over_e_m0
     );
-    let qs = s.q_s_over_e_m0 + s.q_s_hat_over_e_m0;
-    assert!(qs.abs() < 0.2 * s.q_delta_over_e_m0.abs(), "{qs:e}");
+    let qs = s.heat_over_e_m0("Q_s") + s.heat_over_e_m0("Q_s_hat");
+    assert!(qs.abs() < 0.2 * s.heat_over_e_m0("Q_delta").abs(), "{qs:e}");
     // the wall forces at rest: the floor carries the weight Σ m g, each side wall the
     // integral of the exact p(y) (per unit depth)
     let wf = table(&dir.path().join("wall_forces.csv"));

@@ -2,11 +2,12 @@
 //! against the pressure-impulse series, momentum and angular momentum, thread identity, resume
 //! and the 3D outputs (docs/physics.md §11).
 
-mod common;
+use crate::common;
 
 use deltasph::cases::oscillating_drop_3d::{Drop3dOde, semi_axes_3d};
+use deltasph::cases::registry::{CaseConfig, load};
 use deltasph::integrate::IntegratorKind;
-use deltasph::io::config::{CaseConfig, load, parse_override};
+use deltasph::io::config::parse_override;
 use deltasph::kernel::Wendland;
 use deltasph::particles::Particles;
 use deltasph::run::{drop3d_simulation, drop3d_times};

@@ -2,15 +2,15 @@
 //! force, the passes with images against the scalar reference, the wall powers P_s and P̂_s
 //! closing the energy identity, and hydrostatic consistency at the floor and in the corners.
 
-mod common;
-
-use common::rng;
-use deltasph::Vector;
-use deltasph::kernel::Wendland;
-use deltasph::neighbors::NeighborList;
-use deltasph::particles::Particles;
-use deltasph::scheme::{BodyForce, Diffusion, Form, Level, Physics, StageOut, State, Workspace};
-use deltasph::walls::{Slip, Wall, Walls};
+use crate::common::rng;
+use deltasph_core::Vector;
+use deltasph_core::kernel::Wendland;
+use deltasph_core::neighbors::NeighborList;
+use deltasph_core::particles::Particles;
+use deltasph_core::scheme::{
+    BodyForce, Diffusion, Form, Level, Physics, StageOut, State, Workspace,
+};
+use deltasph_core::walls::{Slip, Wall, Walls};
 
 const DX: f64 = 0.05;
 
@@ -355,7 +355,7 @@ fn hydrostatic_consistency_at_the_floor_and_in_the_corners() {
 fn the_wall_forces_add_up_to_the_force_of_the_images_on_the_fluid() {
     // F_W = −Σ_i m_i a_i^W(W) per wall (docs/physics.md §9): their sum is minus the images'
     // force on the fluid that the fast passes accumulate (Σ m a^W), corners included
-    use deltasph::comm::Scope;
+    use deltasph_core::comm::Scope;
     let p = random_tank();
     for (name, phys) in cases() {
         let (_, out) = passes(&phys, &p, Some(Level::detect()));

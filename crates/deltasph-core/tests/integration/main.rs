@@ -1,0 +1,14 @@
+//! The core's integration tests (the solver alone: no cases, files or command line), as one
+//! test binary: each file of this directory is a module.
+//!
+//! Tiers: everything here is the fast tier, run by `cargo test --profile test-release` at the
+//! workspace root; a long run would be marked `#[ignore = "slow tier: …"]` (see
+//! `tests/integration/main.rs` of the application).
+
+mod common;
+
+mod neighbors;
+mod scheme;
+mod simd;
+mod walls;
+mod walls_3d;
