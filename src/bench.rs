@@ -6,7 +6,7 @@
 //! and whole time steps. Reported: wall time per call, particle-steps (or particle-passes) per
 //! second, pair interactions per second and ns per pair per core.
 
-use crate::cases::registry::{CaseConfig, load, load_case};
+use crate::cases::registry::{CaseConfig, DropConfig, load, load_case};
 use crate::io::config::parse_override;
 use crate::math::Vector;
 use crate::neighbors::{CellGrid, NeighborList};
@@ -305,9 +305,9 @@ fn list(xs: &[f64], digits: usize) -> String {
     format!("[{}]", items.join(", "))
 }
 
+/// `deltasph bench --ranks N`: whole RK4 steps of the 2D δ-SPH drop on N virtual ranks of one
+/// thread each against one process of N threads (and whether they end in the same state).
 pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Result<RanksBench> {
-    use crate::comm::{Comm, VirtualWorld};
-    use std::sync::Arc;
     let sets = vec![
         (
             "resolution".to_string(),
@@ -318,84 +318,103 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
     let cfg = load_case("oscillating_drop", &sets)?;
     let warm = 5;
     let pool = rayon::ThreadPoolBuilder::new().num_threads(ranks).build()?;
-    let per_step = |pairs: u64| pairs as f64 / steps as f64;
-    let (threads_rate, reference, particles, pairs_one) =
-        pool.install(|| -> anyhow::Result<_> {
-            let mut sim = crate::run::drop_simulation(&cfg)?;
-            for _ in 0..warm {
-                sim.step(None)?;
-            }
-            let p0 = sim.stats.pair_interactions;
-            let t0 = std::time::Instant::now();
-            for _ in 0..steps {
-                sim.step(None)?;
-            }
-            let rate = (sim.particles.len() * steps) as f64 / t0.elapsed().as_secs_f64();
-            Ok((
-                rate,
-                (sim.ledger, sim.particles.clone()),
-                sim.particles.len(),
-                per_step(sim.stats.pair_interactions - p0),
-            ))
-        })?;
+    let one = pool.install(|| one_process_bench(&cfg, warm, steps))?;
+    let outs = virtual_ranks_bench(&cfg, ranks, warm, steps)?;
+    let wall = outs[0].wall;
+    let mean = |k: usize| outs.iter().map(|o| o.stats[k]).sum::<f64>() / ranks as f64;
+    let identical = outs
+        .iter()
+        .all(|o| o.ledger == one.ledger && o.particles == one.particles);
+    let particles = one.particles.len();
+    let ranks_rate = (particles * steps) as f64 / wall;
+    Ok(RanksBench {
+        resolution,
+        particles,
+        ranks,
+        steps,
+        threads_rate: one.rate,
+        ranks_rate,
+        efficiency: ranks_rate / one.rate,
+        owned_per_rank: mean(0),
+        halo_per_rank: mean(1),
+        refresh_bytes_per_step: mean(2),
+        resort_bytes_per_step: mean(3),
+        refresh_ms_per_step: mean(4),
+        resort_ms_per_step: mean(5),
+        step_ms: 1e3 * wall / steps as f64,
+        pairs_one: one.pairs_per_step,
+        pairs_ranks: mean(6) * ranks as f64,
+        identical,
+        halo: crate::dist::HaloMode::from_env().name().to_string(),
+        decomposition: outs[0].decomposition.clone(),
+        refresh_ms_by_rank: outs.iter().map(|o| o.stats[4]).collect(),
+        pair_share_by_rank: outs
+            .iter()
+            .map(|o| o.stats[6] / (mean(6) * ranks as f64))
+            .collect(),
+    })
+}
+
+/// The one-process reference of [`bench_ranks`]: its particle-steps per second, its end state,
+/// its pair interactions per step.
+struct OneProcess {
+    rate: f64,
+    ledger: crate::energy::EnergyLedger,
+    particles: crate::particles::Particles<2>,
+    pairs_per_step: f64,
+}
+
+/// `steps` whole steps of the drop `cfg` in this process (after `warm` steps), on the current
+/// thread pool.
+fn one_process_bench(cfg: &DropConfig, warm: usize, steps: usize) -> anyhow::Result<OneProcess> {
+    let mut sim = crate::run::drop_simulation(cfg)?;
+    for _ in 0..warm {
+        sim.step(None)?;
+    }
+    let p0 = sim.stats.pair_interactions;
+    let t0 = std::time::Instant::now();
+    for _ in 0..steps {
+        sim.step(None)?;
+    }
+    let rate = (sim.particles.len() * steps) as f64 / t0.elapsed().as_secs_f64();
+    Ok(OneProcess {
+        rate,
+        ledger: sim.ledger,
+        particles: sim.particles.clone(),
+        pairs_per_step: (sim.stats.pair_interactions - p0) as f64 / steps as f64,
+    })
+}
+
+/// One rank of [`bench_ranks`]: the slowest rank's wall seconds, its end state (gathered), its
+/// statistics per step (owned, halo, refresh and re-sort bytes, refresh and re-sort ms, pairs)
+/// and the decomposition as asked → as cut.
+struct RankOut {
+    wall: f64,
+    ledger: crate::energy::EnergyLedger,
+    particles: crate::particles::Particles<2>,
+    stats: [f64; 7],
+    decomposition: String,
+}
+
+/// The same steps on `ranks` virtual ranks of one thread each (threads of this process).
+fn virtual_ranks_bench(
+    cfg: &DropConfig,
+    ranks: usize,
+    warm: usize,
+    steps: usize,
+) -> anyhow::Result<Vec<RankOut>> {
+    use crate::comm::{Comm, VirtualWorld};
+    use std::sync::Arc;
     let world = VirtualWorld::ranks(ranks);
-    type Out = (
-        f64,
-        crate::energy::EnergyLedger,
-        crate::particles::Particles<2>,
-        [f64; 7],
-        String,
-    );
-    let outs: Vec<anyhow::Result<Out>> = std::thread::scope(|s| {
+    let outs: Vec<anyhow::Result<RankOut>> = std::thread::scope(|s| {
         let hs: Vec<_> = world
             .into_iter()
             .map(|c| {
-                let cfg = &cfg;
-                s.spawn(move || -> anyhow::Result<Out> {
+                s.spawn(move || -> anyhow::Result<RankOut> {
                     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
                     pool.install(|| {
                         let comm: Arc<dyn Comm> = Arc::new(c);
-                        let mut sim = crate::run::drop_simulation_distributed(
-                            cfg,
-                            comm.clone(),
-                            crate::dist::Partition::Balanced,
-                        )?;
-                        for _ in 0..warm {
-                            sim.step(None)?;
-                        }
-                        let (r0, s0, tr0, ts0) = {
-                            let d = sim.decomposition().expect("distributed");
-                            let (b, t) = d.refresh_stats();
-                            (b, d.bytes_resort, t, d.seconds_resort)
-                        };
-                        let p0 = sim.stats.pair_interactions;
-                        comm.any(false); // start together
-                        let t0 = std::time::Instant::now();
-                        for _ in 0..steps {
-                            sim.step(None)?;
-                        }
-                        let mut wall = [t0.elapsed().as_secs_f64()];
-                        comm.max(&mut wall);
-                        let d = sim.decomposition().expect("distributed");
-                        let (br, sr) = d.refresh_stats();
-                        let (asked, cut) = d.decomposition();
-                        let used = format!("{} → {}", asked.name(), cut.name());
-                        let stats = [
-                            d.owned as f64,
-                            d.halo() as f64,
-                            (br - r0) as f64 / steps as f64,
-                            (d.bytes_resort - s0) as f64 / steps as f64,
-                            1e3 * (sr - tr0) / steps as f64,
-                            1e3 * (d.seconds_resort - ts0) / steps as f64,
-                            per_step(sim.stats.pair_interactions - p0),
-                        ];
-                        Ok((
-                            wall[0],
-                            sim.ledger,
-                            sim.gathered().into_owned(),
-                            stats,
-                            used,
-                        ))
+                        rank_bench(cfg, comm, warm, steps)
                     })
                 })
             })
@@ -404,37 +423,56 @@ pub fn bench_ranks(resolution: u32, steps: usize, ranks: usize) -> anyhow::Resul
             .map(|h| h.join().expect("rank thread"))
             .collect()
     });
-    let outs: Vec<Out> = outs.into_iter().collect::<anyhow::Result<_>>()?;
-    let wall = outs[0].0;
-    let mean = |k: usize| outs.iter().map(|o| o.3[k]).sum::<f64>() / ranks as f64;
-    let identical = outs
-        .iter()
-        .all(|o| o.1 == reference.0 && o.2 == reference.1);
-    let ranks_rate = (particles * steps) as f64 / wall;
-    Ok(RanksBench {
-        resolution,
-        particles,
-        ranks,
-        steps,
-        threads_rate,
-        ranks_rate,
-        efficiency: ranks_rate / threads_rate,
-        owned_per_rank: mean(0),
-        halo_per_rank: mean(1),
-        refresh_bytes_per_step: mean(2),
-        resort_bytes_per_step: mean(3),
-        refresh_ms_per_step: mean(4),
-        resort_ms_per_step: mean(5),
-        step_ms: 1e3 * wall / steps as f64,
-        pairs_one,
-        pairs_ranks: mean(6) * ranks as f64,
-        identical,
-        halo: crate::dist::HaloMode::from_env().name().to_string(),
-        decomposition: outs[0].4.clone(),
-        refresh_ms_by_rank: outs.iter().map(|o| o.3[4]).collect(),
-        pair_share_by_rank: outs
-            .iter()
-            .map(|o| o.3[6] / (mean(6) * ranks as f64))
-            .collect(),
+    outs.into_iter().collect()
+}
+
+/// One rank's part of [`virtual_ranks_bench`] (collective).
+fn rank_bench(
+    cfg: &DropConfig,
+    comm: std::sync::Arc<dyn crate::comm::Comm>,
+    warm: usize,
+    steps: usize,
+) -> anyhow::Result<RankOut> {
+    let per_step = |pairs: u64| pairs as f64 / steps as f64;
+    let mut sim = crate::run::drop_simulation_distributed(
+        cfg,
+        comm.clone(),
+        crate::dist::Partition::Balanced,
+    )?;
+    for _ in 0..warm {
+        sim.step(None)?;
+    }
+    let (r0, s0, tr0, ts0) = {
+        let d = sim.decomposition().expect("distributed");
+        let (b, t) = d.refresh_stats();
+        (b, d.bytes_resort, t, d.seconds_resort)
+    };
+    let p0 = sim.stats.pair_interactions;
+    comm.any(false); // start together
+    let t0 = std::time::Instant::now();
+    for _ in 0..steps {
+        sim.step(None)?;
+    }
+    let mut wall = [t0.elapsed().as_secs_f64()];
+    comm.max(&mut wall);
+    let d = sim.decomposition().expect("distributed");
+    let (br, sr) = d.refresh_stats();
+    let (asked, cut) = d.decomposition();
+    let decomposition = format!("{} → {}", asked.name(), cut.name());
+    let stats = [
+        d.owned as f64,
+        d.halo() as f64,
+        (br - r0) as f64 / steps as f64,
+        (d.bytes_resort - s0) as f64 / steps as f64,
+        1e3 * (sr - tr0) / steps as f64,
+        1e3 * (d.seconds_resort - ts0) / steps as f64,
+        per_step(sim.stats.pair_interactions - p0),
+    ];
+    Ok(RankOut {
+        wall: wall[0],
+        ledger: sim.ledger,
+        particles: sim.gathered().into_owned(),
+        stats,
+        decomposition,
     })
 }

@@ -1,12 +1,12 @@
 //! Command-line interface: raw arguments become a validated configuration here, once.
 
-use crate::cases::registry::{builtin_cases, describe_keys, load};
+use crate::cases::registry::{CaseConfig, builtin_cases, describe_keys, load};
 use crate::io::config::parse_overrides;
 use crate::plot::plot_run;
 use crate::reproduce::{ReproduceOptions, Study, reproduce_on};
 use crate::run::{RunOptions, VERSION, run_case};
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(Parser, Debug)]
 #[command(name = "deltasph", version = VERSION, about = "δ-SPH solver with an exact energy budget")]
@@ -139,55 +139,9 @@ pub enum Command {
 
 /// Run the CLI; returns the process exit code.
 pub fn main_with(cli: Cli) -> anyhow::Result<()> {
-    // P copies of a one-process command under mpirun would each run the whole case into the
-    // same directory: only `run` (built with the `mpi` feature) runs as ranks of one run
-    if let Some(n) = crate::comm::launcher_ranks().filter(|&n| n > 1) {
-        // (`run --print-config` and `run --dry-run` print once, from the first rank)
-        let distributed_run = matches!(
-            cli.command,
-            Command::Run { .. } | Command::Resume { .. } | Command::Reproduce { .. }
-        );
-        if !cfg!(feature = "mpi") {
-            anyhow::bail!(
-                "started by an MPI launcher with {n} ranks, but this deltasph was built without \
-                 the `mpi` feature (it would run the case {n} times into one directory): run it \
-                 without mpirun (threads: --threads), or build it with `cargo build --release \
-                 --features mpi` (Open MPI: libopenmpi-dev openmpi-bin libclang-dev)"
-            );
-        }
-        if !distributed_run {
-            anyhow::bail!(
-                "started by an MPI launcher with {n} ranks: only `deltasph run`, `deltasph \
-                 resume` and `deltasph reproduce` run as ranks; run this command without mpirun"
-            );
-        }
-    }
+    refuse_under_launcher(&cli.command)?;
     match cli.command {
-        Command::Cases { keys, case } => {
-            let names: Vec<&str> = match &case {
-                Some(c) => vec![c.as_str()],
-                None => builtin_cases().iter().map(|(n, _)| *n).collect(),
-            };
-            for name in names {
-                let desc = builtin_cases()
-                    .iter()
-                    .find(|(n, _)| *n == name)
-                    .map_or("", |(_, d)| *d);
-                if !keys {
-                    if desc.is_empty() {
-                        describe_keys(name)?; // the error names the case
-                    }
-                    println!("{name:<20} {desc}");
-                    continue;
-                }
-                println!("{name}: {desc}");
-                for (k, default, allowed) in describe_keys(name)? {
-                    println!("  {k:<18} {default:<24} {allowed}");
-                }
-                println!();
-            }
-            Ok(())
-        }
+        Command::Cases { keys, case } => list_cases(keys, case.as_deref()),
         Command::Run {
             case,
             out,
@@ -201,96 +155,16 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             let overrides = parse_overrides(&set, threads)?;
             let cfg = load(&case, &overrides)?;
             if print_config {
-                // (under mpirun: one copy, from the first rank)
-                if crate::comm::launcher_rank() != 0 {
-                    return Ok(());
-                }
-                print!("{}", cfg.to_toml());
-                if let Some(n) = crate::comm::launcher_ranks().filter(|&n| n > 1) {
-                    println!(
-                        "# ranks = {n}  (this mpirun's; not a case key: summary.json records it)"
-                    );
-                }
-                // every key, the unset ones as comments
-                for (k, default, allowed) in describe_keys(cfg.name())? {
-                    if default == "unset" {
-                        println!("# {k} = …  (unset; allowed: {allowed})");
-                    }
-                }
-                return Ok(());
+                return print_config_of(&cfg);
             }
-            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-            let threads = cfg.numerics().threads;
-            if threads > 4 * cores {
-                anyhow::bail!(
-                    "threads = {threads}: more than 4× this machine's {cores} cores (allowed: 0 \
-                     for all cores, or 1 to {})",
-                    4 * cores
-                );
-            }
+            check_threads(&cfg)?;
             let pre = crate::run::preflight(&cfg)?;
             if dry_run {
-                if crate::comm::launcher_rank() != 0 {
-                    return Ok(());
-                }
-                print!("{}", pre.report());
-                if let Some(n) = crate::comm::launcher_ranks().filter(|&n| n > 1) {
-                    println!(
-                        "ranks: {n} (≈ {:.0} owned particles per rank, plus a halo of up to 6 \
-                         cell rows on each side of its slab)",
-                        pre.particles as f64 / n as f64
-                    );
-                }
+                print_dry_run(&pre);
                 return Ok(());
             }
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(cfg.name()));
-            // under mpirun (the `mpi` feature): this process is one rank of the run
-            let comm = distributed_comm()?;
-            let root = comm.as_ref().is_none_or(|c| c.rank() == 0);
-            crate::run::on_root(
-                comm.as_deref(),
-                || format!("prepare {}", out.display()),
-                || crate::io::rundir::prepare_new(&out, force),
-            )?;
-            let opts = RunOptions {
-                out: out.clone(),
-                quiet,
-                particles_csv: false,
-                snapshot_times: Vec::new(),
-            };
-            install_interrupt_handler();
-            let result = match comm {
-                Some(c) => crate::run::run_case_on(&cfg, &opts, c),
-                None => run_case(&cfg, &opts),
-            };
-            if !root {
-                return result.map(|_| ());
-            }
-            // figures of whatever was computed, also for a diverged run (not after an error
-            // that left no summary: its message is the one that matters)
-            let figures = if out.join("summary.json").exists() {
-                plot_run(&out)
-            } else {
-                Ok(Vec::new())
-            };
-            match figures {
-                Ok(files) if !quiet => {
-                    for f in files {
-                        eprintln!("wrote {}", f.display());
-                    }
-                }
-                Ok(_) => {}
-                Err(e) => eprintln!("warning: no figures: {e:#}"),
-            }
-            match result? {
-                s if s.status == "suspect" => Err(crate::run::SuspectRun(format!(
-                    "the result in {} is suspect (status \"suspect\" in summary.json, see the \
-                     warning above)",
-                    out.display()
-                ))
-                .into()),
-                _ => Ok(()),
-            }
+            run_and_plot(&cfg, &out, quiet, force)
         }
         Command::Reproduce {
             study,
@@ -299,74 +173,19 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             figure,
             threads,
             dry_run,
-        } => {
-            let study = Study::parse(&study)?;
-            let out = out.unwrap_or_else(|| {
-                PathBuf::from("results").join(format!(
-                    "reproduce_{}{}",
-                    study.name(),
-                    if quick { "_quick" } else { "" }
-                ))
-            });
-            let opts = ReproduceOptions {
-                study,
-                out,
-                quick,
-                figure,
-                threads,
-                dry_run,
-            };
-            install_interrupt_handler();
-            // under mpirun (the `mpi` feature) every run of the study on the ranks
-            let comm = distributed_comm()?;
-            for f in reproduce_on(&opts, comm)? {
-                println!("wrote {}", f.display());
-            }
-            Ok(())
-        }
+        } => reproduce_study(&study, quick, out, figure, threads, dry_run),
         Command::Validate {
             quick,
             case,
             out,
             threads,
-        } => {
-            let out = out.unwrap_or_else(|| {
-                PathBuf::from("results").join(if quick { "validate_quick" } else { "validate" })
-            });
-            let opts = crate::validate::ValidateOptions {
-                out,
-                quick,
-                case,
-                threads,
-            };
-            install_interrupt_handler();
-            for f in crate::validate::validate(&opts)? {
-                println!("wrote {}", f.display());
-            }
-            Ok(())
-        }
+        } => validate_cases(quick, case, out, threads),
         Command::Resume {
             dir,
             quiet,
             set,
             threads,
-        } => {
-            let overrides = parse_overrides(&set, threads)?;
-            install_interrupt_handler();
-            // under mpirun (the `mpi` feature): this process is one rank of the resumed run
-            let comm = distributed_comm()?;
-            let root = comm.as_ref().is_none_or(|c| c.rank() == 0);
-            let result = crate::run::resume_on(&dir, quiet, &overrides, comm);
-            if !root {
-                return result.map(|_| ());
-            }
-            if dir.join("summary.json").exists()
-                && let Err(e) = plot_run(&dir)
-            {
-                eprintln!("warning: no figures: {e:#}");
-            }
-            result.map(|_| ())
-        }
+        } => resume_and_plot(&dir, quiet, &parse_overrides(&set, threads)?),
         Command::Bench {
             resolution,
             steps,
@@ -374,31 +193,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             json,
             dimension,
             ranks,
-        } => {
-            let max = if dimension == 3 { 400 } else { 4000 };
-            if !(2..=max).contains(&resolution) {
-                anyhow::bail!("--resolution {resolution}: allowed an integer in [2, {max}]");
-            }
-            if let Some(n) = ranks {
-                if !(1..=64).contains(&n) || dimension != 2 {
-                    anyhow::bail!("--ranks {n}: allowed an integer in [1, 64], with --dimension 2");
-                }
-                let r = crate::bench::bench_ranks(resolution, steps, n)?;
-                if json {
-                    println!("{}", serde_json::to_string_pretty(&r)?);
-                } else {
-                    print!("{}", r.table());
-                }
-                return Ok(());
-            }
-            let r = crate::bench::bench(resolution, steps, threads, dimension)?;
-            if json {
-                println!("{}", serde_json::to_string_pretty(&r)?);
-            } else {
-                print!("{}", r.table());
-            }
-            Ok(())
-        }
+        } => bench_and_print(resolution, steps, threads, json, dimension, ranks),
         Command::Plot { dir } => {
             for f in plot_run(&dir)? {
                 println!("wrote {}", f.display());
@@ -406,6 +201,282 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// P copies of a one-process command under mpirun would each run the whole case into the same
+/// directory: only `run`, `resume` and `reproduce` (built with the `mpi` feature) run as ranks
+/// of one run.
+fn refuse_under_launcher(command: &Command) -> anyhow::Result<()> {
+    let Some(n) = crate::comm::launcher_ranks().filter(|&n| n > 1) else {
+        return Ok(());
+    };
+    // (`run --print-config` and `run --dry-run` print once, from the first rank)
+    let distributed_run = matches!(
+        command,
+        Command::Run { .. } | Command::Resume { .. } | Command::Reproduce { .. }
+    );
+    if !cfg!(feature = "mpi") {
+        anyhow::bail!(
+            "started by an MPI launcher with {n} ranks, but this deltasph was built without \
+             the `mpi` feature (it would run the case {n} times into one directory): run it \
+             without mpirun (threads: --threads), or build it with `cargo build --release \
+             --features mpi` (Open MPI: libopenmpi-dev openmpi-bin libclang-dev)"
+        );
+    }
+    if !distributed_run {
+        anyhow::bail!(
+            "started by an MPI launcher with {n} ranks: only `deltasph run`, `deltasph \
+             resume` and `deltasph reproduce` run as ranks; run this command without mpirun"
+        );
+    }
+    Ok(())
+}
+
+/// `deltasph cases [--keys] [CASE]`: the built-in cases (or `case`) with what each is, and with
+/// `keys` every key with its default and what it allows.
+fn list_cases(keys: bool, case: Option<&str>) -> anyhow::Result<()> {
+    let names: Vec<&str> = match case {
+        Some(c) => vec![c],
+        None => builtin_cases().iter().map(|(n, _)| *n).collect(),
+    };
+    for name in names {
+        let desc = builtin_cases()
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map_or("", |(_, d)| *d);
+        if !keys {
+            if desc.is_empty() {
+                describe_keys(name)?; // the error names the case
+            }
+            println!("{name:<20} {desc}");
+            continue;
+        }
+        println!("{name}: {desc}");
+        for (k, default, allowed) in describe_keys(name)? {
+            println!("  {k:<18} {default:<24} {allowed}");
+        }
+        println!();
+    }
+    Ok(())
+}
+
+/// `run --print-config`: the resolved configuration, every unset key as a comment (under
+/// mpirun: one copy, from the first rank).
+fn print_config_of(cfg: &CaseConfig) -> anyhow::Result<()> {
+    if crate::comm::launcher_rank() != 0 {
+        return Ok(());
+    }
+    print!("{}", cfg.to_toml());
+    if let Some(n) = crate::comm::launcher_ranks().filter(|&n| n > 1) {
+        println!("# ranks = {n}  (this mpirun's; not a case key: summary.json records it)");
+    }
+    // every key, the unset ones as comments
+    for (k, default, allowed) in describe_keys(cfg.name())? {
+        if default == "unset" {
+            println!("# {k} = …  (unset; allowed: {allowed})");
+        }
+    }
+    Ok(())
+}
+
+/// Refuse more than 4 threads per core of this machine.
+fn check_threads(cfg: &CaseConfig) -> anyhow::Result<()> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = cfg.numerics().threads;
+    if threads > 4 * cores {
+        anyhow::bail!(
+            "threads = {threads}: more than 4× this machine's {cores} cores (allowed: 0 for all \
+             cores, or 1 to {})",
+            4 * cores
+        );
+    }
+    Ok(())
+}
+
+/// `run --dry-run`: what the run would be (under mpirun: from the first rank, with the ranks'
+/// share).
+fn print_dry_run(pre: &crate::run::Preflight) {
+    if crate::comm::launcher_rank() != 0 {
+        return;
+    }
+    print!("{}", pre.report());
+    if let Some(n) = crate::comm::launcher_ranks().filter(|&n| n > 1) {
+        println!(
+            "ranks: {n} (≈ {:.0} owned particles per rank, plus a halo of up to 6 cell rows on \
+             each side of its slab)",
+            pre.particles as f64 / n as f64
+        );
+    }
+}
+
+/// `deltasph run`: run `cfg` into `out` (a new run directory; `force`: replace a previous run),
+/// then draw its figures; a suspect result is an error (the exit code 3).
+fn run_and_plot(cfg: &CaseConfig, out: &Path, quiet: bool, force: bool) -> anyhow::Result<()> {
+    // under mpirun (the `mpi` feature): this process is one rank of the run
+    let comm = distributed_comm()?;
+    let root = comm.as_ref().is_none_or(|c| c.rank() == 0);
+    crate::run::on_root(
+        comm.as_deref(),
+        || format!("prepare {}", out.display()),
+        || crate::io::rundir::prepare_new(out, force),
+    )?;
+    let opts = RunOptions {
+        out: out.to_path_buf(),
+        quiet,
+        particles_csv: false,
+        snapshot_times: Vec::new(),
+    };
+    install_interrupt_handler();
+    let result = match comm {
+        Some(c) => crate::run::run_case_on(cfg, &opts, c),
+        None => run_case(cfg, &opts),
+    };
+    if !root {
+        return result.map(|_| ());
+    }
+    // figures of whatever was computed, also for a diverged run (not after an error that left
+    // no summary: its message is the one that matters)
+    let figures = if out.join("summary.json").exists() {
+        plot_run(out)
+    } else {
+        Ok(Vec::new())
+    };
+    match figures {
+        Ok(files) if !quiet => {
+            for f in files {
+                eprintln!("wrote {}", f.display());
+            }
+        }
+        Ok(_) => {}
+        Err(e) => eprintln!("warning: no figures: {e:#}"),
+    }
+    match result? {
+        s if s.status == "suspect" => Err(crate::run::SuspectRun(format!(
+            "the result in {} is suspect (status \"suspect\" in summary.json, see the warning \
+             above)",
+            out.display()
+        ))
+        .into()),
+        _ => Ok(()),
+    }
+}
+
+/// `deltasph reproduce STUDY`: run what the study (or its figure `figure`) still needs, on the
+/// ranks of an MPI launch if any, and draw its figures into `out` (default
+/// results/reproduce_STUDY[_quick]).
+fn reproduce_study(
+    study: &str,
+    quick: bool,
+    out: Option<PathBuf>,
+    figure: Option<u32>,
+    threads: usize,
+    dry_run: bool,
+) -> anyhow::Result<()> {
+    let study = Study::parse(study)?;
+    let out = out.unwrap_or_else(|| {
+        PathBuf::from("results").join(format!(
+            "reproduce_{}{}",
+            study.name(),
+            if quick { "_quick" } else { "" }
+        ))
+    });
+    let opts = ReproduceOptions {
+        study,
+        out,
+        quick,
+        figure,
+        threads,
+        dry_run,
+    };
+    install_interrupt_handler();
+    // under mpirun (the `mpi` feature) every run of the study on the ranks
+    let comm = distributed_comm()?;
+    for f in reproduce_on(&opts, comm)? {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+/// `deltasph validate`: the wall cases against their references (or `case` alone), into `out`
+/// (default results/validate[_quick]).
+fn validate_cases(
+    quick: bool,
+    case: Option<String>,
+    out: Option<PathBuf>,
+    threads: usize,
+) -> anyhow::Result<()> {
+    let out = out.unwrap_or_else(|| {
+        PathBuf::from("results").join(if quick { "validate_quick" } else { "validate" })
+    });
+    let opts = crate::validate::ValidateOptions {
+        out,
+        quick,
+        case,
+        threads,
+    };
+    install_interrupt_handler();
+    for f in crate::validate::validate(&opts)? {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+/// `deltasph resume DIR`: continue the run in `dir` (with `overrides` of its duration or
+/// threads), then draw its figures.
+fn resume_and_plot(
+    dir: &Path,
+    quiet: bool,
+    overrides: &[(String, toml::Value)],
+) -> anyhow::Result<()> {
+    install_interrupt_handler();
+    // under mpirun (the `mpi` feature): this process is one rank of the resumed run
+    let comm = distributed_comm()?;
+    let root = comm.as_ref().is_none_or(|c| c.rank() == 0);
+    let result = crate::run::resume_on(dir, quiet, overrides, comm);
+    if !root {
+        return result.map(|_| ());
+    }
+    if dir.join("summary.json").exists()
+        && let Err(e) = plot_run(dir)
+    {
+        eprintln!("warning: no figures: {e:#}");
+    }
+    result.map(|_| ())
+}
+
+/// `deltasph bench`: the phase timings (or, with `ranks`, N virtual ranks against N threads),
+/// as a table or JSON.
+fn bench_and_print(
+    resolution: u32,
+    steps: usize,
+    threads: usize,
+    json: bool,
+    dimension: usize,
+    ranks: Option<usize>,
+) -> anyhow::Result<()> {
+    let max = if dimension == 3 { 400 } else { 4000 };
+    if !(2..=max).contains(&resolution) {
+        anyhow::bail!("--resolution {resolution}: allowed an integer in [2, {max}]");
+    }
+    if let Some(n) = ranks {
+        if !(1..=64).contains(&n) || dimension != 2 {
+            anyhow::bail!("--ranks {n}: allowed an integer in [1, 64], with --dimension 2");
+        }
+        let r = crate::bench::bench_ranks(resolution, steps, n)?;
+        if json {
+            println!("{}", serde_json::to_string_pretty(&r)?);
+        } else {
+            print!("{}", r.table());
+        }
+        return Ok(());
+    }
+    let r = crate::bench::bench(resolution, steps, threads, dimension)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        print!("{}", r.table());
+    }
+    Ok(())
 }
 
 /// SIGINT (Ctrl-C), SIGTERM and SIGHUP (what batch schedulers send): the run finishes its step,

@@ -247,47 +247,93 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let summary = std::fs::read_to_string(dir.join("summary.json"))
         .ok()
         .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok());
-    let unit = summary
-        .as_ref()
-        .and_then(|v| {
-            Some((
-                v["time_unit"].as_f64()?,
-                v["time_unit_name"].as_str()?.to_string(),
-            ))
-        })
-        .filter(|(u, _)| *u > 0.0);
-    let (tscale, tlabel) = match unit {
-        Some((u, name)) => (1.0 / u, format!("t / ({name})")),
-        None => (1.0, "t".to_string()),
-    };
-    let tlabel = tlabel.as_str();
-    // what every figure says about its run: case, resolution, scheme, N, and the time unit
-    let about = summary.as_ref().map_or(String::new(), |v| {
-        let p = &v["parameters"];
-        let scheme = match p["scheme"].as_str() {
-            Some("delta") => "δ-SPH",
-            Some("standard") => "standard SPH",
-            Some("alpha") => "α-SPH",
-            _ => "",
+    let labels = RunLabels::of(summary.as_ref());
+    let mut written = energy_figures(&energy, &figs, &labels)?;
+    let probes = dir.join("probes.csv");
+    if probes.exists() {
+        let pr = Table::read(&probes)?;
+        written.extend(impact_figure(&pr, &figs, &labels)?);
+        let r = summary
+            .as_ref()
+            .and_then(|v| v["parameters"]["R"].as_f64())
+            .unwrap_or(1.0);
+        written.extend(drop_figure(&pr, &figs, &labels, r)?);
+        // the other cases' probes (gravity cases, user tanks)
+        if pr.col("E_m").is_err() && pr.col("a").is_err() {
+            written.extend(probe_figures(&pr, &figs, &labels)?);
+        }
+    }
+    Ok(written)
+}
+
+/// How the figures of a run name it and its time.
+struct RunLabels {
+    /// 1 / the time unit (T, L/U, …), 1 without one.
+    tscale: f64,
+    /// `t / (T)`, or `t`.
+    tlabel: String,
+    /// What every title says of the run: case, resolution, scheme, N, and the time unit.
+    about: String,
+}
+
+impl RunLabels {
+    /// The labels of a run from its summary.json, if any.
+    fn of(summary: Option<&serde_json::Value>) -> Self {
+        let unit = summary
+            .and_then(|v| {
+                Some((
+                    v["time_unit"].as_f64()?,
+                    v["time_unit_name"].as_str()?.to_string(),
+                ))
+            })
+            .filter(|(u, _)| *u > 0.0);
+        let (tscale, tlabel) = match unit {
+            Some((u, name)) => (1.0 / u, format!("t / ({name})")),
+            None => (1.0, "t".to_string()),
         };
-        let integ = match p["integrator"].as_str() {
-            Some("rk4") => "RK4",
-            Some("symplectic") => "symplectic",
-            _ => "",
-        };
-        let unit = match (v["time_unit_name"].as_str(), v["time_unit"].as_f64()) {
-            (Some("T"), Some(u)) => format!("; T = {u:.4} (the period)"),
-            (Some(n), Some(u)) => format!("; {n} = {u:.4}"),
-            _ => String::new(),
-        };
-        format!(
-            " — {}, resolution {}, {scheme} {integ}, N = {}{unit}",
-            v["case"].as_str().unwrap_or(""),
-            p["resolution"],
-            v["particles"]
-        )
-    });
-    let t: Vec<f64> = energy.col("t")?.iter().map(|x| x * tscale).collect();
+        let about = summary.map_or(String::new(), |v| {
+            let p = &v["parameters"];
+            let scheme = match p["scheme"].as_str() {
+                Some("delta") => "δ-SPH",
+                Some("standard") => "standard SPH",
+                Some("alpha") => "α-SPH",
+                _ => "",
+            };
+            let integ = match p["integrator"].as_str() {
+                Some("rk4") => "RK4",
+                Some("symplectic") => "symplectic",
+                _ => "",
+            };
+            let unit = match (v["time_unit_name"].as_str(), v["time_unit"].as_f64()) {
+                (Some("T"), Some(u)) => format!("; T = {u:.4} (the period)"),
+                (Some(n), Some(u)) => format!("; {n} = {u:.4}"),
+                _ => String::new(),
+            };
+            format!(
+                " — {}, resolution {}, {scheme} {integ}, N = {}{unit}",
+                v["case"].as_str().unwrap_or(""),
+                p["resolution"],
+                v["particles"]
+            )
+        });
+        Self {
+            tscale,
+            tlabel,
+            about,
+        }
+    }
+
+    /// The `t` column of `table` in the time unit.
+    fn times(&self, table: &Table) -> anyhow::Result<Vec<f64>> {
+        Ok(table.col("t")?.iter().map(|x| x * self.tscale).collect())
+    }
+}
+
+/// `energy.png` (the energy budget: E_M, E_C, the ledger's heats, E_tot, over E_M0) and
+/// `energy_total.png` (E_tot alone: the time-integration error).
+fn energy_figures(energy: &Table, figs: &Path, labels: &RunLabels) -> anyhow::Result<Vec<PathBuf>> {
+    let (tlabel, about) = (labels.tlabel.as_str(), &labels.about);
+    let t = labels.times(energy)?;
     let e_m = energy.col("E_m")?;
     let e_c = energy.col("E_c")?;
     let e_tot = energy.col("E_tot")?;
@@ -346,101 +392,118 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         )],
     )?;
     written.push(p);
-    let probes = dir.join("probes.csv");
-    if probes.exists() {
-        let pr = Table::read(&probes)?;
-        if let (Ok(e), Ok(ee)) = (pr.col("E_m"), pr.col("E_m_exact")) {
-            let tp: Vec<f64> = pr.col("t")?.iter().map(|x| x * tscale).collect();
-            let e0 = e[0];
-            let p = figs.join("mechanical_energy.png");
-            line_chart(
-                &p,
-                &format!("Mechanical energy{about}"),
-                tlabel,
-                "E_M / E_M0",
-                &[
-                    Series::new(
-                        "SPH",
-                        tp.clone(),
-                        e.iter().map(|x| x / e0).collect(),
-                        COLORS[0],
-                    ),
-                    Series::new(
-                        "incompressible (pressure impulse)",
-                        tp,
-                        ee.iter().map(|x| x / e0).collect(),
-                        BLACK,
-                    )
-                    .dashed(),
-                ],
-            )?;
-            written.push(p);
+    Ok(written)
+}
+
+/// The impact's `mechanical_energy.png` (E_M against the incompressible plateau), if the
+/// probes have E_m and E_m_exact.
+fn impact_figure(pr: &Table, figs: &Path, labels: &RunLabels) -> anyhow::Result<Option<PathBuf>> {
+    let (Ok(e), Ok(ee)) = (pr.col("E_m"), pr.col("E_m_exact")) else {
+        return Ok(None);
+    };
+    let tp = labels.times(pr)?;
+    let e0 = e[0];
+    let p = figs.join("mechanical_energy.png");
+    line_chart(
+        &p,
+        &format!("Mechanical energy{}", labels.about),
+        &labels.tlabel,
+        "E_M / E_M0",
+        &[
+            Series::new(
+                "SPH",
+                tp.clone(),
+                e.iter().map(|x| x / e0).collect(),
+                COLORS[0],
+            ),
+            Series::new(
+                "incompressible (pressure impulse)",
+                tp,
+                ee.iter().map(|x| x / e0).collect(),
+                BLACK,
+            )
+            .dashed(),
+        ],
+    )?;
+    Ok(Some(p))
+}
+
+/// The drop's `semi_axis.png` (a(t), in 3D also c(t), over R = `r`, against the analytic
+/// solution), if the probes have a and a_exact.
+fn drop_figure(
+    pr: &Table,
+    figs: &Path,
+    labels: &RunLabels,
+    r: f64,
+) -> anyhow::Result<Option<PathBuf>> {
+    let (Ok(a), Ok(ae)) = (pr.col("a"), pr.col("a_exact")) else {
+        return Ok(None);
+    };
+    let tp = labels.times(pr)?;
+    let by_r = |v: Vec<f64>| v.into_iter().map(|x| x / r).collect::<Vec<_>>();
+    let p = figs.join("semi_axis.png");
+    // 3D: the stretched axis c (z) beside a (x; b = a by symmetry)
+    let (title, series) = match (pr.col("c"), pr.col("c_exact")) {
+        (Ok(c), Ok(ce)) => (
+            "Semi-axes a(t) (x) and c(t) (z)",
+            vec![
+                Series::new("a, SPH (second moment)", tp.clone(), by_r(a), COLORS[0]),
+                Series::new("a, analytic", tp.clone(), by_r(ae), BLACK).dashed(),
+                Series::new("c, SPH (second moment)", tp.clone(), by_r(c), COLORS[1]),
+                Series::new("c, analytic", tp, by_r(ce), COLORS[5]).dashed(),
+            ],
+        ),
+        _ => (
+            "Semi-axis a(t)",
+            vec![
+                Series::new("SPH (second moment)", tp.clone(), by_r(a), COLORS[0]),
+                Series::new("analytic", tp, by_r(ae), BLACK).dashed(),
+            ],
+        ),
+    };
+    line_chart(
+        &p,
+        &format!("{title}{}", labels.about),
+        &labels.tlabel,
+        "semi-axis / R",
+        &series,
+    )?;
+    Ok(Some(p))
+}
+
+/// The other cases' probes (gravity cases, user tanks): the pressures (p_*) in
+/// `pressure_probes.png`, the other columns (gauges, fronts, speeds) in `probes.png`.
+fn probe_figures(pr: &Table, figs: &Path, labels: &RunLabels) -> anyhow::Result<Vec<PathBuf>> {
+    let tp = labels.times(pr)?;
+    let names: Vec<String> = pr.header().iter().skip(1).cloned().collect();
+    let mut written = Vec::new();
+    for (pressure, file, ylabel) in [
+        (true, "pressure_probes.png", "p"),
+        (false, "probes.png", "value"),
+    ] {
+        let series: Vec<Series> = names
+            .iter()
+            .filter(|n| n.starts_with("p_") == pressure)
+            // a gauge that stayed dry has nothing to draw
+            .filter(|n| pr.col(n).is_ok_and(|v| v.iter().any(|x| x.is_finite())))
+            .enumerate()
+            .map(|(k, n)| {
+                let v = pr.col(n).expect("a column of the header");
+                Series::new(n, tp.clone(), v, COLORS[k % COLORS.len()])
+            })
+            .collect();
+        if series.is_empty() {
+            continue;
         }
-        let pr = Table::read(&probes)?;
-        if let (Ok(a), Ok(ae)) = (pr.col("a"), pr.col("a_exact")) {
-            let tp: Vec<f64> = pr.col("t")?.iter().map(|x| x * tscale).collect();
-            let r = summary
-                .as_ref()
-                .and_then(|v| v["parameters"]["R"].as_f64())
-                .unwrap_or(1.0);
-            let by_r = |v: Vec<f64>| v.into_iter().map(|x| x / r).collect::<Vec<_>>();
-            let p = figs.join("semi_axis.png");
-            // 3D: the stretched axis c (z) beside a (x; b = a by symmetry)
-            let (title, series) = match (pr.col("c"), pr.col("c_exact")) {
-                (Ok(c), Ok(ce)) => (
-                    "Semi-axes a(t) (x) and c(t) (z)",
-                    vec![
-                        Series::new("a, SPH (second moment)", tp.clone(), by_r(a), COLORS[0]),
-                        Series::new("a, analytic", tp.clone(), by_r(ae), BLACK).dashed(),
-                        Series::new("c, SPH (second moment)", tp.clone(), by_r(c), COLORS[1]),
-                        Series::new("c, analytic", tp, by_r(ce), COLORS[5]).dashed(),
-                    ],
-                ),
-                _ => (
-                    "Semi-axis a(t)",
-                    vec![
-                        Series::new("SPH (second moment)", tp.clone(), by_r(a), COLORS[0]),
-                        Series::new("analytic", tp, by_r(ae), BLACK).dashed(),
-                    ],
-                ),
-            };
-            line_chart(
-                &p,
-                &format!("{title}{about}"),
-                tlabel,
-                "semi-axis / R",
-                &series,
-            )?;
-            written.push(p);
-        }
-        // the other cases' probes (gravity cases, user tanks): the pressures (p_*) in one
-        // figure, the other columns (gauges, fronts, speeds) in another
-        if pr.col("E_m").is_err() && pr.col("a").is_err() {
-            let tp: Vec<f64> = pr.col("t")?.iter().map(|x| x * tscale).collect();
-            let names: Vec<String> = pr.header().iter().skip(1).cloned().collect();
-            for (pressure, file, ylabel) in [
-                (true, "pressure_probes.png", "p"),
-                (false, "probes.png", "value"),
-            ] {
-                let series: Vec<Series> = names
-                    .iter()
-                    .filter(|n| n.starts_with("p_") == pressure)
-                    // a gauge that stayed dry has nothing to draw
-                    .filter(|n| pr.col(n).is_ok_and(|v| v.iter().any(|x| x.is_finite())))
-                    .enumerate()
-                    .map(|(k, n)| {
-                        let v = pr.col(n).expect("a column of the header");
-                        Series::new(n, tp.clone(), v, COLORS[k % COLORS.len()])
-                    })
-                    .collect();
-                if series.is_empty() {
-                    continue;
-                }
-                let p = figs.join(file);
-                line_chart(&p, &format!("Probes{about}"), tlabel, ylabel, &series)?;
-                written.push(p);
-            }
-        }
+        let p = figs.join(file);
+        line_chart(
+            &p,
+            &format!("Probes{}", labels.about),
+            &labels.tlabel,
+            ylabel,
+            &series,
+        )?;
+        written.push(p);
     }
     Ok(written)
 }

@@ -13,7 +13,7 @@ use crate::particles::Particles;
 use crate::scheme::BodyForce;
 use crate::sim::{SimError, Simulation};
 use crate::timestep::TimeStep;
-use crate::walls::Slip;
+use crate::walls::{Slip, Walls};
 use serde::{Deserialize, Serialize};
 
 /// A tank the user described: its blocks on the lattice with the hydrostatic pressure of the
@@ -348,6 +348,32 @@ impl CaseSettings for TankConfig {
         positive::<T>("dx", self.dx)?;
         positive::<T>("t_end", self.t_end)?;
         nonneg::<T>("nu", self.nu)?;
+        self.check_gravity(d)?;
+        self.check_entries(d)?;
+        let walls = self.walls()?;
+        self.check_probes_in_fluid(&walls, d)?;
+        for k in 0..self.fluid.len() {
+            self.check_fluid_block(k, &walls, d)?;
+        }
+        let c0 = *self.c0.get_or_insert_with(|| {
+            let g = self.gravity.iter().map(|g| g * g).sum::<f64>().sqrt();
+            let depth = self
+                .fluid
+                .iter()
+                .map(|b| b.surface.unwrap_or(b.y[1]) - b.y[0])
+                .fold(0.0, f64::max);
+            10.0 * (g * depth).sqrt().max(1e-12)
+        });
+        positive::<T>("c0", c0)?;
+        self.numerics.validate::<T>(2.0)?;
+        Ok(self)
+    }
+}
+
+/// The checks of [`TankConfig::validated`], in its order (the first error is the one reported).
+impl TankConfig {
+    /// `gravity` (default: −1 along y) has `d` finite components.
+    fn check_gravity(&mut self, d: usize) -> Result<(), ConfigError> {
         if self.gravity.is_empty() {
             self.gravity = vec![0.0, -1.0, 0.0][..d].to_vec();
         }
@@ -361,6 +387,12 @@ impl CaseSettings for TankConfig {
                  gy, gz])",
             );
         }
+        Ok(())
+    }
+
+    /// At least one `[[fluid]]` block; every wall's normal and probe's point has `d`
+    /// components, a gauge has z in 3D only.
+    fn check_entries(&self, d: usize) -> Result<(), ConfigError> {
         if self.fluid.is_empty() {
             return err(
                 "no [[fluid]] block: a tank needs fluid (allowed: [[fluid]] with x = \
@@ -390,8 +422,11 @@ impl CaseSettings for TankConfig {
                 );
             }
         }
-        let walls = self.walls()?;
-        // a probe or gauge behind a wall would read 0 or NaN for the whole run
+        Ok(())
+    }
+
+    /// No probe or gauge behind a wall: it would read 0 or NaN for the whole run.
+    fn check_probes_in_fluid(&self, walls: &Walls, d: usize) -> Result<(), ConfigError> {
         for (w, wall) in walls.walls.iter().enumerate() {
             for (k, p) in self.probe.iter().enumerate() {
                 if wall.distance(&p.at) < -1e-12 * self.dx {
@@ -427,101 +462,94 @@ impl CaseSettings for TankConfig {
                 }
             }
         }
-        for (k, b) in self.fluid.iter().enumerate() {
-            let n = k + 1;
-            if (b.z.is_some()) != (d == 3) {
+        Ok(())
+    }
+
+    /// Fluid block `k` (from 0): z in 3D only, `d` velocity components, finite and ordered
+    /// sides of whole particle spacings, no corner behind a wall, no overlap with a later block.
+    fn check_fluid_block(&self, k: usize, walls: &Walls, d: usize) -> Result<(), ConfigError> {
+        let (b, n) = (&self.fluid[k], k + 1);
+        if (b.z.is_some()) != (d == 3) {
+            return entry_err(
+                "fluid",
+                n,
+                format!(
+                    "invalid value for `fluid` block {n}: z is {} (allowed: z = [z0, z1] in \
+                     3D only)",
+                    if b.z.is_some() { "given" } else { "missing" }
+                ),
+            );
+        }
+        if !(b.velocity.is_empty() || b.velocity.len() == d) {
+            return length_err("fluid", Some(n), b.velocity.len(), d);
+        }
+        let sides = b.extents();
+        let finite = sides.iter().flatten().all(|v| v.is_finite())
+            && b.velocity.iter().all(|v| v.is_finite());
+        if !(sides.iter().all(|s| s[0] < s[1]) && finite) {
+            return entry_err(
+                "fluid",
+                n,
+                format!(
+                    "invalid value for `fluid` block {n}: {sides:?} (allowed: x0 < x1, y0 < y1 \
+                     (, z0 < z1), finite)"
+                ),
+            );
+        }
+        // whole particle spacings per side: the lattice would otherwise round the block
+        // silently (its last layer nearer a wall or another block than dx/2)
+        let axes = ["x", "y", "z"];
+        for (a, side) in sides.iter().enumerate() {
+            if !crate::io::config::is_whole_spacings(side[1] - side[0], self.dx) {
+                let cells = (side[1] - side[0]) / self.dx;
                 return entry_err(
                     "fluid",
                     n,
                     format!(
-                        "invalid value for `fluid` block {n}: z is {} (allowed: z = [z0, z1] in \
-                         3D only)",
-                        if b.z.is_some() { "given" } else { "missing" }
+                        "invalid value for `fluid` block {n}: its {} side {side:?} is \
+                         {cells:.4} particle spacings at dx = {} (allowed: a whole number of \
+                         spacings per side, at least one)",
+                        axes[a], self.dx
                     ),
                 );
             }
-            if !(b.velocity.is_empty() || b.velocity.len() == d) {
-                return length_err("fluid", Some(n), b.velocity.len(), d);
-            }
-            let sides = b.extents();
-            let finite = sides.iter().flatten().all(|v| v.is_finite())
-                && b.velocity.iter().all(|v| v.is_finite());
-            if !(sides.iter().all(|s| s[0] < s[1]) && finite) {
-                return entry_err(
-                    "fluid",
-                    n,
-                    format!(
-                        "invalid value for `fluid` block {n}: {sides:?} (allowed: x0 < x1, y0 < y1 \
-                         (, z0 < z1), finite)"
-                    ),
-                );
-            }
-            // whole particle spacings per side: the lattice would otherwise round the block
-            // silently (its last layer nearer a wall or another block than dx/2)
-            let axes = ["x", "y", "z"];
-            for (a, side) in sides.iter().enumerate() {
-                if !crate::io::config::is_whole_spacings(side[1] - side[0], self.dx) {
-                    let cells = (side[1] - side[0]) / self.dx;
+        }
+        for (w, wall) in walls.walls.iter().enumerate() {
+            for corner in 0..(1usize << d) {
+                let x: Vec<f64> = (0..d).map(|a| sides[a][(corner >> a) & 1]).collect();
+                if wall.distance(&x) < -1e-12 * self.dx {
                     return entry_err(
                         "fluid",
                         n,
                         format!(
-                            "invalid value for `fluid` block {n}: its {} side {side:?} is \
-                             {cells:.4} particle spacings at dx = {} (allowed: a whole number of \
-                             spacings per side, at least one)",
-                            axes[a], self.dx
-                        ),
-                    );
-                }
-            }
-            for (w, wall) in walls.walls.iter().enumerate() {
-                for corner in 0..(1usize << d) {
-                    let x: Vec<f64> = (0..d).map(|a| sides[a][(corner >> a) & 1]).collect();
-                    if wall.distance(&x) < -1e-12 * self.dx {
-                        return entry_err(
-                            "fluid",
-                            n,
-                            format!(
-                                "invalid value for `fluid` block {n}: its corner {x:?} is behind \
-                                 `wall` {} (allowed: fluid on the open side of every wall)",
-                                w + 1
-                            ),
-                        );
-                    }
-                }
-            }
-            for (m, o) in self.fluid.iter().enumerate().skip(k + 1) {
-                let other = o.extents();
-                let overlap = sides.len() == other.len()
-                    && sides
-                        .iter()
-                        .zip(&other)
-                        .all(|(a, b)| a[0] < b[1] && b[0] < a[1]);
-                if overlap {
-                    return entry_err(
-                        "fluid",
-                        n,
-                        format!(
-                            "invalid value for `fluid` blocks {n} and {}: they overlap (allowed: \
-                             disjoint blocks)",
-                            m + 1
+                            "invalid value for `fluid` block {n}: its corner {x:?} is behind \
+                             `wall` {} (allowed: fluid on the open side of every wall)",
+                            w + 1
                         ),
                     );
                 }
             }
         }
-        let c0 = *self.c0.get_or_insert_with(|| {
-            let g = self.gravity.iter().map(|g| g * g).sum::<f64>().sqrt();
-            let depth = self
-                .fluid
-                .iter()
-                .map(|b| b.surface.unwrap_or(b.y[1]) - b.y[0])
-                .fold(0.0, f64::max);
-            10.0 * (g * depth).sqrt().max(1e-12)
-        });
-        positive::<T>("c0", c0)?;
-        self.numerics.validate::<T>(2.0)?;
-        Ok(self)
+        for (m, o) in self.fluid.iter().enumerate().skip(k + 1) {
+            let other = o.extents();
+            let overlap = sides.len() == other.len()
+                && sides
+                    .iter()
+                    .zip(&other)
+                    .all(|(a, b)| a[0] < b[1] && b[0] < a[1]);
+            if overlap {
+                return entry_err(
+                    "fluid",
+                    n,
+                    format!(
+                        "invalid value for `fluid` blocks {n} and {}: they overlap (allowed: \
+                         disjoint blocks)",
+                        m + 1
+                    ),
+                );
+            }
+        }
+        Ok(())
     }
 }
 

@@ -99,7 +99,23 @@ pub fn write_vtu_with(
     fields: &[PointField],
     extras: &VtuExtras,
 ) -> io::Result<()> {
-    let n = points.len();
+    check_vtu_input(path, points.len(), fields, extras)?;
+    let (arrays, point_fields) = vtu_arrays(points.len(), fields, extras);
+    let head = vtu_header(&arrays, point_fields, points.len(), extras.time.is_some());
+    write_atomic_with(path, |w| {
+        w.write_all(head.as_bytes())?;
+        write_appended(w, points, fields, extras)?;
+        w.write_all(b"\n  </AppendedData>\n</VTKFile>\n")
+    })
+}
+
+/// An error naming the field (or the ids) whose length does not match the `n` points.
+fn check_vtu_input(
+    path: &Path,
+    n: usize,
+    fields: &[PointField],
+    extras: &VtuExtras,
+) -> io::Result<()> {
     if let Some(ids) = extras.ids
         && ids.len() != n
     {
@@ -128,92 +144,91 @@ pub fn write_vtu_with(
             )));
         }
     }
+    Ok(())
+}
 
-    // The arrays in the order they appear in the header and in the appended block.
-    struct Array<'b> {
-        name: &'b str,
-        ty: &'static str,
-        components: usize,
-        bytes: u64,
-    }
+/// One array of a `.vtu`, as its header names it and the appended block holds it.
+struct VtuArray<'b> {
+    name: &'b str,
+    ty: &'static str,
+    components: usize,
+    /// Its bytes in the appended block (after its byte count).
+    bytes: u64,
+    /// The position of its byte count in the appended block.
+    offset: u64,
+}
+
+/// The arrays of a snapshot of `n` points, in the order they appear in the header and in the
+/// appended block: the point fields (and `id`), `Points`, the cells' `connectivity`, `offsets`
+/// and `types`, and `TIME`; with the number of point-data arrays.
+fn vtu_arrays<'b>(
+    n: usize,
+    fields: &[PointField<'b>],
+    extras: &VtuExtras,
+) -> (Vec<VtuArray<'b>>, usize) {
     let n64 = n as u64;
-    let mut arrays: Vec<Array> = fields
+    let array = |name, ty, components, bytes| VtuArray {
+        name,
+        ty,
+        components,
+        bytes,
+        offset: 0,
+    };
+    let mut arrays: Vec<VtuArray> = fields
         .iter()
-        .map(|f| Array {
-            name: f.name,
-            ty: "Float64",
-            components: f.components,
-            bytes: f.values.len() as u64 * 8,
-        })
+        .map(|f| array(f.name, "Float64", f.components, f.values.len() as u64 * 8))
         .collect();
     if extras.ids.is_some() {
-        arrays.push(Array {
-            name: "id",
-            ty: "Int64",
-            components: 1,
-            bytes: n64 * 8,
-        });
+        arrays.push(array("id", "Int64", 1, n64 * 8));
     }
-    let npd = arrays.len();
-    arrays.push(Array {
-        name: "Points",
-        ty: "Float64",
-        components: 3,
-        bytes: n64 * 24,
-    });
+    let point_fields = arrays.len();
+    arrays.push(array("Points", "Float64", 3, n64 * 24));
     for (name, ty, size) in [
         ("connectivity", "Int64", 8),
         ("offsets", "Int64", 8),
         ("types", "UInt8", 1),
     ] {
-        arrays.push(Array {
-            name,
-            ty,
-            components: 1,
-            bytes: n64 * size,
-        });
+        arrays.push(array(name, ty, 1, n64 * size));
     }
     if extras.time.is_some() {
-        arrays.push(Array {
-            name: "TIME",
-            ty: "Float64",
-            components: 1,
-            bytes: 8,
-        });
+        arrays.push(array("TIME", "Float64", 1, 8));
     }
-
-    let mut offsets = Vec::with_capacity(arrays.len());
     let mut offset = 0u64;
-    for a in &arrays {
-        offsets.push(offset);
+    for a in &mut arrays {
+        a.offset = offset;
         offset += 8 + a.bytes;
     }
-    let data_array = |out: &mut String, k: usize, indent: &str| {
-        let a = &arrays[k];
+    (arrays, point_fields)
+}
+
+/// The XML of a `.vtu` up to the `_` that opens its appended block: `TIME` (the last array,
+/// `time`: if any) as field data, the first `point_fields` arrays as point data, then the points
+/// and the cells.
+fn vtu_header(arrays: &[VtuArray], point_fields: usize, n: usize, time: bool) -> String {
+    let data_array = |out: &mut String, a: &VtuArray, indent: &str| {
         let _ = writeln!(
             out,
             "{indent}<DataArray type=\"{}\" Name=\"{}\" NumberOfComponents=\"{}\" format=\"appended\" offset=\"{}\"/>",
             a.ty,
             xml_escape(a.name),
             a.components,
-            offsets[k]
+            a.offset
         );
     };
-
-    let nf = npd;
+    let nf = point_fields;
     let mut head = String::with_capacity(1024 + 160 * arrays.len());
     head.push_str("<?xml version=\"1.0\"?>\n");
     head.push_str(
         "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n",
     );
     head.push_str("  <UnstructuredGrid>\n");
-    if extras.time.is_some() {
+    if time {
         let k = arrays.len() - 1;
         head.push_str("    <FieldData>\n");
         let _ = writeln!(
             head,
             "      <DataArray type=\"Float64\" Name=\"TIME\" NumberOfTuples=\"1\" format=\"appended\" offset=\"{}\"/>",
-            offsets[k]
+            arrays[k].offset
         );
         head.push_str("    </FieldData>\n");
     }
@@ -222,61 +237,69 @@ pub fn write_vtu_with(
         "    <Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">"
     );
     head.push_str("      <PointData>\n");
-    for k in 0..nf {
-        data_array(&mut head, k, "        ");
+    for a in &arrays[..nf] {
+        data_array(&mut head, a, "        ");
     }
     head.push_str("      </PointData>\n");
     head.push_str("      <Points>\n");
-    data_array(&mut head, nf, "        ");
+    data_array(&mut head, &arrays[nf], "        ");
     head.push_str("      </Points>\n");
     head.push_str("      <Cells>\n");
-    for k in nf + 1..nf + 4 {
-        data_array(&mut head, k, "        ");
+    for a in &arrays[nf + 1..nf + 4] {
+        data_array(&mut head, a, "        ");
     }
     head.push_str("      </Cells>\n");
     head.push_str("    </Piece>\n");
     head.push_str("  </UnstructuredGrid>\n");
     head.push_str("  <AppendedData encoding=\"raw\">\n_");
+    head
+}
 
-    write_atomic_with(path, |w| {
-        w.write_all(head.as_bytes())?;
-        for f in fields {
-            w.write_all(&(f.values.len() as u64 * 8).to_le_bytes())?;
-            for v in f.values {
-                w.write_all(&v.to_le_bytes())?;
-            }
+/// The appended block's arrays, each its byte count then its little-endian bytes, in the order
+/// of [`vtu_arrays`].
+fn write_appended(
+    w: &mut impl Write,
+    points: &[[f64; 3]],
+    fields: &[PointField],
+    extras: &VtuExtras,
+) -> io::Result<()> {
+    let (n, n64) = (points.len(), points.len() as u64);
+    for f in fields {
+        w.write_all(&(f.values.len() as u64 * 8).to_le_bytes())?;
+        for v in f.values {
+            w.write_all(&v.to_le_bytes())?;
         }
-        if let Some(ids) = extras.ids {
-            w.write_all(&(n64 * 8).to_le_bytes())?;
-            for &i in ids {
-                w.write_all(&(i as i64).to_le_bytes())?;
-            }
-        }
-        w.write_all(&(n64 * 24).to_le_bytes())?;
-        for p in points {
-            for v in p {
-                w.write_all(&v.to_le_bytes())?;
-            }
-        }
+    }
+    if let Some(ids) = extras.ids {
         w.write_all(&(n64 * 8).to_le_bytes())?;
-        for i in 0..n64 {
+        for &i in ids {
             w.write_all(&(i as i64).to_le_bytes())?;
         }
-        w.write_all(&(n64 * 8).to_le_bytes())?;
-        for i in 1..=n64 {
-            w.write_all(&(i as i64).to_le_bytes())?;
+    }
+    w.write_all(&(n64 * 24).to_le_bytes())?;
+    for p in points {
+        for v in p {
+            w.write_all(&v.to_le_bytes())?;
         }
-        w.write_all(&n64.to_le_bytes())?;
-        const VTK_VERTEX: u8 = 1;
-        for _ in 0..n {
-            w.write_all(&[VTK_VERTEX])?;
-        }
-        if let Some(t) = extras.time {
-            w.write_all(&8u64.to_le_bytes())?;
-            w.write_all(&t.to_le_bytes())?;
-        }
-        w.write_all(b"\n  </AppendedData>\n</VTKFile>\n")
-    })
+    }
+    w.write_all(&(n64 * 8).to_le_bytes())?;
+    for i in 0..n64 {
+        w.write_all(&(i as i64).to_le_bytes())?;
+    }
+    w.write_all(&(n64 * 8).to_le_bytes())?;
+    for i in 1..=n64 {
+        w.write_all(&(i as i64).to_le_bytes())?;
+    }
+    w.write_all(&n64.to_le_bytes())?;
+    const VTK_VERTEX: u8 = 1;
+    for _ in 0..n {
+        w.write_all(&[VTK_VERTEX])?;
+    }
+    if let Some(t) = extras.time {
+        w.write_all(&8u64.to_le_bytes())?;
+        w.write_all(&t.to_le_bytes())?;
+    }
+    Ok(())
 }
 
 /// A ParaView collection (`.pvd`): the index of a time series of snapshot files, so ParaView

@@ -123,6 +123,15 @@ pub fn reproduce(opts: &ReproduceOptions) -> anyhow::Result<Vec<PathBuf>> {
     reproduce_on(opts, None)
 }
 
+/// A run of a study: what it is, its configuration, and whether a requested figure draws its
+/// particle files.
+type PlannedRun = (RunSpec, CaseConfig, bool);
+
+/// The cost of a run in particle-steps (estimated).
+fn cost(c: &CaseConfig) -> f64 {
+    c.estimated_particles() * c.estimated_steps()
+}
+
 /// [`reproduce`] with every run of the study on the ranks of `comm` (collective: every rank
 /// calls it with the same options; None: one process). Rank 0 writes the runs' files, which are
 /// those of the one-process study byte for byte, prints the progress and draws the figures.
@@ -132,40 +141,11 @@ pub fn reproduce_on(
 ) -> anyhow::Result<Vec<PathBuf>> {
     let root = comm.as_ref().is_none_or(|c| c.rank() == 0);
     let plan = Plan::new(opts.study, opts.quick);
-    let all = opts.study.figures();
-    let figs: Vec<u32> = match opts.figure {
-        Some(f) if all.contains(&f) => vec![f],
-        Some(f) => bail!(
-            "no figure {f} in the {} study (allowed: {:?}; 0 is our own addition)",
-            opts.study.name(),
-            all
-        ),
-        None => all,
-    };
-    let mut wanted: Vec<Run> = Vec::new();
-    // the runs whose particle files a requested figure draws
-    let mut drawn: Vec<Run> = Vec::new();
-    for f in &figs {
-        let fig = figure(&plan, *f)?;
-        drawn.extend(fig.particle_runs());
-        for r in fig.runs() {
-            if !wanted.contains(&r) {
-                wanted.push(r);
-            }
-        }
-    }
+    let figs = requested_figures(opts)?;
+    let specs = planned_runs(&plan, &figs, opts.threads)?;
     let runs_dir = opts.out.join("runs");
-    let specs: Vec<(RunSpec, CaseConfig, bool)> = wanted
-        .iter()
-        .map(|&r| {
-            let s = plan.run(r);
-            let c = config(&s, opts.threads)?;
-            Ok((s, c, drawn.contains(&r)))
-        })
-        .collect::<anyhow::Result<_>>()?;
-    let cost = |c: &CaseConfig| c.estimated_particles() * c.estimated_steps();
     // cheapest first: an interrupted study has finished (and can commit) the most runs
-    let mut todo: Vec<&(RunSpec, CaseConfig, bool)> = specs
+    let mut todo: Vec<&PlannedRun> = specs
         .iter()
         .filter(|(s, c, p)| !done(&runs_dir.join(&s.name), s, c, *p))
         .collect();
@@ -182,24 +162,7 @@ pub fn reproduce_on(
         return Ok(Vec::new());
     }
     if opts.dry_run {
-        println!("run,state,particles,steps,particle_steps");
-        for (s, c, p) in &specs {
-            let dir = runs_dir.join(&s.name);
-            let state = if done(&dir, s, c, *p) {
-                "done"
-            } else if resumable(&dir, c) {
-                "interrupted"
-            } else {
-                "to do"
-            };
-            println!(
-                "{},{state},{:.0},{:.0},{:.3e}",
-                s.name,
-                c.estimated_particles(),
-                c.estimated_steps(),
-                cost(c)
-            );
-        }
+        print_plan(&specs, &runs_dir);
         return Ok(Vec::new());
     }
     if root {
@@ -232,7 +195,6 @@ pub fn reproduce_on(
     let start = Instant::now();
     let mut done_cost = 0.0;
     for (k, (spec, cfg, _)) in todo.iter().enumerate() {
-        let dir = runs_dir.join(&spec.name);
         say(format!(
             "[{}/{}] {}: {} {}, ~{:.0} steps; remaining ~{:.1} min",
             k + 1,
@@ -243,35 +205,8 @@ pub fn reproduce_on(
             cfg.estimated_steps(),
             (total_cost - done_cost) / rate / 60.0
         ));
-        let ro = RunOptions {
-            out: dir.clone(),
-            quiet: true,
-            particles_csv: spec.particles_csv,
-            snapshot_times: spec.snapshots.clone(),
-        };
-        let s: Summary = if resumes[k] {
-            say(format!(
-                "      resuming from {}",
-                dir.join("checkpoint.bin").display()
-            ));
-            let threads = [(
-                "threads".to_string(),
-                toml::Value::Integer(opts.threads as i64),
-            )];
-            resume_into_on(&ro, &threads, comm.clone())
-        } else {
-            match &comm {
-                Some(c) => run_case_on(cfg, &ro, c.clone()),
-                None => run_case(cfg, &ro),
-            }
-        }
-        .with_context(|| {
-            format!(
-                "run {} (the same `deltasph reproduce` command continues the study from its \
-                 last checkpoint)",
-                spec.name
-            )
-        })?;
+        let dir = runs_dir.join(&spec.name);
+        let s = run_or_resume(spec, cfg, &dir, resumes[k], opts.threads, &comm, say)?;
         done_cost += cost(cfg);
         rate = done_cost / start.elapsed().as_secs_f64().max(1e-3);
         say(format!(
@@ -285,6 +220,118 @@ pub fn reproduce_on(
     if !root {
         return Ok(Vec::new());
     }
+    draw_study(opts, &plan, &figs, &runs_dir)
+}
+
+/// The figures `opts` asks for: one (`--figure N`, which the study must have) or all.
+fn requested_figures(opts: &ReproduceOptions) -> anyhow::Result<Vec<u32>> {
+    let all = opts.study.figures();
+    Ok(match opts.figure {
+        Some(f) if all.contains(&f) => vec![f],
+        Some(f) => bail!(
+            "no figure {f} in the {} study (allowed: {:?}; 0 is our own addition)",
+            opts.study.name(),
+            all
+        ),
+        None => all,
+    })
+}
+
+/// The runs the figures `figs` read, each once, in the order the figures name them, with their
+/// configurations on `threads` threads.
+fn planned_runs(plan: &Plan, figs: &[u32], threads: usize) -> anyhow::Result<Vec<PlannedRun>> {
+    let mut wanted: Vec<Run> = Vec::new();
+    // the runs whose particle files a requested figure draws
+    let mut drawn: Vec<Run> = Vec::new();
+    for f in figs {
+        let fig = figure(plan, *f)?;
+        drawn.extend(fig.particle_runs());
+        for r in fig.runs() {
+            if !wanted.contains(&r) {
+                wanted.push(r);
+            }
+        }
+    }
+    wanted
+        .iter()
+        .map(|&r| {
+            let s = plan.run(r);
+            let c = config(&s, threads)?;
+            Ok((s, c, drawn.contains(&r)))
+        })
+        .collect()
+}
+
+/// `reproduce --dry-run`: each run, done or not, with its estimated cost (CSV).
+fn print_plan(specs: &[PlannedRun], runs_dir: &Path) {
+    println!("run,state,particles,steps,particle_steps");
+    for (s, c, p) in specs {
+        let dir = runs_dir.join(&s.name);
+        let state = if done(&dir, s, c, *p) {
+            "done"
+        } else if resumable(&dir, c) {
+            "interrupted"
+        } else {
+            "to do"
+        };
+        println!(
+            "{},{state},{:.0},{:.0},{:.3e}",
+            s.name,
+            c.estimated_particles(),
+            c.estimated_steps(),
+            cost(c)
+        );
+    }
+}
+
+/// One run of the study into `dir`: continued from its checkpoint (`resume`, on `threads`
+/// threads) or run from the start, on the ranks of `comm` if any.
+fn run_or_resume(
+    spec: &RunSpec,
+    cfg: &CaseConfig,
+    dir: &Path,
+    resume: bool,
+    threads: usize,
+    comm: &Option<Arc<dyn Comm>>,
+    say: impl Fn(String),
+) -> anyhow::Result<Summary> {
+    let ro = RunOptions {
+        out: dir.to_path_buf(),
+        quiet: true,
+        particles_csv: spec.particles_csv,
+        snapshot_times: spec.snapshots.clone(),
+    };
+    if resume {
+        say(format!(
+            "      resuming from {}",
+            dir.join("checkpoint.bin").display()
+        ));
+        let threads = [("threads".to_string(), toml::Value::Integer(threads as i64))];
+        resume_into_on(&ro, &threads, comm.clone())
+    } else {
+        match comm {
+            Some(c) => run_case_on(cfg, &ro, c.clone()),
+            None => run_case(cfg, &ro),
+        }
+    }
+    .with_context(|| {
+        format!(
+            "run {} (the same `deltasph reproduce` command continues the study from its last \
+             checkpoint)",
+            spec.name
+        )
+    })
+}
+
+/// Draw the figures `figs` from the runs in `runs_dir` and write `reproduction_summary.md`
+/// (their measured values; `--figure N` keeps the other figures' rows). Returns the files
+/// written.
+fn draw_study(
+    opts: &ReproduceOptions,
+    plan: &Plan,
+    figs: &[u32],
+    runs_dir: &Path,
+) -> anyhow::Result<Vec<PathBuf>> {
     let mut written = Vec::new();
     let mut report = String::new();
     writeln!(
@@ -293,8 +340,8 @@ pub fn reproduce_on(
         opts.study.name(),
         if opts.quick { " (--quick)" } else { "" }
     )?;
-    for f in figs {
-        written.extend(draw(f, &plan, &runs_dir, &opts.out, &mut report)?);
+    for &f in figs {
+        written.extend(draw(f, plan, runs_dir, &opts.out, &mut report)?);
     }
     let rep = opts.out.join("reproduction_summary.md");
     // `--figure N` draws one figure: the rows of the others, from an earlier run of the same

@@ -389,51 +389,87 @@ impl Figure {
 /// The figures of the studies: what each one draws from which runs (the table the study runs
 /// and draws from).
 pub(super) fn figure(plan: &Plan, fig: u32) -> anyhow::Result<Figure> {
-    use Quantity::*;
-    use Res::*;
-    let [lo, mid, hi] = plan.res;
-    let rl = |r: u32| match plan.study.plane() {
-        Study::Impact => format!("L/Δx = {r}"),
-        _ => format!("R/Δx = {r}"),
-    };
-    let q = match (plan.study.is_3d(), plan.quick) {
-        (false, false) => "",
-        (false, true) => " (quick)",
-        (true, false) => " (3D)",
-        (true, true) => " (3D, quick)",
-    };
-    let exact = |run: Run| Curve {
-        dashed: true,
-        ..curve("incompressible (pressure impulse)", run, EmExact)
-    };
     if plan.study.is_3d() && !plan.study.figures().contains(&fig) {
         bail!("no figure {fig} in the {} study", plan.study.name());
     }
-    let lines = |file, title, ylabel, curves| Figure::Lines {
+    match plan.study.plane() {
+        Study::Impact => impact_figure(plan, fig),
+        _ => drop_figure(plan, fig),
+    }
+}
+
+/// A line chart of `curves`: its file (PNG and CSV), title and y label.
+fn lines(file: &'static str, title: String, ylabel: &'static str, curves: Vec<Curve>) -> Figure {
+    Figure::Lines {
         file,
         title,
         ylabel,
         curves,
-    };
+    }
+}
+
+/// [`curve`], dashed (an analytic reference, or the second of a pair).
+fn dashed(label: &str, run: Run, q: Quantity) -> Curve {
+    Curve {
+        dashed: true,
+        ..curve(label, run, q)
+    }
+}
+
+/// What the titles of `plan`'s figures end with: the dimension and `--quick`, if either.
+fn title_suffix(plan: &Plan) -> &'static str {
+    match (plan.study.is_3d(), plan.quick) {
+        (false, false) => "",
+        (false, true) => " (quick)",
+        (true, false) => " (3D)",
+        (true, true) => " (3D, quick)",
+    }
+}
+
+/// `q` of `run` at the study's three resolutions, each labelled with its R/Δx (L/Δx).
+fn by_resolution(plan: &Plan, run: fn(Res) -> Run, q: Quantity) -> Vec<Curve> {
+    [Res::Lo, Res::Mid, Res::Hi]
+        .into_iter()
+        .map(|k| {
+            let r = plan.res[k.index()];
+            let label = match plan.study.plane() {
+                Study::Impact => format!("L/Δx = {r}"),
+                _ => format!("R/Δx = {r}"),
+            };
+            curve(&label, run(k), q)
+        })
+        .collect()
+}
+
+/// `curves` and the incompressible E_m/E_m0 (the pressure-impulse plateau) of `run`.
+fn with_plateau(mut curves: Vec<Curve>, run: Run) -> Vec<Curve> {
+    curves.push(dashed(
+        "incompressible (pressure impulse)",
+        run,
+        Quantity::EmExact,
+    ));
+    curves
+}
+
+/// The energy components of `run` (E_M, E_C, Q_δ, E_tot over E_M0).
+fn energy_components(run: Run) -> Vec<Curve> {
+    use Quantity::*;
+    vec![
+        curve("E_M/E_M0 − 1", run, EmRel),
+        curve("(E_C − E_C0)/E_M0", run, EcRel),
+        curve("Q_δ/E_M0", run, QDelta),
+        curve("(E_tot − E_tot0)/E_M0", run, EtotRel),
+    ]
+}
+
+/// The figures of the impact studies (Sec. VI: 11–16 and our aspect-ratio study 0; in 3D 12
+/// and 13).
+fn impact_figure(plan: &Plan, fig: u32) -> anyhow::Result<Figure> {
+    use Quantity::*;
+    use Res::*;
+    let hi = plan.res[Hi.index()];
+    let q = title_suffix(plan);
     Ok(match (plan.study, fig) {
-        (Study::Drop3d, 2) => lines(
-            "fig02_semi_axes_3d",
-            format!("Fig. 2 in 3D: semi-axes a(t) (x) and c(t) (z), δ-SPH, R/Δx = {hi}{q}"),
-            "semi-axis / R",
-            vec![
-                curve("a, δ-SPH", Run::Delta(Hi), A),
-                Curve {
-                    dashed: true,
-                    ..curve("a, analytic", Run::Delta(Hi), AExact)
-                },
-                curve("c, δ-SPH", Run::Delta(Hi), C),
-                Curve {
-                    dashed: true,
-                    ..curve("c, analytic", Run::Delta(Hi), CExact)
-                },
-            ],
-        ),
-        (Study::Drop, 1) => Figure::Particles(Run::Delta(Mid)),
         (Study::Impact, 11) => Figure::Pressure {
             delta: Run::IDelta(Mid),
             standard: Run::IStd(Mid),
@@ -443,106 +479,86 @@ pub(super) fn figure(plan: &Plan, fig: u32) -> anyhow::Result<Figure> {
             (Run::IDelta(Mid), 1.0),
             (Run::IAspect(Aspect::Two), 2.0),
         ]),
-        (Study::Impact3d, f) => match f {
-            12 => lines(
-                "fig12_impact3d_e_m_delta",
-                format!("Fig. 12 in 3D: mechanical energy, δ-SPH, cubes{q}"),
-                "E_M / E_M0",
-                vec![
-                    curve(&rl(lo), Run::IDelta(Lo), EmRatio),
-                    curve(&rl(mid), Run::IDelta(Mid), EmRatio),
-                    curve(&rl(hi), Run::IDelta(Hi), EmRatio),
-                    exact(Run::IDelta(Hi)),
-                ],
-            ),
-            _ => lines(
-                "fig13_impact3d_q_delta",
-                format!("Fig. 13 in 3D: Q_δ, δ-SPH, cubes{q}"),
-                "Q_δ / E_M0",
-                vec![
-                    curve(&rl(lo), Run::IDelta(Lo), QDelta),
-                    curve(&rl(mid), Run::IDelta(Mid), QDelta),
-                    curve(&rl(hi), Run::IDelta(Hi), QDelta),
-                ],
-            ),
-        },
+        (Study::Impact3d, 12) => lines(
+            "fig12_impact3d_e_m_delta",
+            format!("Fig. 12 in 3D: mechanical energy, δ-SPH, cubes{q}"),
+            "E_M / E_M0",
+            with_plateau(by_resolution(plan, Run::IDelta, EmRatio), Run::IDelta(Hi)),
+        ),
+        (Study::Impact3d, _) => lines(
+            "fig13_impact3d_q_delta",
+            format!("Fig. 13 in 3D: Q_δ, δ-SPH, cubes{q}"),
+            "Q_δ / E_M0",
+            by_resolution(plan, Run::IDelta, QDelta),
+        ),
         (Study::Impact, 12) => lines(
             "fig12_impact_e_m_delta",
             format!("Fig. 12: mechanical energy, δ-SPH{q}"),
             "E_M / E_M0",
-            vec![
-                curve(&rl(lo), Run::IDelta(Lo), EmRatio),
-                curve(&rl(mid), Run::IDelta(Mid), EmRatio),
-                curve(&rl(hi), Run::IDelta(Hi), EmRatio),
-                exact(Run::IDelta(Hi)),
-            ],
+            with_plateau(by_resolution(plan, Run::IDelta, EmRatio), Run::IDelta(Hi)),
         ),
         (Study::Impact, 13) => lines(
             "fig13_impact_q_delta",
             format!("Fig. 13: Q_δ, δ-SPH{q}"),
             "Q_δ / E_M0",
-            vec![
-                curve(&rl(lo), Run::IDelta(Lo), QDelta),
-                curve(&rl(mid), Run::IDelta(Mid), QDelta),
-                curve(&rl(hi), Run::IDelta(Hi), QDelta),
-            ],
+            by_resolution(plan, Run::IDelta, QDelta),
         ),
         (Study::Impact, 14) => lines(
             "fig14_impact_energy",
             format!("Fig. 14: energy components, δ-SPH, L/Δx = {hi}{q}"),
             "energy / E_M0",
-            vec![
-                curve("E_M/E_M0 − 1", Run::IDelta(Hi), EmRel),
-                curve("(E_C − E_C0)/E_M0", Run::IDelta(Hi), EcRel),
-                curve("Q_δ/E_M0", Run::IDelta(Hi), QDelta),
-                curve("(E_tot − E_tot0)/E_M0", Run::IDelta(Hi), EtotRel),
-            ],
+            energy_components(Run::IDelta(Hi)),
         ),
         (Study::Impact, 15) => lines(
             "fig15_impact_e_m_standard",
             format!("Fig. 15: mechanical energy, standard SPH{q}"),
             "E_M / E_M0",
-            vec![
-                curve(&rl(lo), Run::IStd(Lo), EmRatio),
-                curve(&rl(mid), Run::IStd(Mid), EmRatio),
-                curve(&rl(hi), Run::IStd(Hi), EmRatio),
-                exact(Run::IStd(Hi)),
-            ],
+            with_plateau(by_resolution(plan, Run::IStd, EmRatio), Run::IStd(Hi)),
         ),
         (Study::Impact, 16) => lines(
             "fig16_impact_e_m_alpha",
             format!("Fig. 16: mechanical energy, α-SPH (α = 0.01){q}"),
             "E_M / E_M0",
+            with_plateau(by_resolution(plan, Run::IAlpha, EmRatio), Run::IAlpha(Hi)),
+        ),
+        _ => bail!("no figure {fig} in the impact study"),
+    })
+}
+
+/// The figures of the drop studies (Sec. V: 1–10 and our RK4 against symplectic 0; in 3D 2, 3
+/// and 5).
+fn drop_figure(plan: &Plan, fig: u32) -> anyhow::Result<Figure> {
+    use Quantity::*;
+    use Res::*;
+    let [lo, mid, hi] = plan.res;
+    let q = title_suffix(plan);
+    Ok(match (plan.study, fig) {
+        (Study::Drop3d, 2) => lines(
+            "fig02_semi_axes_3d",
+            format!("Fig. 2 in 3D: semi-axes a(t) (x) and c(t) (z), δ-SPH, R/Δx = {hi}{q}"),
+            "semi-axis / R",
             vec![
-                curve(&rl(lo), Run::IAlpha(Lo), EmRatio),
-                curve(&rl(mid), Run::IAlpha(Mid), EmRatio),
-                curve(&rl(hi), Run::IAlpha(Hi), EmRatio),
-                exact(Run::IAlpha(Hi)),
+                curve("a, δ-SPH", Run::Delta(Hi), A),
+                dashed("a, analytic", Run::Delta(Hi), AExact),
+                curve("c, δ-SPH", Run::Delta(Hi), C),
+                dashed("c, analytic", Run::Delta(Hi), CExact),
             ],
         ),
-        (Study::Impact, _) => bail!("no figure {fig} in the impact study"),
+        (_, 1) => Figure::Particles(Run::Delta(Mid)),
         (_, 2) => lines(
             "fig02_semi_axis",
             format!("Fig. 2: semi-axis a(t), δ-SPH, R/Δx = {hi}{q}"),
             "a / R",
             vec![
                 curve("δ-SPH", Run::Delta(Hi), A),
-                Curve {
-                    dashed: true,
-                    ..curve("analytic", Run::Delta(Hi), AExact)
-                },
+                dashed("analytic", Run::Delta(Hi), AExact),
             ],
         ),
         (_, 3) => lines(
             "fig03_energy",
             format!("Fig. 3: energy components, δ-SPH, R/Δx = {hi}{q}"),
             "energy / E_M0",
-            vec![
-                curve("E_M/E_M0 − 1", Run::Delta(Hi), EmRel),
-                curve("(E_C − E_C0)/E_M0", Run::Delta(Hi), EcRel),
-                curve("Q_δ/E_M0", Run::Delta(Hi), QDelta),
-                curve("(E_tot − E_tot0)/E_M0", Run::Delta(Hi), EtotRel),
-            ],
+            energy_components(Run::Delta(Hi)),
         ),
         (_, 4) => lines(
             "fig04_q_delta_elongation",
@@ -559,21 +575,13 @@ pub(super) fn figure(plan: &Plan, fig: u32) -> anyhow::Result<Figure> {
             "fig05_e_m_resolution",
             format!("Fig. 5: mechanical energy, δ-SPH{q}"),
             "E_M/E_M0 − 1",
-            vec![
-                curve(&rl(lo), Run::Delta(Lo), EmRel),
-                curve(&rl(mid), Run::Delta(Mid), EmRel),
-                curve(&rl(hi), Run::Delta(Hi), EmRel),
-            ],
+            by_resolution(plan, Run::Delta, EmRel),
         ),
         (_, 6) => lines(
             "fig06_e_c_resolution",
             format!("Fig. 6: compressible energy, δ-SPH{q}"),
             "(E_C − E_C0)/E_M0",
-            vec![
-                curve(&rl(lo), Run::Delta(Lo), EcRel),
-                curve(&rl(mid), Run::Delta(Mid), EcRel),
-                curve(&rl(hi), Run::Delta(Hi), EcRel),
-            ],
+            by_resolution(plan, Run::Delta, EcRel),
         ),
         (_, 7) => lines(
             "fig07_standard_e_m",
@@ -585,11 +593,7 @@ pub(super) fn figure(plan: &Plan, fig: u32) -> anyhow::Result<Figure> {
             "fig08_standard_e_tot",
             format!("Fig. 8: total energy, standard SPH, CFL = 2{q}"),
             "(E_tot − E_tot0)/E_M0",
-            vec![
-                curve(&rl(lo), Run::Std2(Lo), EtotRel),
-                curve(&rl(mid), Run::Std2(Mid), EtotRel),
-                curve(&rl(hi), Run::Std2(Hi), EtotRel),
-            ],
+            by_resolution(plan, Run::Std2, EtotRel),
         ),
         (_, 9) => lines(
             "fig09_standard_cfl01",
@@ -605,11 +609,7 @@ pub(super) fn figure(plan: &Plan, fig: u32) -> anyhow::Result<Figure> {
             "fig10_standard_cfl01_e_c",
             format!("Fig. 10: compressible energy, standard SPH, CFL = 0.1{q}"),
             "(E_C − E_C0)/E_M0",
-            vec![
-                curve(&rl(lo), Run::Std01(Lo), EcRel),
-                curve(&rl(mid), Run::Std01(Mid), EcRel),
-                curve(&rl(hi), Run::Std01(Hi), EcRel),
-            ],
+            by_resolution(plan, Run::Std01, EcRel),
         ),
         (_, 0) => lines(
             "fig00_drop_rk4_vs_symplectic",
@@ -617,15 +617,9 @@ pub(super) fn figure(plan: &Plan, fig: u32) -> anyhow::Result<Figure> {
             "energy / E_M0",
             vec![
                 curve("(E_C − E_C0)/E_M0, RK4", Run::Std01(Lo), EcRel),
-                Curve {
-                    dashed: true,
-                    ..curve("(E_C − E_C0)/E_M0, symplectic", Run::Sym01(Lo), EcRel)
-                },
+                dashed("(E_C − E_C0)/E_M0, symplectic", Run::Sym01(Lo), EcRel),
                 curve("E_M/E_M0 − 1, RK4", Run::Std01(Lo), EmRel),
-                Curve {
-                    dashed: true,
-                    ..curve("E_M/E_M0 − 1, symplectic", Run::Sym01(Lo), EmRel)
-                },
+                dashed("E_M/E_M0 − 1, symplectic", Run::Sym01(Lo), EmRel),
                 curve("(E_tot − E_tot0)/E_M0, RK4", Run::Std01(Lo), EtotRel),
             ],
         ),

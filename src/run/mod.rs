@@ -4,7 +4,7 @@
 use crate::cases::registry::CaseConfig;
 use crate::comm::Comm;
 use crate::io::checkpoint::Checkpoint;
-use crate::io::config::ListMode;
+use crate::io::config::{ListMode, Numerics};
 use crate::io::{CsvWriter, write_atomic};
 use crate::math::Vector;
 use crate::sim::{SimError, Simulation};
@@ -30,7 +30,7 @@ pub use crate::cases::patch_impact::{
     impact_simulation_distributed,
 };
 pub use crate::cases::patch_impact_3d::{impact3d_geometry, impact3d_physics, impact3d_simulation};
-use crate::cases::{AnyPrepared, Case, Prepared};
+use crate::cases::{AnyPrepared, Case, CaseProbe, Prepared};
 pub use crate::cases::{physics, simulation};
 use crate::energy::LEDGER;
 
@@ -218,6 +218,45 @@ fn run_with(
     })
 }
 
+/// What a run is besides its state: its case and extent, where it writes, on how many threads
+/// and ranks.
+struct RunInfo<'a> {
+    cfg: &'a CaseConfig,
+    out: &'a Path,
+    t_end: f64,
+    time_unit: f64,
+    time_unit_name: &'static str,
+    threads: usize,
+    ranks: usize,
+    /// Rank 0 (or the one process): the rank that writes files.
+    root: bool,
+    /// Nothing on the terminal (asked, or a rank but the first).
+    quiet: bool,
+}
+
+/// A run's numbers from before this process: E_m0 and E_C0 of its first state and the wall
+/// seconds of its earlier segments (those of the checkpoint a resumed run continues).
+#[derive(Clone, Copy)]
+struct Totals {
+    e_m0: f64,
+    e_c0: f64,
+    wall_before: f64,
+}
+
+impl Totals {
+    /// E_m0, E_C0 and the wall seconds of the run so far, this process having run since
+    /// `start` (a checkpoint's totals).
+    fn at(&self, start: Instant) -> (f64, f64, f64) {
+        (self.e_m0, self.e_c0, self.wall(start))
+    }
+
+    fn wall(&self, start: Instant) -> f64 {
+        self.wall_before + start.elapsed().as_secs_f64()
+    }
+}
+
+/// A run from its prepared case (or its checkpoint) to its summary: the start state, the
+/// observers (run/observers.rs), the time loop, the summary.
 fn run_inner<const D: usize>(
     cfg: &CaseConfig,
     prepared: Prepared<D>,
@@ -228,26 +267,118 @@ fn run_inner<const D: usize>(
     comm: Option<Arc<dyn Comm>>,
 ) -> anyhow::Result<Summary> {
     let root = comm.as_ref().is_none_or(|c| c.rank() == 0);
-    let ranks = comm.as_ref().map_or(1, |c| c.size());
-    // the ranks but the first write nothing (and say nothing)
-    let quiet = opts.quiet || !root;
     let Prepared {
-        mut sim,
+        sim,
         t_end,
         time_unit,
         time_unit_name,
         probe,
         description,
     } = prepared;
+    let run = RunInfo {
+        cfg,
+        out,
+        t_end,
+        time_unit,
+        time_unit_name,
+        threads,
+        ranks: comm.as_ref().map_or(1, |c| c.size()),
+        root,
+        // the ranks but the first write nothing (and say nothing)
+        quiet: opts.quiet || !root,
+    };
     let numerics = cfg.numerics();
-    let (e_m0, e_c0, wall_before) = match &resume {
-        None => (sim.ledger.energies.e_m(), sim.ledger.energies.e_c, 0.0),
+    let (mut sim, totals) = start_state(sim, resume.as_ref(), comm.as_ref())?;
+    if let Some(c) = &resume {
+        // check every table before cutting any: a failed resume leaves them as they are (rank
+        // 0's files: the other ranks follow their lengths and hashes)
+        on_root(
+            comm.as_deref(),
+            || format!("resume {}", out.display()),
+            || check_tables(out, c, &probe.header(), &sim),
+        )?;
+    }
+    let setup = observers::Setup {
+        out,
+        root,
+        ranks: run.ranks,
+        resume: resume.as_ref(),
+    };
+    let mut log = if root {
+        RunLog::open(&out.join("run.log"), resume.is_some())?
+    } else {
+        RunLog::none()
+    };
+    let start = Instant::now();
+    let progress = observers::Progress::new(
+        run.quiet,
+        t_end,
+        sim.t,
+        log.handle(),
+        start,
+        sim.stats.particle_steps,
+    );
+    let mut obs = open_observers(&setup, &sim, &numerics, opts, progress, probe)?;
+    let mut ckpt = observers::Checkpointer::new(&setup, cfg.to_toml(), numerics.checkpoint_every);
+    let summary_path = start_outputs(&run, resume.is_none())?;
+    // the header in run.log (what the terminal shows, also when it is quiet or not a terminal)
+    let resumed_at = resume.is_some().then_some((sim.t, sim.step));
+    log.line(run.quiet, &header_line(&run, &description, resumed_at));
+    let result = time_loop(
+        &run,
+        &mut sim,
+        &mut obs,
+        &mut ckpt,
+        &mut log,
+        comm.as_deref(),
+        || totals.at(start),
+    );
+    finish_observers(&mut obs, &mut sim, &result, &mut log, run.quiet)?;
+    let wall = totals.wall(start);
+    let (status, message) = outcome(&result, &sim, out)?;
+    let mut summary = summary_of(&run, &sim, totals, wall, status, message)?;
+    for o in &obs {
+        o.summarize(&sim, &mut summary);
+    }
+    // a completed run whose energy budget did not close, or with a non-finite headline, is
+    // "suspect": reported as such, never as a plain success
+    if summary.status == "completed"
+        && let Some(why) = suspect_reason(&summary)
+    {
+        summary.status = "suspect".into();
+        summary.message = Some(why);
+    }
+    publish_summary(&run, &summary, &summary_path, &mut log)?;
+    match result {
+        Ok(()) => Ok(summary),
+        Err(e) => Err(anyhow::anyhow!("{e}")),
+    }
+}
+
+/// The state a run starts from, on the ranks of `comm` if any (each takes its part): the
+/// prepared one, or the checkpoint's (restored in one process, then shared by the ranks); with
+/// the run's totals from before this process.
+fn start_state<const D: usize>(
+    mut sim: Simulation<D>,
+    resume: Option<&Checkpoint>,
+    comm: Option<&Arc<dyn Comm>>,
+) -> anyhow::Result<(Simulation<D>, Totals)> {
+    let totals = match resume {
+        None => Totals {
+            e_m0: sim.ledger.energies.e_m(),
+            e_c0: sim.ledger.energies.e_c,
+            wall_before: 0.0,
+        },
         Some(c) => {
             restore(&mut sim, c)?;
-            (c.run.e_m0, c.run.e_c0, c.run.wall_s)
+            Totals {
+                e_m0: c.run.e_m0,
+                e_c0: c.run.e_c0,
+                wall_before: c.run.wall_s,
+            }
         }
     };
-    match (&comm, &resume) {
+    match (comm, resume) {
         (Some(c), None) => {
             sim = sim
                 .into_rank(c.clone(), crate::dist::Partition::Balanced)
@@ -261,149 +392,160 @@ fn run_inner<const D: usize>(
         }
         (None, _) => {}
     }
-    if let Some(c) = &resume {
-        // check every table before cutting any: a failed resume leaves them as they are (rank
-        // 0's files: the other ranks follow their lengths and hashes)
-        on_root(
-            comm.as_deref(),
-            || format!("resume {}", out.display()),
-            || check_tables(out, c, &probe.header(), &sim),
-        )?;
-    }
-    let setup = observers::Setup {
-        out,
-        root,
-        ranks,
-        resume: resume.as_ref(),
-    };
+    Ok((sim, totals))
+}
+
+/// The outputs of a run, in the order they see each state (the progress first, the snapshot
+/// before the rows); docs/architecture.md, "How to add …", an observer.
+fn open_observers<const D: usize>(
+    setup: &observers::Setup,
+    sim: &Simulation<D>,
+    numerics: &Numerics,
+    opts: &RunOptions,
+    progress: observers::Progress,
+    probe: Box<dyn CaseProbe<D>>,
+) -> anyhow::Result<Vec<Box<dyn Observer<D>>>> {
     let every = numerics.energy_every;
-    // the outputs, in the order they see each state (the snapshot before the rows)
-    let mut obs: Vec<Box<dyn Observer<D>>> = Vec::new();
-    let log = if root {
-        RunLog::open(&out.join("run.log"), resume.is_some())?
-    } else {
-        RunLog::none()
-    };
-    let start = Instant::now();
-    obs.push(Box::new(observers::Progress::new(
-        quiet,
-        t_end,
-        sim.t,
-        log.handle(),
-        start,
-        sim.stats.particle_steps,
-    )));
+    let mut obs: Vec<Box<dyn Observer<D>>> = vec![Box::new(progress)];
     obs.push(Box::new(observers::Snapshots::new(
-        &setup,
+        setup,
         numerics.snapshot_every,
     )?));
-    obs.push(Box::new(observers::EnergyCsv::new(&setup, every)?));
-    obs.push(Box::new(observers::ProbeCsv::new(&setup, every, probe)?));
-    if let Some(w) = observers::WallForceCsv::new(&setup, &sim, every)? {
+    obs.push(Box::new(observers::EnergyCsv::new(setup, every)?));
+    obs.push(Box::new(observers::ProbeCsv::new(setup, every, probe)?));
+    if let Some(w) = observers::WallForceCsv::new(setup, sim, every)? {
         obs.push(Box::new(w));
     }
     if opts.particles_csv || !opts.snapshot_times.is_empty() {
         obs.push(Box::new(observers::ParticleCsv::new(
-            &setup,
-            &sim,
+            setup,
+            sim,
             opts.particles_csv,
             &opts.snapshot_times,
         )?));
     }
-    let mut ckpt = observers::Checkpointer::new(&setup, cfg.to_toml(), numerics.checkpoint_every);
-    let mut log = log;
-    // the set-up succeeded: a summary of an earlier run (or of the interrupted part) is stale
-    let summary_path = out.join("summary.json");
-    if root && summary_path.exists() {
+    Ok(obs)
+}
+
+/// The set-up succeeded: a summary of an earlier run (or of the interrupted part) is stale, and
+/// a new run writes its resolved configuration (rank 0). Returns the summary's path.
+fn start_outputs(run: &RunInfo, new_run: bool) -> anyhow::Result<PathBuf> {
+    let summary_path = run.out.join("summary.json");
+    if run.root && summary_path.exists() {
         std::fs::remove_file(&summary_path)
             .with_context(|| format!("cannot remove stale {}", summary_path.display()))?;
     }
-    // the resolved configuration of a new run, and the header in run.log (what the terminal
-    // shows, also when it is quiet or not a terminal)
-    if resume.is_none() && root {
-        let p = out.join("config.toml");
-        write_atomic(&p, cfg.to_toml().as_bytes())
+    if new_run && run.root {
+        let p = run.out.join("config.toml");
+        write_atomic(&p, run.cfg.to_toml().as_bytes())
             .with_context(|| format!("cannot write {}", p.display()))?;
     }
-    log.line(
-        quiet,
-        &format!(
-            "deltasph {VERSION}: {} {description}, {}{}",
-            if resume.is_some() {
-                "resuming"
-            } else {
-                "running"
-            },
-            match (ranks, threads) {
-                (1, 1) => "1 thread".to_string(),
-                (1, t) => format!("{t} threads"),
-                (r, t) => format!("{r} ranks × {t} thread{}", if t == 1 { "" } else { "s" }),
-            },
-            if resume.is_some() {
-                format!(" from t = {:.6}, step {}", sim.t, sim.step)
-            } else {
-                String::new()
-            }
-        ),
-    );
-    let totals = |start: Instant| (e_m0, e_c0, wall_before + start.elapsed().as_secs_f64());
-    let result: Result<(), LoopErr> = (|| {
-        loop {
-            let done = sim.t >= t_end * (1.0 - 1e-12);
-            // an interrupt checkpoints the state before this step's rows and snapshot (as every
-            // checkpoint): the resumed run writes them, once (all ranks stop at the same step)
-            let stop = match &comm {
-                Some(c) => c.any(interrupted()),
-                None => interrupted(),
-            };
-            if !done && stop {
-                let sig = match INTERRUPT_SIGNAL.load(Ordering::SeqCst) {
-                    15 => "SIGTERM",
-                    1 => "SIGHUP",
-                    _ => "interrupt",
-                };
-                log.line(
-                    quiet,
-                    &format!("{sig}: step finished, writing a checkpoint"),
-                );
-                ckpt.write(&sim, &obs, totals(start))?;
-                return Err(LoopErr::Interrupted);
-            }
-            // the periodic checkpoints, and one of the end state (so that `resume --set
-            // t_end=…` can extend the finished run); the checkpoint holds the list's build
-            // positions: a resumed run rebuilds the same list, so this run need not rebuild
-            if done || ckpt.due(sim.t) {
-                ckpt.write(&sim, &obs, totals(start))?;
-            }
-            for o in obs.iter_mut() {
-                o.on_state(&mut sim, done)?;
-            }
-            if done {
-                return Ok(());
-            }
-            // land exactly on the next snapshot or checkpoint time, if any
-            let target = obs
-                .iter()
-                .map(|o| o.next_time())
-                .fold(t_end.min(ckpt.next_time()), f64::min);
-            sim.step(Some(target))?;
-            for o in obs.iter_mut() {
-                o.after_step(&sim)?;
-            }
+    Ok(summary_path)
+}
+
+/// The first line of a run on the terminal and in run.log (`resumed_at`: the time and step a
+/// resumed run continues from).
+fn header_line(run: &RunInfo, description: &str, resumed_at: Option<(f64, u64)>) -> String {
+    format!(
+        "deltasph {VERSION}: {} {description}, {}{}",
+        if resumed_at.is_some() {
+            "resuming"
+        } else {
+            "running"
+        },
+        match (run.ranks, run.threads) {
+            (1, 1) => "1 thread".to_string(),
+            (1, t) => format!("{t} threads"),
+            (r, t) => format!("{r} ranks × {t} thread{}", if t == 1 { "" } else { "s" }),
+        },
+        match resumed_at {
+            Some((t, step)) => format!(" from t = {t:.6}, step {step}"),
+            None => String::new(),
         }
-    })();
-    {
-        let mut fin = observers::Finish {
-            result: &result,
-            log: &mut log,
-            quiet,
+    )
+}
+
+/// The time loop (docs/architecture.md, "Data flow"): at each step start an interrupt stops the
+/// run with a checkpoint, a periodic (or the final) checkpoint is written, the observers see the
+/// state; then one step, landing on the next output time, and the observers see it. `totals`:
+/// a checkpoint's E_m0, E_C0 and wall seconds.
+fn time_loop<const D: usize>(
+    run: &RunInfo,
+    sim: &mut Simulation<D>,
+    obs: &mut [Box<dyn Observer<D>>],
+    ckpt: &mut observers::Checkpointer,
+    log: &mut RunLog,
+    comm: Option<&dyn Comm>,
+    totals: impl Fn() -> (f64, f64, f64),
+) -> Result<(), LoopErr> {
+    loop {
+        let done = sim.t >= run.t_end * (1.0 - 1e-12);
+        // an interrupt checkpoints the state before this step's rows and snapshot (as every
+        // checkpoint): the resumed run writes them, once (all ranks stop at the same step)
+        let stop = match comm {
+            Some(c) => c.any(interrupted()),
+            None => interrupted(),
         };
+        if !done && stop {
+            let sig = match INTERRUPT_SIGNAL.load(Ordering::SeqCst) {
+                15 => "SIGTERM",
+                1 => "SIGHUP",
+                _ => "interrupt",
+            };
+            log.line(
+                run.quiet,
+                &format!("{sig}: step finished, writing a checkpoint"),
+            );
+            ckpt.write(sim, obs, totals())?;
+            return Err(LoopErr::Interrupted);
+        }
+        // the periodic checkpoints, and one of the end state (so that `resume --set
+        // t_end=…` can extend the finished run); the checkpoint holds the list's build
+        // positions: a resumed run rebuilds the same list, so this run need not rebuild
+        if done || ckpt.due(sim.t) {
+            ckpt.write(sim, obs, totals())?;
+        }
         for o in obs.iter_mut() {
-            o.on_finish(&mut sim, &mut fin)?;
+            o.on_state(sim, done)?;
+        }
+        if done {
+            return Ok(());
+        }
+        // land exactly on the next snapshot or checkpoint time, if any
+        let target = obs
+            .iter()
+            .map(|o| o.next_time())
+            .fold(run.t_end.min(ckpt.next_time()), f64::min);
+        sim.step(Some(target))?;
+        for o in obs.iter_mut() {
+            o.after_step(sim)?;
         }
     }
-    let wall = wall_before + start.elapsed().as_secs_f64();
-    let (status, message) = match &result {
+}
+
+/// Tell every observer how the run ended.
+fn finish_observers<const D: usize>(
+    obs: &mut [Box<dyn Observer<D>>],
+    sim: &mut Simulation<D>,
+    result: &Result<(), LoopErr>,
+    log: &mut RunLog,
+    quiet: bool,
+) -> anyhow::Result<()> {
+    let mut fin = observers::Finish { result, log, quiet };
+    for o in obs.iter_mut() {
+        o.on_finish(sim, &mut fin)?;
+    }
+    Ok(())
+}
+
+/// The status and message of a run that ended with `result`; an output that could not be
+/// written is an error.
+fn outcome<const D: usize>(
+    result: &Result<(), LoopErr>,
+    sim: &Simulation<D>,
+    out: &Path,
+) -> anyhow::Result<(String, Option<String>)> {
+    Ok(match result {
         Ok(()) => ("completed".to_string(), None),
         Err(LoopErr::Sim(e)) => ("diverged".to_string(), Some(e.to_string())),
         Err(LoopErr::Interrupted) => (
@@ -418,20 +560,32 @@ fn run_inner<const D: usize>(
         Err(LoopErr::Io(e)) => {
             return Err(anyhow::anyhow!("cannot write to {}: {e}", out.display()));
         }
-    };
-    let l = &sim.ledger;
-    let mut summary = Summary {
-        case: cfg.name().to_string(),
-        parameters: serde_json::to_value(cfg)?,
+    })
+}
+
+/// The summary of the run's last state, before the observers add their numbers (`wall`: the
+/// wall seconds of the whole run).
+fn summary_of<const D: usize>(
+    run: &RunInfo,
+    sim: &Simulation<D>,
+    totals: Totals,
+    wall: f64,
+    status: String,
+    message: Option<String>,
+) -> anyhow::Result<Summary> {
+    let (l, e_m0) = (&sim.ledger, totals.e_m0);
+    Ok(Summary {
+        case: run.cfg.name().to_string(),
+        parameters: serde_json::to_value(run.cfg)?,
         status,
         message,
         particles: sim.global_len(),
         steps: sim.step,
         t: sim.t,
-        t_end,
+        t_end: run.t_end,
         period: None,
-        time_unit,
-        time_unit_name: time_unit_name.into(),
+        time_unit: run.time_unit,
+        time_unit_name: run.time_unit_name.into(),
         wall_s: wall,
         particle_steps_per_s: sim.stats.particle_steps as f64 / wall,
         pair_interactions_per_s: sim.stats.pair_interactions as f64 / wall,
@@ -439,8 +593,8 @@ fn run_inner<const D: usize>(
         list_builds: sim.stats.list_builds,
         mid_step_rebuilds: sim.stats.mid_step_rebuilds,
         wall_reflections: sim.stats.wall_reflections,
-        threads,
-        ranks,
+        threads: run.threads,
+        ranks: run.ranks,
         decomposition: sim.decomposition().map(|d| {
             let (asked, cut) = d.decomposition();
             format!("{} → {}", asked.name(), cut.name())
@@ -456,30 +610,29 @@ fn run_inner<const D: usize>(
             .zip(l.heats())
             .map(|(e, q)| (e.summary_key(), q / e_m0))
             .collect(),
-        e_c_change_over_e_m0: (l.energies.e_c - e_c0) / e_m0,
+        e_c_change_over_e_m0: (l.energies.e_c - totals.e_c0) / e_m0,
         a_error_max: None,
         e_m_final_over_e_m0: None,
         e_m_plateau_over_e_m0: None,
         heap_bytes_per_particle: sim.heap_bytes() as f64 / sim.owned().max(1) as f64,
         reference: None,
-    };
-    for o in &obs {
-        o.summarize(&sim, &mut summary);
-    }
-    // a completed run whose energy budget did not close, or with a non-finite headline, is
-    // "suspect": reported as such, never as a plain success
-    if summary.status == "completed"
-        && let Some(why) = suspect_reason(&summary)
-    {
-        summary.status = "suspect".into();
-        summary.message = Some(why);
-    }
-    let json = serde_json::to_string_pretty(&summary)?;
-    if root {
-        write_atomic(&summary_path, json.as_bytes())
+    })
+}
+
+/// Write `summary.json` (rank 0, atomically) and say how the run ended: the last line, the
+/// divergence's message in run.log, the warning of a suspect result.
+fn publish_summary(
+    run: &RunInfo,
+    summary: &Summary,
+    summary_path: &Path,
+    log: &mut RunLog,
+) -> anyhow::Result<()> {
+    let json = serde_json::to_string_pretty(summary)?;
+    if run.root {
+        write_atomic(summary_path, json.as_bytes())
             .with_context(|| format!("cannot write {}", summary_path.display()))?;
     }
-    log.line(quiet, &summary_line(&summary));
+    log.line(run.quiet, &summary_line(summary));
     if let Some(m) = summary
         .message
         .as_deref()
@@ -497,10 +650,7 @@ fn run_inner<const D: usize>(
             ),
         );
     }
-    match result {
-        Ok(()) => Ok(summary),
-        Err(e) => Err(anyhow::anyhow!("{e}")),
-    }
+    Ok(())
 }
 
 /// Put the checkpoint's state into `sim` (one process: the ranks adopt it afterwards).
