@@ -35,7 +35,7 @@ fn main() {
     let n = p.len();
     let phys = sim.phys.clone();
     let mut bare = phys.clone();
-    bare.walls = Walls::default();
+    bare.boundaries.walls = Walls::default();
     let st = State {
         pos: &p.pos,
         vel: &p.vel,

@@ -272,7 +272,7 @@ impl DamBreak3dConfig {
                 g: Vector([0.0, -self.g, 0.0]),
             },
         );
-        phys.walls = geo.walls();
+        phys.boundaries.walls = geo.walls();
         phys
     }
 
@@ -303,7 +303,7 @@ impl Case for DamBreak3dConfig {
                 sim.particles.len(),
                 self.resolution,
                 self.c0(),
-                sim.phys.walls.walls.len(),
+                sim.phys.boundaries.walls.walls.len(),
                 self.slip,
                 self.numerics.scheme.label(),
                 crate::io::config::integrator_label(self.numerics.integrator),

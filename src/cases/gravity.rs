@@ -264,9 +264,10 @@ pub fn pressure_probe<const D: usize>(phys: &Physics<D>, p: &Particles<D>, x0: V
             num += w * pj;
             den += w;
         }
-        let near = phys.walls.near(&p.pos[j].0, prm.support);
-        phys.walls.for_each_set(near, |set| {
+        let near = phys.boundaries.walls.near(&p.pos[j].0, prm.support);
+        phys.boundaries.walls.for_each_set(near, |set| {
             let im = phys
+                .boundaries
                 .walls
                 .image(set, p.pos[j], p.vel[j], Vector::ZERO, &prm);
             let r2 = (im.x - x0).norm2();
@@ -331,7 +332,7 @@ pub fn gravity_physics<K: GravityKind>(cfg: &GravityConfig<K>) -> Physics<2> {
             g: Vector([0.0, -cfg.g]),
         },
     );
-    phys.walls = geo.walls();
+    phys.boundaries.walls = geo.walls();
     phys
 }
 
@@ -480,7 +481,7 @@ pub(crate) fn prepare_gravity<K: GravityKind>(
             sim.particles.len(),
             c.resolution,
             c.c0(),
-            sim.phys.walls.walls.len(),
+            sim.phys.boundaries.walls.walls.len(),
             c.slip,
             c.numerics.scheme.label(),
             crate::io::config::integrator_label(c.numerics.integrator),

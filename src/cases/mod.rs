@@ -97,7 +97,7 @@ pub fn physics<const D: usize>(n: &Numerics, dx: f64, c0: f64, body: BodyForce<D
         delta,
         mu,
         body,
-        walls: crate::walls::Walls::default(),
+        boundaries: Default::default(),
     }
 }
 

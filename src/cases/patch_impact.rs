@@ -132,7 +132,7 @@ pub fn impact_physics(cfg: &ImpactConfig) -> Physics<2> {
         cfg.c0(),
         BodyForce::None,
     );
-    phys.walls = impact_geometry(cfg).walls();
+    phys.boundaries.walls = impact_geometry(cfg).walls();
     phys
 }
 

@@ -156,7 +156,7 @@ pub fn impact3d_physics(cfg: &Impact3dConfig) -> Physics<3> {
         cfg.c0(),
         BodyForce::None,
     );
-    phys.walls = impact3d_geometry(cfg).walls();
+    phys.boundaries.walls = impact3d_geometry(cfg).walls();
     phys
 }
 

@@ -23,7 +23,7 @@ fn prepare_user_tank<const D: usize>(c: &TankConfig) -> Result<Prepared<D>, SimE
     let c0 = c.c0.expect("validated");
     let g = Vector::<D>(c.gravity[..D].try_into().expect("validated"));
     let mut phys = physics(&n, c.dx, c0, BodyForce::Gravity { g });
-    phys.walls = c.walls().expect("validated");
+    phys.boundaries.walls = c.walls().expect("validated");
     let mut p = crate::particles::Particles::default();
     let (mut lo, mut hi) = ([f64::INFINITY; D], [f64::NEG_INFINITY; D]);
     for b in &c.fluid {

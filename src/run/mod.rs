@@ -689,8 +689,8 @@ fn check_tables<const D: usize>(
             .with_context(|| format!("cannot resume {}", out.display()))
     })?;
     let forces = out.join(observers::WALL_FORCES);
-    if !sim.phys.walls.is_empty() && forces.exists() {
-        let header = sim.phys.walls.force_header(D);
+    if !sim.phys.boundaries.walls.is_empty() && forces.exists() {
+        let header = sim.phys.boundaries.walls.force_header(D);
         let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
         CsvWriter::rows_in(&energy, c.energy.bytes)
             .and_then(|rows| CsvWriter::rows_length(&forces, &header, rows))

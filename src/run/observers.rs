@@ -256,10 +256,10 @@ impl WallForceCsv {
         sim: &Simulation<D>,
         every: u64,
     ) -> anyhow::Result<Option<Self>> {
-        if sim.phys.walls.is_empty() {
+        if sim.phys.boundaries.walls.is_empty() {
             return Ok(None);
         }
-        let header = sim.phys.walls.force_header(D);
+        let header = sim.phys.boundaries.walls.force_header(D);
         let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
         let path = s.out.join(WALL_FORCES);
         let csv = if !s.root {

@@ -116,7 +116,7 @@ fn momentum_and_angular_momentum_are_conserved_in_3d() {
                 delta,
                 mu,
                 body: BodyForce::None,
-                walls: Default::default(),
+                boundaries: Default::default(),
             };
             let dt = 0.2 * phys.h() / phys.c0;
             let ts = TimeStep {

@@ -10,7 +10,6 @@ use deltasph_core::particles::Particles;
 use deltasph_core::scheme::{BodyForce, Form, Physics};
 use deltasph_core::sim::Simulation;
 use deltasph_core::timestep::TimeStep;
-use deltasph_core::walls::Walls;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let n: i32 = match std::env::args().nth(1) {
@@ -41,7 +40,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         delta: 0.1,
         mu: 0.0,
         body: BodyForce::Central { b2: 1.0 },
-        walls: Walls::default(),
+        boundaries: Default::default(),
     };
     let dt = TimeStep {
         cfl: 2.0,

@@ -57,7 +57,6 @@ mod tests {
     use crate::scheme::{BodyForce, Form};
     use crate::sim::Simulation;
     use crate::timestep::TimeStep;
-    use crate::walls::Walls;
 
     /// A test correction: every owned velocity scaled by 1 − ε (a damping), its loss of E_k
     /// booked as viscous heat.
@@ -105,7 +104,7 @@ mod tests {
             delta: 0.1,
             mu: 0.0,
             body: BodyForce::Central { b2: 1.0 },
-            walls: Walls::default(),
+            boundaries: Default::default(),
         };
         let dt = TimeStep {
             cfl: 0.5,

@@ -25,7 +25,6 @@
 //! use deltasph_core::scheme::{BodyForce, Form, Physics};
 //! use deltasph_core::sim::Simulation;
 //! use deltasph_core::timestep::TimeStep;
-//! use deltasph_core::walls::Walls;
 //! use deltasph_core::Vector;
 //!
 //! /// The drop of radius 1 with R/Δx = `n` (A0 = B = 1, c0 = 15), δ-SPH, RK4 at `cfl`.
@@ -50,7 +49,7 @@
 //!         delta: 0.1,
 //!         mu: 0.0,
 //!         body: BodyForce::Central { b2: 1.0 },
-//!         walls: Walls::default(),
+//!         boundaries: Default::default(),
 //!     };
 //!     let dt = TimeStep { cfl, fixed: None };
 //!     Simulation::new(phys, p, IntegratorKind::Rk4, dt, 0.3, None).unwrap()

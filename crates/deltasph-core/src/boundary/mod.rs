@@ -1,6 +1,6 @@
 //! Boundaries: whatever adds neighbours that are not integrated. Each boundary is one
-//! implementation of [`Boundary`] in a file of this folder; [`crate::scheme::Physics::boundaries`]
-//! lists those of a run (the registration), and the passes, the integrators and the time loop
+//! implementation of [`Boundary`] in a file of this folder; [`Boundaries`] holds those of a run
+//! (the registration), and the passes, the integrators and the time loop
 //! reach them only through this trait: none of them branches on a boundary's kind.
 //!
 //! A boundary fills a [`Tail`] of its own before every pass: the packed records of its
@@ -20,11 +20,36 @@ pub mod tail;
 
 pub use tail::Tail;
 
+use mirror::Walls;
+
 use crate::body_force::BodyForce;
 use crate::math::{Real, Vector};
 use crate::neighbors::NeighborList;
 use crate::particles::Particles;
 use crate::record::Rec;
+
+/// The boundaries of a run ([`crate::scheme::Physics::boundaries`]), one field per kind: the
+/// registration of this module (a new kind of boundary is a field here, with its default "none",
+/// and one entry in [`Boundaries::iter`]).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Boundaries<const D: usize> {
+    /// Mirror-image walls (docs/physics.md §9); none for free-surface flows.
+    pub walls: Walls,
+}
+
+impl<const D: usize> Boundaries<D> {
+    /// The boundaries of a run with the walls `walls` and nothing else.
+    pub fn with_walls(walls: Walls) -> Self {
+        Boundaries { walls }
+    }
+
+    /// The boundaries that add something to this run, in the fixed order of their tails.
+    pub fn iter(&self) -> impl Iterator<Item = &dyn Boundary<D>> {
+        [&self.walls as &dyn Boundary<D>]
+            .into_iter()
+            .filter(|b| !b.is_empty())
+    }
+}
 
 /// What a boundary's candidates need from the run's physics.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -48,8 +48,7 @@ pub use lane::LANES;
 pub use workspace::Workspace;
 
 pub use crate::boundary::Tail;
-use crate::boundary::mirror::Walls;
-use crate::boundary::{Boundary, ImageParams};
+use crate::boundary::{Boundaries, Boundary, ImageParams};
 use crate::comm::Scope;
 use crate::energy::{Energies, PowerSums, Powers, compressible_energy_density};
 use crate::exact::ExactSum;
@@ -108,8 +107,9 @@ pub struct Physics<const D: usize> {
     /// Dynamic viscosity μ of eq 2 (physical plus the α-SPH μ = αρ0hc0/K).
     pub mu: Real,
     pub body: BodyForce<D>,
-    /// Solid walls (mirror images, docs/physics.md §9); empty for free-surface flows.
-    pub walls: Walls,
+    /// The boundaries (mirror-image walls, docs/physics.md §9; [`crate::boundary`]); none for
+    /// free-surface flows.
+    pub boundaries: Boundaries<D>,
 }
 
 /// Read-only view of the evolved state at one stage.
@@ -380,12 +380,10 @@ impl<const D: usize> Physics<D> {
         }
     }
 
-    /// The boundaries of this run that add something, in a fixed order (the registration of
-    /// [`crate::boundary`]: a new kind of boundary is a field of `Physics` and one entry here).
+    /// The boundaries of this run that add something, in the fixed order of their tails
+    /// ([`Boundaries::iter`]).
     pub fn boundaries(&self) -> impl Iterator<Item = &dyn Boundary<D>> {
-        [&self.walls as &dyn Boundary<D>]
-            .into_iter()
-            .filter(|b| !b.is_empty())
+        self.boundaries.iter()
     }
 
     /// True if some boundary adds candidates (and so the wall part of the rates and powers).

@@ -307,7 +307,7 @@ impl<const D: usize> Physics<D> {
         scope: crate::comm::Scope<'_>,
     ) -> Vec<Vector<D>> {
         use crate::exact::ExactSum;
-        let nw = self.walls.walls.len();
+        let nw = self.boundaries.walls.walls.len();
         if nw == 0 {
             return Vec::new();
         }
@@ -317,7 +317,7 @@ impl<const D: usize> Physics<D> {
         let visc = self.mu > 0.0;
         // the walls normal to each axis (bit masks, as the image sets)
         let mut on_axis = [0u32; 3];
-        for (k, w) in self.walls.walls.iter().enumerate() {
+        for (k, w) in self.boundaries.walls.walls.iter().enumerate() {
             on_axis[w.axis] |= 1 << k;
         }
         let parts: Vec<Vec<ExactSum>> = (0..owned)
@@ -326,7 +326,7 @@ impl<const D: usize> Physics<D> {
             .map(|idx| {
                 let mut sums = vec![ExactSum::new(); nw * D];
                 for i in idx {
-                    if self.walls.near(&st.pos[i].0, support) == 0 {
+                    if self.boundaries.walls.near(&st.pos[i].0, support) == 0 {
                         continue; // no image within reach
                     }
                     let (ri, ui, rhoi) = (st.pos[i], st.vel[i], st.rho[i]);
@@ -388,15 +388,18 @@ impl<const D: usize> Physics<D> {
         grad: &[Vector<D>],
         mut f: impl FnMut(RefImage<D>),
     ) {
-        if self.walls.is_empty() {
+        if self.boundaries.walls.is_empty() {
             return;
         }
         let prm = self.image_params();
         let mut visit = |j: usize| {
-            let near = self.walls.near(&st.pos[j].0, prm.support);
-            self.walls.for_each_set(near, |set| {
+            let near = self.boundaries.walls.near(&st.pos[j].0, prm.support);
+            self.boundaries.walls.for_each_set(near, |set| {
                 let gj = grad.get(j).copied().unwrap_or(Vector::ZERO);
-                let im = self.walls.image(set, st.pos[j], st.vel[j], gj, &prm);
+                let im = self
+                    .boundaries
+                    .walls
+                    .image(set, st.pos[j], st.vel[j], gj, &prm);
                 f(RefImage {
                     set,
                     x: im.x,

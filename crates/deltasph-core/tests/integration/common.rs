@@ -79,7 +79,7 @@ pub fn physics(scheme: &str, dx: f64, body: BodyForce<2>) -> Physics<2> {
         delta,
         mu,
         body,
-        walls: Default::default(),
+        boundaries: Default::default(),
     }
 }
 

@@ -54,7 +54,7 @@ fn physics<const D: usize>(form: Form, delta: f64, mu: f64, dx: f64) -> Physics<
         delta,
         mu,
         body: BodyForce::None,
-        walls: Default::default(),
+        boundaries: Default::default(),
     }
 }
 

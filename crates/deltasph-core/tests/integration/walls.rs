@@ -72,7 +72,7 @@ fn physics(form: Form, delta: f64, mu: f64, g: f64, walls: Walls) -> Physics<2> 
                 g: Vector([0.0, -g]),
             }
         },
-        walls,
+        boundaries: deltasph_core::boundary::Boundaries::with_walls(walls),
     }
 }
 
@@ -152,7 +152,7 @@ fn image_tail_matches_brute_force() {
     for (k, (parent, set)) in tail.images().enumerate() {
         let x = p.pos[parent as usize];
         let mut expect = x;
-        for (w, wall) in phys.walls.walls.iter().enumerate() {
+        for (w, wall) in phys.boundaries.walls.walls.iter().enumerate() {
             if set & (1 << w) != 0 {
                 assert!(wall.distance(&x.0) < s);
                 expect[wall.axis] = 2.0 * wall.position - x[wall.axis];
@@ -315,7 +315,7 @@ fn hydrostatic_consistency_at_the_floor_and_in_the_corners() {
         let h = phys.h();
         let mut worst_wall: f64 = 0.0;
         for i in 0..p.len() {
-            let near_wall = phys.walls.min_distance(&p.pos[i].0) < 2.0 * h;
+            let near_wall = phys.boundaries.walls.min_distance(&p.pos[i].0) < 2.0 * h;
             let surface = p.pos[i][1] > 10.0 * DX - 2.0 * h;
             if surface {
                 continue; // the free surface has no images: 𝒟 ≠ 0 there is physics (§3)
@@ -384,7 +384,7 @@ fn the_wall_forces_add_up_to_the_force_of_the_images_on_the_fluid() {
         let phys = physics(form, 0.1, 0.0, 0.0, tank_walls(w, Slip::Free));
         let nl = NeighborList::build(&p.pos, phys.kernel.support(), 0.1 * DX).unwrap();
         let f = phys.wall_forces(&nl, state(&p), Scope::alone(p.len()));
-        for (k, wall) in phys.walls.walls.iter().enumerate() {
+        for (k, wall) in phys.boundaries.walls.walls.iter().enumerate() {
             let t = 1 - wall.axis;
             assert!(
                 f[k][t].abs() < 1e-12 * f[k][wall.axis].abs(),
@@ -401,5 +401,5 @@ fn the_wall_forces_add_up_to_the_force_of_the_images_on_the_fluid() {
         f[0][0].abs() > 1e-3 * f[0][1].abs(),
         "the test can fail: {f:?}"
     );
-    assert_eq!(phys.walls.names(), ["y0", "x0", "x1"]);
+    assert_eq!(phys.boundaries.walls.names(), ["y0", "x0", "x1"]);
 }

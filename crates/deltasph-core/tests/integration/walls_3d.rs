@@ -79,7 +79,7 @@ fn physics(form: Form, delta: f64, mu: f64, g: f64, walls: Walls) -> Physics<3> 
                 g: Vector([0.0, -g, 0.0]),
             }
         },
-        walls,
+        boundaries: deltasph_core::boundary::Boundaries::with_walls(walls),
     }
 }
 
@@ -160,7 +160,7 @@ fn image_tail_matches_brute_force_with_triple_corners() {
     for (k, (parent, set)) in tail.images().enumerate() {
         let x = p.pos[parent as usize];
         let mut expect = x;
-        for (w, wall) in phys.walls.walls.iter().enumerate() {
+        for (w, wall) in phys.boundaries.walls.walls.iter().enumerate() {
             if set & (1 << w) != 0 {
                 assert!(wall.distance(&x.0) < s);
                 expect[wall.axis] = 2.0 * wall.position - x[wall.axis];
