@@ -34,12 +34,7 @@ pub struct Evaluation {
 
 impl Evaluation {
     pub fn powers(&self) -> Powers {
-        Powers {
-            p_delta: self.summary.p_delta,
-            p_nu: self.summary.p_nu,
-            p_s: self.summary.p_s,
-            p_s_hat: self.summary.p_s_hat,
-        }
+        self.summary.powers
     }
 }
 

@@ -8,7 +8,7 @@
 
 use super::{Neighbors, Scratch, StepReport};
 use crate::comm::Scope;
-use crate::energy::{PowerSums, Powers};
+use crate::energy::PowerSums;
 use crate::math::Real;
 use crate::neighbors::GridError;
 use crate::particles::Particles;
@@ -39,12 +39,7 @@ pub(super) fn complete<const D: usize>(
     let mut report = StepReport::default();
     // stage 1 was evaluated by `begin`: its powers are in `first`; the first sweep freezes 𝒟ⁿ
     let first = s.first.summary;
-    let mut psum = Powers {
-        p_delta: first.p_delta,
-        p_nu: first.p_nu,
-        p_s: first.p_s,
-        p_s_hat: first.p_s_hat,
-    };
+    let mut psum = first.powers;
     // (c of the stage to write, weight of the k just evaluated (None: k1 starts the sums),
     // passes after the stage's own in the step: its targets, `Scope::targets`)
     for (c, w, later) in [(0.5, None, 2), (0.5, Some(2.0), 1), (1.0, Some(2.0), 0)] {

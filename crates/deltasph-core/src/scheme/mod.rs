@@ -171,12 +171,9 @@ pub enum Diffusion<'a, const D: usize> {
 /// thread count).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StageSummary {
-    pub p_delta: Real,
-    pub p_nu: Real,
-    /// The wall powers P_s = Σ m_i u_i·a_i^W (eq 9) and P̂_s = Σ m_i (p_i/ρ_i²)(dρ_i/dt)^W
-    /// (eq 13).
-    pub p_s: Real,
-    pub p_s_hat: Real,
+    /// The powers of the ledger's entries (P_δ, P_ν; the boundary powers
+    /// P_s = Σ m_i u_i·a_i^W, eq 9, and P̂_s = Σ m_i (p_i/ρ_i²)(dρ_i/dt)^W, eq 13).
+    pub powers: Powers,
     /// The force of the walls on the fluid, Σ m_i a_i^W (padded to 3 components).
     pub wall_force: [Real; 3],
     /// Force power Σ m_i u_i·f_i (= −dE_p/dt for a conservative force).
@@ -552,12 +549,8 @@ impl<const D: usize> Physics<D> {
             ext[1] = ext[1].max(e[1]);
         }
         scope.comm.sum_exact_max(&mut f, &mut ext);
-        let powers = pw.powers(scope);
         StageSummary {
-            p_delta: powers.p_delta,
-            p_nu: powers.p_nu,
-            p_s: powers.p_s,
-            p_s_hat: powers.p_s_hat,
+            powers: pw.powers(scope),
             wall_force: [f[0].value(), f[1].value(), f[2].value()],
             p_body: f[3].value(),
             max_acc: ext[0],

@@ -170,16 +170,16 @@ fn discrete_energy_identity_on_random_states() {
                 scale += (m * p.vel[i].dot(out[i].acc - f)).abs();
             }
             let lhs = dek + dec + dep;
-            let rhs = sum.p_delta + sum.p_nu;
+            let rhs = sum.powers.p_delta + sum.powers.p_nu;
             assert!(
                 (lhs - rhs).abs() < 1e-12 * scale,
                 "{scheme} seed {seed}: dE/dt = {lhs:e}, P_δ + P_ν = {rhs:e} (scale {scale:e})"
             );
             match scheme {
-                "standard" => assert!(sum.p_delta == 0.0 && sum.p_nu == 0.0),
-                "delta" => assert!(sum.p_delta != 0.0 && sum.p_nu == 0.0),
-                "alpha" => assert!(sum.p_delta == 0.0 && sum.p_nu < 0.0),
-                _ => assert!(sum.p_nu < 0.0),
+                "standard" => assert!(sum.powers.p_delta == 0.0 && sum.powers.p_nu == 0.0),
+                "delta" => assert!(sum.powers.p_delta != 0.0 && sum.powers.p_nu == 0.0),
+                "alpha" => assert!(sum.powers.p_delta == 0.0 && sum.powers.p_nu < 0.0),
+                _ => assert!(sum.powers.p_nu < 0.0),
             }
         }
     }

@@ -249,7 +249,16 @@ fn budget(phys: &Physics<2>, p: &Particles<2>, out: &[StageOut<2>]) -> (f64, [f6
         rate += ek + ep + ec;
         scale += ek.abs() + ep.abs() + ec.abs();
     }
-    (rate, [s.p_delta, s.p_nu, s.p_s, s.p_s_hat], scale)
+    (
+        rate,
+        [
+            s.powers.p_delta,
+            s.powers.p_nu,
+            s.powers.p_s,
+            s.powers.p_s_hat,
+        ],
+        scale,
+    )
 }
 
 #[test]
@@ -283,19 +292,19 @@ fn free_slip_walls_at_rest_without_gravity_do_no_work() {
         let phys = physics(form, 0.1, 0.0, 0.0, tank_walls(w, Slip::Free));
         let (_, out) = passes(&phys, &p, Some(Level::detect()));
         let s = phys.summarize(state(&p), &out);
-        let scale = s.p_s.abs().max(s.p_s_hat.abs());
+        let scale = s.powers.p_s.abs().max(s.powers.p_s_hat.abs());
         assert!(scale > 0.0);
         assert!(
-            (s.p_s + s.p_s_hat).abs() < 1e-12 * scale,
+            (s.powers.p_s + s.powers.p_s_hat).abs() < 1e-12 * scale,
             "{form:?}: P_s = {:e}, P̂_s = {:e}",
-            s.p_s,
-            s.p_s_hat
+            s.powers.p_s,
+            s.powers.p_s_hat
         );
         // with gravity the hydrostatic shift does work on a moving state
         let phys = physics(form, 0.1, 0.0, 1.0, tank_walls(w, Slip::Free));
         let (_, out) = passes(&phys, &p, Some(Level::detect()));
         let s = phys.summarize(state(&p), &out);
-        assert!((s.p_s + s.p_s_hat).abs() > 1e-8 * scale);
+        assert!((s.powers.p_s + s.powers.p_s_hat).abs() > 1e-8 * scale);
     }
 }
 

@@ -250,14 +250,17 @@ fn energy_identity_with_walls_in_3d() {
                 rate += ek + ep + ec;
                 scale += ek.abs() + ep.abs() + ec.abs();
             }
-            let sum = s.p_delta + s.p_nu + s.p_s + s.p_s_hat;
+            let sum = s.powers.p_delta + s.powers.p_nu + s.powers.p_s + s.powers.p_s_hat;
             assert!(
                 (rate - sum).abs() < 1e-12 * scale,
                 "{name} ({level:?}): dE/dt = {rate:e}, powers = {sum:e}"
             );
-            assert!(s.p_s != 0.0 && s.p_s_hat != 0.0, "{name}");
+            assert!(s.powers.p_s != 0.0 && s.powers.p_s_hat != 0.0, "{name}");
             // the check can fail: without the wall powers it is off by far more
-            assert!((rate - s.p_delta - s.p_nu).abs() > 1e-6 * scale, "{name}");
+            assert!(
+                (rate - s.powers.p_delta - s.powers.p_nu).abs() > 1e-6 * scale,
+                "{name}"
+            );
         }
     }
 }
