@@ -539,7 +539,7 @@ mod tests {
             t: 1.25,
             step: 42,
             last_dt: 0.01,
-            heats: [1e-3, 0.0, 0.0, 0.0],
+            heats: std::array::from_fn(|k| if k == 0 { 1e-3 } else { 0.0 }),
             stats: RunStats {
                 steps: 42,
                 particle_steps: 84,
