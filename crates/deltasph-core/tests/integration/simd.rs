@@ -1,4 +1,4 @@
-//! The vectorized passes (scheme/lanes.rs) against the one-neighbour-at-a-time reference
+//! The vectorized passes (scheme/passes.rs over scheme/lane.rs) against the one-neighbour-at-a-time reference
 //! (scheme/reference.rs), and the SIMD levels against each other bit for bit, for every
 //! combination of form, diffusion and viscosity, in 2D and 3D, on random states whose neighbour
 //! lists have every length modulo the lane count (so the padding of the last block is covered).
