@@ -80,15 +80,14 @@
 
 pub mod body_force;
 pub mod boundary;
-pub mod comm;
 pub mod correction;
-pub mod dist;
 pub mod energy;
 pub mod exact;
 pub mod integrate;
 pub mod kernel;
 pub mod math;
 pub mod neighbors;
+pub mod parallel;
 pub mod particles;
 pub mod record;
 pub mod scheme;
@@ -97,6 +96,9 @@ pub mod simd;
 pub mod timestep;
 
 pub use math::{Real, Vector};
+
+/// The communicator and the domain decomposition ([`parallel`]) under their short paths.
+pub use parallel::{comm, dist};
 
 /// The mirror-image walls ([`boundary::mirror`]) under their earlier path.
 pub use boundary::mirror as walls;
