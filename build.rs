@@ -4,6 +4,7 @@ use std::process::Command;
 
 fn git(args: &[&str]) -> Option<String> {
     Command::new("git")
+        .arg("--no-optional-locks")
         .args(args)
         .output()
         .ok()

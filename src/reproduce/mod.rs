@@ -69,8 +69,9 @@ fn parameters(cfg: &CaseConfig) -> Option<serde_json::Value> {
 }
 
 /// Keys that leave a run's results bit for bit the same (tested: thread counts in
-/// tests/conservation.rs, list formats in tests/simd.rs and tests/three_d.rs): a finished run
-/// is that run whatever they were, also one written before a key existed.
+/// tests/integration/conservation.rs, list formats in
+/// crates/deltasph-core/tests/integration/simd.rs and tests/integration/three_d.rs): a finished
+/// run is that run whatever they were, also one written before a key existed.
 const NEUTRAL_KEYS: [&str; 2] = ["threads", "neighbour_list"];
 
 fn without_neutral(mut v: serde_json::Value) -> serde_json::Value {

@@ -650,7 +650,7 @@ impl<const D: usize> Simulation<D> {
 
     /// Store the neighbour list in `format` from the next build on where it fits (`None`: the
     /// most compact of the fast formats): every format holds the same list, so the run gives
-    /// the same bits (tests/simd.rs).
+    /// the same bits (crates/deltasph-core/tests/integration/simd.rs).
     pub fn set_list_format(&mut self, format: Option<crate::neighbors::ListFormat>) {
         self.list.force_format(format);
     }

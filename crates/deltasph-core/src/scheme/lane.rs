@@ -6,7 +6,8 @@
 //!
 //! Both implementations perform the same IEEE operations in the same order (Rust never fuses
 //! a·b + c into an FMA on its own and the intrinsics used here are plain adds and multiplies),
-//! so a pass gives the same bits at every level; tests/simd.rs pins that.
+//! so a pass gives the same bits at every level (pinned by
+//! crates/deltasph-core/tests/integration/simd.rs).
 //!
 //! A block is loaded from the packed records ([`Rec`]) relative to the target particle i:
 //! r_ji = x_j − x_i, u_ji = u_j − u_i, ρ_j − ρ0, V_j and ½⟨∇ρ⟩^L_j (or, in the standard form,

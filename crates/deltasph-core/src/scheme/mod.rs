@@ -16,8 +16,8 @@
 //! (`lane.rs`: plain Rust or AVX2, the same bits) and the dimension, over the packed records of
 //! `workspace.rs`. The reference pass ([`mod@reference`], summing the scalar pair terms of
 //! `terms.rs` one neighbour at a time) is the independent statement the passes are tested
-//! against (tests/simd.rs, to round-off). Where each equation of the paper is written (the
-//! scalar statement):
+//! against (crates/deltasph-core/tests/integration/simd.rs, to round-off). Where each equation
+//! of the paper is written (the scalar statement):
 //!
 //! | eq | what | where |
 //! |---|---|---|

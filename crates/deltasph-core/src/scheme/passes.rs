@@ -10,7 +10,7 @@
 //! particle. The tail (wall images) is visited the same way, into accumulators of its own.
 //!
 //! The levels perform the same IEEE operations in the same order, so their results are
-//! bit-identical, and for any thread count (tests/simd.rs); they equal the
+//! bit-identical, and for any thread count (crates/deltasph-core/tests/integration/simd.rs); they equal the
 //! one-neighbour-at-a-time [`super::reference`] to round-off (a different summation order, and
 //! V_j = m_j/ρ_j rounded once).
 

@@ -1,5 +1,5 @@
 //! The straightforward scalar form of the two passes, one neighbour at a time: the reference the
-//! vectorized passes of `scheme::lanes` are tested against (tests/scheme.rs), and the readable
+//! vectorized passes of `scheme::passes` are tested against (crates/deltasph-core/tests/integration/scheme.rs), and the readable
 //! statement of every term. Not used by the solver's passes; [`Physics::wall_forces`] (the force
 //! on each wall, at output rows only) is built on its image terms.
 

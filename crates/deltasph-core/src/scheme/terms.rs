@@ -2,7 +2,7 @@
 //! particle) with its citation (the paper's equation, docs/physics.md §3); the reference pass
 //! (`reference.rs`) sums them, for the fluid neighbours and the wall images alike: the
 //! independent statement that the solver's block form (`passes.rs`, the same terms over lanes of
-//! four neighbours) is tested against to round-off (tests/simd.rs); the equation of state is
+//! four neighbours) is tested against to round-off (crates/deltasph-core/tests/integration/simd.rs); the equation of state is
 //! [`super::Physics::pressure`], the body force
 //! `body_force.rs`, the wall images `boundary/mirror.rs` and `boundary/tail.rs`.
 //!
