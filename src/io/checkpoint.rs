@@ -14,8 +14,9 @@ pub use crate::sim::RunStats;
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"DSPHCKPT";
-/// Version 4 stores the dimension (2 or 3); version 3 files (2D only) are still read.
-const VERSION: u32 = 4;
+/// Version 4 stores the dimension (2 or 3); version 5 the number of heats and the particles'
+/// periodic crossing counts; versions 3 (2D only) and 4 are still read.
+const VERSION: u32 = 5;
 
 /// Why a checkpoint file cannot be resumed from.
 #[derive(Debug, thiserror::Error)]
@@ -95,6 +96,8 @@ pub struct StoredParticles {
     pub rho: Vec<f64>,
     pub mass: Vec<f64>,
     pub id: Vec<u32>,
+    /// The periodic crossing counts, `dim` per particle (empty without a periodic axis).
+    pub wrap: Vec<i32>,
 }
 
 impl StoredParticles {
@@ -106,6 +109,7 @@ impl StoredParticles {
             rho: p.rho.clone(),
             mass: p.mass.clone(),
             id: p.id.clone(),
+            wrap: p.wrap.iter().flat_map(|n| *n).collect(),
         }
     }
 
@@ -136,6 +140,11 @@ impl StoredParticles {
             rho: self.rho.clone(),
             mass: self.mass.clone(),
             id: self.id.clone(),
+            wrap: self
+                .wrap
+                .chunks_exact(D)
+                .map(|c| std::array::from_fn(|k| c[k]))
+                .collect(),
         })
     }
 }
@@ -219,10 +228,13 @@ impl W<'_> {
 /// positions, from the run's own arrays ([`Checkpoint::write_state`]).
 type Parts<'a> = (&'a dyn Fn(&mut W<'_>), &'a dyn Fn(&mut W<'_>));
 
-/// The particle block: dimension, count, then per particle position, velocity, ρ, m, id.
+/// The particle block: dimension, count, whether crossing counts follow (0 or 1), then per
+/// particle position, velocity, ρ, m, id (and its D crossing counts).
 fn put_particles<const D: usize>(w: &mut W<'_>, p: &Particles<D>) {
     w.u64(D as u64);
     w.u64(p.len() as u64);
+    let wraps = p.wrap.len() == p.len() && !p.is_empty();
+    w.u64(wraps as u64);
     for i in 0..p.len() {
         for k in 0..D {
             w.f64(p.pos[i][k]);
@@ -233,6 +245,11 @@ fn put_particles<const D: usize>(w: &mut W<'_>, p: &Particles<D>) {
         w.f64(p.rho[i]);
         w.f64(p.mass[i]);
         w.u64(p.id[i] as u64);
+        if wraps {
+            for k in 0..D {
+                w.u64(p.wrap[i][k] as i64 as u64);
+            }
+        }
     }
 }
 
@@ -291,6 +308,7 @@ impl Checkpoint {
         w.f64(self.t);
         w.u64(self.step);
         w.f64(self.last_dt);
+        w.u64(self.heats.len() as u64);
         for &q in &self.heats {
             w.f64(q);
         }
@@ -312,6 +330,8 @@ impl Checkpoint {
                 let d = p.dim;
                 w.u64(d as u64);
                 w.u64(p.len() as u64);
+                let wraps = p.wrap.len() == d * p.len() && !p.is_empty();
+                w.u64(wraps as u64);
                 for i in 0..p.len() {
                     for k in 0..d {
                         w.f64(p.pos[d * i + k]);
@@ -322,6 +342,11 @@ impl Checkpoint {
                     w.f64(p.rho[i]);
                     w.f64(p.mass[i]);
                     w.u64(p.id[i] as u64);
+                    if wraps {
+                        for k in 0..d {
+                            w.u64(p.wrap[d * i + k] as i64 as u64);
+                        }
+                    }
                 }
             }
         }
@@ -358,9 +383,9 @@ impl Checkpoint {
             return Err("not a deltasph checkpoint (bad magic or too short)".into());
         }
         let version = u32::from_le_bytes(bytes[8..12].try_into().unwrap());
-        if version != VERSION && version != 3 {
+        if !(3..=VERSION).contains(&version) {
             return Err(format!(
-                "checkpoint format version {version}, this build reads 3 and {VERSION}"
+                "checkpoint format version {version}, this build reads 3 to {VERSION}"
             ));
         }
         let len = u64::from_le_bytes(bytes[12..20].try_into().unwrap()) as usize;
@@ -383,8 +408,15 @@ impl Checkpoint {
         let t = r.f64()?;
         let step = r.u64()?;
         let last_dt = r.f64()?;
+        // (before version 5: the four heats of that ledger, Q_δ, Q_ν, Q_s, Q̂_s)
+        let nh = if version >= 5 { r.len(8)? } else { 4 };
+        if nh > ENTRIES {
+            return Err(format!(
+                "{nh} heats; this build's ledger has {ENTRIES} entries"
+            ));
+        }
         let mut heats = [0.0; ENTRIES];
-        for q in &mut heats {
+        for q in &mut heats[..nh] {
             *q = r.f64()?;
         }
         let stats = RunStats {
@@ -400,6 +432,7 @@ impl Checkpoint {
             return Err(format!("dimension {dim} (allowed: 2, 3)"));
         }
         let np = r.len(8 * (2 * dim + 3))?;
+        let wraps = version >= 5 && r.u64()? == 1;
         let mut particles = StoredParticles {
             dim,
             ..Default::default()
@@ -418,6 +451,14 @@ impl Checkpoint {
             particles
                 .id
                 .push(u32::try_from(id).map_err(|_| "bad particle id".to_string())?);
+            if wraps {
+                for _ in 0..dim {
+                    let n = r.u64()? as i64;
+                    particles.wrap.push(
+                        i32::try_from(n).map_err(|_| "bad periodic crossing count".to_string())?,
+                    );
+                }
+            }
         }
         let run = RunTotals {
             e_m0: r.f64()?,

@@ -840,7 +840,7 @@ fn write_gathered<const D: usize>(
 
 /// The particles of a one-process simulation as a CSV table (x, y[, z], u, v[, w], ρ, p, m, id).
 pub fn write_particles<const D: usize>(path: &Path, sim: &Simulation<D>) -> anyhow::Result<()> {
-    write_particle_table(path, sim, &sim.particles)
+    write_particle_table(path, sim, &sim.gathered())
 }
 
 fn write_particle_table<const D: usize>(

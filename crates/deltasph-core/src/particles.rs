@@ -15,6 +15,10 @@ pub struct Particles<const D: usize> {
     pub rho: Vec<Real>,
     pub mass: Vec<Real>,
     pub id: Vec<u32>,
+    /// The signed crossing counts n_ia of the periodic seams per particle and axis
+    /// (docs/physics.md §11: the unwrapped position is r_i + Σ_a n_ia L_a e_a); empty in a
+    /// run without a periodic axis.
+    pub wrap: Vec<[i32; D]>,
 }
 
 impl<const D: usize> Particles<D> {
@@ -33,6 +37,9 @@ impl<const D: usize> Particles<D> {
         self.vel.push(vel);
         self.rho.push(rho);
         self.mass.push(mass);
+        if !self.wrap.is_empty() {
+            self.wrap.push([0; D]);
+        }
     }
 
     /// Append a copy of particle `i` of `other` (its id kept).
@@ -42,6 +49,22 @@ impl<const D: usize> Particles<D> {
         self.rho.push(other.rho[i]);
         self.mass.push(other.mass[i]);
         self.id.push(other.id[i]);
+        if !other.wrap.is_empty() {
+            self.wrap.resize(self.pos.len() - 1, [0; D]);
+            self.wrap.push(other.wrap[i]);
+        }
+    }
+
+    /// Append a copy of its own particle `i` (its id and crossings kept).
+    pub fn push_from_self(&mut self, i: usize) {
+        self.pos.push(self.pos[i]);
+        self.vel.push(self.vel[i]);
+        self.rho.push(self.rho[i]);
+        self.mass.push(self.mass[i]);
+        self.id.push(self.id[i]);
+        if !self.wrap.is_empty() {
+            self.wrap.push(self.wrap[i]);
+        }
     }
 
     /// Keep the first `n` particles.
@@ -51,6 +74,7 @@ impl<const D: usize> Particles<D> {
         self.rho.truncate(n);
         self.mass.truncate(n);
         self.id.truncate(n);
+        self.wrap.truncate(n);
     }
 
     /// Reorder all arrays so that new index `k` holds old particle `order[k]` (a permutation).
@@ -63,11 +87,15 @@ impl<const D: usize> Particles<D> {
     /// [`Self::permute`], in place or by gathers as asked.
     pub fn permute_with(&mut self, order: &[u32], in_place: bool) {
         assert_eq!(order.len(), self.len());
+        fn apply<T: Copy + Send + Sync>(v: &mut Vec<T>, order: &[u32]) {
+            let new: Vec<T> = order.par_iter().map(|&k| v[k as usize]).collect();
+            *v = new;
+        }
+        if !self.wrap.is_empty() {
+            // (small integers: gathered either way)
+            apply(&mut self.wrap, order);
+        }
         if !in_place {
-            fn apply<T: Copy + Send + Sync>(v: &mut Vec<T>, order: &[u32]) {
-                let new: Vec<T> = order.par_iter().map(|&k| v[k as usize]).collect();
-                *v = new;
-            }
             apply(&mut self.pos, order);
             apply(&mut self.vel, order);
             apply(&mut self.rho, order);

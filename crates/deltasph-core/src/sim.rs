@@ -1,6 +1,7 @@
 //! The time loop of one run: neighbour list, integrator, time step, energy ledger and the
 //! divergence checks. Output is the caller's business (see [`crate::io`]).
 
+use crate::boundary::periodic::Copies;
 use crate::comm::{Comm, Reader, Scope, Writer};
 use crate::correction::{Context, Correction};
 use crate::dist::{Domain, Partition};
@@ -42,6 +43,9 @@ pub enum SimError {
          (non-positive, non-finite, or below 1e-6 of the first step)"
     )]
     BadTimeStep { step: u64, t: Real, dt: Real },
+    /// The run cannot be set up as asked (a combination of features that does not work).
+    #[error("{0}")]
+    Setup(String),
 }
 
 /// Running counters for the performance figures.
@@ -82,14 +86,22 @@ pub struct Simulation<const D: usize> {
     domain: Option<Domain<D>>,
     /// The corrections applied after every step, in order ([`crate::correction`]).
     corrections: Vec<Box<dyn Correction<D>>>,
+    /// The periodic copies after the owned particles (docs/physics.md §11; None without a
+    /// periodic axis or before the first list build).
+    copies: Option<Copies>,
 }
 
-/// The scope of the reductions: the owned particles and the ranks of `domain`, or all `n`
-/// particles of one process.
-fn scope_of<'a, const D: usize>(domain: &'a Option<Domain<D>>, n: usize) -> Scope<'a> {
-    match domain {
-        Some(d) => d.scope(),
-        None => Scope::alone(n),
+/// The scope of the reductions: the owned particles and the ranks of `domain`, the particles
+/// before the periodic `copies` of one process, or all `n` particles of one process.
+fn scope_of<'a, const D: usize>(
+    domain: &'a Option<Domain<D>>,
+    copies: &'a Option<Copies>,
+    n: usize,
+) -> Scope<'a> {
+    match (domain, copies) {
+        (Some(d), _) => d.scope(),
+        (None, Some(c)) => Scope::with_copies(c),
+        (None, None) => Scope::alone(n),
     }
 }
 
@@ -104,6 +116,15 @@ impl<const D: usize> Simulation<D> {
     ) -> Result<Self, SimError> {
         let mut sim =
             Self::new_unchecked(phys, particles, integrator, timestep, skin_over_h, domain);
+        let b = &sim.phys.boundaries;
+        b.check().map_err(SimError::Setup)?;
+        b.periodic
+            .check_band(sim.phys.kernel.support() + sim.skin)
+            .map_err(SimError::Setup)?;
+        if !b.periodic.is_empty() {
+            // (docs/physics.md §11: copies cover particles within half the skin of the build)
+            sim.list.set_strict(true);
+        }
         sim.check_state()?;
         sim.ledger.energies = sim.phys.energies(&sim.particles);
         Ok(sim)
@@ -124,6 +145,7 @@ impl<const D: usize> Simulation<D> {
 
     /// The rank's share of the whole set in index order, re-sorted at the next evaluation.
     fn take_share(mut self, comm: Arc<dyn Comm>, partition: Partition) -> Result<Self, SimError> {
+        self.refuse_periodic()?;
         assert!(
             self.domain.is_none(),
             "a one-process simulation becomes a rank"
@@ -173,6 +195,7 @@ impl<const D: usize> Simulation<D> {
         comm: Arc<dyn Comm>,
         partition: Partition,
     ) -> Result<Self, SimError> {
+        self.refuse_periodic()?;
         assert!(
             self.domain.is_none(),
             "a one-process simulation becomes a rank"
@@ -210,6 +233,19 @@ impl<const D: usize> Simulation<D> {
         self.joined()
     }
 
+    /// A distributed run across a periodic axis is not supported (its halo exchange knows no
+    /// shifts): refused with a message that says so.
+    fn refuse_periodic(&self) -> Result<(), SimError> {
+        if self.phys.boundaries.periodic.is_empty() {
+            return Ok(());
+        }
+        Err(SimError::Setup(
+            "a run with a periodic axis runs in one process (threads, not MPI ranks): \
+             distributed runs across a periodic axis are not supported"
+                .into(),
+        ))
+    }
+
     fn new_unchecked(
         phys: Physics<D>,
         particles: Particles<D>,
@@ -235,6 +271,7 @@ impl<const D: usize> Simulation<D> {
             force_rebuild: true,
             domain: None,
             corrections: Vec::new(),
+            copies: None,
             phys,
             particles,
         }
@@ -252,7 +289,7 @@ impl<const D: usize> Simulation<D> {
             return Ok(());
         }
         let owned = self.owned();
-        let scope = scope_of(&self.domain, self.particles.len());
+        let scope = scope_of(&self.domain, &self.copies, self.particles.len());
         let mut nb = Neighbors {
             list: &mut self.list,
             skin: self.skin,
@@ -282,7 +319,7 @@ impl<const D: usize> Simulation<D> {
 
     /// The reductions' scope: the owned particles (all of them in one process).
     pub fn scope(&self) -> Scope<'_> {
-        scope_of(&self.domain, self.particles.len())
+        scope_of(&self.domain, &self.copies, self.particles.len())
     }
 
     /// The number of particles this process owns (all of them in one process).
@@ -297,10 +334,16 @@ impl<const D: usize> Simulation<D> {
 
     /// The owned particles of all ranks in the single-process order (collective in a
     /// distributed run; the particles themselves in one process).
+    /// Without the periodic copies of one process.
     pub fn gathered(&self) -> std::borrow::Cow<'_, Particles<D>> {
-        match &self.domain {
-            Some(d) => std::borrow::Cow::Owned(d.gather(&self.particles)),
-            None => std::borrow::Cow::Borrowed(&self.particles),
+        match (&self.domain, &self.copies) {
+            (Some(d), _) => std::borrow::Cow::Owned(d.gather(&self.particles)),
+            (None, Some(c)) if self.particles.len() > c.owned => {
+                let mut p = self.particles.clone();
+                p.truncate(c.owned);
+                std::borrow::Cow::Owned(p)
+            }
+            (None, _) => std::borrow::Cow::Borrowed(&self.particles),
         }
     }
 
@@ -312,7 +355,7 @@ impl<const D: usize> Simulation<D> {
                 d.comm().sum_u64(&mut n);
                 n[0] as usize
             }
-            None => self.particles.len(),
+            None => self.owned(),
         }
     }
 
@@ -363,9 +406,15 @@ impl<const D: usize> Simulation<D> {
             // the halo holds the previous step's garbage: its owners' state first
             d.refresh_halo(&mut self.particles);
         }
+        if let Some(c) = &self.copies
+            && !resort_due
+        {
+            // (the periodic copies too)
+            c.refresh(&mut self.particles);
+        }
         let support = self.phys.kernel.support();
         let rebuild = resort_due || {
-            let scope = scope_of(&self.domain, self.particles.len());
+            let scope = scope_of(&self.domain, &self.copies, self.particles.len());
             let p = &self.particles;
             // a list that would not last the coming step is replaced now, sorted (rebuilt
             // inside the step it would be in the unsorted order: less compact, slower)
@@ -393,11 +442,24 @@ impl<const D: usize> Simulation<D> {
                     )
                     .map_err(|e| self.grid_error(e))?;
             } else {
+                let periodic = self.phys.boundaries.periodic;
+                if !periodic.is_empty() {
+                    // the owned particles only, wrapped into the box (docs/physics.md §11)
+                    if let Some(c) = self.copies.take() {
+                        self.particles.truncate(c.owned);
+                    }
+                    periodic.wrap(&mut self.particles);
+                }
                 {
                     // (dropped before the list is built: its memory is not held at the peak)
                     let grid = CellGrid::new(&self.particles.pos, support + self.skin)
                         .map_err(|e| self.grid_error(e))?;
                     self.particles.permute(grid.order());
+                }
+                if !periodic.is_empty() {
+                    let c = periodic.copies(&self.particles.pos, support + self.skin);
+                    c.append(&mut self.particles);
+                    self.copies = Some(c);
                 }
                 self.list
                     .rebuild(&self.particles.pos, support, self.skin)
@@ -406,7 +468,7 @@ impl<const D: usize> Simulation<D> {
             self.stats.list_builds += 1;
             self.force_rebuild = false;
         }
-        let scope = scope_of(&self.domain, self.particles.len());
+        let scope = scope_of(&self.domain, &self.copies, self.particles.len());
         let ev = self
             .integrator
             .begin(&self.phys, &self.list, &self.particles, scope);
@@ -455,7 +517,7 @@ impl<const D: usize> Simulation<D> {
                 dt,
             });
         }
-        let scope = scope_of(&self.domain, self.particles.len());
+        let scope = scope_of(&self.domain, &self.copies, self.particles.len());
         let mut nb = Neighbors {
             list: &mut self.list,
             skin: self.skin,
@@ -582,7 +644,16 @@ impl<const D: usize> Simulation<D> {
     /// the first evaluation), for a checkpoint.
     /// In a distributed run (collective) those of the owned particles of all ranks, in the
     /// single-process order: the list a one-process resume rebuilds from them is the ranks'.
+    /// With periodic copies, those of the owned particles (a resume makes the copies anew).
     pub fn list_positions(&self) -> BuildPositions<'_, D> {
+        if let (None, Some(c)) = (&self.domain, &self.copies) {
+            let mut x = self.list.build_positions();
+            if x.len() < c.owned {
+                return BuildPositions::Owned(Vec::new());
+            }
+            x.truncate(c.owned);
+            return BuildPositions::Owned(x);
+        }
         let Some(d) = &self.domain else {
             return self.list.build_positions_view();
         };
@@ -636,15 +707,37 @@ impl<const D: usize> Simulation<D> {
         self.ledger.set_heats(heats);
         self.pending = None;
         self.force_rebuild = true;
+        self.copies = None;
         if let Some(x) = list_positions.filter(|x| x.len() == self.particles.len()) {
             let support = self.phys.kernel.support();
-            self.list
-                .rebuild(x, support, self.skin)
-                .map_err(|e| self.grid_error(e))?;
+            let periodic = self.phys.boundaries.periodic;
+            if periodic.is_empty() {
+                self.list
+                    .rebuild(x, support, self.skin)
+                    .map_err(|e| self.grid_error(e))?;
+            } else {
+                // the copies of that build, from its positions (inside the box), with the
+                // state of now: the list and the copies the run had (docs/physics.md §11)
+                let c = periodic.copies(x, support + self.skin);
+                let mut at = Particles {
+                    pos: x.to_vec(),
+                    ..Default::default()
+                };
+                at.vel.resize(x.len(), Vector::ZERO);
+                at.rho.resize(x.len(), 0.0);
+                at.mass.resize(x.len(), 0.0);
+                at.id.resize(x.len(), 0);
+                c.append(&mut at);
+                c.append(&mut self.particles);
+                self.list
+                    .rebuild(&at.pos, support, self.skin)
+                    .map_err(|e| self.grid_error(e))?;
+                self.copies = Some(c);
+            }
             self.force_rebuild = false;
         }
         self.check_state()?;
-        self.ledger.energies = self.phys.energies(&self.particles);
+        self.ledger.energies = self.phys.energies_in(&self.particles, self.scope());
         Ok(())
     }
 

@@ -14,13 +14,19 @@
 //!
 //! Implementations:
 //! - [`mirror`]: planar, axis-aligned walls at rest by mirror images (docs/physics.md §9).
+//!
+//! Periodic axes ([`periodic`], docs/physics.md §11) are registered here too but are not a
+//! tail: their copies are fluid particles for every sum, so they join the fluid arrays (the
+//! one process's halo, filled by the simulation at every list build).
 
 pub mod mirror;
+pub mod periodic;
 pub mod tail;
 
 pub use tail::Tail;
 
 use mirror::Walls;
+use periodic::Periodic;
 
 use crate::body_force::BodyForce;
 use crate::math::{Real, Vector};
@@ -35,12 +41,34 @@ use crate::record::Rec;
 pub struct Boundaries<const D: usize> {
     /// Mirror-image walls (docs/physics.md §9); none for free-surface flows.
     pub walls: Walls,
+    /// The periodic axes (docs/physics.md §11); none by default.
+    pub periodic: Periodic<D>,
 }
 
 impl<const D: usize> Boundaries<D> {
     /// The boundaries of a run with the walls `walls` and nothing else.
     pub fn with_walls(walls: Walls) -> Self {
-        Boundaries { walls }
+        Boundaries {
+            walls,
+            periodic: Periodic::default(),
+        }
+    }
+
+    /// An error if a wall is perpendicular to a periodic axis (a wall parallel to one, as in
+    /// a channel, is allowed: docs/physics.md §11).
+    pub fn check(&self) -> Result<(), String> {
+        for w in &self.walls.walls {
+            if w.axis < D && self.periodic.axes[w.axis] {
+                return Err(format!(
+                    "a wall perpendicular to the periodic axis {} (at {} = {}): a periodic axis \
+                     has no walls across it",
+                    ["x", "y", "z"][w.axis],
+                    ["x", "y", "z"][w.axis],
+                    w.position
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// The boundaries that add something to this run, in the fixed order of their tails.

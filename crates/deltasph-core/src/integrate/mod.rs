@@ -116,6 +116,7 @@ fn sync_records<const D: usize>(scope: Scope<'_>, recs: &mut [Rec<D>]) {
             h.v = r.f64();
         },
     );
+    scope.shift_copies(recs, |m, by| (0..D).for_each(|k| m.x[k] += by[k]));
 }
 
 /// Scratch arrays shared by both integrators (allocated once, reused every step).

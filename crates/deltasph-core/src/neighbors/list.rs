@@ -37,6 +37,9 @@ pub struct NeighborList<const D: usize> {
     cell_motion: Vec<(Vector<D>, Real)>,
     /// A number no other build of any list in this process has (0: never built).
     build_id: u64,
+    /// Covered only while every particle is within half the skin of its build position (the
+    /// classic Verlet test, [`Self::set_strict`]).
+    strict: bool,
 }
 
 /// How a [`NeighborList`] stores its entries. Every format holds the same neighbours in the same
@@ -323,6 +326,14 @@ impl<const D: usize> NeighborList<D> {
         self.forced = format;
     }
 
+    /// Keep the list only while every owned particle is within half the skin of its build
+    /// position (the classic Verlet test, without the cell-motion test that keeps a list
+    /// through a smooth flow): the periodic copies of a build cover no more
+    /// (docs/physics.md §11).
+    pub fn set_strict(&mut self, strict: bool) {
+        self.strict = strict;
+    }
+
     /// The format [`Self::force_format`] asked for.
     pub fn forced_format(&self) -> Option<ListFormat> {
         self.forced
@@ -481,6 +492,9 @@ impl<const D: usize> NeighborList<D> {
         }
         if 4.0 * max2 <= skin * skin {
             return Covers::Decided(true);
+        }
+        if self.strict {
+            return Covers::Decided(false);
         }
         let far = 2.0 * self.radius - (self.radius - self.skin);
         if 4.0 * max2 > far * far * (1.0 - 1e-9) {

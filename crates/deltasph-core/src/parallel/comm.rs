@@ -11,6 +11,7 @@
 //! them in rank order (exact sums combine as integers), so their result is the same on every
 //! rank and independent of the rank count.
 
+use crate::boundary::periodic::Copies;
 use crate::exact::{DIGITS, ExactSum};
 use crate::math::Vector;
 use std::sync::{Arc, Barrier, Mutex};
@@ -228,6 +229,10 @@ pub struct Scope<'a> {
     /// inside): the passes then compute the owned particles only and [`Scope::sync`] copies the
     /// owners' values into the halo between them.
     pub halo: Option<&'a HaloLinks>,
+    /// The periodic copies of one process (docs/physics.md §11; None without a periodic axis):
+    /// the local arrays hold them after the owned particles, the passes compute the owned
+    /// particles only and [`Scope::sync_each`] gives the copies their originals' values.
+    pub copies: Option<&'a Copies>,
 }
 
 /// Which owned particles a rank sends to each other rank's halo, and where the halo particles it
@@ -337,6 +342,20 @@ impl Scope<'static> {
             comm: &ALONE,
             depths: &[],
             halo: None,
+            copies: None,
+        }
+    }
+}
+
+impl<'a> Scope<'a> {
+    /// One process owning `copies.owned` particles, with the periodic `copies` after them.
+    pub fn with_copies(copies: &'a Copies) -> Self {
+        Scope {
+            owned: copies.owned,
+            comm: &ALONE,
+            depths: &[],
+            halo: None,
+            copies: Some(copies),
         }
     }
 }
@@ -349,7 +368,7 @@ impl Scope<'_> {
     /// is a support plus the skin: one row of slack for the particles' motion since the
     /// re-sort). One process: all `n`.
     pub fn targets(&self, later: usize, n: usize) -> usize {
-        if self.halo.is_some() {
+        if self.halo.is_some() || self.copies.is_some() {
             return self.owned.min(n);
         }
         self.depths.get(later).map_or(n, |&m| m.min(n))
@@ -369,13 +388,17 @@ impl Scope<'_> {
     }
 
     /// [`Self::sync`] of the entries of `v` (the halo's from index `owned` on): `write` the
-    /// owned entries sent, `read` into the halo entries received.
-    pub fn sync_each<T>(
+    /// owned entries sent, `read` into the halo entries received. Periodic copies take their
+    /// originals' values as they are (a position needs its shift: [`Self::shift_copies`]).
+    pub fn sync_each<T: Copy + Send + Sync>(
         &self,
         v: &mut [T],
         write: impl Fn(&T, &mut Writer),
         read: impl Fn(&mut T, &mut Reader<'_>),
     ) {
+        if let Some(c) = self.copies {
+            c.sync(v, |_, _| {});
+        }
         if self.halo.is_none() {
             return;
         }
@@ -384,11 +407,32 @@ impl Scope<'_> {
         self.sync(|i, w| write(&mine[i], w), |j, r| read(&mut halo[j - o], r));
     }
 
-    /// [`Self::sync`] of positions, velocities and densities in one exchange.
+    /// Give the periodic copies among the entries of `v` their originals' values, then
+    /// `shift(entry, by)` with each copy's shift (padded to 3 components). Nothing without
+    /// periodic copies.
+    pub fn shift_copies<T: Copy + Send + Sync>(
+        &self,
+        v: &mut [T],
+        shift: impl Fn(&mut T, &[f64; 3]) + Sync,
+    ) {
+        if let Some(c) = self.copies {
+            c.sync(v, shift);
+        }
+    }
+
+    /// [`Self::sync`] of positions, velocities and densities in one exchange (periodic copies:
+    /// their originals' state, the positions shifted).
     pub fn sync_state<const D: usize>(
         &self,
         state: (&mut [Vector<D>], &mut [Vector<D>], &mut [f64]),
     ) {
+        if let Some(c) = self.copies {
+            let (pos, vel, rho) = state;
+            c.sync(pos, |x, by| (0..D).for_each(|k| x[k] += by[k]));
+            c.sync(vel, |_, _| {});
+            c.sync(rho, |_, _| {});
+            return;
+        }
         if let Some(h) = self.halo {
             h.exchange_state(self.comm, self.owned, state);
         }

@@ -625,6 +625,7 @@ impl<const D: usize> Domain<D> {
             comm: self.comm.as_ref(),
             depths: &self.depths,
             halo: (self.mode == HaloMode::Shallow).then_some(&self.links),
+            copies: None,
         }
     }
 

@@ -457,6 +457,9 @@ impl<const D: usize> Physics<D> {
     pub fn energies_in(&self, p: &Particles<D>, scope: Scope<'_>) -> Energies {
         const BLOCK: usize = 2048;
         let n = scope.owned.min(p.len());
+        // (a periodic axis: φ of the unwrapped position, docs/physics.md §11)
+        let periodic = &self.boundaries.periodic;
+        let unwrap = p.wrap.len() >= n && !periodic.is_empty();
         let parts: Vec<[ExactSum; 3]> = (0..n.div_ceil(BLOCK))
             .into_par_iter()
             .map(|b| {
@@ -464,7 +467,12 @@ impl<const D: usize> Physics<D> {
                 for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
                     let m = p.mass[i];
                     e[0].add(0.5 * m * p.vel[i].norm2());
-                    e[1].add(-(m * self.body.potential(p.pos[i])));
+                    let x = if unwrap {
+                        periodic.unwrapped(p.pos[i], &p.wrap[i])
+                    } else {
+                        p.pos[i]
+                    };
+                    e[1].add(-(m * self.body.potential(x)));
                     e[2].add(m * compressible_energy_density(self.c0, self.rho0, p.rho[i]));
                 }
                 e

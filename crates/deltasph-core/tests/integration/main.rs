@@ -8,6 +8,7 @@
 mod common;
 
 mod neighbors;
+mod periodic;
 mod scheme;
 mod simd;
 mod walls;
