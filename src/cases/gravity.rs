@@ -248,7 +248,7 @@ impl<const D: usize> HydrostaticBlock<D> {
 /// Σ p_k W_k V_k / Σ W_k V_k over the fluid particles and their wall images (so a probe on a
 /// wall sees the hydrostatic extrapolation the images carry). 0 where no particle is near.
 pub fn pressure_probe<const D: usize>(phys: &Physics<D>, p: &Particles<D>, x0: Vector<D>) -> Real {
-    let prm = phys.image_params();
+    let prm = phys.image_params(0.0);
     let s2 = prm.support * prm.support;
     let (mut num, mut den) = (0.0, 0.0);
     for j in 0..p.len() {

@@ -665,22 +665,53 @@ mod tests {
     }
 
     #[test]
-    fn version_3_files_are_read_as_2d() {
-        // a version-3 file is version 4 without the dimension (after the stats)
+    fn version_3_and_4_files_are_read() {
+        // version 4 is version 5 without the number of heats (four of them, no W_s) and without
+        // the crossing counts' flag; version 3 is version 4 without the dimension
         let c = sample();
-        let v4 = c.encode();
-        let payload = &v4[20..v4.len() - 8];
-        let at = 8 + c.config_toml.len() + 3 * 8 + 4 * 8 + 6 * 8;
-        assert_eq!(&payload[at..at + 8], &2u64.to_le_bytes());
-        let p3: Vec<u8> = [&payload[..at], &payload[at + 8..]].concat();
-        let mut v3 = Vec::new();
-        v3.extend_from_slice(MAGIC);
-        v3.extend_from_slice(&3u32.to_le_bytes());
-        v3.extend_from_slice(&(p3.len() as u64).to_le_bytes());
-        v3.extend_from_slice(&p3);
-        v3.extend_from_slice(&fnv1a(&p3).to_le_bytes());
-        let d = Checkpoint::decode(&v3).unwrap();
-        assert_eq!(d.encode(), v4);
+        assert_eq!(c.heats[4], 0.0);
+        let v5 = c.encode();
+        let payload = &v5[20..v5.len() - 8];
+        let h = 8 + c.config_toml.len() + 3 * 8;
+        assert_eq!(&payload[h..h + 8], &(ENTRIES as u64).to_le_bytes());
+        let heats = h + 8;
+        let stats = heats + ENTRIES * 8;
+        let dim = stats + 6 * 8;
+        assert_eq!(&payload[dim..dim + 8], &2u64.to_le_bytes());
+        let flag = dim + 16;
+        assert_eq!(&payload[flag..flag + 8], &0u64.to_le_bytes());
+        let file = |version: u32, p: &[u8]| {
+            let mut v = Vec::new();
+            v.extend_from_slice(MAGIC);
+            v.extend_from_slice(&version.to_le_bytes());
+            v.extend_from_slice(&(p.len() as u64).to_le_bytes());
+            v.extend_from_slice(p);
+            v.extend_from_slice(&fnv1a(p).to_le_bytes());
+            v
+        };
+        let p4: Vec<u8> = [
+            &payload[..h],
+            &payload[heats..heats + 4 * 8],
+            &payload[stats..flag],
+            &payload[flag + 8..],
+        ]
+        .concat();
+        let d = Checkpoint::decode(&file(4, &p4)).unwrap();
+        assert_eq!(d.encode(), v5);
+        let at = h + 4 * 8 + 6 * 8;
+        let p3: Vec<u8> = [&p4[..at], &p4[at + 8..]].concat();
+        let d = Checkpoint::decode(&file(3, &p3)).unwrap();
+        assert_eq!(d.encode(), v5);
+    }
+
+    #[test]
+    fn crossing_counts_round_trip() {
+        let mut c = sample();
+        let mut p = c.particles.to_particles::<2>().unwrap();
+        p.wrap = vec![[3, -1]; p.len()];
+        c.particles = StoredParticles::from_particles(&p);
+        let d = Checkpoint::decode(&c.encode()).unwrap();
+        assert_eq!(d.particles.to_particles::<2>().unwrap().wrap, p.wrap);
     }
 
     #[test]

@@ -42,15 +42,22 @@ use observers::{LoopErr, Observer, RunLog};
 /// The header of `energy.csv` (docs/architecture.md, the output contract): `t,step,dt`, the
 /// energies `E_k,E_p,E_c,E_m`, the heats of the ledger's entries, `E_tot`, their powers (in the
 /// order of [`LEDGER`]: `Q_delta,Q_nu,Q_s,Q_s_hat,E_tot,P_delta,P_nu,P_s,P_s_hat`).
-pub fn energy_header() -> &'static [&'static str] {
-    static HEADER: std::sync::LazyLock<Vec<&'static str>> = std::sync::LazyLock::new(|| {
+/// A run with moving walls (`work`) has the work entries' columns too (`W_s` after `Q_s_hat`,
+/// `Wdot_s` after `P_s_hat`: docs/physics.md §12); the others have none of them.
+pub fn energy_header(work: bool) -> &'static [&'static str] {
+    fn header(work: bool) -> Vec<&'static str> {
         let mut h = vec!["t", "step", "dt", "E_k", "E_p", "E_c", "E_m"];
-        h.extend(LEDGER.iter().map(|e| e.heat));
+        let entries = || LEDGER.iter().filter(move |e| work || !e.work);
+        h.extend(entries().map(|e| e.heat));
         h.push("E_tot");
-        h.extend(LEDGER.iter().map(|e| e.power));
+        h.extend(entries().map(|e| e.power));
         h
-    });
-    &HEADER
+    }
+    static AT_REST: std::sync::LazyLock<Vec<&'static str>> =
+        std::sync::LazyLock::new(|| header(false));
+    static MOVING: std::sync::LazyLock<Vec<&'static str>> =
+        std::sync::LazyLock::new(|| header(true));
+    if work { &MOVING } else { &AT_REST }
 }
 
 /// |E_tot − E_tot0|/E_m0 above which a completed run is reported `suspect`: the budget of a
@@ -411,7 +418,8 @@ fn open_observers<const D: usize>(
         setup,
         numerics.snapshot_every,
     )?));
-    obs.push(Box::new(observers::EnergyCsv::new(setup, every)?));
+    let work = sim.phys.boundaries.walls.any_moving();
+    obs.push(Box::new(observers::EnergyCsv::new(setup, every, work)?));
     obs.push(Box::new(observers::ProbeCsv::new(setup, every, probe)?));
     if let Some(w) = observers::WallForceCsv::new(setup, sim, every)? {
         obs.push(Box::new(w));
@@ -608,6 +616,7 @@ fn summary_of<const D: usize>(
         heats_over_e_m0: LEDGER
             .iter()
             .zip(l.heats())
+            .filter(|(e, _)| !e.work || sim.phys.boundaries.walls.any_moving())
             .map(|(e, q)| (e.summary_key(), q / e_m0))
             .collect(),
         e_c_change_over_e_m0: (l.energies.e_c - totals.e_c0) / e_m0,
@@ -680,7 +689,11 @@ fn check_tables<const D: usize>(
     let probe_header: Vec<&str> = probe_header.iter().map(|s| s.as_str()).collect();
     let energy = out.join("energy.csv");
     [
-        (&energy, energy_header(), c.energy),
+        (
+            &energy,
+            energy_header(sim.phys.boundaries.walls.any_moving()),
+            c.energy,
+        ),
         (&out.join("probes.csv"), &probe_header[..], c.probes),
     ]
     .into_iter()

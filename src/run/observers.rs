@@ -11,6 +11,7 @@
 
 use super::energy_header;
 use crate::cases::CaseProbe;
+use crate::energy::LEDGER;
 use crate::io::CsvWriter;
 use crate::io::checkpoint::{Checkpoint, Table};
 use crate::io::vtk::{PointField, PvdCollection, VtuExtras, write_vtu_with};
@@ -111,14 +112,17 @@ pub(super) struct EnergyCsv {
     /// with the time of the later one (a local time-integration event shows as one).
     last: Option<f64>,
     jump: (f64, f64),
+    /// The work entries' columns too (moving walls).
+    work: bool,
 }
 
 impl EnergyCsv {
-    pub fn new(s: &Setup, every: u64) -> anyhow::Result<Self> {
-        let csv = s.table("energy.csv", energy_header(), |c| c.energy)?;
+    pub fn new(s: &Setup, every: u64, work: bool) -> anyhow::Result<Self> {
+        let csv = s.table("energy.csv", energy_header(work), |c| c.energy)?;
         let mut me = Self {
             csv,
             every,
+            work,
             e_tot0: s.resume.and_then(|c| c.run.e_tot0),
             last: None,
             jump: (0.0, 0.0),
@@ -130,7 +134,10 @@ impl EnergyCsv {
             let path = s.out.join("energy.csv");
             let (_, rows) = crate::io::read_csv(&path)
                 .with_context(|| format!("cannot read {}", path.display()))?;
-            let e_col = energy_header().iter().position(|h| *h == "E_tot").unwrap();
+            let e_col = energy_header(work)
+                .iter()
+                .position(|h| *h == "E_tot")
+                .unwrap();
             for r in rows {
                 me.track(r[0], r[e_col]);
             }
@@ -170,9 +177,17 @@ impl<const D: usize> Observer<D> for EnergyCsv {
             e.e_c,
             e.e_m(),
         ];
-        row.extend(l.heats());
+        let work = self.work;
+        let keep = |(e, _): &(&crate::energy::LedgerEntry, f64)| work || !e.work;
+        row.extend(LEDGER.iter().zip(l.heats()).filter(keep).map(|(_, q)| q));
         row.push(e_tot);
-        row.extend(l.powers.values());
+        row.extend(
+            LEDGER
+                .iter()
+                .zip(l.powers.values())
+                .filter(keep)
+                .map(|(_, p)| p),
+        );
         self.csv.row(&row).map_err(LoopErr::Io)
     }
 

@@ -5,6 +5,10 @@
 //! d/dt (E_k + E_p + E_C) = P_δ + P_ν + P_s + P̂_s                             (eq 15)
 //! Q_x = −∫ P_x dt,  E_tot = E_k + E_p + E_C + Q_δ + Q_ν + Q_s + Q̂_s = const   (eq 11, 18)
 //! ```
+//! Moving walls (docs/physics.md §12) do the work W_s = ∫Ẇ_s dt on the fluid, Ẇ_s = Σ_W F_W·u_W:
+//! then Q_s = −∫(P_s − Ẇ_s) dt and E_tot = E_k + E_p + E_C + Q_δ + Q_ν + Q_s + Q̂_s − W_s (the
+//! entry W_s is a work, [`LedgerEntry::work`]; zero, and left out of the outputs, while every
+//! wall is at rest).
 //! The entries (P_x, Q_x) are declared once ([`LEDGER`]); the outputs iterate them.
 //! The powers are summed by the stage pass from the same arrays as the rates
 //! ([`crate::scheme::StageOut`], [`crate::scheme::Physics::add_powers`]; the energies:
@@ -26,6 +30,10 @@ pub struct LedgerEntry {
     pub heat: &'static str,
     /// The heat as the figures write it (`Q_δ`).
     pub symbol: &'static str,
+    /// A work done on the fluid (W_s = ∫Ẇ_s dt, its "power" Ẇ_s) rather than a heat: it enters
+    /// E_tot with a minus sign and is taken out of Q_s (docs/physics.md §12); the outputs show
+    /// it only for a run whose walls move.
+    pub work: bool,
 }
 
 impl LedgerEntry {
@@ -40,10 +48,10 @@ impl LedgerEntry {
 /// closure E_tot, the checkpoints' heats, summary.json and the energy figure iterate [`LEDGER`]
 /// (docs/architecture.md, "add a ledger entry").
 macro_rules! ledger_entries {
-    ($( $(#[$doc:meta])* $p:ident, $q:ident: $pcol:literal, $qcol:literal, $sym:literal; )*) => {
+    ($( $(#[$doc:meta])* $p:ident, $q:ident: $pcol:literal, $qcol:literal, $sym:literal, $work:literal; )*) => {
         /// The entries of the energy budget, in the order of the outputs.
         pub const LEDGER: &[LedgerEntry] = &[
-            $( LedgerEntry { power: $pcol, heat: $qcol, symbol: $sym }, )*
+            $( LedgerEntry { power: $pcol, heat: $qcol, symbol: $sym, work: $work }, )*
         ];
 
         /// Powers of the budget at one state (eq 15–17, 9, 13); the boundary powers are zero
@@ -92,18 +100,25 @@ macro_rules! ledger_entries {
 }
 
 /// The number of entries of the budget.
-pub const ENTRIES: usize = 4;
+pub const ENTRIES: usize = 5;
 const _: () = assert!(LEDGER.len() == ENTRIES);
+
+/// The index of Q_s in [`LEDGER`] (the heat a moving wall's work is taken out of).
+const Q_S: usize = 2;
+const _: () = assert!(LEDGER[Q_S].power.len() == 3 && !LEDGER[Q_S].work);
 
 ledger_entries! {
     /// P_δ = Σ (p_i/ρ_i) δhc0 𝒟_i V_i, the diffusive term's power (eq 16).
-    p_delta, q_delta: "P_delta", "Q_delta", "Q_δ";
+    p_delta, q_delta: "P_delta", "Q_delta", "Q_δ", false;
     /// P_ν = Σ m_i u_i·a_i^ν, the viscous power (eq 17).
-    p_nu, q_nu: "P_nu", "Q_nu", "Q_ν";
+    p_nu, q_nu: "P_nu", "Q_nu", "Q_ν", false;
     /// P_s = Σ m_i u_i·a_i^W, the boundaries' power through the momentum equation (eq 9).
-    p_s, q_s: "P_s", "Q_s", "Q_s";
+    p_s, q_s: "P_s", "Q_s", "Q_s", false;
     /// P̂_s = Σ m_i (p_i/ρ_i²)(dρ_i/dt)^W, through the continuity equation (eq 13).
-    p_s_hat, q_s_hat: "P_s_hat", "Q_s_hat", "Q̂_s";
+    p_s_hat, q_s_hat: "P_s_hat", "Q_s_hat", "Q̂_s", false;
+    /// Ẇ_s = Σ_W F_W·u_W, the power moving walls put into the fluid (docs/physics.md §12);
+    /// its entry is the work W_s = ∫Ẇ_s dt.
+    wdot_s, w_s: "Wdot_s", "W_s", "W_s", true;
 }
 
 impl Powers {
@@ -181,21 +196,34 @@ pub fn compressible_energy_density(c0: Real, rho0: Real, rho: Real) -> Real {
 
 impl EnergyLedger {
     /// Add one step's heat increments.
+    /// A work entry's increment is −∫Ẇ dt (the integrators integrate every power the same
+    /// way): W_s gains ∫Ẇ dt and Q_s = −∫(P_s − Ẇ_s) dt (docs/physics.md §12).
     pub fn advance(&mut self, heat: Heat) {
         let (mut q, h) = (self.heats(), heat.values());
         for k in 0..ENTRIES {
-            q[k] += h[k];
+            if LEDGER[k].work {
+                if h[k] != 0.0 {
+                    q[k] -= h[k];
+                    q[Q_S] -= h[k];
+                }
+            } else {
+                q[k] += h[k];
+            }
         }
         self.set_heats(q);
     }
 
-    /// E_tot = E_k + E_p + E_C + Σ Q_x over the entries of [`LEDGER`] (eq 18), summed in that
-    /// order.
+    /// E_tot = E_k + E_p + E_C + Σ Q_x − W_s over the entries of [`LEDGER`] (eq 18, §12),
+    /// summed in that order.
     pub fn e_tot(&self) -> Real {
         let e = &self.energies;
         self.heats()
             .iter()
-            .fold(e.e_k + e.e_p + e.e_c, |s, q| s + q)
+            .zip(LEDGER)
+            .fold(
+                e.e_k + e.e_p + e.e_c,
+                |s, (q, l)| if l.work { s - q } else { s + q },
+            )
     }
 }
 

@@ -471,7 +471,7 @@ impl<const D: usize> Simulation<D> {
         let scope = scope_of(&self.domain, &self.copies, self.particles.len());
         let ev = self
             .integrator
-            .begin(&self.phys, &self.list, &self.particles, scope);
+            .begin(&self.phys, &self.list, &self.particles, scope, self.t);
         self.stats.pair_interactions += ev.pairs;
         self.ledger.powers = ev.powers();
         self.pending = Some(ev);
@@ -483,7 +483,7 @@ impl<const D: usize> Simulation<D> {
     pub fn wall_forces(&mut self) -> Result<Vec<Vector<D>>, SimError> {
         self.evaluate()?;
         let st = self.particles.state();
-        Ok(self.phys.wall_forces(&self.list, st, self.scope()))
+        Ok(self.phys.wall_forces(&self.list, st, self.scope(), self.t))
     }
 
     /// Per-particle outputs of the evaluation at the current state (call [`Self::evaluate`]
@@ -525,7 +525,13 @@ impl<const D: usize> Simulation<D> {
         };
         let report = self
             .integrator
-            .complete(&self.phys, &mut nb, &mut self.particles, dt, scope)
+            .complete(
+                &self.phys,
+                &mut nb,
+                &mut self.particles,
+                (self.t, dt),
+                scope,
+            )
             .map_err(|e| SimError::Diverged {
                 step: self.step,
                 t: self.t,
@@ -544,7 +550,7 @@ impl<const D: usize> Simulation<D> {
         let put_back: u64 = self
             .phys
             .boundaries()
-            .map(|b| b.put_back(&mut self.particles, owned, &self.phys.body))
+            .map(|b| b.put_back(&mut self.particles, owned, &self.phys.body, self.t))
             .sum();
         let mut counts = [owned as u64, put_back];
         if let Some(d) = &self.domain {

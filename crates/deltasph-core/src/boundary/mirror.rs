@@ -42,7 +42,7 @@ pub enum Slip {
     No,
 }
 
-/// One planar, axis-aligned wall at rest.
+/// One planar, axis-aligned wall: at rest, or at one time of its motion ([`Walls::at`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Wall {
     /// The axis of the normal (0 = x, 1 = y, 2 = z).
@@ -52,6 +52,133 @@ pub struct Wall {
     /// True if the fluid is on the side of larger coordinates (a floor, a left wall).
     pub fluid_above: bool,
     pub slip: Slip,
+    /// The wall's velocity u_W and acceleration a_W (padded to 3 components; zero at rest) and
+    /// whether it moves at all (the images of a wall at rest are computed as in §9, bit for bit).
+    pub u: [Real; 3],
+    pub a: [Real; 3],
+    pub moving: bool,
+}
+
+/// A wall's prescribed motion (docs/physics.md §12): its displacement s(t) from the position
+/// it is given at, with velocity ṡ and acceleration s̈ (3 components; in 2D the third is 0).
+/// The component of s along the wall's normal axis moves the plane (a piston); the others
+/// slide it in its plane (a lid, a Couette plate).
+#[derive(Clone, Debug, PartialEq, Default)]
+pub enum Motion {
+    /// At rest.
+    #[default]
+    Rest,
+    /// s = v t.
+    Constant { velocity: [Real; 3] },
+    /// s = A r(t) sin(ωt + φ), with the ramp r(t) = (1 − cos(πt/T_r))/2 for t < T_r, then 1
+    /// (no ramp for T_r = 0).
+    Sine {
+        amplitude: [Real; 3],
+        omega: Real,
+        phase: Real,
+        ramp: Real,
+    },
+    /// s(t) along `direction` (a unit vector) by a table of (t, x) points, interpolated by the
+    /// cubic Hermite spline with Catmull–Rom slopes (one-sided at the ends): a continuous
+    /// velocity; before the first point and after the last the wall holds the end's position.
+    Table {
+        direction: [Real; 3],
+        points: std::sync::Arc<[(Real, Real)]>,
+    },
+}
+
+impl Motion {
+    /// True for a wall at rest.
+    pub fn is_rest(&self) -> bool {
+        matches!(self, Motion::Rest)
+    }
+
+    /// (s, ṡ, s̈) at time t.
+    pub fn at(&self, t: Real) -> ([Real; 3], [Real; 3], [Real; 3]) {
+        let z = [0.0; 3];
+        let along = |d: &[Real; 3], x: Real| -> [Real; 3] { std::array::from_fn(|k| d[k] * x) };
+        match self {
+            Motion::Rest => (z, z, z),
+            Motion::Constant { velocity } => (along(velocity, t), *velocity, z),
+            Motion::Sine {
+                amplitude,
+                omega,
+                phase,
+                ramp,
+            } => {
+                let (w, th) = (*omega, omega * t + phase);
+                let (r, r1, r2) = if *ramp > 0.0 && t < *ramp {
+                    let k = std::f64::consts::PI / ramp;
+                    (
+                        0.5 * (1.0 - (k * t).cos()),
+                        0.5 * k * (k * t).sin(),
+                        0.5 * k * k * (k * t).cos(),
+                    )
+                } else {
+                    (1.0, 0.0, 0.0)
+                };
+                let (sn, cs) = th.sin_cos();
+                let x = r * sn;
+                let v = r1 * sn + r * w * cs;
+                let a = r2 * sn + 2.0 * r1 * w * cs - r * w * w * sn;
+                (
+                    along(amplitude, x),
+                    along(amplitude, v),
+                    along(amplitude, a),
+                )
+            }
+            Motion::Table { direction, points } => {
+                let (x, v, a) = hermite(points, t);
+                (
+                    along(direction, x),
+                    along(direction, v),
+                    along(direction, a),
+                )
+            }
+        }
+    }
+}
+
+/// The cubic Hermite interpolant of the table `pts` (strictly increasing t) with Catmull–Rom
+/// slopes at the interior points and one-sided slopes at the ends: (x, ẋ, ẍ) at t, the end
+/// positions at rest outside the table.
+fn hermite(pts: &[(Real, Real)], t: Real) -> (Real, Real, Real) {
+    let n = pts.len();
+    if n == 0 {
+        return (0.0, 0.0, 0.0);
+    }
+    if n == 1 || t <= pts[0].0 {
+        return (pts[0].1, 0.0, 0.0);
+    }
+    if t >= pts[n - 1].0 {
+        return (pts[n - 1].1, 0.0, 0.0);
+    }
+    let slope = |i: usize| -> Real {
+        let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+        (pts[b].1 - pts[a].1) / (pts[b].0 - pts[a].0)
+    };
+    // the interval [t_i, t_i+1] holding t
+    let i = pts.partition_point(|p| p.0 <= t).clamp(1, n - 1) - 1;
+    let ((t0, x0), (t1, x1)) = (pts[i], pts[i + 1]);
+    let h = t1 - t0;
+    let (m0, m1) = (slope(i) * h, slope(i + 1) * h);
+    let s = (t - t0) / h;
+    let (s2, s3) = (s * s, s * s * s);
+    let x = (2.0 * s3 - 3.0 * s2 + 1.0) * x0
+        + (s3 - 2.0 * s2 + s) * m0
+        + (-2.0 * s3 + 3.0 * s2) * x1
+        + (s3 - s2) * m1;
+    let v = ((6.0 * s2 - 6.0 * s) * x0
+        + (3.0 * s2 - 4.0 * s + 1.0) * m0
+        + (-6.0 * s2 + 6.0 * s) * x1
+        + (3.0 * s2 - 2.0 * s) * m1)
+        / h;
+    let a = ((12.0 * s - 6.0) * x0
+        + (6.0 * s - 4.0) * m0
+        + (-12.0 * s + 6.0) * x1
+        + (6.0 * s - 2.0) * m1)
+        / (h * h);
+    (x, v, a)
 }
 
 impl Wall {
@@ -62,6 +189,9 @@ impl Wall {
             position,
             fluid_above: true,
             slip,
+            u: [0.0; 3],
+            a: [0.0; 3],
+            moving: false,
         }
     }
 
@@ -72,6 +202,9 @@ impl Wall {
             position,
             fluid_above: false,
             slip,
+            u: [0.0; 3],
+            a: [0.0; 3],
+            moving: false,
         }
     }
 
@@ -117,6 +250,8 @@ pub struct Image<const D: usize> {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Walls {
     pub walls: Vec<Wall>,
+    /// Each wall's motion (empty: all at rest; else one per wall).
+    pub motions: Vec<Motion>,
 }
 
 /// At most this many walls (the image sets are bit masks).
@@ -125,7 +260,84 @@ pub const MAX_WALLS: usize = 16;
 impl Walls {
     pub fn new(walls: Vec<Wall>) -> Self {
         assert!(walls.len() <= MAX_WALLS, "at most {MAX_WALLS} walls");
-        Walls { walls }
+        Walls {
+            walls,
+            motions: Vec::new(),
+        }
+    }
+
+    /// Walls that move: `motions[k]` is the motion of `walls[k]` from the position it is given
+    /// at (its position at t = 0 for a motion with s(0) = 0).
+    pub fn moving(walls: Vec<Wall>, motions: Vec<Motion>) -> Self {
+        assert_eq!(walls.len(), motions.len(), "one motion per wall");
+        let mut w = Walls::new(walls);
+        if motions.iter().any(|m| !m.is_rest()) {
+            w.motions = motions;
+        }
+        w
+    }
+
+    /// True if some wall moves (docs/physics.md §12).
+    pub fn any_moving(&self) -> bool {
+        self.motions.iter().any(|m| !m.is_rest())
+    }
+
+    /// True if some wall's plane moves (a motion along its normal): the walls' distances of
+    /// the particles then change without the particles moving.
+    pub fn planes_move(&self) -> bool {
+        self.walls.iter().zip(&self.motions).any(|(w, m)| match m {
+            Motion::Rest => false,
+            Motion::Constant { velocity } => velocity[w.axis] != 0.0,
+            Motion::Sine { amplitude, .. } => amplitude[w.axis] != 0.0,
+            Motion::Table { direction, .. } => direction[w.axis] != 0.0,
+        })
+    }
+
+    /// The walls at time t: each moved by its motion, with its velocity and acceleration
+    /// (a clone of `self` if none moves).
+    pub fn at(&self, t: Real) -> Walls {
+        let mut out = self.clone();
+        for (w, m) in out.walls.iter_mut().zip(&self.motions) {
+            if m.is_rest() {
+                continue;
+            }
+            let (s, u, a) = m.at(t);
+            w.position += s[w.axis];
+            w.u = u;
+            w.a = a;
+            w.moving = true;
+        }
+        out
+    }
+
+    /// The mean velocity ū_S of the walls of `set` along each axis as the wall forces share
+    /// an image's force ([`crate::scheme::Physics::wall_forces`]): along the normal axis of a
+    /// wall of the set that wall's velocity, along the other axes the mean of the set's.
+    pub fn set_velocity<const D: usize>(&self, set: u32) -> Vector<D> {
+        let mut u = Vector::<D>::ZERO;
+        let (mut n, mut mean) = (0, [0.0; 3]);
+        let mut bits = set;
+        while bits != 0 {
+            let k = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            for c in 0..3 {
+                mean[c] += self.walls[k].u[c];
+            }
+            n += 1;
+        }
+        for c in 0..D {
+            u[c] = mean[c] / n.max(1) as Real;
+        }
+        let mut bits = set;
+        while bits != 0 {
+            let k = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            let w = &self.walls[k];
+            if w.axis < D {
+                u[w.axis] = w.u[w.axis];
+            }
+        }
+        u
     }
 
     pub fn is_empty(&self) -> bool {
@@ -251,6 +463,22 @@ impl Walls {
             let w = &self.walls[k];
             let a = w.axis;
             let d = w.distance(&x.0);
+            if w.moving {
+                // docs/physics.md §12: in the wall's frame as at rest (w = u − u_W), the
+                // pressure gradient normal to the wall ρ(g − a_W)·n
+                let uw = Vector::<D>(std::array::from_fn(|c| w.u[c]));
+                let gn = (g[a] - w.a[a]) * w.normal_sign();
+                im.x[a] = 2.0 * w.position - x[a];
+                im.u[a] = 2.0 * uw[a] - im.u[a];
+                im.grad[a] = -im.grad[a];
+                im.drho += k2 * d * gn;
+                im.grad[a] += k2 * gn * w.normal_sign();
+                match w.slip {
+                    Slip::Free => im.u_visc[a] = 2.0 * uw[a] - im.u_visc[a],
+                    Slip::No => im.u_visc = uw * 2.0 - im.u_visc,
+                }
+                continue;
+            }
             let gn = g[a] * w.normal_sign(); // g·n_W
             im.x[a] = 2.0 * w.position - x[a];
             im.u[a] = -im.u[a];
@@ -300,7 +528,13 @@ impl Walls {
                     let d = w.distance(&x.0);
                     if d < 0.0 {
                         x[w.axis] = 2.0 * w.position - x[w.axis];
-                        if u[w.axis] * w.normal_sign() > 0.0 {
+                        if w.moving {
+                            // (in the wall's frame)
+                            let ua = w.u[w.axis];
+                            if (u[w.axis] - ua) * w.normal_sign() > 0.0 {
+                                u[w.axis] = 2.0 * ua - u[w.axis];
+                            }
+                        } else if u[w.axis] * w.normal_sign() > 0.0 {
                             u[w.axis] = -u[w.axis];
                         }
                         crossed[w.axis] = true;
@@ -346,11 +580,14 @@ impl<const D: usize> Boundary<D> for Walls {
         pack: &[Rec<D>],
         nb: &NeighborList<D>,
     ) {
-        let walls = self;
+        // (moving walls: where they are at the pass's time)
+        let moved = self.any_moving().then(|| self.at(prm.t));
+        let walls = moved.as_ref().unwrap_or(self);
         let prm = *prm;
         let n = pack.len();
-        // 0. the particles that may come near a wall with this fluid list (once per list)
-        if tail.near_of != Some(nb.build_id()) || tail.of_parent.len() != n {
+        // 0. the particles that may come near a wall with this fluid list (once per list;
+        // at every pass if a wall's plane moves)
+        if tail.near_of != Some(nb.build_id()) || tail.of_parent.len() != n || walls.planes_move() {
             let reach = prm.support + 2.0 * nb.max_displacement();
             let chunks: Vec<Vec<u32>> = pack
                 .par_chunks(CHUNK)
@@ -413,7 +650,7 @@ impl<const D: usize> Boundary<D> for Walls {
             e[1] += 1;
         }
         // 2. their records
-        self.refresh(tail, &prm, pack);
+        walls.refresh(tail, &prm, pack);
         // 3. the lists of the targets near a wall: the images of the target itself and of its
         // fluid neighbours inside the support
         let s2 = prm.support * prm.support;
@@ -462,7 +699,9 @@ impl<const D: usize> Boundary<D> for Walls {
     /// densities and, where the records hold them, the halved density gradients): the whole
     /// record of every image, so this also serves [`Self::fill`].
     fn refresh(&self, tail: &mut Tail<D>, prm: &ImageParams<D>, pack: &[Rec<D>]) {
-        let (walls, prm) = (self, *prm);
+        let moved =
+            (self.any_moving() && !self.walls.iter().any(|w| w.moving)).then(|| self.at(prm.t));
+        let (walls, prm) = (moved.as_ref().unwrap_or(self), *prm);
         let m = tail.parent.len();
         tail.recs.resize(m, Rec::default());
         tail.mass.resize(m, 0.0);
@@ -514,7 +753,10 @@ impl<const D: usize> Boundary<D> for Walls {
         }
     }
 
-    fn put_back(&self, p: &mut Particles<D>, owned: usize, body: &BodyForce<D>) -> u64 {
+    fn put_back(&self, p: &mut Particles<D>, owned: usize, body: &BodyForce<D>, t: Real) -> u64 {
+        if self.any_moving() {
+            return self.at(t).reflect_behind_first(p, owned, body);
+        }
         self.reflect_behind_first(p, owned, body)
     }
 }
@@ -595,6 +837,7 @@ mod tests {
             rho0: 1.0,
             c0: 10.0,
             support: 0.2,
+            t: 0.0,
         };
         let im = w.image(0b011, x, u, Vector([0.1, -0.4]), &prm);
         assert_eq!(im.x.0, [-0.05, -0.07]);
@@ -616,6 +859,7 @@ mod tests {
             rho0: 1.0,
             c0: 10.0,
             support: 0.2,
+            t: 0.0,
         };
         let im = floor.image(1, x, u, Vector::ZERO, &prm);
         assert_eq!(im.u.0, [0.3, 0.2]);

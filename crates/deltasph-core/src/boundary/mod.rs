@@ -88,6 +88,8 @@ pub struct ImageParams<const D: usize> {
     pub c0: Real,
     /// The kernel support 2h (candidates are made for targets closer than this).
     pub support: Real,
+    /// The time of the state the pass evaluates (where moving walls are).
+    pub t: Real,
 }
 
 /// One kind of boundary (see the module doc). Its methods run once per pass or once per step,
@@ -109,7 +111,8 @@ pub trait Boundary<const D: usize>: Sync {
     fn refresh(&self, tail: &mut Tail<D>, env: &ImageParams<D>, pack: &[Rec<D>]);
 
     /// The safety net after a step: put back the first `owned` particles of `p` that crossed
-    /// the boundary, keeping their energy under the body force `body`; returns how many were
-    /// put back (0 in a run the boundary holds by itself).
-    fn put_back(&self, p: &mut Particles<D>, owned: usize, body: &BodyForce<D>) -> u64;
+    /// the boundary (where it is at time `t`, the step's end), keeping their energy under the
+    /// body force `body`; returns how many were put back (0 in a run the boundary holds by
+    /// itself).
+    fn put_back(&self, p: &mut Particles<D>, owned: usize, body: &BodyForce<D>, t: Real) -> u64;
 }

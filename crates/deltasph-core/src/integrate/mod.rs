@@ -172,15 +172,18 @@ impl<const D: usize> Integrator<D> {
         self.kind
     }
 
-    /// Evaluate the rates at yⁿ (the list must cover `p.pos`). For RK4 this also freezes 𝒟ⁿ.
+    /// Evaluate the rates at yⁿ, the state at time `t` (the list must cover `p.pos`). For RK4
+    /// this also freezes 𝒟ⁿ.
     pub fn begin(
         &mut self,
         phys: &Physics<D>,
         list: &NeighborList<D>,
         p: &Particles<D>,
         scope: Scope<'_>,
+        t: Real,
     ) -> Evaluation {
         self.s.resize(p.len(), self.kind);
+        self.s.ws.time = t;
         let st = p.state();
         let mut pairs = 0;
         let s = &mut self.s;
@@ -209,18 +212,21 @@ impl<const D: usize> Integrator<D> {
         &self.s.out
     }
 
-    /// Advance `p` by `dt` after [`Integrator::begin`] was called on the same state.
+    /// Advance `p`, the state at time `t`, by `dt` after [`Integrator::begin`] was called on
+    /// the same state (the passes evaluate moving walls at their stages' times).
     pub fn complete(
         &mut self,
         phys: &Physics<D>,
         nb: &mut Neighbors<'_, D>,
         p: &mut Particles<D>,
-        dt: Real,
+        (t, dt): (Real, Real),
         scope: Scope<'_>,
     ) -> Result<StepReport, GridError> {
         match self.kind {
-            IntegratorKind::Rk4 => rk4::complete(&mut self.s, phys, nb, p, dt, scope),
-            IntegratorKind::Symplectic => symplectic::complete(&mut self.s, phys, nb, p, dt, scope),
+            IntegratorKind::Rk4 => rk4::complete(&mut self.s, phys, nb, p, (t, dt), scope),
+            IntegratorKind::Symplectic => {
+                symplectic::complete(&mut self.s, phys, nb, p, (t, dt), scope)
+            }
         }
     }
 

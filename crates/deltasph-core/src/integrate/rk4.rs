@@ -27,7 +27,7 @@ pub(super) fn complete<const D: usize>(
     phys: &Physics<D>,
     nb: &mut Neighbors<'_, D>,
     p: &mut Particles<D>,
-    dt: Real,
+    (t, dt): (Real, Real),
     scope: Scope<'_>,
 ) -> Result<StepReport, GridError> {
     let n = p.len();
@@ -101,6 +101,8 @@ pub(super) fn complete<const D: usize>(
             psum = psum.plus(PowerSums::merged(&parts).powers(scope).scaled(w));
         }
         report.list_rebuilds += nb.ensure(phys, &s.pos, scope)?;
+        // (the stage's time, where moving walls are)
+        s.ws.time = t + cdt;
         report.pairs += phys.stage_packed(
             &mut s.ws,
             nb.list,

@@ -27,7 +27,7 @@ pub(super) fn complete<const D: usize>(
     phys: &Physics<D>,
     nb: &mut Neighbors<'_, D>,
     p: &mut Particles<D>,
-    dt: Real,
+    (t, dt): (Real, Real),
     scope: Scope<'_>,
 ) -> Result<StepReport, GridError> {
     let owned = scope.owned.min(p.len());
@@ -51,6 +51,8 @@ pub(super) fn complete<const D: usize>(
         scope.sync_state((&mut pos[..], &mut vel[..], &mut rho[..]));
     }
     report.list_rebuilds += nb.ensure(phys, &s.pos, scope)?;
+    // (both passes evaluate moving walls at the half step)
+    s.ws.time = t + half;
     // 2. kick: F(r½, ρ½)
     {
         let st = State {
@@ -63,7 +65,7 @@ pub(super) fn complete<const D: usize>(
         report.pairs += phys.stage_in(&mut s.ws, nb.list, st, Diffusion::Off, out);
     }
     // uⁿ⁺¹ into acc_vel, ū into vel; P_ν = Σ m ū·a_visc(u*)
-    let mut sums = [ExactSum::new(), ExactSum::new()];
+    let mut sums = [ExactSum::new(), ExactSum::new(), ExactSum::new()];
     {
         let Scratch {
             out, vel, acc_vel, ..
@@ -83,9 +85,13 @@ pub(super) fn complete<const D: usize>(
             }
         }
         if phys.has_boundaries() {
-            // P_s = Σ m ū·a^W from the same accelerations (E_k changes by Δt Σ m ū·F½)
+            // P_s = Σ m ū·a^W from the same accelerations (E_k changes by Δt Σ m ū·F½), and
+            // the moving walls' Ẇ_s of the kick
             for i in 0..owned {
                 sums[1].add(p.mass[i] * vel[i].dot(out[i].acc_wall));
+                if out[i].wall_work != 0.0 {
+                    sums[2].add(p.mass[i] * out[i].wall_work);
+                }
             }
         }
     }
@@ -108,7 +114,7 @@ pub(super) fn complete<const D: usize>(
     report.pairs += phys.stage_in(&mut s.ws, nb.list, st, diffusion, out);
     let mid = phys.summarize_powers_in(st, &s.out, scope);
     scope.comm.sum_exact(&mut sums);
-    let (p_nu, p_s) = (sums[0].value(), sums[1].value());
+    let (p_nu, p_s, wdot_s) = (sums[0].value(), sums[1].value(), sums[2].value());
     // 3–4. ρⁿ⁺¹ and rⁿ⁺¹, uⁿ⁺¹
     p.pos
         .par_iter_mut()
@@ -126,6 +132,7 @@ pub(super) fn complete<const D: usize>(
         p_nu: -dt * p_nu,
         p_s: -dt * p_s,
         p_s_hat: -dt * mid.p_s_hat,
+        wdot_s: -dt * wdot_s,
     };
     Ok(report)
 }

@@ -154,6 +154,10 @@ pub struct StageOut<const D: usize> {
     pub diffusion: Real,
     /// max_j |π_ij| (eq 2, regularized by η² = 0.01h²) for the CFL bound; 0 when μ = 0.
     pub max_pi: Real,
+    /// Σ_k a_ik·ū_k over the images k of moving walls, ū_k the velocity of the walls of k's
+    /// set as [`Physics::wall_forces`] shares k's force: m_i times this is particle i's share
+    /// of Ẇ_s = Σ_W F_W·u_W (docs/physics.md §12; 0 while every wall is at rest).
+    pub wall_work: Real,
 }
 
 /// How the diffusive term 𝒟_i enters a stage.
@@ -304,7 +308,7 @@ impl<const D: usize> Physics<D> {
         }
         let nt = if ws.tail_fresh && matches!(diffusion, Diffusion::Compute(_)) {
             // the tails of this state exist: only their gradients are new
-            let prm = self.image_params();
+            let prm = self.image_params(ws.time);
             let workspace::WorkspaceParts { pack, tails } = ws.parts();
             let mut nt = 0;
             for (b, tail) in self.boundaries().zip(tails.iter_mut()) {
@@ -340,7 +344,7 @@ impl<const D: usize> Physics<D> {
             }};
         }
         let empty_d: &[Real] = &[];
-        match (delta_form, diffusion, visc) {
+        let pairs = match (delta_form, diffusion, visc) {
             (false, _, false) => go!(false, DIFF_OFF, false, empty_d),
             (false, _, true) => go!(false, DIFF_OFF, true, empty_d),
             (true, Diffusion::Off, false) => go!(true, DIFF_OFF, false, empty_d),
@@ -349,6 +353,65 @@ impl<const D: usize> Physics<D> {
             (true, Diffusion::Compute(_), true) => go!(true, DIFF_COMPUTE, true, empty_d),
             (true, Diffusion::Frozen(d), false) => go!(true, DIFF_FROZEN, false, d),
             (true, Diffusion::Frozen(d), true) => go!(true, DIFF_FROZEN, true, d),
+        };
+        if self.boundaries.walls.any_moving() {
+            self.add_wall_work(pack, tails, ws.time, out);
+        }
+        pairs
+    }
+
+    /// The moving walls' share of each target's rates, Σ_k a_ik·ū_k over the mirror tail
+    /// ([`StageOut::wall_work`], docs/physics.md §12): the momentum terms of the images (the
+    /// scalar pair terms of `terms.rs`, pressure and viscosity as in the stage pass), each
+    /// dotted with the velocity of its walls
+    /// ([`crate::boundary::mirror::Walls::set_velocity`]). A scalar pass over
+    /// the targets near a wall, after the stage pass.
+    fn add_wall_work(&self, pack: &[Rec<D>], tails: &[Tail<D>], t: Real, out: &mut [StageOut<D>]) {
+        let Some(tail) = tails.first() else { return };
+        let walls = self.boundaries.walls.at(t);
+        let s2 = self.kernel.support().powi(2);
+        let delta_form = self.form == Form::Delta;
+        let k_visc = viscous_k(D);
+        let n = out.len();
+        let work: Vec<(usize, Real)> = tail
+            .targets
+            .par_iter()
+            .filter(|&&i| (i as usize) < n)
+            .map(|&i| {
+                let i = i as usize;
+                let r = &pack[i];
+                let (xi, ui) = (Vector(r.x), Vector(r.u));
+                let rhoi = r.rho(self.rho0);
+                let pi = self.pressure(rhoi);
+                let mut sum = 0.0;
+                for &k in tail.of(i) {
+                    let k = k as usize;
+                    let c = &tail.recs[k];
+                    let rki = Vector(c.x) - xi;
+                    let r2 = rki.norm2();
+                    if r2 >= s2 {
+                        continue;
+                    }
+                    let gw = rki * self.kernel.f(r2.sqrt());
+                    let rhok = c.rho(self.rho0);
+                    let pk = self.pressure(rhok);
+                    let mut a = if delta_form {
+                        terms::momentum_delta(gw, pk, pi, c.v) * (-1.0 / rhoi)
+                    } else {
+                        -terms::momentum_standard(gw, tail.mass[k], pk, rhok, pi / (rhoi * rhoi))
+                    };
+                    if self.mu > 0.0 {
+                        let uv = tail.u_visc.get(k).map_or(Vector(c.u), |&u| Vector(u));
+                        let ur = (uv - ui).dot(rki);
+                        a += terms::viscous(gw, k_visc, ur, r2, c.v) * (self.mu / rhoi);
+                    }
+                    sum += a.dot(walls.set_velocity::<D>(tail.set[k]));
+                }
+                (i, sum)
+            })
+            .collect();
+        for (i, w) in work {
+            out[i].wall_work = w;
         }
     }
 
@@ -363,9 +426,9 @@ impl<const D: usize> Physics<D> {
         mass * (self.pressure(rho) / (rho * rho)) * dhc * o.diffusion
     }
 
-    /// What the images need from the physics: g (for the hydrostatic shift; zero for other
-    /// body forces), ρ0, c0 and the support 2h.
-    pub fn image_params(&self) -> ImageParams<D> {
+    /// What the images need from the physics at time `t`: g (for the hydrostatic shift; zero
+    /// for other body forces), ρ0, c0, the support 2h, and t (where moving walls are).
+    pub fn image_params(&self, t: Real) -> ImageParams<D> {
         ImageParams {
             g: match self.body {
                 BodyForce::Gravity { g } => g,
@@ -374,6 +437,7 @@ impl<const D: usize> Physics<D> {
             rho0: self.rho0,
             c0: self.c0,
             support: self.kernel.support(),
+            t,
         }
     }
 
@@ -391,7 +455,7 @@ impl<const D: usize> Physics<D> {
     /// Build every boundary's tail of the packed state of `ws`; returns how many there are
     /// (the tails `ws.tails[..n]`; the others are emptied).
     fn fill_tails(&self, ws: &mut Workspace<D>, nb: &NeighborList<D>) -> usize {
-        let prm = self.image_params();
+        let prm = self.image_params(ws.time);
         let workspace::WorkspaceParts { pack, tails } = ws.parts();
         let mut n = 0;
         for b in self.boundaries() {
@@ -439,12 +503,15 @@ impl<const D: usize> Physics<D> {
         vel: Vector<D>,
         o: &StageOut<D>,
     ) {
-        let [d, nu, s, sh] = &mut sums.0;
+        let [d, nu, s, sh, w] = &mut sums.0;
         d.add(self.power_delta(mass, rho, o));
         nu.add(self.power_nu(mass, vel, o));
         let (ps, psh) = self.power_wall(mass, rho, vel, o);
         s.add(ps);
         sh.add(psh);
+        if o.wall_work != 0.0 {
+            w.add(mass * o.wall_work);
+        }
     }
 
     /// E_k, E_p, E_C of a particle set (docs/physics.md §5), summed exactly ([`ExactSum`]): the

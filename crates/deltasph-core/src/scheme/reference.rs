@@ -45,7 +45,7 @@ impl<const D: usize> Physics<D> {
                     raw += rji * ((st.rho[j] - rhoi) * fv);
                 }
                 // the wall images join L_i and the gradient like any neighbour
-                self.reference_images(i, nb, st, &[], |im| {
+                self.reference_images(i, nb, st, &[], 0.0, |im| {
                     let rki = im.x - ri;
                     let r2 = rki.norm2();
                     if r2 >= s2 {
@@ -176,10 +176,27 @@ impl<const D: usize> Physics<D> {
         let mut div_w = 0.0;
         let mut ap_w = Vector::<D>::ZERO;
         let mut av_w = Vector::<D>::ZERO;
-        self.reference_images(i, nb, st, grad, |im| {
+        // (moving walls, at t = 0: Σ_k a_ik·ū_k, docs/physics.md §12)
+        let moving = self.boundaries.walls.any_moving();
+        let walls0 = moving.then(|| self.boundaries.walls.at(0.0));
+        let mut wall_work = 0.0;
+        self.reference_images(i, nb, st, grad, 0.0, |im| {
             let Some(t) = self.image_terms::<DELTA_FORM, VISC>(ri, ui, rhoi, pi, &im) else {
                 return;
             };
+            if let Some(w) = &walls0 {
+                let a_p = if DELTA_FORM {
+                    t.ap * (-1.0 / rhoi)
+                } else {
+                    -t.ap
+                };
+                let a = if VISC {
+                    a_p + t.av * (self.mu / rhoi)
+                } else {
+                    a_p
+                };
+                wall_work += a.dot(w.set_velocity::<D>(im.set));
+            }
             pairs += 1;
             div_w += t.div;
             ap_w += t.ap;
@@ -229,6 +246,7 @@ impl<const D: usize> Physics<D> {
                 max_pi,
                 drho_wall,
                 acc_wall,
+                wall_work,
             },
             pairs,
         )
@@ -305,6 +323,7 @@ impl<const D: usize> Physics<D> {
         nb: &NeighborList<D>,
         st: State<'_, D>,
         scope: crate::comm::Scope<'_>,
+        t: Real,
     ) -> Vec<Vector<D>> {
         use crate::exact::ExactSum;
         let nw = self.boundaries.walls.walls.len();
@@ -312,6 +331,12 @@ impl<const D: usize> Physics<D> {
             return Vec::new();
         }
         let support = self.kernel.support();
+        let moved = self
+            .boundaries
+            .walls
+            .any_moving()
+            .then(|| self.boundaries.walls.at(t));
+        let walls = moved.as_ref().unwrap_or(&self.boundaries.walls);
         let owned = scope.owned.min(st.pos.len());
         let delta_form = self.form == Form::Delta;
         let visc = self.mu > 0.0;
@@ -326,13 +351,13 @@ impl<const D: usize> Physics<D> {
             .map(|idx| {
                 let mut sums = vec![ExactSum::new(); nw * D];
                 for i in idx {
-                    if self.boundaries.walls.near(&st.pos[i].0, support) == 0 {
+                    if walls.near(&st.pos[i].0, support) == 0 {
                         continue; // no image within reach
                     }
                     let (ri, ui, rhoi) = (st.pos[i], st.vel[i], st.rho[i]);
                     let pi = self.pressure(rhoi);
                     let mi = st.mass[i];
-                    self.reference_images(i, nb, st, &[], |im| {
+                    self.reference_images(i, nb, st, &[], t, |im| {
                         let t = match (delta_form, visc) {
                             (true, false) => self.image_terms::<true, false>(ri, ui, rhoi, pi, &im),
                             (true, true) => self.image_terms::<true, true>(ri, ui, rhoi, pi, &im),
@@ -386,20 +411,24 @@ impl<const D: usize> Physics<D> {
         nb: &NeighborList<D>,
         st: State<'_, D>,
         grad: &[Vector<D>],
+        t: Real,
         mut f: impl FnMut(RefImage<D>),
     ) {
         if self.boundaries.walls.is_empty() {
             return;
         }
-        let prm = self.image_params();
+        let prm = self.image_params(t);
+        let moved = self
+            .boundaries
+            .walls
+            .any_moving()
+            .then(|| self.boundaries.walls.at(t));
+        let walls = moved.as_ref().unwrap_or(&self.boundaries.walls);
         let mut visit = |j: usize| {
-            let near = self.boundaries.walls.near(&st.pos[j].0, prm.support);
-            self.boundaries.walls.for_each_set(near, |set| {
+            let near = walls.near(&st.pos[j].0, prm.support);
+            walls.for_each_set(near, |set| {
                 let gj = grad.get(j).copied().unwrap_or(Vector::ZERO);
-                let im = self
-                    .boundaries
-                    .walls
-                    .image(set, st.pos[j], st.vel[j], gj, &prm);
+                let im = walls.image(set, st.pos[j], st.vel[j], gj, &prm);
                 f(RefImage {
                     set,
                     x: im.x,

@@ -24,6 +24,9 @@ pub struct Workspace<const D: usize> {
     /// True while `tails` were built from the current records (positions, velocities,
     /// densities; the gradients are rewritten separately).
     pub(crate) tail_fresh: bool,
+    /// The time of the state the next passes evaluate (where moving walls are; docs/physics.md
+    /// §12): set by the integrators before each pass.
+    pub time: Real,
 }
 
 impl<const D: usize> Default for Workspace<D> {
@@ -45,6 +48,7 @@ impl<const D: usize> Workspace<D> {
             level,
             tails: vec![Tail::default()],
             tail_fresh: false,
+            time: 0.0,
         }
     }
 

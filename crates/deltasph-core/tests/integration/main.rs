@@ -7,6 +7,7 @@
 
 mod common;
 
+mod moving_walls;
 mod neighbors;
 mod periodic;
 mod scheme;

@@ -212,7 +212,7 @@ fn a_periodic_run_gives_the_same_bits_for_any_thread_count_and_after_a_resume() 
             .install(|| {
                 let mut s = channel(0.2);
                 energy_after(&mut s, 40);
-                (s.gathered().into_owned(), s.ledger.clone())
+                (s.gathered().into_owned(), s.ledger)
             })
     };
     let (p1, l1) = run(1);

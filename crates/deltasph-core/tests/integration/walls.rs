@@ -370,7 +370,7 @@ fn the_wall_forces_add_up_to_the_force_of_the_images_on_the_fluid() {
         let (_, out) = passes(&phys, &p, Some(Level::detect()));
         let s = phys.summarize(state(&p), &out);
         let nl = NeighborList::build(&p.pos, phys.kernel.support(), 0.1 * DX).unwrap();
-        let f = phys.wall_forces(&nl, state(&p), Scope::alone(p.len()));
+        let f = phys.wall_forces(&nl, state(&p), Scope::alone(p.len()), 0.0);
         assert_eq!(f.len(), 3);
         let scale: f64 = (0..p.len())
             .map(|i| p.mass[i] * out[i].acc_wall.norm())
@@ -392,7 +392,7 @@ fn the_wall_forces_add_up_to_the_force_of_the_images_on_the_fluid() {
     for form in [Form::Delta, Form::Standard] {
         let phys = physics(form, 0.1, 0.0, 0.0, tank_walls(w, Slip::Free));
         let nl = NeighborList::build(&p.pos, phys.kernel.support(), 0.1 * DX).unwrap();
-        let f = phys.wall_forces(&nl, state(&p), Scope::alone(p.len()));
+        let f = phys.wall_forces(&nl, state(&p), Scope::alone(p.len()), 0.0);
         for (k, wall) in phys.boundaries.walls.walls.iter().enumerate() {
             let t = 1 - wall.axis;
             assert!(
@@ -405,7 +405,7 @@ fn the_wall_forces_add_up_to_the_force_of_the_images_on_the_fluid() {
     }
     let (_, phys) = &cases()[0];
     let nl = NeighborList::build(&p.pos, phys.kernel.support(), 0.1 * DX).unwrap();
-    let f = phys.wall_forces(&nl, state(&p), Scope::alone(p.len()));
+    let f = phys.wall_forces(&nl, state(&p), Scope::alone(p.len()), 0.0);
     assert!(
         f[0][0].abs() > 1e-3 * f[0][1].abs(),
         "the test can fail: {f:?}"
