@@ -96,6 +96,8 @@ pub fn physics<const D: usize>(n: &Numerics, dx: f64, c0: f64, body: BodyForce<D
         rho0: n.rho0,
         delta,
         mu,
+        viscous_form: Default::default(),
+        p_b: 0.0,
         body,
         boundaries: Default::default(),
     }

@@ -39,6 +39,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         rho0: 1.0,
         delta: 0.1,
         mu: 0.0,
+        viscous_form: Default::default(),
+        p_b: 0.0,
         body: BodyForce::Central { b2: 1.0 },
         boundaries: Default::default(),
     };

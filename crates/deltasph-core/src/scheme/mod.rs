@@ -90,6 +90,19 @@ pub enum Form {
 /// L_i = I is used instead, i.e. the plain SPH gradient (docs/physics.md §3 and §7).
 pub const RENORMALIZATION_GUARD: Real = 0.1;
 
+/// Which discretisation of the physical viscous term (docs/physics.md §14).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ViscousForm {
+    /// Monaghan's π_ij (eq 2, K = 2(n + 2)): the paper's form, central (angular momentum
+    /// conserved); its lattice sum at h/Δx = 2 is an effective shear viscosity of 0.959ν.
+    #[default]
+    Monaghan,
+    /// Morris et al. (1997): a_i^visc = 2ν Σ_j F_ij (u_j − u_i) V_j, dissipative pair by pair,
+    /// not central; its lattice sum is 0.9992ν (the viscous benchmarks' form).
+    Morris,
+}
+
 /// Viscous kernel constant K = 2(n+2) of eq 2.
 pub const fn viscous_k(d: usize) -> Real {
     2.0 * (d as Real + 2.0)
@@ -106,6 +119,12 @@ pub struct Physics<const D: usize> {
     pub delta: Real,
     /// Dynamic viscosity μ of eq 2 (physical plus the α-SPH μ = αρ0hc0/K).
     pub mu: Real,
+    /// The discretisation of the viscous term (Monaghan's unless a viscous benchmark asks
+    /// for Morris's, docs/physics.md §14).
+    pub viscous_form: ViscousForm,
+    /// The background pressure p_b of p = c0²(ρ − ρ0) + p_b (docs/physics.md §11; 0 but in
+    /// confined flows).
+    pub p_b: Real,
     pub body: BodyForce<D>,
     /// The boundaries (mirror-image walls, docs/physics.md §9; [`crate::boundary`]); none for
     /// free-surface flows.
@@ -193,10 +212,12 @@ const DIFF_COMPUTE: u8 = 1;
 const DIFF_FROZEN: u8 = 2;
 
 impl<const D: usize> Physics<D> {
-    /// Linear equation of state p = c0²(ρ − ρ0) (eq 1).
+    /// Linear equation of state p = c0²(ρ − ρ0) (eq 1), plus the background pressure p_b
+    /// where there is one (docs/physics.md §11).
     #[inline(always)]
     pub fn pressure(&self, rho: Real) -> Real {
-        self.c0 * self.c0 * (rho - self.rho0)
+        let p = self.c0 * self.c0 * (rho - self.rho0);
+        if self.p_b == 0.0 { p } else { p + self.p_b }
     }
 
     pub fn h(&self) -> Real {
@@ -330,17 +351,30 @@ impl<const D: usize> Physics<D> {
         }
         let tails = &ws.tails[..nt];
         let pack = ws.records();
+        let morris = consts.morris && visc;
         macro_rules! go {
             ($form:expr, $diff:expr, $visc:expr, $d:expr) => {{
-                let k = passes::StageKernel::<D, { $form }, { $diff }, { $visc }> {
-                    phys: self,
-                    c: consts,
-                    nb,
-                    pack,
-                    frozen: $d,
-                    tails,
-                };
-                passes::run_pass(level, &k, out)
+                if morris {
+                    let k = passes::StageKernel::<D, { $form }, { $diff }, { $visc }, true> {
+                        phys: self,
+                        c: consts,
+                        nb,
+                        pack,
+                        frozen: $d,
+                        tails,
+                    };
+                    passes::run_pass(level, &k, out)
+                } else {
+                    let k = passes::StageKernel::<D, { $form }, { $diff }, { $visc }, false> {
+                        phys: self,
+                        c: consts,
+                        nb,
+                        pack,
+                        frozen: $d,
+                        tails,
+                    };
+                    passes::run_pass(level, &k, out)
+                }
             }};
         }
         let empty_d: &[Real] = &[];
@@ -402,8 +436,16 @@ impl<const D: usize> Physics<D> {
                     };
                     if self.mu > 0.0 {
                         let uv = tail.u_visc.get(k).map_or(Vector(c.u), |&u| Vector(u));
-                        let ur = (uv - ui).dot(rki);
-                        a += terms::viscous(gw, k_visc, ur, r2, c.v) * (self.mu / rhoi);
+                        a += match self.viscous_form {
+                            ViscousForm::Monaghan => {
+                                let ur = (uv - ui).dot(rki);
+                                terms::viscous(gw, k_visc, ur, r2, c.v) * (self.mu / rhoi)
+                            }
+                            ViscousForm::Morris => {
+                                let f = self.kernel.f(r2.sqrt());
+                                terms::viscous_morris(f, uv - ui, c.v) * (self.mu / self.rho0)
+                            }
+                        };
                     }
                     sum += a.dot(walls.set_velocity::<D>(tail.set[k]));
                 }
@@ -540,7 +582,12 @@ impl<const D: usize> Physics<D> {
                         p.pos[i]
                     };
                     e[1].add(-(m * self.body.potential(x)));
-                    e[2].add(m * compressible_energy_density(self.c0, self.rho0, p.rho[i]));
+                    let mut ec = compressible_energy_density(self.c0, self.rho0, p.rho[i]);
+                    if self.p_b != 0.0 {
+                        // de/dρ = p/ρ² with the background pressure (docs/physics.md §11)
+                        ec += self.p_b * (1.0 / self.rho0 - 1.0 / p.rho[i]);
+                    }
+                    e[2].add(m * ec);
                 }
                 e
             })

@@ -92,6 +92,11 @@ pub(crate) struct Consts {
     eta2: Real,
     /// Distance of the padding lanes (4h).
     far: Real,
+    /// The background pressure p_b and 2p_b/c0² (docs/physics.md §11; 0 without one).
+    pub(crate) p_b: Real,
+    pb2: Real,
+    /// Morris's viscous form (docs/physics.md §14) instead of Monaghan's.
+    pub(crate) morris: bool,
 }
 
 impl Consts {
@@ -106,6 +111,9 @@ impl Consts {
             k_visc: viscous_k(D),
             eta2: 0.01 * h * h,
             far: 2.0 * phys.kernel.support(),
+            p_b: phys.p_b,
+            pb2: 2.0 * phys.p_b / (phys.c0 * phys.c0),
+            morris: phys.viscous_form == super::ViscousForm::Morris,
         }
     }
 }
@@ -116,7 +124,11 @@ impl Consts {
 #[inline(always)]
 pub(super) fn standard_pi_rho2(c: &Consts, dr: Real) -> Real {
     let rho = dr + c.rho0;
-    c.c02 * dr / (rho * rho)
+    if c.p_b == 0.0 {
+        c.c02 * dr / (rho * rho)
+    } else {
+        (c.c02 * dr + c.p_b) / (rho * rho)
+    }
 }
 
 /// The records `idx` of `cand` relative to `me`, r², the masked kernel F/α_F = (1 − r/(2h))³
@@ -268,10 +280,18 @@ impl<L: Lanes, const D: usize> StageAcc<L, D> {
     /// factors α_F (of F), c0² (of the pressure in the δ form) and K (of π_ij), which
     /// [`StageKernel::run`] applies once per particle. `pi_rho2` is p_i/ρ_i² (standard form).
     /// With `VISC_U` the viscous term uses the candidates' own viscous velocities `uv` (no-slip
-    /// images) instead of their velocities.
+    /// images) instead of their velocities; with `MORRIS` it is Morris's F_ij u_ji V_j
+    /// (docs/physics.md §14) instead of π_ij ∇_iW_ij V_j. In the δ form `pi_rho2` is
+    /// (p_i − p_b)/c0² + 2p_b/c0² = ρ_i − ρ0 + 2p_b/c0² (the target's share of (p_j + p_i)/c0²).
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn add<const DELTA_FORM: bool, const DIFF: u8, const VISC: bool, const VISC_U: bool>(
+    fn add<
+        const DELTA_FORM: bool,
+        const DIFF: u8,
+        const VISC: bool,
+        const VISC_U: bool,
+        const MORRIS: bool,
+    >(
         &mut self,
         c: &Consts,
         me: &Me<L, D>,
@@ -288,7 +308,7 @@ impl<L: Lanes, const D: usize> StageAcc<L, D> {
         let ur = dot(&b.u, &b.r); // u_ji·r_ji
         let coef = if DELTA_FORM {
             self.div = self.div + ur * fv; // eq 3, continuity: u_ji·∇_iW_ij V_j
-            (b.dr + me.dr) * fv // (p_j + p_i) F_ij V_j / c0²
+            (b.dr + pi_rho2) * fv // (p_j + p_i) F_ij V_j / c0²
         } else {
             // the records' gradient slots hold m_j and p_j/ρ_j² in this form
             let mf = b.gh[0] * f;
@@ -301,19 +321,26 @@ impl<L: Lanes, const D: usize> StageAcc<L, D> {
         if VISC {
             // π_ij = K u_ji·r_ji/|r_ji|² (eq 2); the time-step bound uses π_ij regularized with
             // η² = 0.01h² (see terms::viscous_bound)
-            let urv = if VISC_U {
-                // (u^ν_j − u_i)·r_ji with the images' viscous velocities
+            // u^ν_j − u_i (the images' viscous velocities) or u_ji
+            let du: [L; D] = if VISC_U {
                 let uvj = L::gather_vec(uv, idx);
-                let du: [L; D] = std::array::from_fn(|k| uvj[k] - me.u[k]);
-                dot(&du, &b.r)
+                std::array::from_fn(|k| uvj[k] - me.u[k])
             } else {
-                ur
+                b.u
             };
-            let cv = urv / r2 * fv;
+            let urv = if VISC_U { dot(&du, &b.r) } else { ur };
             let m = L::splat(c.k_visc) * urv.abs() / (r2 + L::splat(c.eta2)) * inside;
             self.max_pi = m.max(self.max_pi);
-            for k in 0..D {
-                self.av[k] = self.av[k] + b.r[k] * cv;
+            if MORRIS {
+                // Morris: F_ij (u_j − u_i) V_j
+                for k in 0..D {
+                    self.av[k] = self.av[k] + du[k] * fv;
+                }
+            } else {
+                let cv = urv / r2 * fv;
+                for k in 0..D {
+                    self.av[k] = self.av[k] + b.r[k] * cv;
+                }
             }
         }
         if DIFF == DIFF_COMPUTE {
@@ -333,6 +360,7 @@ pub(super) struct StageKernel<
     const DELTA_FORM: bool,
     const DIFF: u8,
     const VISC: bool,
+    const MORRIS: bool,
 > {
     pub phys: &'a Physics<D>,
     pub c: Consts,
@@ -345,8 +373,8 @@ pub(super) struct StageKernel<
     pub tails: &'a [Tail<D>],
 }
 
-impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool> Kernel
-    for StageKernel<'_, D, DELTA_FORM, DIFF, VISC>
+impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool, const MORRIS: bool>
+    Kernel for StageKernel<'_, D, DELTA_FORM, DIFF, VISC, MORRIS>
 {
     type Out = StageOut<D>;
 
@@ -356,23 +384,25 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool> K
         let c = &self.c;
         let rec = &self.pack[i];
         let me = Me::<L, D>::of(rec);
+        // (the δ form: the target's share of (p_j + p_i)/c0², see `StageAcc::add`)
         let pi_rho2 = L::splat(if DELTA_FORM {
-            0.0
+            if c.pb2 == 0.0 { rec.dr } else { rec.dr + c.pb2 }
         } else {
             standard_pi_rho2(c, rec.dr)
         });
         let mut buf = GapBuffer::new();
         let nb = decoded(self.nb.of(i), &mut buf);
         let mut a = StageAcc::<L, D>::zero();
-        for_each_block!(nb, i, |idx, n| a.add::<DELTA_FORM, DIFF, VISC, false>(
-            c,
-            &me,
-            pi_rho2,
-            self.pack,
-            &[],
-            idx,
-            n
-        ));
+        for_each_block!(nb, i, |idx, n| a
+            .add::<DELTA_FORM, DIFF, VISC, false, MORRIS>(
+                c,
+                &me,
+                pi_rho2,
+                self.pack,
+                &[],
+                idx,
+                n
+            ));
         // the tails' sums (None if i has no tail neighbour)
         let mut w: Option<StageAcc<L, D>> = None;
         for t in self.tails {
@@ -382,10 +412,14 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool> K
             let (recs, uv, pad) = (&t.recs[..], &t.u_visc[..], pad as usize);
             if VISC && !uv.is_empty() {
                 for_each_block!(Neighbours::Wide(list), pad, |idx, n| w
-                    .add::<DELTA_FORM, DIFF, VISC, true>(c, &me, pi_rho2, recs, uv, idx, n));
+                    .add::<DELTA_FORM, DIFF, VISC, true, MORRIS>(
+                        c, &me, pi_rho2, recs, uv, idx, n
+                    ));
             } else {
                 for_each_block!(Neighbours::Wide(list), pad, |idx, n| w
-                    .add::<DELTA_FORM, DIFF, VISC, false>(c, &me, pi_rho2, recs, uv, idx, n));
+                    .add::<DELTA_FORM, DIFF, VISC, false, MORRIS>(
+                        c, &me, pi_rho2, recs, uv, idx, n
+                    ));
             }
         }
         let (ri, rhoi) = (Vector(rec.x), rec.rho(c.rho0));
@@ -401,10 +435,15 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool> K
             let mut av = Vector::<D>::ZERO;
             for k in 0..D {
                 ap[k] = s(a.ap[k]) * ap_scale;
-                av[k] = s(a.av[k]) * (alpha * c.k_visc);
+                // (Morris: 2ν Σ F_ij u_ji V_j, docs/physics.md §14)
+                av[k] = s(a.av[k]) * (alpha * if MORRIS { 2.0 } else { c.k_visc });
             }
             let acc_visc = if VISC {
-                av * (phys.mu / rhoi) // (μ/ρ_i) Σ π_ij ∇_iW_ij V_j (eq 1 and 3)
+                if MORRIS {
+                    av * (phys.mu / c.rho0)
+                } else {
+                    av * (phys.mu / rhoi) // (μ/ρ_i) Σ π_ij ∇_iW_ij V_j (eq 1 and 3)
+                }
             } else {
                 Vector::ZERO
             };

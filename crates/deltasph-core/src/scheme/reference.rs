@@ -6,7 +6,7 @@
 use super::terms;
 use super::{
     DIFF_COMPUTE, DIFF_FROZEN, DIFF_OFF, Diffusion, Form, Physics, RENORMALIZATION_GUARD, StageOut,
-    State, viscous_k,
+    State, ViscousForm, viscous_k,
 };
 use crate::math::{Matrix, Real, Vector};
 use crate::neighbors::NeighborList;
@@ -164,7 +164,7 @@ impl<const D: usize> Physics<D> {
             }
             if VISC {
                 let ur = uji.dot(rji);
-                av += terms::viscous(gw, k_visc, ur, r2, vj);
+                av += self.viscous_sum(gw, f, uji, ur, r2, vj);
                 max_pi = max_pi.max(terms::viscous_bound(k_visc, ur, r2, eta2));
             }
             if DIFF == DIFF_COMPUTE {
@@ -191,7 +191,7 @@ impl<const D: usize> Physics<D> {
                     -t.ap
                 };
                 let a = if VISC {
-                    a_p + t.av * (self.mu / rhoi)
+                    a_p + t.av * self.viscous_scale(rhoi)
                 } else {
                     a_p
                 };
@@ -215,7 +215,7 @@ impl<const D: usize> Physics<D> {
             (-div_w, -ap_w)
         };
         let acc_wall = if VISC {
-            acc_pw + av_w * (self.mu / rhoi)
+            acc_pw + av_w * self.viscous_scale(rhoi)
         } else {
             acc_pw
         };
@@ -227,7 +227,7 @@ impl<const D: usize> Physics<D> {
         };
         let dhc = self.delta * self.kernel.h() * self.c0;
         let acc_visc = if VISC {
-            av * (self.mu / rhoi) // (μ/ρ_i) Σ π_ij ∇_iW_ij V_j (eq 1 and 3)
+            av * self.viscous_scale(rhoi) // (μ/ρ_i) Σ π_ij ∇_iW_ij V_j (eq 1 and 3), or ν Σ (Morris)
         } else {
             Vector::ZERO
         };
@@ -291,7 +291,7 @@ impl<const D: usize> Physics<D> {
             let eta2 = 0.01 * self.kernel.h() * self.kernel.h();
             let ur = (im.u_visc - ui).dot(rki);
             (
-                terms::viscous(gw, viscous_k(D), ur, r2, vk),
+                self.viscous_sum(gw, f, im.u_visc - ui, ur, r2, vk),
                 terms::viscous_bound(viscous_k(D), ur, r2, eta2),
             )
         } else {
@@ -372,7 +372,7 @@ impl<const D: usize> Physics<D> {
                         } else {
                             -t.ap
                         };
-                        let acc = acc_p + t.av * (self.mu / rhoi);
+                        let acc = acc_p + t.av * self.viscous_scale(rhoi);
                         // the force on the walls: minus the force on the fluid
                         let force = acc * (-mi);
                         for c in 0..D {
@@ -401,6 +401,35 @@ impl<const D: usize> Physics<D> {
         (0..nw)
             .map(|k| Vector(std::array::from_fn(|c| total[k * D + c].value())))
             .collect()
+    }
+
+    /// One pair's share of the viscous sum of the form in use: Monaghan's π_ij (eq 2; `ur` =
+    /// u_ji·r_ji) or Morris's F_ij u_ji V_j (docs/physics.md §14), scaled by
+    /// [`Self::viscous_scale`].
+    #[inline(always)]
+    fn viscous_sum(
+        &self,
+        gw: Vector<D>,
+        f: Real,
+        uji: Vector<D>,
+        ur: Real,
+        r2: Real,
+        vj: Real,
+    ) -> Vector<D> {
+        match self.viscous_form {
+            ViscousForm::Monaghan => terms::viscous(gw, viscous_k(D), ur, r2, vj),
+            ViscousForm::Morris => terms::viscous_morris(f, uji, vj),
+        }
+    }
+
+    /// The factor of the viscous sum in du_i/dt: μ/ρ_i (Monaghan, eq 1 and 3) or μ/ρ0 = ν
+    /// (Morris).
+    #[inline(always)]
+    pub(crate) fn viscous_scale(&self, rhoi: Real) -> Real {
+        match self.viscous_form {
+            ViscousForm::Monaghan => self.mu / rhoi,
+            ViscousForm::Morris => self.mu / self.rho0,
+        }
     }
 
     /// Every wall image that particle i may see, one at a time: the images of i itself and of

@@ -49,6 +49,13 @@ pub fn viscous<const D: usize>(gw: Vector<D>, k: Real, ur: Real, r2: Real, vj: R
     gw * (k * ur / r2 * vj)
 }
 
+/// Morris et al. (1997), docs/physics.md §14: the pair's share of Σ_j F_ij u_ji V_j
+/// (`uji` = u_j − u_i); du_i/dt += 2ν Σ = 2(μ/ρ0) Σ.
+#[inline(always)]
+pub fn viscous_morris<const D: usize>(f: Real, uji: Vector<D>, vj: Real) -> Vector<D> {
+    uji * (2.0 * f * vj)
+}
+
 /// |π_ij| regularized with η² = 0.01h² for the time-step bound (Monaghan's choice): π_ij itself
 /// grows like K|u_ji|/r when two particles nearly coincide, while the viscous force π_ij∇W stays
 /// bounded (∇W = F r_ji).

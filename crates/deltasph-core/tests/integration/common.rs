@@ -78,6 +78,8 @@ pub fn physics(scheme: &str, dx: f64, body: BodyForce<2>) -> Physics<2> {
         rho0: 1.0,
         delta,
         mu,
+        viscous_form: Default::default(),
+        p_b: 0.0,
         body,
         boundaries: Default::default(),
     }

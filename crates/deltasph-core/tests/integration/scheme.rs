@@ -218,3 +218,28 @@ fn coincident_pair_does_not_collapse_the_time_step() {
             .all(|o| o.acc.is_finite() && o.acc_visc.norm() < 1e6)
     );
 }
+
+/// With a background pressure (docs/physics.md §11), dE_C/dρ = m p/ρ² for p = c0²(ρ − ρ0) + p_b
+/// and E_C(ρ0) = 0: the identities of eq 15 hold unchanged.
+#[test]
+fn compressible_energy_with_a_background_pressure_has_the_eos_as_its_derivative() {
+    use deltasph_core::particles::Particles;
+    let mut phys = physics("delta", 0.05, BodyForce::None);
+    phys.p_b = 7.0;
+    let e_of = |rho: f64| {
+        let mut p = Particles::<2>::default();
+        p.push(Vector([0.0, 0.0]), Vector::ZERO, rho, 0.3);
+        phys.energies(&p).e_c
+    };
+    assert_eq!(e_of(phys.rho0), 0.0);
+    for rho in [0.97, 1.0, 1.02] {
+        let h = 1e-6;
+        let de = (e_of(rho + h) - e_of(rho - h)) / (2.0 * h);
+        let want = 0.3 * phys.pressure(rho) / (rho * rho);
+        assert!(
+            (de - want).abs() < 1e-6 * want.abs().max(1.0),
+            "ρ = {rho}: {de} vs {want}"
+        );
+    }
+    assert_eq!(phys.pressure(phys.rho0), 7.0);
+}

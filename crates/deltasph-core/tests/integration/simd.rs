@@ -11,7 +11,7 @@ use deltasph_core::math::Vector;
 use deltasph_core::neighbors::{ListFormat, NeighborList};
 use deltasph_core::particles::Particles;
 use deltasph_core::scheme::{
-    BodyForce, Diffusion, Form, LANES, Level, Physics, StageOut, State, Workspace,
+    BodyForce, Diffusion, Form, LANES, Level, Physics, StageOut, State, ViscousForm, Workspace,
 };
 
 /// A jittered lattice patch with a free surface, random velocities and densities, a few
@@ -53,6 +53,8 @@ fn physics<const D: usize>(form: Form, delta: f64, mu: f64, dx: f64) -> Physics<
         rho0: 1.0,
         delta,
         mu,
+        viscous_form: Default::default(),
+        p_b: 0.0,
         body: BodyForce::None,
         boundaries: Default::default(),
     }
@@ -115,15 +117,23 @@ fn check_all<const D: usize>(p: &Particles<D>, dx: f64) {
     let n = p.len();
     let levels = Level::available();
     let frozen: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
-    for (form, delta, mu) in [
-        (Form::Standard, 0.0, 0.0),
-        (Form::Standard, 0.0, 0.01),
-        (Form::Delta, 0.0, 0.0),
-        (Form::Delta, 0.0, 0.01),
-        (Form::Delta, 0.1, 0.0),
-        (Form::Delta, 0.1, 0.01),
+    // (the last three: Morris's viscous form and a background pressure, docs/physics.md §14, §11)
+    for (form, delta, mu, morris, p_b) in [
+        (Form::Standard, 0.0, 0.0, false, 0.0),
+        (Form::Standard, 0.0, 0.01, false, 0.0),
+        (Form::Delta, 0.0, 0.0, false, 0.0),
+        (Form::Delta, 0.0, 0.01, false, 0.0),
+        (Form::Delta, 0.1, 0.0, false, 0.0),
+        (Form::Delta, 0.1, 0.01, false, 0.0),
+        (Form::Delta, 0.1, 0.01, true, 0.0),
+        (Form::Standard, 0.0, 0.01, true, 3.0),
+        (Form::Delta, 0.1, 0.01, true, 3.0),
     ] {
-        let phys = physics::<D>(form, delta, mu, dx);
+        let mut phys = physics::<D>(form, delta, mu, dx);
+        if morris {
+            phys.viscous_form = ViscousForm::Morris;
+        }
+        phys.p_b = p_b;
         // gradient pass
         let mut g_ref = vec![Vector::ZERO; n];
         let pairs_ref = phys.reference_renormalized_gradient(&nl, st, &mut g_ref);
@@ -156,7 +166,7 @@ fn check_all<const D: usize>(p: &Particles<D>, dx: f64) {
             vec![Diffusion::Off]
         };
         for diff in diffusions {
-            let label = format!("{form:?} δ={delta} μ={mu} {}D", D);
+            let label = format!("{form:?} δ={delta} μ={mu} morris={morris} p_b={p_b} {}D", D);
             let mut out_ref = vec![StageOut::default(); n];
             let pairs_ref = phys.reference_stage(&nl, st, diff, &mut out_ref);
             let mut out_base = vec![StageOut::default(); n];

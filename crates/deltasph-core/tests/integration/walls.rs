@@ -8,9 +8,9 @@ use deltasph_core::kernel::Wendland;
 use deltasph_core::neighbors::NeighborList;
 use deltasph_core::particles::Particles;
 use deltasph_core::scheme::{
-    BodyForce, Diffusion, Form, Level, Physics, StageOut, State, Workspace,
+    BodyForce, Diffusion, Form, Level, Physics, StageOut, State, ViscousForm, Workspace,
 };
-use deltasph_core::walls::{Slip, Wall, Walls};
+use deltasph_core::walls::{Motion, Slip, Wall, Walls};
 
 const DX: f64 = 0.05;
 
@@ -65,6 +65,8 @@ fn physics(form: Form, delta: f64, mu: f64, g: f64, walls: Walls) -> Physics<2> 
         rho0: 1.0,
         delta,
         mu,
+        viscous_form: Default::default(),
+        p_b: 0.0,
         body: if g == 0.0 {
             BodyForce::None
         } else {
@@ -128,6 +130,39 @@ fn cases() -> Vec<(&'static str, Physics<2>)> {
         (
             "standard, no slip, viscous, gravity",
             physics(Form::Standard, 0.0, 0.02, 1.0, tank_walls(w, Slip::No)),
+        ),
+        ("delta, no slip, Morris, gravity, p_b", {
+            let mut p = physics(Form::Delta, 0.1, 0.02, 1.0, tank_walls(w, Slip::No));
+            p.viscous_form = ViscousForm::Morris;
+            p.p_b = 2.0;
+            p
+        }),
+        ("standard, no slip, Morris, p_b", {
+            let mut p = physics(Form::Standard, 0.0, 0.02, 0.0, tank_walls(w, Slip::No));
+            p.viscous_form = ViscousForm::Morris;
+            p.p_b = 2.0;
+            p
+        }),
+        (
+            "delta, moving walls (a sliding floor, an accelerating piston), Morris, gravity",
+            {
+                let walls = tank_walls(w, Slip::No).walls;
+                let motions = vec![
+                    Motion::Constant {
+                        velocity: [0.3, 0.0, 0.0],
+                    },
+                    Motion::Sine {
+                        amplitude: [0.02, 0.0, 0.0],
+                        omega: 3.0,
+                        phase: 1.2,
+                        ramp: 0.0,
+                    },
+                    Motion::Rest,
+                ];
+                let mut p = physics(Form::Delta, 0.1, 0.02, 1.0, Walls::moving(walls, motions));
+                p.viscous_form = ViscousForm::Morris;
+                p
+            },
         ),
     ]
 }
@@ -198,6 +233,12 @@ fn passes_with_walls_match_the_reference_and_levels_agree_bit_for_bit() {
                 assert!(
                     (a.drho_wall - b.drho_wall).abs() < 1e-11 * scale_r,
                     "{name}: drho_wall {i}"
+                );
+                assert!(
+                    (a.wall_work - b.wall_work).abs() < 1e-11 * scale_a,
+                    "{name}: wall_work {i}: {} vs {}",
+                    a.wall_work,
+                    b.wall_work
                 );
                 assert!(
                     (a.diffusion - b.diffusion).abs() < 1e-9,
@@ -383,6 +424,20 @@ fn the_wall_forces_add_up_to_the_force_of_the_images_on_the_fluid() {
                 -s.wall_force[c]
             );
         }
+        // the moving walls' power Ẇ_s = Σ_W F_W·u_W (F_W the images' force on the fluid,
+        // minus the wall forces) is the ledger's, share by share (docs/physics.md §12)
+        let walls = phys.boundaries.walls.at(0.0);
+        let wdot: f64 = f
+            .iter()
+            .zip(&walls.walls)
+            .map(|(fw, w)| -(fw[0] * w.u[0] + fw[1] * w.u[1]))
+            .sum();
+        assert!(
+            (wdot - s.powers.wdot_s).abs() < 1e-12 * scale,
+            "{name}: Σ F_W·u_W = {wdot:e}, Ẇ_s = {:e}",
+            s.powers.wdot_s
+        );
+        assert_eq!(walls.any_moving(), wdot != 0.0, "{name}");
     }
     // free slip, no viscosity, no gravity (images of equal pressure): the tangential pressure
     // forces of the pairs (i, image of j) and (j, image of i) cancel, so a wall takes only its

@@ -72,6 +72,8 @@ fn physics(form: Form, delta: f64, mu: f64, g: f64, walls: Walls) -> Physics<3> 
         rho0: 1.0,
         delta,
         mu,
+        viscous_form: Default::default(),
+        p_b: 0.0,
         body: if g == 0.0 {
             BodyForce::None
         } else {
