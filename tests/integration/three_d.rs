@@ -115,6 +115,8 @@ fn momentum_and_angular_momentum_are_conserved_in_3d() {
                 rho0: 1.0,
                 delta,
                 mu,
+                viscous_form: Default::default(),
+                p_b: 0.0,
                 body: BodyForce::None,
                 boundaries: Default::default(),
             };
