@@ -6,6 +6,7 @@
 //! of any case; `registry.rs` registers the built-in cases (`case_registry!`, from which follow
 //! `CaseConfig`, reading a case by its name, `with_case!` and `Case` for `CaseConfig`).
 
+pub mod channel;
 pub mod dam_break_3d;
 mod dim;
 pub mod gravity;
@@ -58,6 +59,11 @@ pub trait CaseProbe<const D: usize> {
     fn row(&mut self, sim: &Simulation<D>, p: &Particles<D>) -> Vec<f64>;
     /// The case's numbers in the summary (its time unit is set).
     fn summarize(&self, _s: &mut crate::summary::Summary) {}
+    /// The energy the summary's ratios are taken over, where E_m0 is not a scale (a fluid at
+    /// rest at t = 0, a potential with an arbitrary zero); None: E_m0.
+    fn energy_scale(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// A case ready to run.
@@ -96,7 +102,7 @@ pub fn physics<const D: usize>(n: &Numerics, dx: f64, c0: f64, body: BodyForce<D
         rho0: n.rho0,
         delta,
         mu,
-        viscous_form: Default::default(),
+        viscous_form: n.viscous_form.unwrap_or_default(),
         p_b: 0.0,
         body,
         boundaries: Default::default(),

@@ -6,6 +6,7 @@
 //!
 //! Reading and checking one case's keys is `io/config.rs`'s, which knows no particular case.
 
+pub use super::channel::{CouetteConfig, PoiseuilleConfig};
 pub use super::dam_break_3d::DamBreak3dConfig;
 pub use super::gravity::{DamKind, DamWallKind, GravityConfig, GravityKind, TankKind, WaveKind};
 pub use super::oscillating_drop::DropConfig;
@@ -97,6 +98,8 @@ case_registry! {$
     DamBreak(GravityConfig<DamKind>),
     DamBreakWall(GravityConfig<DamWallKind>),
     DamBreak3d(DamBreak3dConfig),
+    Couette(CouetteConfig),
+    Poiseuille(PoiseuilleConfig),
     UserTank(TankConfig),
 }
 

@@ -141,6 +141,10 @@ pub(crate) const NUMERICS_KEYS: &[(&str, &str)] = &[
     ("delta", "a number >= 0"),
     ("alpha", "a number >= 0"),
     ("mu", "a number >= 0 (dynamic viscosity)"),
+    (
+        "viscous_form",
+        "one of \"monaghan\", \"morris\" (the viscous term's form, docs/physics.md §14; default: the case's)",
+    ),
     ("integrator", "one of \"rk4\", \"symplectic\""),
     ("cfl", "a number in (0, 10]"),
     ("dt", "a number > 0 (fixed time step; overrides the bounds)"),
@@ -565,6 +569,9 @@ pub struct NumericsKeys {
     pub checkpoint_every: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub snapshot_every: Option<f64>,
+    /// Default: the case's (Monaghan's but in the viscous benchmarks).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub viscous_form: Option<crate::scheme::ViscousForm>,
 }
 
 impl Default for NumericsKeys {
@@ -585,6 +592,7 @@ impl Default for NumericsKeys {
             neighbour_list: ListMode::Fast,
             checkpoint_every: None,
             snapshot_every: None,
+            viscous_form: None,
         }
     }
 }
@@ -608,6 +616,7 @@ impl NumericsKeys {
             rho0: self.rho0,
             checkpoint_every: self.checkpoint_every,
             snapshot_every: self.snapshot_every,
+            viscous_form: self.viscous_form,
         }
     }
 
@@ -641,6 +650,8 @@ pub struct Numerics {
     pub rho0: f64,
     pub checkpoint_every: Option<f64>,
     pub snapshot_every: Option<f64>,
+    /// None: the case's default.
+    pub viscous_form: Option<crate::scheme::ViscousForm>,
 }
 
 /// Check the numerics keys of a case; returns the resolved CFL (default per integrator).

@@ -295,7 +295,13 @@ fn run_inner<const D: usize>(
         quiet: opts.quiet || !root,
     };
     let numerics = cfg.numerics();
-    let (mut sim, totals) = start_state(sim, resume.as_ref(), comm.as_ref())?;
+    let (mut sim, mut totals) = start_state(sim, resume.as_ref(), comm.as_ref())?;
+    if resume.is_none()
+        && let Some(scale) = probe.energy_scale()
+    {
+        // (the case's energy scale where E_m0 is none; a resume keeps the checkpoint's)
+        totals.e_m0 = scale;
+    }
     if let Some(c) = &resume {
         // check every table before cutting any: a failed resume leaves them as they are (rank
         // 0's files: the other ranks follow their lengths and hashes)

@@ -9,6 +9,7 @@
 
 mod common;
 
+mod channel;
 mod cli;
 mod conservation;
 mod dam_break_3d;
