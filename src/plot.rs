@@ -274,6 +274,8 @@ struct RunLabels {
     tlabel: String,
     /// What every title says of the run: case, resolution, scheme, N, and the time unit.
     about: String,
+    /// The summary's energy scale `e_m0` (E_M0, or the case's scale where E_M0 is none).
+    e_scale: Option<f64>,
 }
 
 impl RunLabels {
@@ -320,6 +322,7 @@ impl RunLabels {
             tscale,
             tlabel,
             about,
+            e_scale: summary.and_then(|v| v["e_m0"].as_f64()),
         }
     }
 
@@ -338,16 +341,44 @@ fn energy_figures(energy: &Table, figs: &Path, labels: &RunLabels) -> anyhow::Re
     let e_c = energy.col("E_c")?;
     let e_tot = energy.col("E_tot")?;
     let (e_m0, e_c0, e_tot0) = (e_m[0], e_c[0], e_tot[0]);
+    // (a case whose E_M0 is no scale, a fluid at rest, gives its own: E_ref)
+    let e_m_first = e_m0;
+    let (e_m0, unit) = match labels.e_scale {
+        Some(s) if s != e_m0 && s != 0.0 && s.is_finite() => (s, "E_ref"),
+        _ => (e_m0, "E_M0"),
+    };
     let norm = |v: &[f64], off: f64| v.iter().map(|x| (x - off) / e_m0).collect::<Vec<_>>();
+    let over = |s: &str| s.replace("E_M0", unit);
     let mut written = Vec::new();
     let p = figs.join("energy.png");
     let mut series = vec![
-        Series::new("E_M/E_M0 − 1", t.clone(), norm(&e_m, e_m0), COLORS[0]),
-        Series::new("(E_C − E_C0)/E_M0", t.clone(), norm(&e_c, e_c0), COLORS[1]),
+        Series::new(
+            if unit == "E_M0" {
+                "E_M/E_M0 − 1".to_string()
+            } else {
+                format!("(E_M − E_M0)/{unit}")
+            }
+            .as_str(),
+            t.clone(),
+            norm(&e_m, e_m_first),
+            COLORS[0],
+        ),
+        Series::new(
+            &over("(E_C − E_C0)/E_M0"),
+            t.clone(),
+            norm(&e_c, e_c0),
+            COLORS[1],
+        ),
     ];
     // the heats of the ledger (Q_δ always: the paper's headline; the others where they are not
     // zero throughout: Q_ν with viscosity, Q_s and Q̂_s with walls)
-    let heat_colors = [COLORS[2], COLORS[4], COLORS[3], RGBColor(0, 170, 200)];
+    let heat_colors = [
+        COLORS[2],
+        COLORS[4],
+        COLORS[3],
+        RGBColor(0, 170, 200),
+        RGBColor(200, 0, 120),
+    ];
     for (k, entry) in LEDGER.iter().enumerate() {
         let always = entry.heat == "Q_delta";
         let q = match energy.col(entry.heat) {
@@ -360,12 +391,12 @@ fn energy_figures(energy: &Table, figs: &Path, labels: &RunLabels) -> anyhow::Re
                 .get(k)
                 .copied()
                 .unwrap_or(COLORS[k % COLORS.len()]);
-            let label = format!("{}/E_M0", entry.symbol);
+            let label = format!("{}/{unit}", entry.symbol);
             series.push(Series::new(&label, t.clone(), norm(&q, 0.0), color));
         }
     }
     series.push(Series::new(
-        "(E_tot − E_tot0)/E_M0",
+        &over("(E_tot − E_tot0)/E_M0"),
         t.clone(),
         norm(&e_tot, e_tot0),
         COLORS[5],
@@ -374,7 +405,7 @@ fn energy_figures(energy: &Table, figs: &Path, labels: &RunLabels) -> anyhow::Re
         &p,
         &format!("Energy budget{about}"),
         tlabel,
-        "energy / E_M0",
+        &over("energy / E_M0"),
         &series,
     )?;
     written.push(p);
@@ -383,9 +414,9 @@ fn energy_figures(energy: &Table, figs: &Path, labels: &RunLabels) -> anyhow::Re
         &p,
         &format!("Total energy (time-integration error){about}"),
         tlabel,
-        "(E_tot − E_tot0) / E_M0",
+        &over("(E_tot − E_tot0) / E_M0"),
         &[Series::new(
-            "(E_tot − E_tot0)/E_M0",
+            &over("(E_tot − E_tot0)/E_M0"),
             t.clone(),
             norm(&e_tot, e_tot0),
             COLORS[5],
