@@ -2,6 +2,7 @@
 
 use crate::cases::registry::{CaseConfig, builtin_cases, describe_keys, load};
 use crate::io::config::parse_overrides;
+use crate::io::{eprint_line, print_out, println_out};
 use crate::plot::plot_run;
 use crate::reproduce::{ReproduceOptions, Study, reproduce_on};
 use crate::run::{RunOptions, VERSION, run_case};
@@ -140,6 +141,11 @@ pub enum Command {
 /// Run the CLI; returns the process exit code.
 pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     refuse_under_launcher(&cli.command)?;
+    // every command's thread count, by one check (a case file's `threads` and `resume --set
+    // threads=` by the same one, once the configuration is known)
+    if let Some(t) = threads_flag(&cli.command) {
+        crate::run::check_threads(t)?;
+    }
     match cli.command {
         Command::Cases { keys, case } => list_cases(keys, case.as_deref()),
         Command::Run {
@@ -157,11 +163,10 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             if print_config {
                 return print_config_of(&cfg);
             }
-            check_threads(&cfg)?;
+            crate::run::check_threads(cfg.numerics().threads)?;
             let pre = crate::run::preflight(&cfg)?;
             if dry_run {
-                print_dry_run(&pre);
-                return Ok(());
+                return print_dry_run(&pre);
             }
             let out = out.unwrap_or_else(|| PathBuf::from("results").join(cfg.name()));
             run_and_plot(&cfg, &out, quiet, force)
@@ -196,7 +201,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
         } => bench_and_print(resolution, steps, threads, json, dimension, ranks),
         Command::Plot { dir } => {
             for f in plot_run(&dir)? {
-                println!("wrote {}", f.display());
+                println_out(&format!("wrote {}", f.display()))?;
             }
             Ok(())
         }
@@ -248,14 +253,14 @@ fn list_cases(keys: bool, case: Option<&str>) -> anyhow::Result<()> {
             if desc.is_empty() {
                 describe_keys(name)?; // the error names the case
             }
-            println!("{name:<20} {desc}");
+            println_out(&format!("{name:<20} {desc}"))?;
             continue;
         }
-        println!("{name}: {desc}");
+        let mut text = format!("{name}: {desc}\n");
         for (k, default, allowed) in describe_keys(name)? {
-            println!("  {k:<18} {default:<24} {allowed}");
+            text.push_str(&format!("  {k:<18} {default:<24} {allowed}\n"));
         }
-        println!();
+        print_out(&format!("{text}\n"))?;
     }
     Ok(())
 }
@@ -266,47 +271,47 @@ fn print_config_of(cfg: &CaseConfig) -> anyhow::Result<()> {
     if crate::comm::launcher_rank() != 0 {
         return Ok(());
     }
-    print!("{}", cfg.to_toml());
+    let mut text = cfg.to_toml();
     if let Some(n) = crate::comm::launcher_ranks().filter(|&n| n > 1) {
-        println!("# ranks = {n}  (this mpirun's; not a case key: summary.json records it)");
+        text.push_str(&format!(
+            "# ranks = {n}  (this mpirun's; not a case key: summary.json records it)\n"
+        ));
     }
     // every key, the unset ones as comments
     for (k, default, allowed) in describe_keys(cfg.name())? {
         if default == "unset" {
-            println!("# {k} = …  (unset; allowed: {allowed})");
+            text.push_str(&format!("# {k} = …  (unset; allowed: {allowed})\n"));
         }
     }
-    Ok(())
+    print_out(&text)
 }
 
-/// Refuse more than 4 threads per core of this machine.
-fn check_threads(cfg: &CaseConfig) -> anyhow::Result<()> {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let threads = cfg.numerics().threads;
-    if threads > 4 * cores {
-        anyhow::bail!(
-            "threads = {threads}: more than 4× this machine's {cores} cores (allowed: 0 for all \
-             cores, or 1 to {})",
-            4 * cores
-        );
+/// The `--threads` of a command, if it has one.
+fn threads_flag(command: &Command) -> Option<usize> {
+    match command {
+        Command::Run { threads, .. } | Command::Resume { threads, .. } => *threads,
+        Command::Bench { threads, .. }
+        | Command::Reproduce { threads, .. }
+        | Command::Validate { threads, .. } => Some(*threads),
+        Command::Cases { .. } | Command::Plot { .. } => None,
     }
-    Ok(())
 }
 
 /// `run --dry-run`: what the run would be (under mpirun: from the first rank, with the ranks'
 /// share).
-fn print_dry_run(pre: &crate::run::Preflight) {
+fn print_dry_run(pre: &crate::run::Preflight) -> anyhow::Result<()> {
     if crate::comm::launcher_rank() != 0 {
-        return;
+        return Ok(());
     }
-    print!("{}", pre.report());
+    let mut text = pre.report();
     if let Some(n) = crate::comm::launcher_ranks().filter(|&n| n > 1) {
-        println!(
+        text.push_str(&format!(
             "ranks: {n} (≈ {:.0} owned particles per rank, plus a halo of up to 6 cell rows on \
-             each side of its slab)",
+             each side of its slab)\n",
             pre.particles as f64 / n as f64
-        );
+        ));
     }
+    print_out(&text)
 }
 
 /// `deltasph run`: run `cfg` into `out` (a new run directory; `force`: replace a previous run),
@@ -344,21 +349,27 @@ fn run_and_plot(cfg: &CaseConfig, out: &Path, quiet: bool, force: bool) -> anyho
     match figures {
         Ok(files) if !quiet => {
             for f in files {
-                eprintln!("wrote {}", f.display());
+                eprint_line(&format!("wrote {}", f.display()));
             }
         }
         Ok(_) => {}
-        Err(e) => eprintln!("warning: no figures: {e:#}"),
+        Err(e) => eprint_line(&format!("warning: no figures: {e:#}")),
     }
-    match result? {
-        s if s.status == "suspect" => Err(crate::run::SuspectRun(format!(
+    suspect_is_an_error(&result?, out)
+}
+
+/// A run (or a resumed run) whose result is `suspect` is an error (the exit code 3), for `run`
+/// and `resume` alike.
+fn suspect_is_an_error(s: &crate::run::Summary, out: &Path) -> anyhow::Result<()> {
+    if s.status == "suspect" {
+        return Err(crate::run::SuspectRun(format!(
             "the result in {} is suspect (status \"suspect\" in summary.json, see the warning \
              above)",
             out.display()
         ))
-        .into()),
-        _ => Ok(()),
+        .into());
     }
+    Ok(())
 }
 
 /// `deltasph reproduce STUDY`: run what the study (or its figure `figure`) still needs, on the
@@ -392,7 +403,7 @@ fn reproduce_study(
     // under mpirun (the `mpi` feature) every run of the study on the ranks
     let comm = distributed_comm()?;
     for f in reproduce_on(&opts, comm)? {
-        println!("wrote {}", f.display());
+        println_out(&format!("wrote {}", f.display()))?;
     }
     Ok(())
 }
@@ -416,7 +427,7 @@ fn validate_cases(
     };
     install_interrupt_handler();
     for f in crate::validate::validate(&opts)? {
-        println!("wrote {}", f.display());
+        println_out(&format!("wrote {}", f.display()))?;
     }
     Ok(())
 }
@@ -439,9 +450,9 @@ fn resume_and_plot(
     if dir.join("summary.json").exists()
         && let Err(e) = plot_run(dir)
     {
-        eprintln!("warning: no figures: {e:#}");
+        eprint_line(&format!("warning: no figures: {e:#}"));
     }
-    result.map(|_| ())
+    suspect_is_an_error(&result?, dir)
 }
 
 /// `deltasph bench`: the phase timings (or, with `ranks`, N virtual ranks against N threads),
@@ -463,35 +474,26 @@ fn bench_and_print(
             anyhow::bail!("--ranks {n}: allowed an integer in [1, 64], with --dimension 2");
         }
         let r = crate::bench::bench_ranks(resolution, steps, n)?;
-        if json {
-            println!("{}", serde_json::to_string_pretty(&r)?);
+        return if json {
+            println_out(&serde_json::to_string_pretty(&r)?)
         } else {
-            print!("{}", r.table());
-        }
-        return Ok(());
+            print_out(&r.table())
+        };
     }
     let r = crate::bench::bench(resolution, steps, threads, dimension)?;
     if json {
-        println!("{}", serde_json::to_string_pretty(&r)?);
+        println_out(&serde_json::to_string_pretty(&r)?)
     } else {
-        print!("{}", r.table());
+        print_out(&r.table())
     }
-    Ok(())
 }
 
 /// SIGINT (Ctrl-C), SIGTERM and SIGHUP (what batch schedulers send): the run finishes its step,
 /// writes a checkpoint and an "interrupted" summary, and exits with 128 + the signal; a second
-/// signal exits at once (with the same code).
+/// signal is absorbed, a third exits at once once no checkpoint is half-written
+/// (run/signals.rs).
 fn install_interrupt_handler() {
-    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
-    use signal_hook::flag;
-    static ARMED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
-    for sig in [SIGINT, SIGTERM, SIGHUP] {
-        // the order matters: the shutdown checks the flag the first signal sets
-        let _ = flag::register_conditional_shutdown(sig, 128 + sig, &ARMED);
-        let _ = flag::register_usize(sig, &crate::run::INTERRUPT_SIGNAL, sig as usize);
-        let _ = flag::register(sig, &ARMED);
-    }
+    crate::run::signals::install();
 }
 
 /// The communicator of this process when an MPI launcher started it with several ranks (and

@@ -227,7 +227,12 @@ impl Table {
             .iter()
             .position(|h| h == name)
             .with_context(|| format!("{} has no column `{name}`", self.path.display()))?;
-        Ok(self.rows.iter().map(|r| r[k]).collect())
+        // (`read` checked that every row has a value in every column)
+        Ok(self
+            .rows
+            .iter()
+            .map(|r| r.get(k).copied().unwrap_or(f64::NAN))
+            .collect())
     }
 
     pub fn is_empty(&self) -> bool {

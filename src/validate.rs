@@ -139,10 +139,15 @@ pub fn validate(opts: &ValidateOptions) -> anyhow::Result<Vec<PathBuf>> {
             let cfg = config(&spec, opts.threads)?;
             let dir = runs.join(&spec.name);
             if crate::reproduce::completed(&dir, &cfg) {
-                eprintln!("{}: done already", spec.name);
+                crate::io::eprint_line(&format!("{}: done already", spec.name));
                 continue;
             }
-            eprintln!("{}: {} {}", spec.name, spec.case, spec.sets.join(" "));
+            crate::io::eprint_line(&format!(
+                "{}: {} {}",
+                spec.name,
+                spec.case,
+                spec.sets.join(" ")
+            ));
             let ro = RunOptions {
                 out: dir.clone(),
                 quiet: true,
@@ -150,10 +155,10 @@ pub fn validate(opts: &ValidateOptions) -> anyhow::Result<Vec<PathBuf>> {
                 snapshot_times: vec![],
             };
             let s = run_case(&cfg, &ro).with_context(|| format!("run {}", spec.name))?;
-            eprintln!(
+            crate::io::eprint_line(&format!(
                 "  {}: {} particles, {} steps, {:.1} s",
                 s.status, s.particles, s.steps, s.wall_s
-            );
+            ));
         }
         let fig_dir = opts.out.join(case);
         std::fs::create_dir_all(&fig_dir)

@@ -9,6 +9,34 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
+/// A line on standard error. A failed write (a closed terminal, a dead pipe, a full disk) is
+/// dropped: a run keeps going, and its run.log has every line the terminal would have shown.
+pub fn eprint_line(line: &str) {
+    let _ = writeln!(std::io::stderr().lock(), "{line}");
+}
+
+/// Standard output was closed by its reader (`deltasph cases --keys | head -1`): the command
+/// stops writing and exits quietly with 0, as a filter is expected to.
+#[derive(Debug, thiserror::Error)]
+#[error("standard output was closed")]
+pub struct StdoutClosed;
+
+/// Write `text` to standard output: a closed pipe is [`StdoutClosed`], another failure (a full
+/// disk) an error that says so.
+pub fn print_out(text: &str) -> anyhow::Result<()> {
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Err(StdoutClosed.into()),
+        Err(e) => Err(anyhow::anyhow!("cannot write to standard output: {e}")),
+    }
+}
+
+/// [`print_out`] of one line.
+pub fn println_out(line: &str) -> anyhow::Result<()> {
+    print_out(&format!("{line}\n"))
+}
+
 /// A CSV table written row by row and flushed after every row, so a killed run keeps its rows.
 pub struct CsvWriter {
     /// None: a sink (the ranks but the first of a distributed run keep the counts and hashes
@@ -243,13 +271,26 @@ pub fn read_csv(path: &Path) -> std::io::Result<(Vec<String>, Vec<Vec<f64>>)> {
         .collect();
     let mut rows = Vec::new();
     for (n, l) in lines.enumerate() {
-        let row: Result<Vec<f64>, _> = l.split(',').map(|s| s.parse::<f64>()).collect();
-        rows.push(row.map_err(|e| {
+        let bad = |m: String| {
             std::io::Error::new(
                 std::io::ErrorKind::InvalidData,
-                format!("{}: line {}: {e}", path.display(), n + 2),
+                format!("{}: line {}: {m}", path.display(), n + 2),
             )
-        })?);
+        };
+        let row = l
+            .split(',')
+            .map(|s| s.parse::<f64>())
+            .collect::<Result<Vec<f64>, _>>()
+            .map_err(|e| bad(format!("{e} (a truncated or edited row)")))?;
+        // (a row cut short, by a full disk or a killed run, reads as fewer numbers)
+        if row.len() != header.len() {
+            return Err(bad(format!(
+                "{} values where the header has {} columns (a truncated or edited row)",
+                row.len(),
+                header.len()
+            )));
+        }
+        rows.push(row);
     }
     Ok((header, rows))
 }

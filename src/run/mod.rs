@@ -35,6 +35,7 @@ pub use crate::cases::{physics, simulation};
 use crate::energy::LEDGER;
 
 mod observers;
+pub mod signals;
 pub use crate::summary::Summary;
 pub use observers::write_particles;
 use observers::{LoopErr, Observer, RunLog};
@@ -169,9 +170,33 @@ pub fn resume_into_on(
         "the checkpoint's configuration",
         overrides,
     )?;
+    check_threads(cfg.numerics().threads)?;
+    // a run continues from its checkpoint: it cannot end before it
+    if cfg.t_end() < ckpt.t * (1.0 - 1e-12) {
+        let asked: Vec<String> = overrides
+            .iter()
+            .filter(|(k, _)| k == "t_end" || k == "periods")
+            .map(|(k, v)| format!("--set {k}={v}"))
+            .collect();
+        anyhow::bail!(
+            "resume {}: {} ends the run at t_end = {}, before the time its checkpoint reached \
+             (t = {}, step {}): a run cannot go back (allowed: t_end ≥ {}, or the periods that \
+             give it)",
+            dir.display(),
+            if asked.is_empty() {
+                "the configuration".to_string()
+            } else {
+                asked.join(" ")
+            },
+            cfg.t_end(),
+            ckpt.t,
+            ckpt.step,
+            ckpt.t
+        );
+    }
     if let Ok(text) = std::fs::read_to_string(dir.join("summary.json"))
         && let Ok(s) = serde_json::from_str::<serde_json::Value>(&text)
-        && s["status"] == "completed"
+        && (s["status"] == "completed" || s["status"] == "suspect")
     {
         let done = s["t"].as_f64().unwrap_or(0.0);
         let t_end = cfg.t_end();
@@ -194,6 +219,7 @@ fn run_with(
     comm: Option<Arc<dyn Comm>>,
 ) -> anyhow::Result<Summary> {
     let out = &opts.out;
+    check_threads(cfg.numerics().threads)?;
     // one run at a time in a directory (held until the run returns; by rank 0)
     let _lock = on_root(
         comm.as_deref(),
@@ -487,11 +513,7 @@ fn time_loop<const D: usize>(
             None => interrupted(),
         };
         if !done && stop {
-            let sig = match INTERRUPT_SIGNAL.load(Ordering::SeqCst) {
-                15 => "SIGTERM",
-                1 => "SIGHUP",
-                _ => "interrupt",
-            };
+            let sig = signals::name(INTERRUPT_SIGNAL.load(Ordering::SeqCst));
             log.line(
                 run.quiet,
                 &format!("{sig}: step finished, writing a checkpoint"),
@@ -629,6 +651,8 @@ fn publish_summary(
 ) -> anyhow::Result<()> {
     let json = serde_json::to_string_pretty(summary)?;
     if run.root {
+        // (a third signal waits until it is in place: run/signals.rs)
+        let _writing = signals::Critical::enter();
         write_atomic(summary_path, json.as_bytes())
             .with_context(|| format!("cannot write {}", summary_path.display()))?;
     }
@@ -955,6 +979,20 @@ fn preflight_of<const D: usize>(cfg: &CaseConfig, p: Prepared<D>) -> anyhow::Res
         dimension: D,
         wall_s: sim.particles.len() as f64 * steps / (assumed_rate(D) * threads as f64),
     })
+}
+
+/// Refuse more than 4 threads per core of this machine (0: all cores): the one check of every
+/// thread count, whichever command asks (`run`, `resume`, `bench`, `validate`, `reproduce`).
+pub fn check_threads(threads: usize) -> anyhow::Result<()> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if threads > 4 * cores {
+        anyhow::bail!(
+            "threads = {threads}: more than 4× this machine's {cores} cores (allowed: 0 for all \
+             cores, or 1 to {})",
+            4 * cores
+        );
+    }
+    Ok(())
 }
 
 /// The error of a run that completed with a `suspect` result (the CLI exits with 3).

@@ -272,12 +272,12 @@ impl WallForceCsv {
                 .with_context(|| format!("cannot resume {}", path.display()))?
         } else {
             if s.resume.is_some() {
-                eprintln!(
+                crate::io::eprint_line(&format!(
                     "warning: {} is missing (a run begun by an older deltasph): its rows start \
                      at t = {:.6}",
                     path.display(),
                     sim.t
-                );
+                ));
             }
             CsvWriter::create(&path, &header)
                 .with_context(|| format!("cannot write {}", path.display()))?
@@ -585,7 +585,7 @@ impl<const D: usize> Observer<D> for Progress {
             Show::Lines(last) => {
                 if last.elapsed().as_secs_f64() > 10.0 {
                     *last = Instant::now();
-                    eprintln!("{}", self.line(sim));
+                    crate::io::eprint_line(&self.line(sim));
                 }
             }
         }
@@ -683,6 +683,8 @@ impl Checkpointer {
         // (collectives: every rank takes part; the root writes)
         let (particles, list) = (sim.gathered(), sim.list_positions());
         if self.root {
+            // (a third signal waits until it is in place: run/signals.rs)
+            let _writing = super::signals::Critical::enter();
             c.write_state(&self.path, &particles, &list)
                 .map_err(LoopErr::Io)
         } else {
@@ -729,7 +731,7 @@ impl RunLog {
     /// Show a line on the terminal (unless quiet) and log it.
     pub fn line(&mut self, quiet: bool, line: &str) {
         if !quiet {
-            eprintln!("{line}");
+            crate::io::eprint_line(line);
         }
         self.write(line);
     }
