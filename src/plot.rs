@@ -248,6 +248,8 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         bail!("{} has no rows", dir.join("energy.csv").display());
     }
     let figs = dir.join("figures");
+    crate::io::rundir::record(dir, &["figures/"])
+        .with_context(|| format!("cannot record {} in its run directory", figs.display()))?;
     std::fs::create_dir_all(&figs).with_context(|| format!("cannot create {}", figs.display()))?;
     let summary = std::fs::read_to_string(dir.join("summary.json"))
         .ok()
@@ -269,6 +271,16 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         }
     }
     Ok(written)
+}
+
+/// The path of the figure `name` in `figs` (a run's `figures/`), recorded in the run
+/// directory's manifest before it is drawn (io/rundir.rs: `run --force` removes what deltasph
+/// wrote, and only that).
+fn figure(figs: &Path, name: &str) -> anyhow::Result<PathBuf> {
+    let dir = figs.parent().unwrap_or(Path::new("."));
+    crate::io::rundir::record(dir, &[&format!("figures/{name}")])
+        .with_context(|| format!("cannot record figures/{name} in {}", dir.display()))?;
+    Ok(figs.join(name))
 }
 
 /// How the figures of a run name it and its time.
@@ -345,7 +357,7 @@ fn energy_figures(energy: &Table, figs: &Path, labels: &RunLabels) -> anyhow::Re
     let (e_m0, e_c0, e_tot0) = (e_m[0], e_c[0], e_tot[0]);
     let norm = |v: &[f64], off: f64| v.iter().map(|x| (x - off) / e_m0).collect::<Vec<_>>();
     let mut written = Vec::new();
-    let p = figs.join("energy.png");
+    let p = figure(figs, "energy.png")?;
     let mut series = vec![
         Series::new("E_M/E_M0 − 1", t.clone(), norm(&e_m, e_m0), COLORS[0]),
         Series::new("(E_C − E_C0)/E_M0", t.clone(), norm(&e_c, e_c0), COLORS[1]),
@@ -383,7 +395,7 @@ fn energy_figures(energy: &Table, figs: &Path, labels: &RunLabels) -> anyhow::Re
         &series,
     )?;
     written.push(p);
-    let p = figs.join("energy_total.png");
+    let p = figure(figs, "energy_total.png")?;
     line_chart(
         &p,
         &format!("Total energy (time-integration error){about}"),
@@ -408,7 +420,7 @@ fn impact_figure(pr: &Table, figs: &Path, labels: &RunLabels) -> anyhow::Result<
     };
     let tp = labels.times(pr)?;
     let e0 = e[0];
-    let p = figs.join("mechanical_energy.png");
+    let p = figure(figs, "mechanical_energy.png")?;
     line_chart(
         &p,
         &format!("Mechanical energy{}", labels.about),
@@ -446,7 +458,7 @@ fn drop_figure(
     };
     let tp = labels.times(pr)?;
     let by_r = |v: Vec<f64>| v.into_iter().map(|x| x / r).collect::<Vec<_>>();
-    let p = figs.join("semi_axis.png");
+    let p = figure(figs, "semi_axis.png")?;
     // 3D: the stretched axis c (z) beside a (x; b = a by symmetry)
     let (title, series) = match (pr.col("c"), pr.col("c_exact")) {
         (Ok(c), Ok(ce)) => (
@@ -500,7 +512,7 @@ fn probe_figures(pr: &Table, figs: &Path, labels: &RunLabels) -> anyhow::Result<
         if series.is_empty() {
             continue;
         }
-        let p = figs.join(file);
+        let p = figure(figs, file)?;
         line_chart(
             &p,
             &format!("Probes{}", labels.about),

@@ -331,6 +331,7 @@ fn run_inner<const D: usize>(
         resume: resume.as_ref(),
     };
     let mut log = if root {
+        observers::record(out, root, &["run.log"])?;
         RunLog::open(&out.join("run.log"), resume.is_some())?
     } else {
         RunLog::none()
@@ -457,6 +458,7 @@ fn open_observers<const D: usize>(
 /// a new run writes its resolved configuration (rank 0). Returns the summary's path.
 fn start_outputs(run: &RunInfo, new_run: bool) -> anyhow::Result<PathBuf> {
     let summary_path = run.out.join("summary.json");
+    observers::record(run.out, run.root, &["summary.json", "config.toml"])?;
     if run.root && summary_path.exists() {
         std::fs::remove_file(&summary_path)
             .with_context(|| format!("cannot remove stale {}", summary_path.display()))?;

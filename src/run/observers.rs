@@ -32,6 +32,24 @@ pub(super) enum LoopErr {
     Interrupted,
 }
 
+/// Record `entries` (relative to the run directory `out`) in its manifest before they are
+/// written (rank 0 only: the other ranks' pieces are recorded by it; io/rundir.rs).
+pub(super) fn record(out: &Path, root: bool, entries: &[&str]) -> std::io::Result<()> {
+    if !root {
+        return Ok(());
+    }
+    crate::io::rundir::record(out, entries).map_err(|e| {
+        std::io::Error::new(
+            e.kind(),
+            format!(
+                "cannot record {} in {}: {e}",
+                entries.join(", "),
+                out.join(crate::io::rundir::MANIFEST).display()
+            ),
+        )
+    })
+}
+
 /// Where the observers write, and how the run started.
 pub(super) struct Setup<'a> {
     pub out: &'a Path,
@@ -53,6 +71,7 @@ impl Setup<'_> {
         at: impl Fn(&Checkpoint) -> Table,
     ) -> anyhow::Result<CsvWriter> {
         let path = self.out.join(file);
+        record(self.out, self.root, &[file])?;
         Ok(match (self.resume, self.root) {
             (None, false) => CsvWriter::sink(header),
             (Some(c), false) => CsvWriter::sink_at(header, at(c).bytes, at(c).hash),
@@ -262,6 +281,7 @@ impl WallForceCsv {
         let header = sim.phys.boundaries.walls.force_header(D);
         let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
         let path = s.out.join(WALL_FORCES);
+        record(s.out, s.root, &[WALL_FORCES])?;
         let csv = if !s.root {
             CsvWriter::sink(&header)
         } else if let Some(c) = s.resume
@@ -326,6 +346,7 @@ impl Snapshots {
             }
         }
         if every.is_some() {
+            record(s.out, s.root, &["particles/", "particles.pvd"])?;
             let dir = s.out.join("particles");
             std::fs::create_dir_all(&dir)
                 .with_context(|| format!("cannot create {}", dir.display()))?;
@@ -347,7 +368,17 @@ impl Snapshots {
 
     /// Write the next snapshot of the evaluated state and the .pvd index (collective).
     fn push<const D: usize>(&mut self, sim: &Simulation<D>) -> std::io::Result<()> {
-        let file = snapshot(&self.out, self.pvd.len(), sim, self.ranks)?;
+        let k = self.pvd.len();
+        let mut files = vec![format!("particles/{k:06}.vtu")];
+        if self.ranks > 1 {
+            files = (0..self.ranks)
+                .map(|r| format!("particles/{k:06}_{r}.vtu"))
+                .collect();
+            files.push(format!("particles/{k:06}.pvtu"));
+        }
+        let files: Vec<&str> = files.iter().map(|f| f.as_str()).collect();
+        record(&self.out, self.root, &files)?;
+        let file = snapshot(&self.out, k, sim, self.ranks)?;
         self.pvd.push(sim.t, file);
         if self.root {
             self.pvd.write(&self.out.join("particles.pvd"))?;
@@ -381,7 +412,9 @@ impl<const D: usize> Observer<D> for Snapshots {
             ),
             Err(LoopErr::Sim(_)) => {
                 let p = self.out.join("particles_diverged.vtu");
-                if let Err(e) = write_snapshot(&p, sim) {
+                let written = record(&self.out, self.root, &["particles_diverged.vtu"])
+                    .and_then(|_| write_snapshot(&p, sim));
+                if let Err(e) = written {
                     f.log.line(
                         false,
                         &format!("warning: cannot write {}: {e}", p.display()),
@@ -444,6 +477,7 @@ impl ParticleCsv {
                 .collect(),
         };
         if all && s.resume.is_none() {
+            record(s.out, s.root, &["particles_initial.csv"])?;
             write_gathered(&s.out.join("particles_initial.csv"), sim, s.root)?;
         }
         Ok(Self {
@@ -467,7 +501,9 @@ impl<const D: usize> Observer<D> for ParticleCsv {
     fn after_step(&mut self, sim: &Simulation<D>) -> Result<(), LoopErr> {
         let k = self.written.len();
         if k < self.times.len() && sim.t >= self.times[k] * (1.0 - 1e-12) {
-            let path = self.out.join(format!("particles_snap{k:03}.csv"));
+            let file = format!("particles_snap{k:03}.csv");
+            record(&self.out, self.root, &[&file, "snapshots.csv"]).map_err(LoopErr::Io)?;
+            let path = self.out.join(file);
             write_gathered(&path, sim, self.root)
                 .map_err(|e| LoopErr::Io(std::io::Error::other(format!("{e:#}"))))?;
             self.written.push(sim.t);
@@ -484,6 +520,7 @@ impl<const D: usize> Observer<D> for ParticleCsv {
 
     fn on_finish(&mut self, sim: &mut Simulation<D>, _f: &mut Finish) -> anyhow::Result<()> {
         if self.all {
+            record(&self.out, self.root, &["particles_final.csv"])?;
             write_gathered(&self.out.join("particles_final.csv"), sim, self.root)?;
         }
         Ok(())
@@ -683,6 +720,8 @@ impl Checkpointer {
         // (collectives: every rank takes part; the root writes)
         let (particles, list) = (sim.gathered(), sim.list_positions());
         if self.root {
+            let out = self.path.parent().unwrap_or(Path::new("."));
+            record(out, true, &["checkpoint.bin"]).map_err(LoopErr::Io)?;
             // (a third signal waits until it is in place: run/signals.rs)
             let _writing = super::signals::Critical::enter();
             c.write_state(&self.path, &particles, &list)

@@ -174,3 +174,83 @@ fn resume_refuses_csvs_that_are_not_the_checkpoints_and_a_failed_resume_changes_
     assert_eq!(&now[..last_row], &energy[..last_row]);
     assert!(now.len() > energy.len());
 }
+
+#[test]
+fn force_removes_exactly_what_the_manifest_lists_and_user_files_stay() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let snaps = ["--set", "snapshot_every=0.2"];
+    assert!(short_run(&a, &snaps).status.success());
+    let manifest = std::fs::read_to_string(a.join(".deltasph-manifest")).unwrap();
+    for f in [
+        "energy.csv",
+        "probes.csv",
+        "summary.json",
+        "checkpoint.bin",
+        "run.log",
+        "config.toml",
+        "particles.pvd",
+        "particles/000000.vtu",
+        "figures/energy.png",
+    ] {
+        assert!(
+            manifest.lines().any(|l| l == f),
+            "{f} not listed: {manifest}"
+        );
+    }
+    // the user's files inside the run's own directories
+    std::fs::write(a.join("figures/mine.png"), "my figure").unwrap();
+    std::fs::write(a.join("particles/notes.txt"), "my notes").unwrap();
+    // a run without snapshots replaces it: the old snapshots go, the user's files stay
+    let o = short_run(&a, &["--force"]);
+    assert!(o.status.success(), "{}", err(&o));
+    assert!(!a.join("particles/000000.vtu").exists() && !a.join("particles.pvd").exists());
+    assert_eq!(
+        std::fs::read_to_string(a.join("figures/mine.png")).unwrap(),
+        "my figure"
+    );
+    assert_eq!(
+        std::fs::read_to_string(a.join("particles/notes.txt")).unwrap(),
+        "my notes"
+    );
+    let manifest = std::fs::read_to_string(a.join(".deltasph-manifest")).unwrap();
+    assert!(!manifest.contains("particles/000000.vtu"), "{manifest}");
+    assert!(!manifest.contains("mine.png"), "{manifest}");
+    // and again: the user's files never count as a previous run's
+    let o = short_run(&a, &["--force"]);
+    assert!(o.status.success(), "{}", err(&o));
+    assert!(a.join("figures/mine.png").exists() && a.join("particles/notes.txt").exists());
+}
+
+#[test]
+fn a_directory_of_user_files_without_a_manifest_is_not_a_previous_run() {
+    let dir = tempfile::tempdir().unwrap();
+    // only a user's figure
+    let a = dir.path().join("a");
+    std::fs::create_dir_all(a.join("figures")).unwrap();
+    std::fs::write(a.join("figures/plot.png"), "mine").unwrap();
+    // a user's own energy.csv
+    let b = dir.path().join("b");
+    std::fs::create_dir_all(&b).unwrap();
+    std::fs::write(b.join("energy.csv"), "t,E\n0,1\n").unwrap();
+    for (d, file, name) in [
+        (&a, "figures/plot.png", "figures"),
+        (&b, "energy.csv", "energy.csv"),
+    ] {
+        let before = std::fs::read(d.join(file)).unwrap();
+        for extra in [&[][..], &["--force"][..]] {
+            let o = short_run(d, extra);
+            assert_eq!(o.status.code(), Some(1));
+            let e = err(&o);
+            assert!(
+                e.contains("did not write")
+                    && e.contains(name)
+                    && e.contains(".deltasph-manifest")
+                    && !e.contains("previous run"),
+                "{e}"
+            );
+            assert_eq!(std::fs::read(d.join(file)).unwrap(), before, "{file}");
+        }
+        assert!(!d.join("summary.json").exists() && !d.join(".deltasph-manifest").exists());
+    }
+}
