@@ -8,7 +8,9 @@
 //! -PGID`, Ctrl-C pressed twice), and it must not cost the checkpoint. A third exits at once
 //! with the same code, but never in the middle of a checkpoint or summary: it waits until the
 //! file being written ([`Critical`]) is in place (they are written to a temporary file and
-//! renamed, so the one on disk is always whole).
+//! renamed, so the one on disk is always whole). Signals that arrive together, before the
+//! thread takes them, are taken in the order of their numbers (SIGHUP, SIGINT, SIGTERM), and the
+//! same signal twice may be taken as one.
 
 use super::INTERRUPT_SIGNAL;
 use std::sync::Once;
