@@ -13,7 +13,7 @@ use crate::particles::Particles;
 use crate::scheme::BodyForce;
 use crate::sim::{SimError, Simulation};
 use crate::timestep::TimeStep;
-use crate::walls::{Slip, Walls};
+use crate::walls::{Motion, Slip, Walls};
 use serde::{Deserialize, Serialize};
 
 /// A tank the user described: its blocks on the lattice with the hydrostatic pressure of the
@@ -23,7 +23,9 @@ fn prepare_user_tank<const D: usize>(c: &TankConfig) -> Result<Prepared<D>, SimE
     let c0 = c.c0.expect("validated");
     let g = Vector::<D>(c.gravity[..D].try_into().expect("validated"));
     let mut phys = physics(&n, c.dx, c0, BodyForce::Gravity { g });
-    phys.boundaries.walls = c.walls().expect("validated");
+    phys.boundaries.walls = c.moving_walls();
+    phys.boundaries.periodic = c.periodic_axes::<D>();
+    phys.p_b = c.p_b;
     let mut p = crate::particles::Particles::default();
     let (mut lo, mut hi) = ([f64::INFINITY; D], [f64::NEG_INFINITY; D]);
     for b in &c.fluid {
@@ -85,6 +87,7 @@ fn prepare_user_tank<const D: usize>(c: &TankConfig) -> Result<Prepared<D>, SimE
                 .collect(),
             gauges: c.gauge.iter().map(|g| (g.x, g.z.unwrap_or(0.0))).collect(),
             dx: c.dx,
+            e_scale: c.energy_scale(),
         }),
         sim,
     })
@@ -98,11 +101,16 @@ pub(crate) struct TankProbe<const D: usize> {
     /// (x, z) of each gauge (z unused in 2D).
     gauges: Vec<(f64, f64)>,
     dx: f64,
+    e_scale: Option<f64>,
 }
 
 impl<const D: usize> CaseProbe<D> for TankProbe<D> {
     fn header(&self) -> Vec<String> {
         self.header.clone()
+    }
+
+    fn energy_scale(&self) -> Option<f64> {
+        self.e_scale
     }
 
     fn row(&mut self, sim: &Simulation<D>, p: &Particles<D>) -> Vec<f64> {
@@ -184,7 +192,22 @@ pub(crate) const TANK_KEYS: &[(&str, &str)] = &[
     (
         "wall",
         "[[wall]] planes: normal = ± a unit axis ([nx, ny] or [nx, ny, nz], pointing into the \
-         wall), at, slip",
+         wall), at, slip, motion (docs/physics.md §12: { velocity = [..] }, { amplitude = [..], \
+         omega, phase, ramp } or { direction = [..], points = [[t, x], ..] } / { direction, file \
+         = \"t,x table.csv\" }; the displacement from `at`)",
+    ),
+    (
+        "periodic",
+        "one flag per axis, e.g. [true, false] (docs/physics.md §11; needs `domain`)",
+    ),
+    (
+        "domain",
+        "[[x0, x1], [y0, y1](, [z0, z1])]: the box whose extent along a periodic axis is the period",
+    ),
+    (
+        "p_b",
+        "a number >= 0 (background pressure, docs/physics.md §11; only where the fluid fills a \
+         closed or periodic box)",
     ),
     (
         "probe",
@@ -244,10 +267,161 @@ pub struct WallSpec {
     pub at: f64,
     #[serde(default = "free_slip")]
     pub slip: Slip,
+    /// The wall's prescribed motion (at rest if absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion: Option<MotionSpec>,
+}
+
+/// A wall's motion in a case file (docs/physics.md §12): a constant `velocity`; a sine of
+/// `amplitude` (a vector), `omega`, `phase` and `ramp` (T_r); or a table of (t, x) `points`
+/// along `direction` (a unit vector), given inline or read from `file` (a CSV of t,x lines;
+/// the resolved configuration then holds the points).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MotionSpec {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub amplitude: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub omega: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phase: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ramp: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub direction: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub points: Option<Vec<[f64; 2]>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
+}
+
+impl MotionSpec {
+    /// The motion of wall `n` (from 1) in `d` dimensions, checked (reading `file` into
+    /// `points`).
+    fn resolve(&mut self, n: usize, d: usize) -> Result<Motion, ConfigError> {
+        let bad = |msg: String| entry_err::<Motion>("wall", n, format!("`wall` {n} motion: {msg}"));
+        let vec3 = |v: &[f64], what: &str| -> Result<[f64; 3], ConfigError> {
+            if v.len() != d || !v.iter().all(|x| x.is_finite()) {
+                return entry_err(
+                    "wall",
+                    n,
+                    format!("`wall` {n} motion: `{what}` = {v:?} (allowed: {d} finite components)"),
+                );
+            }
+            Ok(std::array::from_fn(|k| v.get(k).copied().unwrap_or(0.0)))
+        };
+        if let Some(file) = self.file.take() {
+            if self.points.is_some() {
+                return bad("both `points` and `file` (allowed: one of them)".into());
+            }
+            let text = std::fs::read_to_string(&file).map_err(|e| {
+                ConfigError::new(format!("`wall` {n} motion: cannot read {file}: {e}"))
+            })?;
+            let mut pts = Vec::new();
+            for (l, line) in text.lines().enumerate() {
+                let line = line.trim();
+                if line.is_empty() || line.starts_with('#') || line.starts_with('t') {
+                    continue;
+                }
+                let v: Vec<f64> = line
+                    .split(',')
+                    .map(|x| x.trim().parse::<f64>())
+                    .collect::<Result<_, _>>()
+                    .map_err(|_| {
+                        ConfigError::new(format!(
+                            "`wall` {n} motion: {file} line {}: \"{line}\" is not two numbers t,x",
+                            l + 1
+                        ))
+                    })?;
+                if v.len() != 2 {
+                    return bad(format!(
+                        "{file} line {}: {} values (allowed: t,x)",
+                        l + 1,
+                        v.len()
+                    ));
+                }
+                pts.push([v[0], v[1]]);
+            }
+            self.points = Some(pts);
+        }
+        let kinds = [
+            self.velocity.is_some(),
+            self.amplitude.is_some() || self.omega.is_some(),
+            self.points.is_some() || self.direction.is_some(),
+        ];
+        match kinds {
+            [true, false, false] => {
+                let v = vec3(self.velocity.as_ref().expect("given"), "velocity")?;
+                Ok(Motion::Constant { velocity: v })
+            }
+            [false, true, false] => {
+                let a = vec3(self.amplitude.as_deref().unwrap_or(&[]), "amplitude")?;
+                let omega = self.omega.unwrap_or(f64::NAN);
+                let (phase, ramp) = (self.phase.unwrap_or(0.0), self.ramp.unwrap_or(0.0));
+                if !(omega.is_finite() && omega > 0.0) {
+                    return bad(format!(
+                        "`omega` = {omega} (allowed: a number > 0, with `amplitude`)"
+                    ));
+                }
+                if !(phase.is_finite() && ramp.is_finite() && ramp >= 0.0) {
+                    return bad(format!(
+                        "`phase` = {phase}, `ramp` = {ramp} (allowed: finite, ramp >= 0)"
+                    ));
+                }
+                Ok(Motion::Sine {
+                    amplitude: a,
+                    omega,
+                    phase,
+                    ramp,
+                })
+            }
+            [false, false, true] => {
+                let dir = vec3(self.direction.as_deref().unwrap_or(&[]), "direction")?;
+                let norm = dir.iter().map(|x| x * x).sum::<f64>().sqrt();
+                if (norm - 1.0).abs() > 1e-9 {
+                    return bad(format!("`direction` {dir:?} is not a unit vector"));
+                }
+                let pts = self.points.as_deref().unwrap_or(&[]);
+                if pts.len() < 2 {
+                    return bad(format!(
+                        "{} points (allowed: at least 2 (t, x) points)",
+                        pts.len()
+                    ));
+                }
+                for (k, w) in pts.windows(2).enumerate() {
+                    if !(w[0][0] < w[1][0]) || !w.iter().flatten().all(|x| x.is_finite()) {
+                        return bad(format!(
+                            "points {} and {}: {:?}, {:?} (allowed: finite, t strictly increasing)",
+                            k + 1,
+                            k + 2,
+                            w[0],
+                            w[1]
+                        ));
+                    }
+                }
+                Ok(Motion::Table {
+                    direction: dir,
+                    points: pts.iter().map(|p| (p[0], p[1])).collect::<Vec<_>>().into(),
+                })
+            }
+            [false, false, false] => Ok(Motion::Rest),
+            _ => bad(
+                "more than one kind of motion (allowed: `velocity`; or `amplitude`, `omega`, \
+                 `phase`, `ramp`; or `direction` with `points` or `file`)"
+                    .into(),
+            ),
+        }
+    }
 }
 
 fn free_slip() -> Slip {
     Slip::Free
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -284,6 +458,14 @@ pub struct TankConfig {
     pub wall: Vec<WallSpec>,
     pub probe: Vec<ProbeSpec>,
     pub gauge: Vec<GaugeSpec>,
+    /// Periodic axes (docs/physics.md §11; empty: none) over `domain`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub periodic: Vec<bool>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub domain: Vec<[f64; 2]>,
+    /// The background pressure (docs/physics.md §11).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub p_b: f64,
     /// The numerics keys (declared once, in [`NumericsKeys`]; the same TOML table).
     #[serde(flatten, skip_deserializing)]
     pub numerics: NumericsKeys,
@@ -303,6 +485,9 @@ impl Default for TankConfig {
             wall: Vec::new(),
             probe: Vec::new(),
             gauge: Vec::new(),
+            periodic: Vec::new(),
+            domain: Vec::new(),
+            p_b: 0.0,
             numerics: NumericsKeys::default(),
         }
     }
@@ -350,7 +535,15 @@ impl CaseSettings for TankConfig {
         nonneg::<T>("nu", self.nu)?;
         self.check_gravity(d)?;
         self.check_entries(d)?;
-        let walls = self.walls()?;
+        let mut walls = self.walls()?;
+        let motions = (0..self.wall.len())
+            .map(|k| match self.wall[k].motion.as_mut() {
+                Some(m) => m.resolve(k + 1, d),
+                None => Ok(Motion::Rest),
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        walls = Walls::moving(walls.walls, motions);
+        self.check_periodic(&walls, d)?;
         self.check_probes_in_fluid(&walls, d)?;
         for k in 0..self.fluid.len() {
             self.check_fluid_block(k, &walls, d)?;
@@ -372,6 +565,115 @@ impl CaseSettings for TankConfig {
 
 /// The checks of [`TankConfig::validated`], in its order (the first error is the one reported).
 impl TankConfig {
+    /// `periodic` (one flag per axis) with its `domain`, no wall across a periodic axis, and
+    /// `p_b` only where the fluid fills a box closed by walls or periodic axes.
+    fn check_periodic(&self, walls: &Walls, d: usize) -> Result<(), ConfigError> {
+        if !self.periodic.is_empty() && self.periodic.len() != d {
+            return length_err("periodic", None, self.periodic.len(), d);
+        }
+        let any = self.periodic.iter().any(|&p| p);
+        if any && self.domain.len() != d {
+            return key_err(
+                "domain",
+                format!(
+                    "`periodic` needs `domain` with {d} ranges [lo, hi] (it has {}): the period \
+                     is the box's extent along a periodic axis",
+                    self.domain.len()
+                ),
+            );
+        }
+        for (a, r) in self.domain.iter().enumerate() {
+            if !(r[0].is_finite() && r[1].is_finite() && r[0] < r[1]) {
+                return key_err(
+                    "domain",
+                    format!(
+                        "invalid value for `domain`: axis {a} = {r:?} (allowed: finite, lo < hi)"
+                    ),
+                );
+            }
+        }
+        for (k, w) in walls.walls.iter().enumerate() {
+            if self.periodic.get(w.axis).copied().unwrap_or(false) {
+                return entry_err(
+                    "wall",
+                    k + 1,
+                    format!(
+                        "`wall` {} is across the periodic axis {} (allowed: walls parallel to a \
+                         periodic axis only)",
+                        k + 1,
+                        ["x", "y", "z"][w.axis]
+                    ),
+                );
+            }
+        }
+        // the fluid inside the periodic box along its periodic axes
+        for (k, b) in self.fluid.iter().enumerate() {
+            for (a, s) in b.extents().iter().enumerate() {
+                if self.periodic.get(a).copied().unwrap_or(false)
+                    && (s[0] < self.domain[a][0] - 1e-12 || s[1] > self.domain[a][1] + 1e-12)
+                {
+                    return entry_err(
+                        "fluid",
+                        k + 1,
+                        format!(
+                            "`fluid` block {} spans {s:?} along the periodic axis {} (allowed: \
+                             inside `domain` {:?})",
+                            k + 1,
+                            ["x", "y", "z"][a],
+                            self.domain[a]
+                        ),
+                    );
+                }
+            }
+        }
+        if !(self.p_b >= 0.0 && self.p_b.is_finite()) {
+            return key_err(
+                "p_b",
+                format!(
+                    "invalid value for `p_b`: {} (allowed: a number >= 0)",
+                    self.p_b
+                ),
+            );
+        }
+        if self.p_b > 0.0 {
+            // confined: along every axis periodic, or walls on both sides; the blocks fill it
+            let mut volume = 1.0;
+            for a in 0..d {
+                let span = if self.periodic.get(a).copied().unwrap_or(false) {
+                    self.domain[a][1] - self.domain[a][0]
+                } else {
+                    let lo = walls.walls.iter().filter(|w| w.axis == a && w.fluid_above);
+                    let hi = walls.walls.iter().filter(|w| w.axis == a && !w.fluid_above);
+                    match (
+                        lo.map(|w| w.position).reduce(f64::max),
+                        hi.map(|w| w.position).reduce(f64::min),
+                    ) {
+                        (Some(l), Some(h)) => h - l,
+                        _ => f64::INFINITY,
+                    }
+                };
+                volume *= span;
+            }
+            let fluid: f64 = self
+                .fluid
+                .iter()
+                .map(|b| b.extents().iter().map(|s| s[1] - s[0]).product::<f64>())
+                .sum();
+            if !(volume.is_finite() && (fluid - volume).abs() <= 1e-9 * volume) {
+                return key_err(
+                    "p_b",
+                    format!(
+                        "`p_b` = {} needs a confined flow (docs/physics.md §11): the fluid \
+                         ({fluid:.6}) must fill the box closed by walls or periodic axes \
+                         ({volume:.6}); a free surface would carry the pressure p_b",
+                        self.p_b
+                    ),
+                );
+            }
+        }
+        Ok(())
+    }
+
     /// `gravity` (default: −1 along y) has `d` finite components.
     fn check_gravity(&mut self, d: usize) -> Result<(), ConfigError> {
         if self.gravity.is_empty() {
@@ -554,6 +856,42 @@ impl TankConfig {
 }
 
 impl TankConfig {
+    /// The summary's energy scale of a tank without gravity, where E_M0 (the blocks' E_k) may
+    /// be 0: ½ M u², u the largest speed of a block or a wall's motion (None with gravity:
+    /// E_M0 is the scale, as it always was).
+    pub fn energy_scale(&self) -> Option<f64> {
+        if self.g() > 0.0 {
+            return None;
+        }
+        let mass: f64 = self
+            .fluid
+            .iter()
+            .map(|b| b.extents().iter().map(|s| s[1] - s[0]).product::<f64>())
+            .sum::<f64>()
+            * self.numerics.rho0;
+        let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let mut u: f64 = self
+            .fluid
+            .iter()
+            .map(|b| norm(&b.velocity))
+            .fold(0.0, f64::max);
+        for w in &self.wall {
+            let Some(m) = &w.motion else { continue };
+            if let Some(v) = &m.velocity {
+                u = u.max(norm(v));
+            }
+            if let (Some(a), Some(om)) = (&m.amplitude, m.omega) {
+                u = u.max(norm(a) * om);
+            }
+            if let Some(p) = &m.points {
+                for w in p.windows(2) {
+                    u = u.max(((w[1][1] - w[0][1]) / (w[1][0] - w[0][0])).abs());
+                }
+            }
+        }
+        (u > 0.0).then(|| 0.5 * mass * u * u)
+    }
+
     /// The depth of c0's default: the deepest block below its surface.
     pub fn depth(&self) -> f64 {
         self.fluid
@@ -630,5 +968,35 @@ impl TankConfig {
             ));
         }
         Ok(crate::walls::Walls::new(v))
+    }
+
+    /// The walls with their motions (validated).
+    pub fn moving_walls(&self) -> Walls {
+        let walls = self.walls().expect("validated");
+        let motions = self
+            .wall
+            .iter()
+            .enumerate()
+            .map(|(k, w)| {
+                w.motion.clone().map_or(Ok(Motion::Rest), |mut m| {
+                    m.resolve(k + 1, self.dimension as usize)
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()
+            .expect("validated");
+        Walls::moving(walls.walls, motions)
+    }
+
+    /// The periodic axes (validated).
+    pub fn periodic_axes<const D: usize>(&self) -> crate::boundary::periodic::Periodic<D> {
+        if !self.periodic.iter().any(|&p| p) {
+            return Default::default();
+        }
+        crate::boundary::periodic::Periodic::new(
+            std::array::from_fn(|a| self.periodic[a]),
+            Vector(std::array::from_fn(|a| self.domain[a][0])),
+            Vector(std::array::from_fn(|a| self.domain[a][1])),
+        )
+        .expect("validated")
     }
 }

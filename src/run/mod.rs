@@ -735,7 +735,7 @@ fn check_tables<const D: usize>(
     })?;
     let forces = out.join(observers::WALL_FORCES);
     if !sim.phys.boundaries.walls.is_empty() && forces.exists() {
-        let header = sim.phys.boundaries.walls.force_header(D);
+        let header = observers::wall_force_header(&sim.phys.boundaries.walls, D);
         let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
         CsvWriter::rows_in(&energy, c.energy.bytes)
             .and_then(|rows| CsvWriter::rows_length(&forces, &header, rows))

@@ -280,6 +280,16 @@ pub(super) struct WallForceCsv {
     every: u64,
 }
 
+/// The columns of [`WallForceCsv`]: `t`, the fluid's force on each wall, and where walls move
+/// each wall's power into the fluid F_W·u_W (`x0_power`, …; docs/physics.md §12).
+pub(super) fn wall_force_header(walls: &crate::walls::Walls, d: usize) -> Vec<String> {
+    let mut header = walls.force_header(d);
+    if walls.any_moving() {
+        header.extend(walls.names().iter().map(|n| format!("{n}_power")));
+    }
+    header
+}
+
 /// The file of [`WallForceCsv`].
 pub(super) const WALL_FORCES: &str = "wall_forces.csv";
 
@@ -293,7 +303,7 @@ impl WallForceCsv {
         if sim.phys.boundaries.walls.is_empty() {
             return Ok(None);
         }
-        let header = sim.phys.boundaries.walls.force_header(D);
+        let header = wall_force_header(&sim.phys.boundaries.walls, D);
         let header: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
         let path = s.out.join(WALL_FORCES);
         record(s.out, s.root, &[WALL_FORCES])?;
@@ -327,8 +337,18 @@ impl<const D: usize> Observer<D> for WallForceCsv {
             return Ok(());
         }
         let mut row = vec![sim.t];
-        for f in sim.wall_forces()? {
+        let forces = sim.wall_forces()?;
+        for f in &forces {
             row.extend_from_slice(&f.0);
+        }
+        let walls = &sim.phys.boundaries.walls;
+        if walls.any_moving() {
+            // (the file holds the fluid's force on the wall: the wall's power is minus its
+            // work rate against that force)
+            let now = walls.at(sim.t);
+            for (f, w) in forces.iter().zip(&now.walls) {
+                row.push(-(0..D).map(|k| f[k] * w.u[k]).sum::<f64>());
+            }
         }
         self.csv.row(&row).map_err(LoopErr::Io)
     }

@@ -87,3 +87,87 @@ fn poiseuille_at_forty_spacings_meets_the_steady_tolerance() {
         assert!(e < tol, "t = {tr}: max |u − u_exact| = {e:e} u_max");
     }
 }
+
+#[test]
+fn a_tank_file_with_a_periodic_axis_a_sliding_lid_and_p_b_is_the_builtin_couette() {
+    // cases/channel_lid.toml describes couette (H/Δx = 20, Re = 10) with p_b = 1 as a tank
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let s = run("cases/channel_lid.toml", &["t_end=0.5"], a.path());
+    run("couette", &["t_end=0.5", "p_b=1"], b.path());
+    assert_eq!(s.status, "completed");
+    let (ea, eb) = (
+        table(&a.path().join("energy.csv")),
+        table(&b.path().join("energy.csv")),
+    );
+    for col in ["E_k", "E_c", "Q_nu", "Q_s", "W_s", "E_tot"] {
+        let (x, y) = (*ea[col].last().unwrap(), *eb[col].last().unwrap());
+        assert!(
+            (x - y).abs() <= 1e-9 * y.abs().max(1e-3),
+            "{col}: {x} vs {y}"
+        );
+    }
+    // each wall's power in wall_forces.csv: the lid's is Ẇ_s (the floor is at rest)
+    let wf = table(&a.path().join("wall_forces.csv"));
+    let (lid, floor) = (&wf["y1_power"], &wf["y0_power"]);
+    let wdot = &ea["Wdot_s"];
+    assert!(floor.iter().all(|&p| p == 0.0));
+    let k = lid.len() - 1;
+    assert!(
+        (lid[k] - wdot[k]).abs() < 1e-9 * wdot[k].abs(),
+        "{} vs {}",
+        lid[k],
+        wdot[k]
+    );
+}
+
+#[test]
+fn tank_files_with_bad_periodic_axes_motions_or_p_b_are_refused_with_the_key() {
+    use deltasph::cases::registry::CaseConfig;
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string("cases/channel_lid.toml").unwrap();
+    for (edit, want) in [
+        // p_b with a free surface: the fluid does not fill the box
+        (
+            ("y = [0.0, 1.0]\n", "y = [0.0, 0.5]\n"),
+            "needs a confined flow",
+        ),
+        // no domain
+        (
+            ("domain = [[0.0, 1.0], [0.0, 1.0]]", ""),
+            "`periodic` needs `domain`",
+        ),
+        // two kinds of motion
+        (
+            (
+                "motion = { velocity = [1.0, 0.0] }",
+                "motion = { velocity = [1.0, 0.0], omega = 2.0 }",
+            ),
+            "more than one kind of motion",
+        ),
+        // a table whose times do not increase
+        (
+            (
+                "motion = { velocity = [1.0, 0.0] }",
+                "motion = { direction = [1.0, 0.0], points = [[0.0, 0.0], [0.0, 1.0]] }",
+            ),
+            "t strictly increasing",
+        ),
+        // a wall across the periodic axis
+        (
+            (
+                "normal = [0.0, -1.0]      # the floor, at rest\nat = 0.0",
+                "normal = [-1.0, 0.0]\nat = 0.0",
+            ),
+            "across the periodic axis x",
+        ),
+    ] {
+        assert!(base.contains(edit.0), "{}", edit.0);
+        let path = dir.path().join("bad.toml");
+        std::fs::write(&path, base.replace(edit.0, edit.1)).unwrap();
+        let e = CaseConfig::from_file(&path, &[])
+            .err()
+            .expect("refused")
+            .to_string();
+        assert!(e.contains(want), "{want}: {e}");
+    }
+}
