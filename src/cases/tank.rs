@@ -391,7 +391,7 @@ impl MotionSpec {
                     ));
                 }
                 for (k, w) in pts.windows(2).enumerate() {
-                    if !(w[0][0] < w[1][0]) || !w.iter().flatten().all(|x| x.is_finite()) {
+                    if w[0][0] >= w[1][0] || !w.iter().flatten().all(|x| x.is_finite()) {
                         return bad(format!(
                             "points {} and {}: {:?}, {:?} (allowed: finite, t strictly increasing)",
                             k + 1,
@@ -889,7 +889,7 @@ impl TankConfig {
                 }
             }
         }
-        (u > 0.0).then(|| 0.5 * mass * u * u)
+        (u > 0.0).then_some(0.5 * mass * u * u)
     }
 
     /// The depth of c0's default: the deepest block below its surface.
