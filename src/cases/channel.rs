@@ -1,6 +1,6 @@
-//! The viscous channel flows with exact solutions (docs/physics.md §14): plane Couette and
-//! Poiseuille start-up, periodic along x (§11), no-slip plates at y = 0 and y = H (mirror
-//! images, §9; the upper Couette plate slides at U, §12).
+//! The viscous channel flows with exact solutions (docs/physics.md §15): plane Couette and
+//! Poiseuille start-up, periodic along x (§13), no-slip plates at y = 0 and y = H (mirror
+//! images, §9; the upper Couette plate slides at U, §14).
 //!
 //! Units: the channel height H (= d) = 1, the velocity scale U (the plate's speed; u_max of
 //! the steady Poiseuille profile) = 1, ρ0 = 1; ν = UH/Re; the time unit H²/ν. Couette: the plate
@@ -13,7 +13,7 @@
 //! ```text
 //! u(y,t) = (F/2ν)y(d − y) − Σ_{n≥0} 4Fd²/(νπ³(2n+1)³) sin((2n+1)πy/d) exp(−(2n+1)²π²νt/d²)
 //! ```
-//! The viscous term is Morris's by default (§14: Monaghan's lattice sum is 0.959ν at h/Δx = 2).
+//! The viscous term is Morris's by default (§15: Monaghan's lattice sum is 0.959ν at h/Δx = 2).
 //! The probe bins the particles by y in layers of Δx and compares each layer's mean velocity
 //! with the series at the layer's mean height.
 
@@ -61,7 +61,7 @@ macro_rules! channel_kind {
                 ),
                 (
                     "p_b",
-                    "a number >= 0 (background pressure over ρ0U², docs/physics.md §11; default 0)",
+                    "a number >= 0 (background pressure over ρ0U², docs/physics.md §13; default 0)",
                 ),
                 (
                     "length",
@@ -81,7 +81,7 @@ macro_rules! channel_kind {
 channel_kind!(
     CouetteKind,
     "couette",
-    "plane Couette start-up (docs/physics.md §14): periodic in x, the upper plate slides at U from t = 0; against the exact series",
+    "plane Couette start-up (docs/physics.md §15): periodic in x, the upper plate slides at U from t = 0; against the exact series",
     10.0,
     true,
     "a number in [0.01, 1000] (UH/ν; default 10)",
@@ -90,7 +90,7 @@ channel_kind!(
 channel_kind!(
     PoiseuilleKind,
     "poiseuille",
-    "plane Poiseuille start-up (docs/physics.md §14; Morris, Fox & Zhu 1997): periodic in x, plates at rest, a body force from t = 0; against the exact series",
+    "plane Poiseuille start-up (docs/physics.md §15; Morris, Fox & Zhu 1997): periodic in x, plates at rest, a body force from t = 0; against the exact series",
     1.0,
     false,
     "a number in [0.01, 1000] (u_max d/ν of the steady profile; default 1)",
@@ -222,7 +222,7 @@ impl<K: ChannelKind> ChannelConfig<K> {
         if K::COUETTE { 0.0 } else { 8.0 * self.nu() }
     }
 
-    /// The exact velocity u(y, t) (docs/physics.md §14).
+    /// The exact velocity u(y, t) (docs/physics.md §15).
     pub fn exact(&self, y: Real, t: Real) -> Real {
         let nu = self.nu();
         if K::COUETTE {

@@ -192,13 +192,13 @@ pub(crate) const TANK_KEYS: &[(&str, &str)] = &[
     (
         "wall",
         "[[wall]] planes: normal = ± a unit axis ([nx, ny] or [nx, ny, nz], pointing into the \
-         wall), at, slip, motion (docs/physics.md §12: { velocity = [..] }, { amplitude = [..], \
+         wall), at, slip, motion (docs/physics.md §14: { velocity = [..] }, { amplitude = [..], \
          omega, phase, ramp } or { direction = [..], points = [[t, x], ..] } / { direction, file \
          = \"t,x table.csv\" }; the displacement from `at`)",
     ),
     (
         "periodic",
-        "one flag per axis, e.g. [true, false] (docs/physics.md §11; needs `domain`)",
+        "one flag per axis, e.g. [true, false] (docs/physics.md §13; needs `domain`)",
     ),
     (
         "domain",
@@ -206,7 +206,7 @@ pub(crate) const TANK_KEYS: &[(&str, &str)] = &[
     ),
     (
         "p_b",
-        "a number >= 0 (background pressure, docs/physics.md §11; only where the fluid fills a \
+        "a number >= 0 (background pressure, docs/physics.md §13; only where the fluid fills a \
          closed or periodic box)",
     ),
     (
@@ -272,7 +272,7 @@ pub struct WallSpec {
     pub motion: Option<MotionSpec>,
 }
 
-/// A wall's motion in a case file (docs/physics.md §12): a constant `velocity`; a sine of
+/// A wall's motion in a case file (docs/physics.md §14): a constant `velocity`; a sine of
 /// `amplitude` (a vector), `omega`, `phase` and `ramp` (T_r); or a table of (t, x) `points`
 /// along `direction` (a unit vector), given inline or read from `file` (a CSV of t,x lines;
 /// the resolved configuration then holds the points).
@@ -458,12 +458,12 @@ pub struct TankConfig {
     pub wall: Vec<WallSpec>,
     pub probe: Vec<ProbeSpec>,
     pub gauge: Vec<GaugeSpec>,
-    /// Periodic axes (docs/physics.md §11; empty: none) over `domain`.
+    /// Periodic axes (docs/physics.md §13; empty: none) over `domain`.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub periodic: Vec<bool>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub domain: Vec<[f64; 2]>,
-    /// The background pressure (docs/physics.md §11).
+    /// The background pressure (docs/physics.md §13).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub p_b: f64,
     /// The numerics keys (declared once, in [`NumericsKeys`]; the same TOML table).
@@ -663,7 +663,7 @@ impl TankConfig {
                 return key_err(
                     "p_b",
                     format!(
-                        "`p_b` = {} needs a confined flow (docs/physics.md §11): the fluid \
+                        "`p_b` = {} needs a confined flow (docs/physics.md §13): the fluid \
                          ({fluid:.6}) must fill the box closed by walls or periodic axes \
                          ({volume:.6}); a free surface would carry the pressure p_b",
                         self.p_b

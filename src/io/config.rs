@@ -143,7 +143,7 @@ pub(crate) const NUMERICS_KEYS: &[(&str, &str)] = &[
     ("mu", "a number >= 0 (dynamic viscosity)"),
     (
         "viscous_form",
-        "one of \"monaghan\", \"morris\" (the viscous term's form, docs/physics.md §14; default: the case's)",
+        "one of \"monaghan\", \"morris\" (the viscous term's form, docs/physics.md §15; default: the case's)",
     ),
     ("integrator", "one of \"rk4\", \"symplectic\""),
     ("cfl", "a number in (0, 10]"),

@@ -44,7 +44,7 @@ use observers::{LoopErr, Observer, RunLog};
 /// energies `E_k,E_p,E_c,E_m`, the heats of the ledger's entries, `E_tot`, their powers (in the
 /// order of [`LEDGER`]: `Q_delta,Q_nu,Q_s,Q_s_hat,E_tot,P_delta,P_nu,P_s,P_s_hat`).
 /// A run with moving walls (`work`) has the work entries' columns too (`W_s` after `Q_s_hat`,
-/// `Wdot_s` after `P_s_hat`: docs/physics.md §12); the others have none of them.
+/// `Wdot_s` after `P_s_hat`: docs/physics.md §14); the others have none of them.
 pub fn energy_header(work: bool) -> &'static [&'static str] {
     fn header(work: bool) -> Vec<&'static str> {
         let mut h = vec!["t", "step", "dt", "E_k", "E_p", "E_c", "E_m"];

@@ -281,7 +281,7 @@ pub(super) struct WallForceCsv {
 }
 
 /// The columns of [`WallForceCsv`]: `t`, the fluid's force on each wall, and where walls move
-/// each wall's power into the fluid F_W·u_W (`x0_power`, …; docs/physics.md §12).
+/// each wall's power into the fluid F_W·u_W (`x0_power`, …; docs/physics.md §14).
 pub(super) fn wall_force_header(walls: &crate::walls::Walls, d: usize) -> Vec<String> {
     let mut header = walls.force_header(d);
     if walls.any_moving() {

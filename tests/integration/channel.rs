@@ -1,6 +1,6 @@
-//! The viscous channel flows against their exact series (docs/physics.md §14): Couette start-up
-//! under a sliding plate (a moving wall's work W_s, §12) and Poiseuille start-up under a body
-//! force along the periodic axis (§11), at the stated resolution H/Δx = 20.
+//! The viscous channel flows against their exact series (docs/physics.md §15): Couette start-up
+//! under a sliding plate (a moving wall's work W_s, §14) and Poiseuille start-up under a body
+//! force along the periodic axis (§13), at the stated resolution H/Δx = 20.
 
 use crate::common::{run, table};
 use std::collections::HashMap;
@@ -165,8 +165,7 @@ fn tank_files_with_bad_periodic_axes_motions_or_p_b_are_refused_with_the_key() {
         let path = dir.path().join("bad.toml");
         std::fs::write(&path, base.replace(edit.0, edit.1)).unwrap();
         let e = CaseConfig::from_file(&path, &[])
-            .err()
-            .expect("refused")
+            .expect_err("refused")
             .to_string();
         assert!(e.contains(want), "{want}: {e}");
     }

@@ -5,7 +5,7 @@
 //! d/dt (E_k + E_p + E_C) = P_δ + P_ν + P_s + P̂_s                             (eq 15)
 //! Q_x = −∫ P_x dt,  E_tot = E_k + E_p + E_C + Q_δ + Q_ν + Q_s + Q̂_s = const   (eq 11, 18)
 //! ```
-//! Moving walls (docs/physics.md §12) do the work W_s = ∫Ẇ_s dt on the fluid, Ẇ_s = Σ_W F_W·u_W:
+//! Moving walls (docs/physics.md §14) do the work W_s = ∫Ẇ_s dt on the fluid, Ẇ_s = Σ_W F_W·u_W:
 //! then Q_s = −∫(P_s − Ẇ_s) dt and E_tot = E_k + E_p + E_C + Q_δ + Q_ν + Q_s + Q̂_s − W_s (the
 //! entry W_s is a work, [`LedgerEntry::work`]; zero, and left out of the outputs, while every
 //! wall is at rest).
@@ -31,7 +31,7 @@ pub struct LedgerEntry {
     /// The heat as the figures write it (`Q_δ`).
     pub symbol: &'static str,
     /// A work done on the fluid (W_s = ∫Ẇ_s dt, its "power" Ẇ_s) rather than a heat: it enters
-    /// E_tot with a minus sign and is taken out of Q_s (docs/physics.md §12); the outputs show
+    /// E_tot with a minus sign and is taken out of Q_s (docs/physics.md §14); the outputs show
     /// it only for a run whose walls move.
     pub work: bool,
 }
@@ -116,7 +116,7 @@ ledger_entries! {
     p_s, q_s: "P_s", "Q_s", "Q_s", false;
     /// P̂_s = Σ m_i (p_i/ρ_i²)(dρ_i/dt)^W, through the continuity equation (eq 13).
     p_s_hat, q_s_hat: "P_s_hat", "Q_s_hat", "Q̂_s", false;
-    /// Ẇ_s = Σ_W F_W·u_W, the power moving walls put into the fluid (docs/physics.md §12);
+    /// Ẇ_s = Σ_W F_W·u_W, the power moving walls put into the fluid (docs/physics.md §14);
     /// its entry is the work W_s = ∫Ẇ_s dt.
     wdot_s, w_s: "Wdot_s", "W_s", "W_s", true;
 }
@@ -197,7 +197,7 @@ pub fn compressible_energy_density(c0: Real, rho0: Real, rho: Real) -> Real {
 impl EnergyLedger {
     /// Add one step's heat increments.
     /// A work entry's increment is −∫Ẇ dt (the integrators integrate every power the same
-    /// way): W_s gains ∫Ẇ dt and Q_s = −∫(P_s − Ẇ_s) dt (docs/physics.md §12).
+    /// way): W_s gains ∫Ẇ dt and Q_s = −∫(P_s − Ẇ_s) dt (docs/physics.md §14).
     pub fn advance(&mut self, heat: Heat) {
         let (mut q, h) = (self.heats(), heat.values());
         for k in 0..ENTRIES {
@@ -213,7 +213,7 @@ impl EnergyLedger {
         self.set_heats(q);
     }
 
-    /// E_tot = E_k + E_p + E_C + Σ Q_x − W_s over the entries of [`LEDGER`] (eq 18, §12),
+    /// E_tot = E_k + E_p + E_C + Σ Q_x − W_s over the entries of [`LEDGER`] (eq 18, §14),
     /// summed in that order.
     pub fn e_tot(&self) -> Real {
         let e = &self.energies;

@@ -16,7 +16,7 @@ pub struct Particles<const D: usize> {
     pub mass: Vec<Real>,
     pub id: Vec<u32>,
     /// The signed crossing counts n_ia of the periodic seams per particle and axis
-    /// (docs/physics.md §11: the unwrapped position is r_i + Σ_a n_ia L_a e_a); empty in a
+    /// (docs/physics.md §13: the unwrapped position is r_i + Σ_a n_ia L_a e_a); empty in a
     /// run without a periodic axis.
     pub wrap: Vec<[i32; D]>,
 }

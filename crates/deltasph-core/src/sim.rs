@@ -86,7 +86,7 @@ pub struct Simulation<const D: usize> {
     domain: Option<Domain<D>>,
     /// The corrections applied after every step, in order ([`crate::correction`]).
     corrections: Vec<Box<dyn Correction<D>>>,
-    /// The periodic copies after the owned particles (docs/physics.md §11; None without a
+    /// The periodic copies after the owned particles (docs/physics.md §13; None without a
     /// periodic axis or before the first list build).
     copies: Option<Copies>,
 }
@@ -122,7 +122,7 @@ impl<const D: usize> Simulation<D> {
             .check_band(sim.phys.kernel.support() + sim.skin)
             .map_err(SimError::Setup)?;
         if !b.periodic.is_empty() {
-            // (docs/physics.md §11: copies cover particles within half the skin of the build)
+            // (docs/physics.md §13: copies cover particles within half the skin of the build)
             sim.list.set_strict(true);
         }
         sim.check_state()?;
@@ -444,7 +444,7 @@ impl<const D: usize> Simulation<D> {
             } else {
                 let periodic = self.phys.boundaries.periodic;
                 if !periodic.is_empty() {
-                    // the owned particles only, wrapped into the box (docs/physics.md §11)
+                    // the owned particles only, wrapped into the box (docs/physics.md §13)
                     if let Some(c) = self.copies.take() {
                         self.particles.truncate(c.owned);
                     }
@@ -723,7 +723,7 @@ impl<const D: usize> Simulation<D> {
                     .map_err(|e| self.grid_error(e))?;
             } else {
                 // the copies of that build, from its positions (inside the box), with the
-                // state of now: the list and the copies the run had (docs/physics.md §11)
+                // state of now: the list and the copies the run had (docs/physics.md §13)
                 let c = periodic.copies(x, support + self.skin);
                 let mut at = Particles {
                     pos: x.to_vec(),

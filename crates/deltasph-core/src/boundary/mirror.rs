@@ -59,7 +59,7 @@ pub struct Wall {
     pub moving: bool,
 }
 
-/// A wall's prescribed motion (docs/physics.md §12): its displacement s(t) from the position
+/// A wall's prescribed motion (docs/physics.md §14): its displacement s(t) from the position
 /// it is given at, with velocity ṡ and acceleration s̈ (3 components; in 2D the third is 0).
 /// The component of s along the wall's normal axis moves the plane (a piston); the others
 /// slide it in its plane (a lid, a Couette plate).
@@ -277,7 +277,7 @@ impl Walls {
         w
     }
 
-    /// True if some wall moves (docs/physics.md §12).
+    /// True if some wall moves (docs/physics.md §14).
     pub fn any_moving(&self) -> bool {
         self.motions.iter().any(|m| !m.is_rest())
     }
@@ -464,7 +464,7 @@ impl Walls {
             let a = w.axis;
             let d = w.distance(&x.0);
             if w.moving {
-                // docs/physics.md §12: in the wall's frame as at rest (w = u − u_W), the
+                // docs/physics.md §14: in the wall's frame as at rest (w = u − u_W), the
                 // pressure gradient normal to the wall ρ(g − a_W)·n
                 let uw = Vector::<D>(std::array::from_fn(|c| w.u[c]));
                 let gn = (g[a] - w.a[a]) * w.normal_sign();

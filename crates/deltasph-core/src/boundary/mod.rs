@@ -15,7 +15,7 @@
 //! Implementations:
 //! - [`mirror`]: planar, axis-aligned walls at rest by mirror images (docs/physics.md §9).
 //!
-//! Periodic axes ([`periodic`], docs/physics.md §11) are registered here too but are not a
+//! Periodic axes ([`periodic`], docs/physics.md §13) are registered here too but are not a
 //! tail: their copies are fluid particles for every sum, so they join the fluid arrays (the
 //! one process's halo, filled by the simulation at every list build).
 
@@ -41,7 +41,7 @@ use crate::record::Rec;
 pub struct Boundaries<const D: usize> {
     /// Mirror-image walls (docs/physics.md §9); none for free-surface flows.
     pub walls: Walls,
-    /// The periodic axes (docs/physics.md §11); none by default.
+    /// The periodic axes (docs/physics.md §13); none by default.
     pub periodic: Periodic<D>,
 }
 
@@ -55,7 +55,7 @@ impl<const D: usize> Boundaries<D> {
     }
 
     /// An error if a wall is perpendicular to a periodic axis (a wall parallel to one, as in
-    /// a channel, is allowed: docs/physics.md §11).
+    /// a channel, is allowed: docs/physics.md §13).
     pub fn check(&self) -> Result<(), String> {
         for w in &self.walls.walls {
             if w.axis < D && self.periodic.axes[w.axis] {

@@ -1,4 +1,4 @@
-//! Periodic axes (docs/physics.md §11): an axis a is periodic over [lo_a, hi_a), period
+//! Periodic axes (docs/physics.md §13): an axis a is periodic over [lo_a, hi_a), period
 //! L_a = hi_a − lo_a, in 2D and 3D, any subset of the axes.
 //!
 //! Periodic copies are fluid particles for every sum (L_i, ⟨∇ρ⟩^L, 𝒟_i and every pair term),

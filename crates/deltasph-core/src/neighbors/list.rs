@@ -329,7 +329,7 @@ impl<const D: usize> NeighborList<D> {
     /// Keep the list only while every owned particle is within half the skin of its build
     /// position (the classic Verlet test, without the cell-motion test that keeps a list
     /// through a smooth flow): the periodic copies of a build cover no more
-    /// (docs/physics.md §11).
+    /// (docs/physics.md §13).
     pub fn set_strict(&mut self, strict: bool) {
         self.strict = strict;
     }

@@ -229,7 +229,7 @@ pub struct Scope<'a> {
     /// inside): the passes then compute the owned particles only and [`Scope::sync`] copies the
     /// owners' values into the halo between them.
     pub halo: Option<&'a HaloLinks>,
-    /// The periodic copies of one process (docs/physics.md §11; None without a periodic axis):
+    /// The periodic copies of one process (docs/physics.md §13; None without a periodic axis):
     /// the local arrays hold them after the owned particles, the passes compute the owned
     /// particles only and [`Scope::sync_each`] gives the copies their originals' values.
     pub copies: Option<&'a Copies>,

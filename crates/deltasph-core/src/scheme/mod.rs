@@ -90,7 +90,7 @@ pub enum Form {
 /// L_i = I is used instead, i.e. the plain SPH gradient (docs/physics.md §3 and §7).
 pub const RENORMALIZATION_GUARD: Real = 0.1;
 
-/// Which discretisation of the physical viscous term (docs/physics.md §14).
+/// Which discretisation of the physical viscous term (docs/physics.md §15).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ViscousForm {
@@ -120,9 +120,9 @@ pub struct Physics<const D: usize> {
     /// Dynamic viscosity μ of eq 2 (physical plus the α-SPH μ = αρ0hc0/K).
     pub mu: Real,
     /// The discretisation of the viscous term (Monaghan's unless a viscous benchmark asks
-    /// for Morris's, docs/physics.md §14).
+    /// for Morris's, docs/physics.md §15).
     pub viscous_form: ViscousForm,
-    /// The background pressure p_b of p = c0²(ρ − ρ0) + p_b (docs/physics.md §11; 0 but in
+    /// The background pressure p_b of p = c0²(ρ − ρ0) + p_b (docs/physics.md §13; 0 but in
     /// confined flows).
     pub p_b: Real,
     pub body: BodyForce<D>,
@@ -175,7 +175,7 @@ pub struct StageOut<const D: usize> {
     pub max_pi: Real,
     /// Σ_k a_ik·ū_k over the images k of moving walls, ū_k the velocity of the walls of k's
     /// set as [`Physics::wall_forces`] shares k's force: m_i times this is particle i's share
-    /// of Ẇ_s = Σ_W F_W·u_W (docs/physics.md §12; 0 while every wall is at rest).
+    /// of Ẇ_s = Σ_W F_W·u_W (docs/physics.md §14; 0 while every wall is at rest).
     pub wall_work: Real,
 }
 
@@ -213,7 +213,7 @@ const DIFF_FROZEN: u8 = 2;
 
 impl<const D: usize> Physics<D> {
     /// Linear equation of state p = c0²(ρ − ρ0) (eq 1), plus the background pressure p_b
-    /// where there is one (docs/physics.md §11).
+    /// where there is one (docs/physics.md §13).
     #[inline(always)]
     pub fn pressure(&self, rho: Real) -> Real {
         let p = self.c0 * self.c0 * (rho - self.rho0);
@@ -395,7 +395,7 @@ impl<const D: usize> Physics<D> {
     }
 
     /// The moving walls' share of each target's rates, Σ_k a_ik·ū_k over the mirror tail
-    /// ([`StageOut::wall_work`], docs/physics.md §12): the momentum terms of the images (the
+    /// ([`StageOut::wall_work`], docs/physics.md §14): the momentum terms of the images (the
     /// scalar pair terms of `terms.rs`, pressure and viscosity as in the stage pass), each
     /// dotted with the velocity of its walls
     /// ([`crate::boundary::mirror::Walls::set_velocity`]). A scalar pass over
@@ -566,7 +566,7 @@ impl<const D: usize> Physics<D> {
     pub fn energies_in(&self, p: &Particles<D>, scope: Scope<'_>) -> Energies {
         const BLOCK: usize = 2048;
         let n = scope.owned.min(p.len());
-        // (a periodic axis: φ of the unwrapped position, docs/physics.md §11)
+        // (a periodic axis: φ of the unwrapped position, docs/physics.md §13)
         let periodic = &self.boundaries.periodic;
         let unwrap = p.wrap.len() >= n && !periodic.is_empty();
         let parts: Vec<[ExactSum; 3]> = (0..n.div_ceil(BLOCK))
@@ -584,7 +584,7 @@ impl<const D: usize> Physics<D> {
                     e[1].add(-(m * self.body.potential(x)));
                     let mut ec = compressible_energy_density(self.c0, self.rho0, p.rho[i]);
                     if self.p_b != 0.0 {
-                        // de/dρ = p/ρ² with the background pressure (docs/physics.md §11)
+                        // de/dρ = p/ρ² with the background pressure (docs/physics.md §13)
                         ec += self.p_b * (1.0 / self.rho0 - 1.0 / p.rho[i]);
                     }
                     e[2].add(m * ec);

@@ -92,10 +92,10 @@ pub(crate) struct Consts {
     eta2: Real,
     /// Distance of the padding lanes (4h).
     far: Real,
-    /// The background pressure p_b and 2p_b/c0² (docs/physics.md §11; 0 without one).
+    /// The background pressure p_b and 2p_b/c0² (docs/physics.md §13; 0 without one).
     pub(crate) p_b: Real,
     pb2: Real,
-    /// Morris's viscous form (docs/physics.md §14) instead of Monaghan's.
+    /// Morris's viscous form (docs/physics.md §15) instead of Monaghan's.
     pub(crate) morris: bool,
 }
 
@@ -281,7 +281,7 @@ impl<L: Lanes, const D: usize> StageAcc<L, D> {
     /// [`StageKernel::run`] applies once per particle. `pi_rho2` is p_i/ρ_i² (standard form).
     /// With `VISC_U` the viscous term uses the candidates' own viscous velocities `uv` (no-slip
     /// images) instead of their velocities; with `MORRIS` it is Morris's F_ij u_ji V_j
-    /// (docs/physics.md §14) instead of π_ij ∇_iW_ij V_j. In the δ form `pi_rho2` is
+    /// (docs/physics.md §15) instead of π_ij ∇_iW_ij V_j. In the δ form `pi_rho2` is
     /// (p_i − p_b)/c0² + 2p_b/c0² = ρ_i − ρ0 + 2p_b/c0² (the target's share of (p_j + p_i)/c0²).
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
@@ -435,7 +435,7 @@ impl<const D: usize, const DELTA_FORM: bool, const DIFF: u8, const VISC: bool, c
             let mut av = Vector::<D>::ZERO;
             for k in 0..D {
                 ap[k] = s(a.ap[k]) * ap_scale;
-                // (Morris: 2ν Σ F_ij u_ji V_j, docs/physics.md §14)
+                // (Morris: 2ν Σ F_ij u_ji V_j, docs/physics.md §15)
                 av[k] = s(a.av[k]) * (alpha * if MORRIS { 2.0 } else { c.k_visc });
             }
             let acc_visc = if VISC {

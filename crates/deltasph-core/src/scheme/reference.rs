@@ -176,7 +176,7 @@ impl<const D: usize> Physics<D> {
         let mut div_w = 0.0;
         let mut ap_w = Vector::<D>::ZERO;
         let mut av_w = Vector::<D>::ZERO;
-        // (moving walls, at t = 0: Σ_k a_ik·ū_k, docs/physics.md §12)
+        // (moving walls, at t = 0: Σ_k a_ik·ū_k, docs/physics.md §14)
         let moving = self.boundaries.walls.any_moving();
         let walls0 = moving.then(|| self.boundaries.walls.at(0.0));
         let mut wall_work = 0.0;
@@ -404,7 +404,7 @@ impl<const D: usize> Physics<D> {
     }
 
     /// One pair's share of the viscous sum of the form in use: Monaghan's π_ij (eq 2; `ur` =
-    /// u_ji·r_ji) or Morris's F_ij u_ji V_j (docs/physics.md §14), scaled by
+    /// u_ji·r_ji) or Morris's F_ij u_ji V_j (docs/physics.md §15), scaled by
     /// [`Self::viscous_scale`].
     #[inline(always)]
     fn viscous_sum(

@@ -49,7 +49,7 @@ pub fn viscous<const D: usize>(gw: Vector<D>, k: Real, ur: Real, r2: Real, vj: R
     gw * (k * ur / r2 * vj)
 }
 
-/// Morris et al. (1997), docs/physics.md §14: the pair's share of Σ_j F_ij u_ji V_j
+/// Morris et al. (1997), docs/physics.md §15: the pair's share of Σ_j F_ij u_ji V_j
 /// (`uji` = u_j − u_i); du_i/dt += 2ν Σ = 2(μ/ρ0) Σ.
 #[inline(always)]
 pub fn viscous_morris<const D: usize>(f: Real, uji: Vector<D>, vj: Real) -> Vector<D> {

@@ -25,7 +25,7 @@ pub struct Workspace<const D: usize> {
     /// densities; the gradients are rewritten separately).
     pub(crate) tail_fresh: bool,
     /// The time of the state the next passes evaluate (where moving walls are; docs/physics.md
-    /// §12): set by the integrators before each pass.
+    /// §14): set by the integrators before each pass.
     pub time: Real,
 }
 

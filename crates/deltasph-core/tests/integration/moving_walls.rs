@@ -1,4 +1,4 @@
-//! Moving mirror walls (docs/physics.md §12): Galilean invariance of a closed tank moving with
+//! Moving mirror walls (docs/physics.md §14): Galilean invariance of a closed tank moving with
 //! its fluid, and the work W_s that moving walls do in the ledger.
 
 use crate::common::physics;

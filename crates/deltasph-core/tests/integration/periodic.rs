@@ -1,4 +1,4 @@
-//! Periodic axes (docs/physics.md §11): the copies across the seams make a periodic flow's
+//! Periodic axes (docs/physics.md §13): the copies across the seams make a periodic flow's
 //! result independent of where the seam is, keep a uniform flow exactly uniform, close the
 //! ledger with a body force along a periodic axis (E_p of the unwrapped positions), and give
 //! the same bits for any thread count and after a resume from any state.

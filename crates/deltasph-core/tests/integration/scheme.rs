@@ -219,7 +219,7 @@ fn coincident_pair_does_not_collapse_the_time_step() {
     );
 }
 
-/// With a background pressure (docs/physics.md §11), dE_C/dρ = m p/ρ² for p = c0²(ρ − ρ0) + p_b
+/// With a background pressure (docs/physics.md §13), dE_C/dρ = m p/ρ² for p = c0²(ρ − ρ0) + p_b
 /// and E_C(ρ0) = 0: the identities of eq 15 hold unchanged.
 #[test]
 fn compressible_energy_with_a_background_pressure_has_the_eos_as_its_derivative() {

@@ -117,7 +117,7 @@ fn check_all<const D: usize>(p: &Particles<D>, dx: f64) {
     let n = p.len();
     let levels = Level::available();
     let frozen: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
-    // (the last three: Morris's viscous form and a background pressure, docs/physics.md §14, §11)
+    // (the last three: Morris's viscous form and a background pressure, docs/physics.md §15, §13)
     for (form, delta, mu, morris, p_b) in [
         (Form::Standard, 0.0, 0.0, false, 0.0),
         (Form::Standard, 0.0, 0.01, false, 0.0),

@@ -425,7 +425,7 @@ fn the_wall_forces_add_up_to_the_force_of_the_images_on_the_fluid() {
             );
         }
         // the moving walls' power Ẇ_s = Σ_W F_W·u_W (F_W the images' force on the fluid,
-        // minus the wall forces) is the ledger's, share by share (docs/physics.md §12)
+        // minus the wall forces) is the ledger's, share by share (docs/physics.md §14)
         let walls = phys.boundaries.walls.at(0.0);
         let wdot: f64 = f
             .iter()
