@@ -1,4 +1,4 @@
-//! Halo sizes of the two decompositions (issue 14; docs/performance.md "Distributed runs"): a
+//! Halo sizes of the two decompositions (docs/performance.md "Distributed runs"): a
 //! disc (2D) and a ball (3D) of particles on a unit lattice, cut into P = 2..64 virtual ranks by
 //! slabs and by the Hilbert curve, with the shallow halo and the list cell of the drop
 //! (2h + skin = 4.6 Δx). Prints, per P, the owned and halo particles per rank (mean, max) and

@@ -1,4 +1,4 @@
-//! The cost of the wall images on the dam break (docs/performance.md, issue 18): the state after
+//! The cost of the wall images on the dam break (docs/performance.md): the state after
 //! a short run, then the stage pass timed with and without its walls, and the pairs each adds.
 //!
 //! `cargo run --release --example wall_cost -- [a/Δx = 100] [steps = 300] [threads = 1]`

@@ -741,7 +741,7 @@ mod legend_tests {
 
     #[test]
     fn the_legend_avoids_the_data() {
-        // data rising to the upper right: the legend goes elsewhere (issue 13, item 16)
+        // data rising to the upper right: the legend goes elsewhere
         let x: Vec<f64> = (0..100).map(|i| i as f64).collect();
         let y: Vec<f64> = x.iter().map(|v| v * v).collect();
         let s = [Series::new("rising", x, y, COLORS[0])];

@@ -34,7 +34,7 @@ pub const WIDTH: Real = 0.5;
 /// The sensors' heights over H (3, 15, 30, 80 mm of the 300 mm column).
 pub const SENSORS: [Real; 4] = [3.0 / 300.0, 15.0 / 300.0, 30.0 / 300.0, 80.0 / 300.0];
 /// The experiment's mean pressure at S1 over t√(g/H) ∈ [3.5, 5.5], over ρ0gH (the reference
-/// number of issue 17).
+/// number this case is validated against).
 pub const S1_PLATEAU: Real = 0.59;
 
 /// The probes.csv header.

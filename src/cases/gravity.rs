@@ -350,7 +350,7 @@ pub fn gravity_simulation<K: GravityKind>(
     )
 }
 
-/// The headers of the gravity cases' `probes.csv` (issue 18's interface).
+/// The headers of the gravity cases' `probes.csv`.
 pub const TANK_PROBE_HEADER: &[&str] = &["t", "p_floor", "surface_y", "max_speed"];
 pub const WAVE_PROBE_HEADER: &[&str] = &["t", "eta_left", "E_k"];
 pub const DAM_PROBE_HEADER: &[&str] = &["t", "front_x", "column_height_now"];

@@ -230,7 +230,7 @@ impl Drop3dOde {
 
 // ---- the case as a run: its physics, its simulation, its probe
 
-/// The header of the 3D drop's `probes.csv` (issue 17's interface).
+/// The header of the 3D drop's `probes.csv`.
 pub const DROP3D_PROBE_HEADER: &[&str] = &["t", "a", "b", "c", "a_exact", "b_exact", "c_exact"];
 
 /// The 3D drop's physics: the central force, its numerics (K = 10 in α-SPH's μ).
@@ -370,7 +370,7 @@ mod tests {
 
     #[test]
     fn the_ode_gives_the_issues_numbers() {
-        // issue 17 (A0 = B = R = 1): T = 4.649886; the stretched axis' max 1.848850 at
+        // (A0 = B = R = 1): T = 4.649886; the stretched axis' max 1.848850 at
         // t = 1.2199 and min 0.467090 at t = 3.5448; the other two axes' max 1.463186
         let t = Drop3dOde::period(1.0, 1.0, 1.0);
         assert!((t - 4.649886).abs() < 2e-6, "T = {t}");

@@ -227,7 +227,7 @@ mod tests {
 
     #[test]
     fn the_series_gives_the_issues_value_for_cubes() {
-        // issue 17: ΔE/E0 = 0.170065 for L = H = W (to its 6 digits: the extrapolated sum is
+        // ΔE/E0 = 0.170065 for L = H = W (to its 6 digits: the extrapolated sum is
         // 0.17006551; direct partial sums give 0.17006546 at N = 1601, converging as 1/N²)
         let v = energy_loss_ratio_3d(1.0, 1.0, 1.0);
         assert!((v - 0.170065).abs() < 1e-6, "{v}");

@@ -38,8 +38,9 @@ pub struct ReproduceOptions {
     pub dry_run: bool,
 }
 
-/// Rows of energy.csv and probes.csv a study run aims at (from the estimated step count; the
-/// outputs are committed under docs/reproduction/, so they stay small without thinning).
+/// Rows of energy.csv and probes.csv a study run aims at (from the estimated step count), so that
+/// a study's outputs stay small without thinning (docs/notes/README.md says how to regenerate
+/// or restore them under docs/reproduction/).
 pub(crate) const STUDY_ROWS: f64 = 2000.0;
 
 /// Checkpoints per study run: an interrupted run (a stopped session, a lost machine) resumes

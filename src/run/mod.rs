@@ -794,10 +794,12 @@ pub const MAX_STEPS: f64 = 1e9;
 pub const BYTES_PER_PARTICLE: f64 = 600.0;
 
 /// The same in 3D, where the neighbour list holds ~400 candidates per particle (measured: 1.33 GB
-/// peak RSS at 998 592 particles, 1334 B per particle, docs/performance.md "3D").
+/// peak RSS at 998 592 particles: 1334 B per particle over 2 steps, 1315 over 14,
+/// docs/performance.md "3D").
 pub const BYTES_PER_PARTICLE_3D: f64 = 1700.0;
 
-/// The same in 3D with `neighbour_list = "compact"` (measured: 774 B per particle).
+/// The same in 3D with `neighbour_list = "compact"` (measured: 774 B per particle over 2 steps,
+/// 755 over 14).
 pub const BYTES_PER_PARTICLE_3D_COMPACT: f64 = 1000.0;
 
 /// Bytes per particle at the peak of a run in `dimension` 2 or 3 with the neighbour list

@@ -222,7 +222,7 @@ fn a_diverging_run_stops_with_step_time_and_particle() {
     assert_eq!(s["status"], "diverged");
     assert!(s["message"].as_str().unwrap().contains("particle id"));
     assert!(s["steps"].as_u64().unwrap() < 10);
-    // the bad state is kept for ParaView, and run.log says what happened (issue 13, items 7, 11)
+    // the bad state is kept for ParaView, and run.log says what happened
     let vtu = std::fs::read(out.join("particles_diverged.vtu")).unwrap();
     let head = String::from_utf8_lossy(&vtu[..600.min(vtu.len())]);
     assert!(
@@ -238,7 +238,7 @@ fn a_diverging_run_stops_with_step_time_and_particle() {
 
 #[test]
 fn run_dir_holds_the_resolved_config_the_log_and_the_end_state() {
-    // issue 13, items 7 and 11: config.toml (runnable again), run.log also under -q and without
+    // config.toml (runnable again), run.log also under -q and without
     // a terminal, and the state at t_end in the ParaView series
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("r");

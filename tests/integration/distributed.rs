@@ -1,6 +1,6 @@
 //! Distributed runs on virtual ranks (threads of this process, `deltasph::comm::VirtualWorld`):
 //! for P = 1–4 ranks and several partitions, every rank's energy rows and the final particle
-//! state are those of the single-process run, bit for bit (issue 14; docs/physics.md §12).
+//! state are those of the single-process run, bit for bit (docs/physics.md §12).
 
 use deltasph::cases::registry::{load_case, load_impact};
 use deltasph::comm::{Comm, VirtualWorld};
@@ -230,7 +230,7 @@ fn turned_impact(cfg: &deltasph::cases::registry::ImpactConfig) -> Simulation<2>
 
 #[test]
 fn impact_cut_across_its_contact_plane_is_the_single_process_run_bit_for_bit() {
-    // issue 14: the cut at the contact plane (2 equal ranks: each patch on its own rank, the
+    // the cut at the contact plane (2 equal ranks: each patch on its own rank, the
     // impact through the halo) and cuts inside the patches, parallel to it, which the
     // particles cross as the patches advance (migration along the impact)
     let sets = overrides(&["resolution=16", "scheme=delta"]);

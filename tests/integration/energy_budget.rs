@@ -1,4 +1,4 @@
-//! The energy budget of docs/physics.md §5 closed to time-integration accuracy (issue 3).
+//! The energy budget of docs/physics.md §5 closed to time-integration accuracy.
 
 use crate::common::{drift, run_drop_samples};
 

@@ -1,4 +1,4 @@
-//! The gravity cases with walls against their references (docs/physics.md §10, issue 18), at
+//! The gravity cases with walls against their references (docs/physics.md §10), at
 //! small resolutions: the hydrostatic tank, the standing wave (frequency, Lamb's viscous decay,
 //! the ledger, RK4's order with walls), the dam break against Martin & Moyce, and one impact
 //! patch against a wall reproducing the two-patch run.
@@ -315,7 +315,7 @@ fn bad_gravity_case_input_names_the_key() {
 
 #[test]
 fn a_tank_described_by_the_user_reproduces_the_built_in_wall_impact() {
-    // issue 18, item 5: cases/tank.toml is dam_break_wall at H/Δx = 20 written by hand
+    // cases/tank.toml is dam_break_wall at H/Δx = 20 written by hand
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let file = concat!(env!("CARGO_MANIFEST_DIR"), "/cases/tank.toml");
     run(file, &["t_end=1.5"], a.path());

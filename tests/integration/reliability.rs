@@ -1,4 +1,4 @@
-//! A broken result must not look like a success (issue 13, items 8–10): parameters that
+//! A broken result must not look like a success: parameters that
 //! overflow, near-endless runs, output intervals shorter than Δt, absurd thread counts,
 //! oversized case files and runs that do not fit in memory are refused before anything is
 //! written; a run whose energy budget does not close completes as `suspect` (exit 3).
@@ -120,7 +120,6 @@ fn stderr_of(args: &[&str]) -> String {
 
 #[test]
 fn messages_speak_the_users_language() {
-    // issue 13, item 13
     let e = stderr_of(&["run", "--set", "resolution=1.5"]);
     assert!(
         e.contains("expected an integer") && !e.contains("u32"),
@@ -155,7 +154,6 @@ fn messages_speak_the_users_language() {
 
 #[test]
 fn every_key_is_listed_with_its_default() {
-    // issue 13, item 14
     let o = Command::new(BIN)
         .args(["cases", "--keys"])
         .output()

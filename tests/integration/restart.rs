@@ -185,7 +185,7 @@ fn run_and_signal(a: &std::path::Path, signal: &str) -> i32 {
 
 #[test]
 fn ctrl_c_checkpoints_and_the_resumed_run_equals_the_uninterrupted_one() {
-    // issue 13, items 5 and 6: the interrupt may land on any step (not one where the list was
+    // the interrupt may land on any step (not one where the list was
     // fresh); the resumed run rebuilds the same neighbour list and continues bit for bit
     let dir = tempfile::tempdir().unwrap();
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
@@ -254,7 +254,6 @@ fn sigterm_and_sighup_are_handled_like_ctrl_c() {
 
 #[test]
 fn a_finished_run_is_extended_by_resume_and_not_recomputed() {
-    // issue 13, item 12
     let dir = tempfile::tempdir().unwrap();
     let a = dir.path().join("a");
     let d = a.to_str().unwrap();

@@ -1,4 +1,4 @@
-//! Run directories (issue 13, items 1–4): a previous run is never mixed with a new one, a
+//! Run directories: a previous run is never mixed with a new one, a
 //! directory holding other things is refused, one run at a time, a resume checks that the CSVs
 //! are the checkpoint's, and a failed resume leaves the directory as it found it.
 

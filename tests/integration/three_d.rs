@@ -1,4 +1,4 @@
-//! 3D (issue 17): the oscillating drop against its ellipsoid ODE, the impact of two boxes
+//! 3D: the oscillating drop against its ellipsoid ODE, the impact of two boxes
 //! against the pressure-impulse series, momentum and angular momentum, thread identity, resume
 //! and the 3D outputs (docs/physics.md §11).
 

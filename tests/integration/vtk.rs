@@ -798,7 +798,7 @@ fn xmllint_accepts_the_xml_parts() {
 
 #[test]
 fn time_field_data_and_integer_ids() {
-    // issue 13, item 15: ParaView reads TIME from a lone file; ids are integers
+    // ParaView reads TIME from a lone file; ids are integers
     use deltasph::io::vtk::{VtuExtras, write_vtu_with};
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("t.vtu");

@@ -1,4 +1,4 @@
-//! Solid walls by mirror images (docs/physics.md §9, issue 18): the image tail against brute
+//! Solid walls by mirror images (docs/physics.md §9): the image tail against brute
 //! force, the passes with images against the scalar reference, the wall powers P_s and P̂_s
 //! closing the energy identity, and hydrostatic consistency at the floor and in the corners.
 

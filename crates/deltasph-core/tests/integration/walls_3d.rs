@@ -1,4 +1,4 @@
-//! Solid walls in 3D (docs/physics.md §9 and §11, issue 17 item 4): a box tank (floor and four
+//! Solid walls in 3D (docs/physics.md §9 and §11): a box tank (floor and four
 //! side walls) whose corners give up to 7 images per particle: the image tail against brute
 //! force, the passes with images against the scalar reference and across SIMD levels bit for
 //! bit, the energy identity with the wall powers, and 𝒟 = 0 for the hydrostatic state in the
