@@ -256,6 +256,7 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
         .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok());
     let labels = RunLabels::of(summary.as_ref());
     let mut written = energy_figures(&energy, &figs, &labels)?;
+    written.extend(profile_figure(summary.as_ref(), &figs, &labels)?);
     let probes = dir.join("probes.csv");
     if probes.exists() {
         let pr = Table::read(&probes)?;
@@ -441,6 +442,43 @@ fn energy_figures(energy: &Table, figs: &Path, labels: &RunLabels) -> anyhow::Re
     )?;
     written.push(p);
     Ok(written)
+}
+
+/// A channel flow's `profile.png`: the last state's layer velocities against the exact series
+/// (summary.json's `reference.profile`, docs/physics.md §15), if the run has one.
+fn profile_figure(
+    summary: Option<&serde_json::Value>,
+    figs: &Path,
+    labels: &RunLabels,
+) -> anyhow::Result<Option<PathBuf>> {
+    let Some(rows) = summary.and_then(|v| v["reference"]["profile"].as_array()) else {
+        return Ok(None);
+    };
+    let col = |k: usize| -> Vec<f64> {
+        rows.iter()
+            .map(|r| r[k].as_f64().unwrap_or(f64::NAN))
+            .collect()
+    };
+    let (y, u, e) = (col(0), col(1), col(2));
+    if y.is_empty() {
+        return Ok(None);
+    }
+    let t = summary.and_then(|v| v["reference"]["t_nu_over_h2"].as_f64());
+    let p = figure(figs, "profile.png")?;
+    let mut sph = Series::new("SPH (mean of each layer of Δx)", u, y.clone(), COLORS[0]);
+    sph.markers = true;
+    line_chart(
+        &p,
+        &format!(
+            "Velocity profile, tν/H² = {:.3}{}",
+            t.unwrap_or(f64::NAN),
+            labels.about
+        ),
+        "u / U",
+        "y / H",
+        &[Series::new("exact (series)", e, y, COLORS[1]).dashed(), sph],
+    )?;
+    Ok(Some(p))
 }
 
 /// The impact's `mechanical_energy.png` (E_M against the incompressible plateau), if the

@@ -316,6 +316,8 @@ impl<K: ChannelKind> ChannelConfig<K> {
 pub struct ChannelProbe<K: ChannelKind> {
     cfg: ChannelConfig<K>,
     last: [f64; 3],
+    /// The last row's profile: per layer (y, u, u_exact).
+    profile: Vec<(Real, Real, Real)>,
 }
 
 impl<K: ChannelKind> ChannelProbe<K> {
@@ -323,6 +325,7 @@ impl<K: ChannelKind> ChannelProbe<K> {
         ChannelProbe {
             cfg: cfg.clone(),
             last: [f64::NAN; 3],
+            profile: Vec::new(),
         }
     }
 
@@ -378,6 +381,7 @@ impl<K: ChannelKind> CaseProbe<2> for ChannelProbe<K> {
             f64::NAN
         };
         self.last = [max, rms, wdot];
+        self.profile = prof;
         vec![sim.t, max, rms, u_mean, wdot]
     }
 
@@ -392,6 +396,8 @@ impl<K: ChannelKind> CaseProbe<2> for ChannelProbe<K> {
             "u_err_rms_over_u": self.last[1],
             "wdot_s_over_steady": if K::COUETTE { Some(self.last[2]) } else { None },
             "t_nu_over_h2": s.t * self.cfg.nu(),
+            // the last state's layers: [y, u_SPH, u_exact] (the figure profile.png)
+            "profile": self.profile.iter().map(|&(y, u, e)| [y, u, e]).collect::<Vec<_>>(),
         }));
     }
 }
