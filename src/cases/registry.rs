@@ -14,6 +14,7 @@ pub use super::oscillating_drop_3d::Drop3dConfig;
 pub use super::patch_impact::ImpactConfig;
 pub use super::patch_impact_3d::Impact3dConfig;
 pub use super::tank::{FluidBlock, GaugeSpec, ProbeSpec, TankConfig, WallSpec};
+pub use super::wavemaker::WavemakerConfig;
 use super::{AnyPrepared, Case};
 use crate::io::config::{
     CaseKeys, CaseSettings, ConfigError, NUMERICS_KEYS, Numerics, describe_source, did_you_mean,
@@ -100,6 +101,7 @@ case_registry! {$
     DamBreak3d(DamBreak3dConfig),
     Couette(CouetteConfig),
     Poiseuille(PoiseuilleConfig),
+    Wavemaker(WavemakerConfig),
     UserTank(TankConfig),
 }
 

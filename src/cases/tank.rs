@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 /// A tank the user described: its blocks on the lattice with the hydrostatic pressure of the
 /// vertical gravity below each block's surface, its walls, its probes, in `dimension` D.
-fn prepare_user_tank<const D: usize>(c: &TankConfig) -> Result<Prepared<D>, SimError> {
+pub(crate) fn prepare_user_tank<const D: usize>(c: &TankConfig) -> Result<Prepared<D>, SimError> {
     let n = c.numerics();
     let c0 = c.c0.expect("validated");
     let g = Vector::<D>(c.gravity[..D].try_into().expect("validated"));

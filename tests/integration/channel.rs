@@ -170,3 +170,40 @@ fn tank_files_with_bad_periodic_axes_motions_or_p_b_are_refused_with_the_key() {
         assert!(e.contains(want), "{want}: {e}");
     }
 }
+
+/// The piston wavemaker (docs/physics.md §15): the wave height at x = 3h against Biesel's
+/// transfer function and the piston's mean power against the linear energy flux.
+fn wavemaker_checks(set: &[&str], dir: &std::path::Path) -> (f64, f64) {
+    let s = run("wavemaker", set, dir);
+    assert_eq!(s.status, "completed");
+    let r = s.reference.expect("the wavemaker's reference numbers");
+    let (h, p) = (
+        r["height_ratio"].as_f64().unwrap(),
+        r["power_ratio"].as_f64().unwrap(),
+    );
+    assert!((h - 1.0).abs() < 0.08, "H(3h)/H_Biesel = {h}");
+    assert!((p - 1.0).abs() < 0.15, "mean piston power / flux = {p}");
+    // the ledger closes with the piston's work
+    let e = table(&dir.join("energy.csv"));
+    let (w, e_tot) = (&e["W_s"], &e["E_tot"]);
+    let drift = (e_tot.last().unwrap() - e_tot[0]).abs();
+    assert!(drift < 1e-2 * w.last().unwrap(), "E_tot drift {drift:e}");
+    (h, p)
+}
+
+#[test]
+fn a_short_coarse_wavemaker_meets_the_height_and_power_tolerances() {
+    // h/Δx = 10 in a 12h flume to t = 31 (one steady period before the reflection returns):
+    // measured H 0.949 Biesel's, power 1.020 the flux (5.9 s)
+    let dir = tempfile::tempdir().unwrap();
+    wavemaker_checks(&["resolution=10", "length=12", "t_end=31"], dir.path());
+}
+
+#[test]
+#[ignore = "slow tier: the wavemaker at h/Δx = 20 in the 16h flume (~90 s)"]
+fn the_wavemaker_at_twenty_spacings_meets_the_height_and_power_tolerances() {
+    // measured H 1.0024 Biesel's, power 1.0059 the flux (the resolution, 40, is a
+    // 25-minute run on two cores and was not run)
+    let dir = tempfile::tempdir().unwrap();
+    wavemaker_checks(&["resolution=20"], dir.path());
+}
