@@ -352,28 +352,25 @@ impl<const D: usize> Physics<D> {
         let tails = &ws.tails[..nt];
         let pack = ws.records();
         let morris = consts.morris && visc;
+        macro_rules! run {
+            ($form:expr, $diff:expr, $visc:expr, $morris:expr, $d:expr) => {{
+                let k = passes::StageKernel::<D, { $form }, { $diff }, { $visc }, { $morris }> {
+                    phys: self,
+                    c: consts,
+                    nb,
+                    pack,
+                    frozen: $d,
+                    tails,
+                };
+                passes::run_pass(level, &k, out)
+            }};
+        }
         macro_rules! go {
             ($form:expr, $diff:expr, $visc:expr, $d:expr) => {{
                 if morris {
-                    let k = passes::StageKernel::<D, { $form }, { $diff }, { $visc }, true> {
-                        phys: self,
-                        c: consts,
-                        nb,
-                        pack,
-                        frozen: $d,
-                        tails,
-                    };
-                    passes::run_pass(level, &k, out)
+                    run!($form, $diff, $visc, true, $d)
                 } else {
-                    let k = passes::StageKernel::<D, { $form }, { $diff }, { $visc }, false> {
-                        phys: self,
-                        c: consts,
-                        nb,
-                        pack,
-                        frozen: $d,
-                        tails,
-                    };
-                    passes::run_pass(level, &k, out)
+                    run!($form, $diff, $visc, false, $d)
                 }
             }};
         }

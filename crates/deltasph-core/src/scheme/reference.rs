@@ -331,12 +331,7 @@ impl<const D: usize> Physics<D> {
             return Vec::new();
         }
         let support = self.kernel.support();
-        let moved = self
-            .boundaries
-            .walls
-            .any_moving()
-            .then(|| self.boundaries.walls.at(t));
-        let walls = moved.as_ref().unwrap_or(&self.boundaries.walls);
+        let walls = self.walls_at(t);
         let owned = scope.owned.min(st.pos.len());
         let delta_form = self.form == Form::Delta;
         let visc = self.mu > 0.0;
@@ -432,6 +427,16 @@ impl<const D: usize> Physics<D> {
         }
     }
 
+    /// The walls where they are at time t (borrowed if none moves).
+    fn walls_at(&self, t: Real) -> std::borrow::Cow<'_, crate::boundary::mirror::Walls> {
+        let w = &self.boundaries.walls;
+        if w.any_moving() {
+            std::borrow::Cow::Owned(w.at(t))
+        } else {
+            std::borrow::Cow::Borrowed(w)
+        }
+    }
+
     /// Every wall image that particle i may see, one at a time: the images of i itself and of
     /// its fluid neighbours (`grad`: the parents' ⟨∇ρ⟩^L, or empty for a zero gradient).
     fn reference_images(
@@ -447,12 +452,7 @@ impl<const D: usize> Physics<D> {
             return;
         }
         let prm = self.image_params(t);
-        let moved = self
-            .boundaries
-            .walls
-            .any_moving()
-            .then(|| self.boundaries.walls.at(t));
-        let walls = moved.as_ref().unwrap_or(&self.boundaries.walls);
+        let walls = self.walls_at(t);
         let mut visit = |j: usize| {
             let near = walls.near(&st.pos[j].0, prm.support);
             walls.for_each_set(near, |set| {
