@@ -710,6 +710,52 @@ impl TankConfig {
             if p.at.len() != d {
                 return length_err("probe", Some(k + 1), p.at.len(), d);
             }
+            if !p.at.iter().all(|x| x.is_finite()) {
+                return entry_err(
+                    "probe",
+                    k + 1,
+                    format!(
+                        "invalid value for `probe` {} (\"{}\"): at = {:?} (allowed: finite \
+                         coordinates)",
+                        k + 1,
+                        p.name,
+                        p.at
+                    ),
+                );
+            }
+        }
+        // the names are probes.csv's columns: plain, distinct, and not `t`
+        let names: Vec<(&str, &str, usize)> = (self.probe.iter().enumerate())
+            .map(|(k, p)| ("probe", p.name.as_str(), k + 1))
+            .chain(
+                self.gauge
+                    .iter()
+                    .enumerate()
+                    .map(|(k, g)| ("gauge", g.name.as_str(), k + 1)),
+            )
+            .collect();
+        for (m, &(key, name, k)) in names.iter().enumerate() {
+            let plain = !name.is_empty()
+                && name
+                    .chars()
+                    .all(|c| c.is_alphanumeric() || c == '_' || c == '-' || c == '.');
+            let why = if !plain {
+                Some("a name of letters, digits, `_`, `-` or `.`".to_string())
+            } else if name == "t" {
+                Some("a name other than `t` (the time column)".to_string())
+            } else {
+                names[..m]
+                    .iter()
+                    .find(|o| o.1 == name)
+                    .map(|o| format!("a name not already given to `{}` {}", o.0, o.2))
+            };
+            if let Some(why) = why {
+                return entry_err(
+                    key,
+                    k,
+                    format!("invalid name for `{key}` {k}: \"{name}\" (allowed: {why})"),
+                );
+            }
         }
         for (k, g) in self.gauge.iter().enumerate() {
             if (g.z.is_some()) != (d == 3) {
@@ -953,6 +999,23 @@ impl TankConfig {
                 );
             }
             let into_wall = w.normal[axis];
+            // the same plane facing the same way twice would count its images twice
+            if let Some(j) = self.wall[..k].iter().position(|o| {
+                o.normal == w.normal && (o.at - w.at).abs() <= 1e-9 * self.dx.max(w.at.abs())
+            }) {
+                return entry_err(
+                    "wall",
+                    k + 1,
+                    format!(
+                        "invalid value for `wall` {}: the same plane as `wall` {} (normal = \
+                         {:?}, at = {}; allowed: each wall once)",
+                        k + 1,
+                        j + 1,
+                        w.normal,
+                        w.at
+                    ),
+                );
+            }
             // the normal points into the wall: fluid on the side of smaller coordinates if +1
             v.push(if into_wall > 0.0 {
                 Wall::high(axis, w.at, w.slip)

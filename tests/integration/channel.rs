@@ -207,3 +207,40 @@ fn the_wavemaker_at_twenty_spacings_meets_the_height_and_power_tolerances() {
     let dir = tempfile::tempdir().unwrap();
     wavemaker_checks(&["resolution=20"], dir.path());
 }
+
+#[test]
+fn a_wall_given_twice_and_bad_probe_names_or_points_are_refused() {
+    use deltasph::cases::registry::CaseConfig;
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string("cases/tank.toml").unwrap();
+    let path = dir.path().join("bad.toml");
+    let refused = |text: String, want: &str| {
+        std::fs::write(&path, text).unwrap();
+        let e = CaseConfig::from_file(&path, &[])
+            .expect_err("refused")
+            .to_string();
+        assert!(e.contains(want), "{want}: {e}");
+    };
+    // the floor twice: its images would count double
+    refused(
+        format!("{base}\n[[wall]]\nnormal = [0.0, -1.0]\nat = 0.0\n"),
+        "the same plane as `wall` 1",
+    );
+    for (probe, want) in [
+        (
+            "name = \"a,b\"\nat = [1.0, 0.5]",
+            "invalid name for `probe` 2",
+        ),
+        ("name = \"t\"\nat = [1.0, 0.5]", "other than `t`"),
+        (
+            "name = \"p_P1\"\nat = [1.0, 0.5]",
+            "not already given to `probe` 1",
+        ),
+        ("name = \"q\"\nat = [nan, 0.5]", "finite coordinates"),
+    ] {
+        refused(format!("{base}\n[[probe]]\n{probe}\n"), want);
+    }
+    // and the file as it is still runs
+    std::fs::write(&path, &base).unwrap();
+    assert!(CaseConfig::from_file(&path, &[]).is_ok());
+}
