@@ -3,7 +3,7 @@
 //! ledger with a body force along a periodic axis (E_p of the unwrapped positions), and give
 //! the same bits for any thread count and after a resume from any state.
 
-use crate::common::{physics, rng};
+use crate::common::physics;
 use deltasph_core::Vector;
 use deltasph_core::boundary::periodic::Periodic;
 use deltasph_core::integrate::IntegratorKind;
@@ -18,8 +18,7 @@ const DX: f64 = 1.0 / N as f64;
 
 /// A lattice filling [0, 1)², shifted by `offset` (mod 1), with a smooth periodic velocity and
 /// density perturbation of amplitude `amp` (0: at rest, uniform).
-fn lattice(offset: [f64; 2], u0: [f64; 2], amp: f64, seed: u64) -> Particles<2> {
-    let mut s = seed;
+fn lattice(offset: [f64; 2], u0: [f64; 2], amp: f64) -> Particles<2> {
     let mut p = Particles::default();
     let tau = std::f64::consts::TAU;
     for i in 0..N {
@@ -32,7 +31,6 @@ fn lattice(offset: [f64; 2], u0: [f64; 2], amp: f64, seed: u64) -> Particles<2> 
                 u0[1] + amp * (tau * x).cos(),
             ]);
             let rho = 1.0 + 0.2 * amp * (tau * (x + 2.0 * y)).sin();
-            let _ = rng(&mut s);
             let at = Vector([
                 (x + offset[0]).rem_euclid(1.0),
                 (y + offset[1]).rem_euclid(1.0),
@@ -78,7 +76,7 @@ fn energy_after(s: &mut Simulation<2>, steps: usize) -> Vec<f64> {
 #[test]
 fn a_uniform_flow_in_a_doubly_periodic_box_stays_uniform_and_moves_by_u_t() {
     let u0 = [0.7, -0.4];
-    let p0 = lattice([0.0, 0.0], u0, 0.0, 1);
+    let p0 = lattice([0.0, 0.0], u0, 0.0);
     let mut s = sim(
         p0.clone(),
         [true, true],
@@ -122,14 +120,14 @@ fn a_uniform_flow_in_a_doubly_periodic_box_stays_uniform_and_moves_by_u_t() {
 fn translating_a_periodic_flow_across_the_seams_changes_no_energy_row() {
     for scheme in ["delta_viscous", "standard"] {
         let mut a = sim(
-            lattice([0.0, 0.0], [0.3, 0.1], 0.2, 2),
+            lattice([0.0, 0.0], [0.3, 0.1], 0.2),
             [true, true],
             scheme,
             BodyForce::None,
             None,
         );
         let mut b = sim(
-            lattice([0.37, 0.61], [0.3, 0.1], 0.2, 2),
+            lattice([0.37, 0.61], [0.3, 0.1], 0.2),
             [true, true],
             scheme,
             BodyForce::None,
@@ -157,7 +155,7 @@ fn channel(offset: f64) -> Simulation<2> {
         Wall::high(1, 1.0, Slip::No),
     ]);
     sim(
-        lattice([offset, 0.0], [0.5, 0.0], 0.1, 3),
+        lattice([offset, 0.0], [0.5, 0.0], 0.1),
         [true, false],
         "delta_viscous",
         BodyForce::Gravity {
@@ -251,7 +249,7 @@ fn a_wall_across_a_periodic_axis_and_a_short_period_are_refused() {
         cfl: 0.5,
         fixed: None,
     };
-    let p = lattice([0.0, 0.0], [0.0, 0.0], 0.0, 1);
+    let p = lattice([0.0, 0.0], [0.0, 0.0], 0.0);
     let e = Simulation::new(phys.clone(), p.clone(), IntegratorKind::Rk4, ts, 0.3, None)
         .err()
         .expect("refused");
