@@ -27,7 +27,7 @@ use crate::math::{Real, Vector};
 use crate::particles::Particles;
 use crate::scheme::{BodyForce, Physics, ViscousForm};
 use crate::sim::{SimError, Simulation};
-use crate::walls::{Motion, Slip, Wall, Walls};
+use crate::walls::{Motion, NoSlipImages, Slip, Wall, Walls};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -205,6 +205,7 @@ impl<K: ChannelKind> ChannelConfig<K> {
         let mut n = self.numerics.resolved(0.5);
         n.mu = self.nu();
         n.viscous_form = Some(n.viscous_form.unwrap_or(ViscousForm::Morris));
+        n.no_slip_images = Some(n.no_slip_images.unwrap_or(NoSlipImages::SecondOrder));
         n
     }
 

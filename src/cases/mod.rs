@@ -117,10 +117,18 @@ pub fn physics<const D: usize>(n: &Numerics, dx: f64, c0: f64, body: BodyForce<D
     }
 }
 
+/// The no-slip walls' image rule of `n` (docs/physics.md §14), where it sets one, on the walls of
+/// `phys`.
+pub fn no_slip_images<const D: usize>(phys: &mut Physics<D>, n: &Numerics) {
+    if let Some(rule) = n.no_slip_images {
+        phys.boundaries.walls.no_slip_images = rule;
+    }
+}
+
 /// A simulation of `phys` and `particles` with the time step, integrator and skin of `n`, whose
 /// particles must stay inside `domain` (beyond it the run has diverged).
 pub fn simulation<const D: usize>(
-    phys: Physics<D>,
+    mut phys: Physics<D>,
     particles: crate::particles::Particles<D>,
     n: &Numerics,
     domain: (Vector<D>, Vector<D>),
@@ -129,6 +137,7 @@ pub fn simulation<const D: usize>(
         cfl: n.cfl,
         fixed: n.dt,
     };
+    no_slip_images(&mut phys, n);
     Simulation::new(
         phys,
         particles,

@@ -96,6 +96,7 @@ pub(crate) fn prepare_user_tank<const D: usize>(c: &TankConfig) -> Result<Prepar
         cfl: n.cfl,
         fixed: n.dt,
     };
+    super::no_slip_images(&mut phys, &n);
     let sim = Simulation::new(phys, p, n.integrator, ts, n.skin_over_h, Some(domain))?;
     let depth = c.depth().max(c.dx);
     let unit = (depth / c.g().max(1e-300)).sqrt();

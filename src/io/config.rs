@@ -145,6 +145,10 @@ pub(crate) const NUMERICS_KEYS: &[(&str, &str)] = &[
         "viscous_form",
         "one of \"monaghan\", \"morris\" (the viscous term's form, docs/physics.md §15; default: the case's)",
     ),
+    (
+        "no_slip_images",
+        "one of \"odd\", \"second_order\" (the no-slip walls' image rule, docs/physics.md §14; default: the case's)",
+    ),
     ("integrator", "one of \"rk4\", \"symplectic\""),
     ("cfl", "a number in (0, 10]"),
     ("dt", "a number > 0 (fixed time step; overrides the bounds)"),
@@ -572,6 +576,9 @@ pub struct NumericsKeys {
     /// Default: the case's (Monaghan's but in the viscous benchmarks).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub viscous_form: Option<crate::scheme::ViscousForm>,
+    /// Default: the case's (odd but in the channels).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub no_slip_images: Option<crate::boundary::mirror::NoSlipImages>,
 }
 
 impl Default for NumericsKeys {
@@ -593,6 +600,7 @@ impl Default for NumericsKeys {
             checkpoint_every: None,
             snapshot_every: None,
             viscous_form: None,
+            no_slip_images: None,
         }
     }
 }
@@ -617,6 +625,7 @@ impl NumericsKeys {
             checkpoint_every: self.checkpoint_every,
             snapshot_every: self.snapshot_every,
             viscous_form: self.viscous_form,
+            no_slip_images: self.no_slip_images,
         }
     }
 
@@ -652,6 +661,8 @@ pub struct Numerics {
     pub snapshot_every: Option<f64>,
     /// None: the case's default.
     pub viscous_form: Option<crate::scheme::ViscousForm>,
+    /// None: the case's default (the odd rule but in the channels).
+    pub no_slip_images: Option<crate::boundary::mirror::NoSlipImages>,
 }
 
 /// Check the numerics keys of a case; returns the resolved CFL (default per integrator).

@@ -45,33 +45,43 @@ fn couette_start_up_follows_the_series_and_the_plate_does_the_dissipated_work() 
 }
 
 #[test]
-fn poiseuille_start_up_follows_the_series_and_its_error_falls_as_dx_squared() {
+fn poiseuille_start_up_follows_the_series_with_second_order_images() {
     let dir = tempfile::tempdir().unwrap();
-    // d/Δx = 20, Re = 1 (ν = 1, F = 8): tν/d² = 0.02, 0.1 at t = 0.02, 0.1 (the issue: 0.01 u_max)
+    // d/Δx = 20, Re = 1 (ν = 1, F = 8): tν/d² = 0.02, 0.1, 1 at t = 0.02, 0.1, 1 (the issue:
+    // 0.01, 0.01, 0.005 u_max); the plates' images continue the profile with the wall
+    // curvature νκ = −F (docs/physics.md §14), the case's default
     let s = run("poiseuille", &["t_end=1"], dir.path());
     assert_eq!(s.status, "completed");
     let pr = table(&dir.path().join("probes.csv"));
-    // measured 6.9e-3, 7.5e-3
-    for t in [0.02, 0.1] {
+    // measured 1.3e-3, 2.4e-3, 7.4e-4 (the steady one is Morris's lattice sum, 0.9992ν in
+    // the bulk: 7.1e-4 at d/Δx = 40 too)
+    for (t, tol) in [(0.02, 0.01), (0.1, 0.01), (1.0, 0.005)] {
         let (tr, e) = at(&pr, "u_err_max", t);
-        assert!(e < 0.01, "t = {tr}: max |u − u_exact| = {e:e} u_max");
+        assert!(e < tol, "t = {tr}: max |u − u_exact| = {e:e} u_max");
     }
-    // steady (tν/d² = 1): the SPH profile is faster than the exact one by a wall error of
-    // second order: the mirror images' no-slip velocity −u_j continues the profile oddly, so
-    // within 2h of a plate they see the opposite curvature (measured 3.16e-2, 7.9e-3, 2.3e-3 at
-    // d/Δx = 10, 20, 40: the issue's 0.005 holds from 40, the slow tier's run)
-    let (_, e20) = at(&pr, "u_err_max", 1.0);
     let (_, m20) = at(&pr, "u_mean", 1.0);
-    let dir10 = tempfile::tempdir().unwrap();
-    run("poiseuille", &["t_end=1", "resolution=10"], dir10.path());
-    let pr10 = table(&dir10.path().join("probes.csv"));
-    let (_, e10) = at(&pr10, "u_err_max", 1.0);
+    assert!((m20 - 2.0 / 3.0).abs() < 2e-3, "mean {m20}");
+}
+
+#[test]
+fn poiseuille_with_odd_images_is_faster_by_a_second_order_wall_error() {
+    // the odd rule −u_j continues the parabola with the opposite curvature, so within 2h of a
+    // plate the images see a profile too slow: the SPH profile runs faster than the series
+    // by an error of second order (measured 3.16e-2, 7.9e-3 at d/Δx = 10, 20; 2.3e-3 at 40)
+    let steady = |res: &str| {
+        let dir = tempfile::tempdir().unwrap();
+        let args = ["t_end=1", res, "no_slip_images=odd"];
+        run("poiseuille", &args, dir.path());
+        let pr = table(&dir.path().join("probes.csv"));
+        (at(&pr, "u_err_max", 1.0).1, at(&pr, "u_mean", 1.0).1)
+    };
+    let ((e10, _), (e20, m20)) = (steady("resolution=10"), steady("resolution=20"));
     let order = (e10 / e20).log2();
     assert!(
         (1.7..2.3).contains(&order),
         "steady error {e10:e} → {e20:e}: order {order}"
     );
-    assert!(m20 > 2.0 / 3.0 && e20 < 0.01, "mean {m20}, error {e20:e}");
+    assert!(m20 > 2.0 / 3.0 && e20 > 0.005, "mean {m20}, error {e20:e}");
 }
 
 #[test]
@@ -81,7 +91,7 @@ fn poiseuille_at_forty_spacings_meets_the_steady_tolerance() {
     let s = run("poiseuille", &["t_end=1", "resolution=40"], dir.path());
     assert_eq!(s.status, "completed");
     let pr = table(&dir.path().join("probes.csv"));
-    // measured 1.9e-3, 1.9e-3, 2.3e-3
+    // measured 3.2e-4, 4.8e-4, 7.1e-4
     for (t, tol) in [(0.02, 0.01), (0.1, 0.01), (1.0, 0.005)] {
         let (tr, e) = at(&pr, "u_err_max", t);
         assert!(e < tol, "t = {tr}: max |u − u_exact| = {e:e} u_max");
@@ -171,6 +181,47 @@ fn tank_files_with_bad_periodic_axes_motions_or_p_b_are_refused_with_the_key() {
     }
 }
 
+#[test]
+fn second_order_images_are_refused_without_diffusion_viscosity_or_a_no_slip_wall() {
+    // the rule reads ⟨∇ρ⟩^L and divides by ν (docs/physics.md §14); on free-slip walls it would
+    // be ignored
+    let dir = tempfile::tempdir().unwrap();
+    let tank = dir.path().join("inviscid.toml");
+    let base = std::fs::read_to_string("cases/channel_lid.toml").unwrap();
+    assert!(base.contains("nu = 0.1 "));
+    std::fs::write(&tank, base.replace("nu = 0.1 ", "nu = 0.0 ")).unwrap();
+    let tank = tank.to_str().unwrap().to_string();
+    for (case, set, want) in [
+        (
+            "poiseuille",
+            "scheme=standard",
+            "needs scheme = \"delta\" with delta > 0",
+        ),
+        (
+            "poiseuille",
+            "delta=0",
+            "needs scheme = \"delta\" with delta > 0",
+        ),
+        (tank.as_str(), "t_end=0.1", "needs a viscosity (mu > 0)"),
+        (
+            "dam_break",
+            "no_slip_images=second_order",
+            "has no no-slip wall",
+        ),
+    ] {
+        let opts = deltasph::run::RunOptions {
+            out: dir.path().join(format!("run_{}", set.replace('=', "_"))),
+            quiet: true,
+            particles_csv: false,
+            snapshot_times: vec![],
+        };
+        let e = deltasph::run::run_case(&crate::common::config(case, &[set]), &opts)
+            .expect_err("refused")
+            .to_string();
+        assert!(e.contains(want), "{case} {set}: {e}");
+    }
+}
+
 /// The piston wavemaker (docs/physics.md §15): the wave height at x = 3h against Biesel's
 /// transfer function and the piston's mean power against the linear energy flux.
 fn wavemaker_checks(set: &[&str], dir: &std::path::Path) -> (f64, f64) {
@@ -202,8 +253,8 @@ fn a_short_coarse_wavemaker_meets_the_height_and_power_tolerances() {
 #[test]
 #[ignore = "slow tier: the wavemaker at h/Δx = 20 in the 16h flume (~90 s)"]
 fn the_wavemaker_at_twenty_spacings_meets_the_height_and_power_tolerances() {
-    // measured H 1.0024 Biesel's, power 1.0059 the flux (the issue's resolution, 40, is a
-    // 25-minute run on two cores and was not run)
+    // measured H 1.0024 Biesel's, power 1.0059 the flux (at the default h/Δx = 40, a
+    // 15-minute run, 0.9965 and 1.0034: docs/physics.md §15)
     let dir = tempfile::tempdir().unwrap();
     wavemaker_checks(&["resolution=20"], dir.path());
 }

@@ -227,6 +227,7 @@ impl<const D: usize> Correction<D> for DeltaPlus {
             support: phys.kernel.support(),
             kernel: phys.kernel,
             t: cx.t,
+            nu: phys.nu(),
         };
         let list = &*cx.nb.list;
         let (pos, field) = (&p.pos, self.taylor.then_some((&p.vel[..], &p.rho[..])));

@@ -121,6 +121,30 @@ impl<const D: usize> Simulation<D> {
             Self::new_unchecked(phys, particles, integrator, timestep, skin_over_h, domain);
         let b = &sim.phys.boundaries;
         b.check().map_err(SimError::Setup)?;
+        if b.walls.no_slip_images == crate::boundary::mirror::NoSlipImages::SecondOrder {
+            if !b.walls.any_no_slip() {
+                return Err(SimError::Setup(
+                    "no_slip_images = \"second_order\" is a rule of no-slip walls, and this \
+                     run has no no-slip wall: leave it unset"
+                        .into(),
+                ));
+            }
+            // docs/physics.md §14: the curvature reads ⟨∇ρ⟩^L (δ-SPH) and divides by ν
+            if !sim.phys.has_diffusion() {
+                return Err(SimError::Setup(
+                    "no_slip_images = \"second_order\" needs scheme = \"delta\" with delta > 0 \
+                     (its wall curvature reads the renormalised density gradient)"
+                        .into(),
+                ));
+            }
+            if !(sim.phys.mu > 0.0) {
+                return Err(SimError::Setup(
+                    "no_slip_images = \"second_order\" needs a viscosity (mu > 0): the wall \
+                     curvature it adds is the momentum balance at the wall divided by ν"
+                        .into(),
+                ));
+            }
+        }
         b.periodic
             .check_band(sim.phys.kernel.support() + sim.skin)
             .map_err(SimError::Setup)?;
@@ -525,7 +549,14 @@ impl<const D: usize> Simulation<D> {
     pub fn wall_forces(&mut self) -> Result<Vec<Vector<D>>, SimError> {
         self.evaluate()?;
         let st = self.particles.state();
-        Ok(self.phys.wall_forces(&self.list, st, self.scope(), self.t))
+        let grad = if self.phys.has_diffusion() {
+            self.integrator.gradients()
+        } else {
+            &[]
+        };
+        Ok(self
+            .phys
+            .wall_forces(&self.list, st, grad, self.scope(), self.t))
     }
 
     /// The force and moment of the fluid on each ghost solid at the current state (empty

@@ -42,6 +42,22 @@ pub enum Slip {
     No,
 }
 
+/// The image rule of no-slip walls for the viscous term (docs/physics.md §14).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NoSlipImages {
+    /// u_k^ν = 2u_W − u_j: the velocity continued oddly through the wall. Exact for a linear
+    /// profile; a curved one (Poiseuille) is continued with the opposite curvature, an error
+    /// of second order in Δx.
+    #[default]
+    Odd,
+    /// u_k^ν = 2u_W − u_j + κ d_j² along the wall, with the curvature κ = ∂²u_t/∂n² that the
+    /// momentum balance at the wall asks for, νκ = (a_W − g)·t + (1/ρ0)∂p/∂t (the velocity is
+    /// u_W on the wall; ∂p/∂t from ⟨∇ρ⟩^L_j): the continuation of a quadratic profile.
+    /// For viscous flows whose wall layers are resolved; needs the δ-SPH form and ν > 0.
+    SecondOrder,
+}
+
 /// One planar, axis-aligned wall: at rest, or at one time of its motion ([`Walls::at`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Wall {
@@ -252,6 +268,8 @@ pub struct Walls {
     pub walls: Vec<Wall>,
     /// Each wall's motion (empty: all at rest; else one per wall).
     pub motions: Vec<Motion>,
+    /// The image rule of the no-slip walls.
+    pub no_slip_images: NoSlipImages,
 }
 
 /// At most this many walls (the image sets are bit masks).
@@ -263,7 +281,14 @@ impl Walls {
         Walls {
             walls,
             motions: Vec::new(),
+            no_slip_images: NoSlipImages::Odd,
         }
+    }
+
+    /// The same walls with the image rule `rule` for the no-slip ones.
+    pub fn with_no_slip_images(mut self, rule: NoSlipImages) -> Self {
+        self.no_slip_images = rule;
+        self
     }
 
     /// Walls that move: `motions[k]` is the motion of `walls[k]` from the position it is given
@@ -457,6 +482,14 @@ impl Walls {
         };
         let mut bits = set;
         let k2 = 2.0 * rho0 / (c0 * c0);
+        // docs/physics.md §14: the wall's curvature νκ = (a_W − g)·t + (c0²/ρ0)⟨∇ρ⟩_j·t
+        let curved = self.no_slip_images == NoSlipImages::SecondOrder;
+        let (pg, nu_inv) = (c0 * c0 / rho0, 1.0 / prm.nu);
+        let curvature = |u: &mut Vector<D>, a: usize, d: Real, aw: &[Real; 3]| {
+            for c in (0..D).filter(|&c| c != a) {
+                u[c] += (aw[c] - g[c] + pg * grad[c]) * nu_inv * d * d;
+            }
+        };
         while bits != 0 {
             let k = bits.trailing_zeros() as usize;
             bits &= bits - 1;
@@ -475,7 +508,12 @@ impl Walls {
                 im.grad[a] += k2 * gn * w.normal_sign();
                 match w.slip {
                     Slip::Free => im.u_visc[a] = 2.0 * uw[a] - im.u_visc[a],
-                    Slip::No => im.u_visc = uw * 2.0 - im.u_visc,
+                    Slip::No => {
+                        im.u_visc = uw * 2.0 - im.u_visc;
+                        if curved {
+                            curvature(&mut im.u_visc, a, d, &w.a);
+                        }
+                    }
                 }
                 continue;
             }
@@ -489,7 +527,12 @@ impl Walls {
                 Slip::Free => im.u_visc[a] = -im.u_visc[a],
                 // the whole viscous velocity reverses: the wall (at rest) is the mid-point
                 // of u_j and u_k^ν; composed over a corner, the image of an image
-                Slip::No => im.u_visc = -im.u_visc,
+                Slip::No => {
+                    im.u_visc = -im.u_visc;
+                    if curved {
+                        curvature(&mut im.u_visc, a, d, &[0.0; 3]);
+                    }
+                }
             }
         }
         im
@@ -839,6 +882,7 @@ mod tests {
             support: 0.2,
             kernel: crate::kernel::Wendland::new(0.1),
             t: 0.0,
+            nu: 0.0,
         };
         let im = w.image(0b011, x, u, Vector([0.1, -0.4]), &prm);
         assert_eq!(im.x.0, [-0.05, -0.07]);
@@ -862,6 +906,7 @@ mod tests {
             support: 0.2,
             kernel: crate::kernel::Wendland::new(0.1),
             t: 0.0,
+            nu: 0.0,
         };
         let im = floor.image(1, x, u, Vector::ZERO, &prm);
         assert_eq!(im.u.0, [0.3, 0.2]);
@@ -870,6 +915,114 @@ mod tests {
         // the tangential direction, and the normal components are mirrored as for free slip
         assert_eq!(u[0] + im.u_visc[0], 0.0);
         assert_eq!(im.u_visc[1], im.u[1]);
+    }
+
+    #[test]
+    fn second_order_images_continue_a_curved_profile() {
+        // steady plane Poiseuille: u = 4y(1 − y) between plates at y = 0 and 1 under the body
+        // force g = (8ν, 0): νu'' = −8ν at the wall, what (a_W − g)·t/ν gives. The images of
+        // every depth lie on the parabola continued through the floor, u(−y) = −4y − 4y²;
+        // the odd rule's −u(y) has the opposite curvature
+        let nu = 0.25;
+        let u = |y: f64| 4.0 * y * (1.0 - y);
+        let prm = ImageParams {
+            g: Vector([8.0 * nu, 0.0]),
+            rho0: 1.0,
+            c0: 10.0,
+            support: 0.2,
+            kernel: crate::kernel::Wendland::new(0.1),
+            t: 0.0,
+            nu,
+        };
+        let odd = Walls::new(vec![Wall::low(1, 0.0, Slip::No)]);
+        let curved = odd.clone().with_no_slip_images(NoSlipImages::SecondOrder);
+        for y in [0.01, 0.05, 0.13, 0.2] {
+            let (x, v) = (Vector([0.3, y]), Vector([u(y), 0.0]));
+            let exact = -4.0 * y - 4.0 * y * y;
+            let im = curved.image(1, x, v, Vector::ZERO, &prm);
+            assert!(
+                (im.u_visc[0] - exact).abs() < 1e-15,
+                "y = {y}: {}",
+                im.u_visc[0]
+            );
+            // only the viscous velocity changes: continuity, pressure and δ see the odd image
+            assert_eq!(im.u.0, odd.image(1, x, v, Vector::ZERO, &prm).u.0);
+            let e_odd = odd.image(1, x, v, Vector::ZERO, &prm).u_visc[0] - exact;
+            assert!(
+                (e_odd - 8.0 * y * y).abs() < 1e-15,
+                "odd rule at y = {y}: {e_odd}"
+            );
+        }
+        // a sliding plate (Couette's lid at y = 1 moving at U = 1): a linear profile, no
+        // curvature, the images as the odd rule's
+        let lid = Walls::moving(
+            vec![Wall::high(1, 1.0, Slip::No)],
+            vec![Motion::Constant {
+                velocity: [1.0, 0.0, 0.0],
+            }],
+        )
+        .at(0.0);
+        let lid2 = lid.clone().with_no_slip_images(NoSlipImages::SecondOrder);
+        let prm0 = ImageParams {
+            g: Vector::ZERO,
+            ..prm
+        };
+        let (x, v) = (Vector([0.3, 0.9]), Vector([0.9, 0.0]));
+        let (a, b) = (
+            lid.image(1, x, v, Vector::ZERO, &prm0),
+            lid2.image(1, x, v, Vector::ZERO, &prm0),
+        );
+        assert_eq!(a.u_visc.0, b.u_visc.0);
+        assert!((b.u_visc[0] - 1.1).abs() < 1e-15);
+    }
+
+    #[test]
+    fn second_order_images_at_rest_add_nothing_in_the_hydrostatic_state() {
+        // a tank at rest under gravity: along the side walls g is tangential and the
+        // hydrostatic pressure gradient balances it, (1/ρ0)∂p/∂y = g_y with ⟨∇ρ⟩ = ρ0g/c0²;
+        // the wall curvature is zero and so is the change of the images (a rule without the
+        // pressure term would add −g_y d²/ν along the walls)
+        let (nu, c0, rho0) = (0.01, 10.0, 1.0);
+        let g = Vector([0.0, -1.0]);
+        let prm = ImageParams {
+            g,
+            rho0,
+            c0,
+            support: 0.2,
+            kernel: crate::kernel::Wendland::new(0.1),
+            t: 0.0,
+            nu,
+        };
+        let grad = g * (rho0 / (c0 * c0));
+        let walls = Walls::new(vec![
+            Wall::low(1, 0.0, Slip::No),
+            Wall::low(0, 0.0, Slip::No),
+            Wall::high(0, 2.0, Slip::No),
+        ]);
+        let curved = walls.clone().with_no_slip_images(NoSlipImages::SecondOrder);
+        for (set, x) in [
+            (0b010, [0.07, 0.5]),
+            (0b100, [1.93, 0.5]),
+            (0b011, [0.05, 0.07]),
+        ] {
+            let (x, u) = (Vector(x), Vector([0.0, 0.0]));
+            let (a, b) = (
+                walls.image(set, x, u, grad, &prm),
+                curved.image(set, x, u, grad, &prm),
+            );
+            for c in 0..2 {
+                assert!(
+                    (a.u_visc[c] - b.u_visc[c]).abs() < 1e-15,
+                    "set {set:b}: {:?} {:?}",
+                    a.u_visc.0,
+                    b.u_visc.0
+                );
+            }
+        }
+        // without the pressure term the side wall's image would move by g d²/ν = 0.49
+        let (x, u) = (Vector([0.07, 0.5]), Vector::ZERO);
+        let b = curved.image(0b010, x, u, Vector::ZERO, &prm);
+        assert!((b.u_visc[1] - 0.49).abs() < 1e-12, "{:?}", b.u_visc.0);
     }
 
     #[test]

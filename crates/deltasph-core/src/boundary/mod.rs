@@ -105,6 +105,8 @@ pub struct ImageParams<const D: usize> {
     pub kernel: Wendland<D>,
     /// The time of the state the pass evaluates (where moving walls are).
     pub t: Real,
+    /// The kinematic viscosity μ/ρ0 (for the no-slip images' curvature, docs/physics.md §14).
+    pub nu: Real,
 }
 
 /// One kind of boundary (see the module doc). Its methods run once per pass or once per step,

@@ -207,6 +207,12 @@ impl<const D: usize> Integrator<D> {
         ev
     }
 
+    /// ⟨∇ρ⟩^L of the last evaluation at yⁿ ([`Integrator::begin`], synced to the halo and the
+    /// periodic copies; stale without the diffusive term).
+    pub fn gradients(&self) -> &[Vector<D>] {
+        &self.s.grad
+    }
+
     /// Per-particle outputs of the last evaluation at yⁿ ([`Integrator::begin`]).
     pub fn stage_outputs(&self) -> &[StageOut<D>] {
         &self.s.out

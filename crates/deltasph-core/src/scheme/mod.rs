@@ -587,7 +587,7 @@ impl<const D: usize> Physics<D> {
     }
 
     /// What the images need from the physics at time `t`: g (for the hydrostatic shift; zero
-    /// for other body forces), ρ0, c0, the support 2h, and t (where moving walls are).
+    /// for other body forces), ρ0, c0, the support 2h, t (where moving walls are) and ν.
     pub fn image_params(&self, t: Real) -> ImageParams<D> {
         ImageParams {
             g: match self.body {
@@ -599,6 +599,7 @@ impl<const D: usize> Physics<D> {
             support: self.kernel.support(),
             kernel: self.kernel,
             t,
+            nu: self.nu(),
         }
     }
 

@@ -316,12 +316,14 @@ impl<const D: usize> Physics<D> {
     /// the normal axis of a wall of the set to that wall, a component no wall of the set is
     /// normal to (tangential: viscous, or the pressure of a neighbour's image along an edge)
     /// in equal parts to the walls of the set. The walls' forces add up to −Σ_i m_i a_i^W, the
-    /// total wall force of the stage summary. `nb` must cover `st`. Only for output rows: a
-    /// scalar pass over the particles near a wall.
+    /// total wall force of the stage summary. `nb` must cover `st`; `grad` holds ⟨∇ρ⟩^L of
+    /// `st` where the run computes it (the second-order no-slip images read it; empty: zero).
+    /// Only for output rows: a scalar pass over the particles near a wall.
     pub fn wall_forces(
         &self,
         nb: &NeighborList<D>,
         st: State<'_, D>,
+        grad: &[Vector<D>],
         scope: crate::comm::Scope<'_>,
         t: Real,
     ) -> Vec<Vector<D>> {
@@ -352,7 +354,7 @@ impl<const D: usize> Physics<D> {
                     let (ri, ui, rhoi) = (st.pos[i], st.vel[i], st.rho[i]);
                     let pi = self.pressure(rhoi);
                     let mi = st.mass[i];
-                    self.reference_images(i, nb, st, &[], t, |im| {
+                    self.reference_images(i, nb, st, grad, t, |im| {
                         let t = match (delta_form, visc) {
                             (true, false) => self.image_terms::<true, false>(ri, ui, rhoi, pi, &im),
                             (true, true) => self.image_terms::<true, true>(ri, ui, rhoi, pi, &im),

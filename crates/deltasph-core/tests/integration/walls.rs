@@ -10,7 +10,7 @@ use deltasph_core::particles::Particles;
 use deltasph_core::scheme::{
     BodyForce, Diffusion, Form, Level, Physics, StageOut, State, ViscousForm, Workspace,
 };
-use deltasph_core::walls::{Motion, Slip, Wall, Walls};
+use deltasph_core::walls::{Motion, NoSlipImages, Slip, Wall, Walls};
 
 const DX: f64 = 0.05;
 
@@ -160,6 +160,27 @@ fn cases() -> Vec<(&'static str, Physics<2>)> {
                     Motion::Rest,
                 ];
                 let mut p = physics(Form::Delta, 0.1, 0.02, 1.0, Walls::moving(walls, motions));
+                p.viscous_form = ViscousForm::Morris;
+                p
+            },
+        ),
+        (
+            "delta, no slip with second-order images (a sliding floor), Morris, gravity",
+            {
+                let walls = tank_walls(w, Slip::No).walls;
+                let motions = vec![
+                    Motion::Sine {
+                        amplitude: [0.02, 0.0, 0.0],
+                        omega: 3.0,
+                        phase: 0.4,
+                        ramp: 0.0,
+                    },
+                    Motion::Rest,
+                    Motion::Rest,
+                ];
+                let walls =
+                    Walls::moving(walls, motions).with_no_slip_images(NoSlipImages::SecondOrder);
+                let mut p = physics(Form::Delta, 0.1, 0.02, 1.0, walls);
                 p.viscous_form = ViscousForm::Morris;
                 p
             },
@@ -408,10 +429,10 @@ fn the_wall_forces_add_up_to_the_force_of_the_images_on_the_fluid() {
     use deltasph_core::comm::Scope;
     let p = random_tank();
     for (name, phys) in cases() {
-        let (_, out) = passes(&phys, &p, Some(Level::detect()));
+        let (grad, out) = passes(&phys, &p, Some(Level::detect()));
         let s = phys.summarize(state(&p), &out);
         let nl = NeighborList::build(&p.pos, phys.kernel.support(), 0.1 * DX).unwrap();
-        let f = phys.wall_forces(&nl, state(&p), Scope::alone(p.len()), 0.0);
+        let f = phys.wall_forces(&nl, state(&p), &grad, Scope::alone(p.len()), 0.0);
         assert_eq!(f.len(), 3);
         let scale: f64 = (0..p.len())
             .map(|i| p.mass[i] * out[i].acc_wall.norm())
@@ -447,7 +468,7 @@ fn the_wall_forces_add_up_to_the_force_of_the_images_on_the_fluid() {
     for form in [Form::Delta, Form::Standard] {
         let phys = physics(form, 0.1, 0.0, 0.0, tank_walls(w, Slip::Free));
         let nl = NeighborList::build(&p.pos, phys.kernel.support(), 0.1 * DX).unwrap();
-        let f = phys.wall_forces(&nl, state(&p), Scope::alone(p.len()), 0.0);
+        let f = phys.wall_forces(&nl, state(&p), &[], Scope::alone(p.len()), 0.0);
         for (k, wall) in phys.boundaries.walls.walls.iter().enumerate() {
             let t = 1 - wall.axis;
             assert!(
@@ -460,7 +481,7 @@ fn the_wall_forces_add_up_to_the_force_of_the_images_on_the_fluid() {
     }
     let (_, phys) = &cases()[0];
     let nl = NeighborList::build(&p.pos, phys.kernel.support(), 0.1 * DX).unwrap();
-    let f = phys.wall_forces(&nl, state(&p), Scope::alone(p.len()), 0.0);
+    let f = phys.wall_forces(&nl, state(&p), &[], Scope::alone(p.len()), 0.0);
     assert!(
         f[0][0].abs() > 1e-3 * f[0][1].abs(),
         "the test can fail: {f:?}"
