@@ -137,7 +137,7 @@ impl<const D: usize> Simulation<D> {
                         .into(),
                 ));
             }
-            if !(sim.phys.mu > 0.0) {
+            if sim.phys.mu.is_nan() || sim.phys.mu <= 0.0 {
                 return Err(SimError::Setup(
                     "no_slip_images = \"second_order\" needs a viscosity (mu > 0): the wall \
                      curvature it adds is the momentum balance at the wall divided by ν"
