@@ -336,6 +336,17 @@ impl<const D: usize> Default for Grid<D> {
     }
 }
 
+/// ⌊v⌋ without the library call (the baseline x86-64 target has no rounding instruction):
+/// the truncation, one less where it rounded up; the library's for |v| ≥ 2⁵² and NaN.
+#[inline(always)]
+fn floor(v: Real) -> Real {
+    if !(v.abs() < 4503599627370496.0) {
+        return v.floor();
+    }
+    let t = v as i64 as Real;
+    if t > v { t - 1.0 } else { t.copysign(v) }
+}
+
 impl<const D: usize> Grid<D> {
     fn new(lo: [Real; D], hi: [Real; D], cell: Real) -> Self {
         let dims = std::array::from_fn(|a| (((hi[a] - lo[a]) / cell).floor() as usize + 1).max(1));
@@ -357,7 +368,7 @@ impl<const D: usize> Grid<D> {
     fn cell_of(&self, x: &[Real; D]) -> Option<usize> {
         let mut c = 0;
         for a in (0..D).rev() {
-            let f = ((x[a] - self.lo[a]) / self.cell).floor();
+            let f = floor((x[a] - self.lo[a]) / self.cell);
             if !(f >= 0.0 && (f as usize) < self.dims[a]) {
                 return None;
             }
@@ -389,20 +400,30 @@ impl<const D: usize> Grid<D> {
         }
     }
 
-    /// Visit the points of the cells within one cell of `x`'s (cells in index order).
+    /// Visit the points of the cells within one cell of `x`'s (cells in index order). The
+    /// cells along axis 0 are adjacent in the index: each row of up to three is one range.
     #[inline]
     fn around(&self, x: &Vector<D>, mut f: impl FnMut(usize)) {
         let mut c0 = [0isize; D];
         for a in 0..D {
-            c0[a] = ((x[a] - self.lo[a]) / self.cell).floor() as isize;
+            c0[a] = floor((x[a] - self.lo[a]) / self.cell) as isize;
         }
-        let span = 3usize.pow(D as u32);
-        for m in 0..span {
-            let mut c = 0usize;
+        // the row's span along axis 0, clipped to the box
+        let (lo0, hi0) = (
+            (c0[0] - 1).max(0),
+            (c0[0] + 1).min(self.dims[0] as isize - 1),
+        );
+        if lo0 > hi0 {
+            return;
+        }
+        let rows = 3usize.pow(D as u32 - 1);
+        for m in 0..rows {
+            // the row's cell on the other axes (axis 1 fastest, as in the index)
+            let mut base = 0usize;
             let mut r = m;
             let mut ok = true;
             let mut cc = [0isize; D];
-            for a in 0..D {
+            for a in 1..D {
                 cc[a] = c0[a] + (r % 3) as isize - 1;
                 r /= 3;
                 if cc[a] < 0 || cc[a] as usize >= self.dims[a] {
@@ -412,10 +433,12 @@ impl<const D: usize> Grid<D> {
             if !ok {
                 continue;
             }
-            for a in (0..D).rev() {
-                c = c * self.dims[a] + cc[a] as usize;
+            for a in (1..D).rev() {
+                base = base * self.dims[a] + cc[a] as usize;
             }
-            for &k in &self.idx[self.start[c] as usize..self.start[c + 1] as usize] {
+            let row = base * self.dims[0];
+            let (a, b) = (row + lo0 as usize, row + hi0 as usize + 1);
+            for &k in &self.idx[self.start[a] as usize..self.start[b] as usize] {
                 f(k as usize);
             }
         }
@@ -574,7 +597,14 @@ impl<const D: usize> Ghosts<D> {
 
 /// One site's interpolation: the site, and its MLS (or Shepard) weights over the packed
 /// fluid records.
-type SiteWeights = (u32, Vec<(u32, Real)>);
+/// The active sites of one chunk: their indices, the count of each one's weights, and the
+/// weights one site after the other.
+#[derive(Default)]
+struct SiteWeights {
+    site: Vec<u32>,
+    count: Vec<u32>,
+    w: Vec<(u32, Real)>,
+}
 
 /// Sites per task of the ghost builds.
 const CHUNK: usize = 256;
@@ -587,12 +617,12 @@ impl<const D: usize> Ghosts<D> {
     /// where the neighbours' covariance is below [`MLS_GUARD`].
     fn weights(&self, prm: &ImageParams<D>, pack: &[Rec<D>], fluid: &Grid<D>) -> Vec<SiteWeights> {
         let (s2, h) = (prm.support * prm.support, prm.kernel.h());
-        let chunks: Vec<Vec<SiteWeights>> = self
-            .sites
+        self.sites
             .par_chunks(CHUNK)
             .enumerate()
             .map(|(c, sites)| {
-                let mut out = Vec::new();
+                let mut out = SiteWeights::default();
+                out.w.reserve(sites.len() * 8);
                 let mut near: Vec<(u32, Real, Vector<D>)> = Vec::new();
                 for (m, site) in sites.iter().enumerate() {
                     let xs = site.mirror();
@@ -608,17 +638,19 @@ impl<const D: usize> Ghosts<D> {
                     if near.is_empty() {
                         continue;
                     }
-                    out.push(((c * CHUNK + m) as u32, mls::<D>(&near)));
+                    out.site.push((c * CHUNK + m) as u32);
+                    out.count.push(near.len() as u32);
+                    mls::<D>(&near, &mut out.w);
                 }
                 out
             })
-            .collect();
-        chunks.concat()
+            .collect()
     }
 }
 
-/// The MLS (or Shepard) weights of the neighbours (index, W_j V_j, (r_j − r*)/h).
-fn mls<const D: usize>(near: &[(u32, Real, Vector<D>)]) -> Vec<(u32, Real)> {
+/// The MLS (or Shepard) weights of the neighbours (index, W_j V_j, (r_j − r*)/h), appended to
+/// `out`.
+fn mls<const D: usize>(near: &[(u32, Real, Vector<D>)], out: &mut Vec<(u32, Real)>) {
     let mut s0 = 0.0;
     let mut m1 = Vector::<D>::ZERO;
     let mut m2 = Matrix::<D>::ZERO;
@@ -627,12 +659,11 @@ fn mls<const D: usize>(near: &[(u32, Real, Vector<D>)]) -> Vec<(u32, Real)> {
         m1 += y * wv;
         m2.add_scaled(&y.outer(y), wv);
     }
-    let shepard = || near.iter().map(|&(j, wv, _)| (j, wv / s0)).collect();
+    let shepard =
+        |out: &mut Vec<(u32, Real)>| out.extend(near.iter().map(|&(j, wv, _)| (j, wv / s0)));
     if s0 <= 0.0 {
-        return near
-            .iter()
-            .map(|&(j, _, _)| (j, 1.0 / near.len() as Real))
-            .collect();
+        out.extend(near.iter().map(|&(j, _, _)| (j, 1.0 / near.len() as Real)));
+        return;
     }
     // the covariance about the weighted centroid, in units of h²
     let mean = m1 * (1.0 / s0);
@@ -644,18 +675,16 @@ fn mls<const D: usize>(near: &[(u32, Real, Vector<D>)]) -> Vec<(u32, Real)> {
         c
     };
     if cov_n.min_eigenvalue_sym() < MLS_GUARD {
-        return shepard();
+        return shepard(out);
     }
     // A β = e_1 by blocks: β_y = −β0 M2⁻¹ m1, β0 = 1/(s0 − m1·M2⁻¹m1)
     let Some(mi) = m2.inverse() else {
-        return shepard();
+        return shepard(out);
     };
     let q = mi.mul_vec(m1);
     let b0 = 1.0 / (s0 - m1.dot(q));
     let by = q * -b0;
-    near.iter()
-        .map(|&(j, wv, y)| (j, wv * (b0 + by.dot(y))))
-        .collect()
+    out.extend(near.iter().map(|&(j, wv, y)| (j, wv * (b0 + by.dot(y)))));
 }
 
 impl<const D: usize> Boundary<D> for Ghosts<D> {
@@ -748,10 +777,14 @@ impl<const D: usize> Ghosts<D> {
         tail.site.clear();
         tail.mls_of.clear();
         tail.mls.clear();
-        for (s, w) in &weights {
-            tail.site.push(*s);
-            tail.mls_of.push([tail.mls.len() as u32, w.len() as u32]);
-            tail.mls.extend_from_slice(w);
+        for chunk in &weights {
+            let mut at = 0;
+            for (&s, &c) in chunk.site.iter().zip(&chunk.count) {
+                tail.site.push(s);
+                tail.mls_of.push([tail.mls.len() as u32, c]);
+                tail.mls.extend_from_slice(&chunk.w[at..at + c as usize]);
+                at += c as usize;
+            }
         }
         self.write_records(tail, prm, pack, true);
         // the pairs (target, candidate) within the support, candidate-major, then by target
@@ -761,7 +794,7 @@ impl<const D: usize> Ghosts<D> {
             .collect::<Vec<_>>()
             .par_chunks(CHUNK)
             .map(|ks| {
-                let mut v = Vec::new();
+                let mut v = Vec::with_capacity(ks.len() * 32);
                 for &k in ks {
                     let xk = Vector(recs[k].x);
                     fluid.around(&xk, |j| {
@@ -879,5 +912,45 @@ impl<const D: usize> Ghosts<D> {
                     }
                 });
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_fast_floor_is_the_library_floor() {
+        let mut v: Vec<f64> = vec![
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            -1e-300,
+            1e-300,
+            2.999_999_999_999_999_6,
+            -2.999_999_999_999_999_6,
+            4503599627370495.5,
+            -4503599627370495.5,
+            4503599627370496.0,
+            1e300,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let mut x = 0x9e37_79b9_7f4a_7c15_u64;
+        for _ in 0..10_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            v.push(f64::from_bits(x) % 1e6);
+        }
+        for &y in &v {
+            if y.is_nan() {
+                continue;
+            }
+            assert_eq!(super::floor(y).to_bits(), y.floor().to_bits(), "{y:e}");
+        }
+        assert!(super::floor(f64::NAN).is_nan());
     }
 }
