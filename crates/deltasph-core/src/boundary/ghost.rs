@@ -340,7 +340,7 @@ impl<const D: usize> Default for Grid<D> {
 /// the truncation, one less where it rounded up; the library's for |v| ≥ 2⁵² and NaN.
 #[inline(always)]
 fn floor(v: Real) -> Real {
-    if !(v.abs() < 4503599627370496.0) {
+    if v.is_nan() || v.abs() >= 4503599627370496.0 {
         return v.floor();
     }
     let t = v as i64 as Real;
