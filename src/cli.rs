@@ -168,8 +168,8 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             if dry_run {
                 return print_dry_run(&pre);
             }
-            let out = out.unwrap_or_else(|| PathBuf::from("results").join(cfg.name()));
-            run_and_plot(&cfg, &out, quiet, force)
+            let out = out.unwrap_or_else(|| default_out(&cfg));
+            run_and_plot(&cfg, &out, quiet, force, Signals::Take)
         }
         Command::Reproduce {
             study,
@@ -190,7 +190,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             quiet,
             set,
             threads,
-        } => resume_and_plot(&dir, quiet, &parse_overrides(&set, threads)?),
+        } => resume_and_plot(&dir, quiet, &parse_overrides(&set, threads)?, Signals::Take),
         Command::Bench {
             resolution,
             steps,
@@ -208,18 +208,69 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
+/// Who takes SIGINT, SIGTERM and SIGHUP during a run: the command line ([`Signals::Take`]:
+/// run/signals.rs), or a library caller that handles them itself ([`Signals::Caller`]: it stops
+/// the run by [`crate::run::INTERRUPTED`], with the checkpoint and summary of the command's first
+/// SIGINT).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Signals {
+    Take,
+    Caller,
+}
+
+/// The output directory of a run of `cfg` without `--out`: results/CASE.
+pub fn default_out(cfg: &CaseConfig) -> PathBuf {
+    PathBuf::from("results").join(cfg.name())
+}
+
+/// `deltasph run CASE --out OUT --set …` for a caller that is not the command line (the Python
+/// package, python/): `cfg` as [`load`] reads it, then the command's checks (an MPI launcher,
+/// the threads, the pre-flight), its run into `out` (`force`: replace a previous run) and its
+/// figures: the same files and bits. Errors are the command's: the pre-flight's refusal, a
+/// diverged run (its summary written), a suspect result ([`crate::run::SuspectRun`]). The
+/// caller takes the signals: it stops the run by setting [`crate::run::INTERRUPTED`], and
+/// clears it before the next run.
+pub fn run_configured(
+    cfg: &CaseConfig,
+    out: &Path,
+    quiet: bool,
+    force: bool,
+) -> anyhow::Result<()> {
+    check_launcher(true)?;
+    crate::run::check_threads(cfg.numerics().threads)?;
+    crate::run::preflight(cfg)?;
+    run_and_plot(cfg, out, quiet, force, Signals::Caller)
+}
+
+/// `deltasph resume DIR --set …` for a caller that is not the command line (the Python package):
+/// the command's checks, run and figures, the signals taken by the caller as in
+/// [`run_configured`].
+pub fn resume_configured(
+    dir: &Path,
+    quiet: bool,
+    overrides: &[(String, toml::Value)],
+) -> anyhow::Result<()> {
+    check_launcher(true)?;
+    resume_and_plot(dir, quiet, overrides, Signals::Caller)
+}
+
 /// P copies of a one-process command under mpirun would each run the whole case into the same
 /// directory: only `run`, `resume` and `reproduce` (built with the `mpi` feature) run as ranks
 /// of one run.
 fn refuse_under_launcher(command: &Command) -> anyhow::Result<()> {
+    // (`run --print-config` and `run --dry-run` print once, from the first rank)
+    check_launcher(matches!(
+        command,
+        Command::Run { .. } | Command::Resume { .. } | Command::Reproduce { .. }
+    ))
+}
+
+/// Under an MPI launcher with several ranks: refuse a binary without the `mpi` feature, and a
+/// command that does not run as ranks of one run (`distributed_run` false).
+fn check_launcher(distributed_run: bool) -> anyhow::Result<()> {
     let Some(n) = crate::comm::launcher_ranks().filter(|&n| n > 1) else {
         return Ok(());
     };
-    // (`run --print-config` and `run --dry-run` print once, from the first rank)
-    let distributed_run = matches!(
-        command,
-        Command::Run { .. } | Command::Resume { .. } | Command::Reproduce { .. }
-    );
     if !cfg!(feature = "mpi") {
         anyhow::bail!(
             "started by an MPI launcher with {n} ranks, but this deltasph was built without \
@@ -316,7 +367,13 @@ fn print_dry_run(pre: &crate::run::Preflight) -> anyhow::Result<()> {
 
 /// `deltasph run`: run `cfg` into `out` (a new run directory; `force`: replace a previous run),
 /// then draw its figures; a suspect result is an error (the exit code 3).
-fn run_and_plot(cfg: &CaseConfig, out: &Path, quiet: bool, force: bool) -> anyhow::Result<()> {
+fn run_and_plot(
+    cfg: &CaseConfig,
+    out: &Path,
+    quiet: bool,
+    force: bool,
+    signals: Signals,
+) -> anyhow::Result<()> {
     // under mpirun (the `mpi` feature): this process is one rank of the run
     let comm = distributed_comm()?;
     let root = comm.as_ref().is_none_or(|c| c.rank() == 0);
@@ -331,7 +388,9 @@ fn run_and_plot(cfg: &CaseConfig, out: &Path, quiet: bool, force: bool) -> anyho
         particles_csv: false,
         snapshot_times: Vec::new(),
     };
-    install_interrupt_handler();
+    if signals == Signals::Take {
+        install_interrupt_handler();
+    }
     let result = match comm {
         Some(c) => crate::run::run_case_on(cfg, &opts, c),
         None => run_case(cfg, &opts),
@@ -438,8 +497,11 @@ fn resume_and_plot(
     dir: &Path,
     quiet: bool,
     overrides: &[(String, toml::Value)],
+    signals: Signals,
 ) -> anyhow::Result<()> {
-    install_interrupt_handler();
+    if signals == Signals::Take {
+        install_interrupt_handler();
+    }
     // under mpirun (the `mpi` feature): this process is one rank of the resumed run
     let comm = distributed_comm()?;
     let root = comm.as_ref().is_none_or(|c| c.rank() == 0);

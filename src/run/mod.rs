@@ -11,7 +11,7 @@ use crate::sim::{SimError, Simulation};
 use anyhow::Context;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::time::Instant;
 
 pub use crate::cases::gravity::{
@@ -60,6 +60,32 @@ pub fn energy_header(shown: &[bool; ENTRIES]) -> Vec<&'static str> {
     h.push("E_tot");
     h.extend(entries().map(|e| e.power));
     h
+}
+
+/// The row of energy.csv at the state of `sim`, in the columns of [`energy_header`] of `shown`
+/// (evaluating the state first: the powers are those at the row's state).
+pub fn energy_row<const D: usize>(
+    sim: &mut Simulation<D>,
+    shown: &[bool; ENTRIES],
+) -> Result<Vec<f64>, SimError> {
+    sim.evaluate()?;
+    let l = &sim.ledger;
+    let e = l.energies;
+    let mut row = vec![
+        sim.t,
+        sim.step as f64,
+        sim.last_dt,
+        e.e_k,
+        e.e_p,
+        e.e_c,
+        e.e_m(),
+    ];
+    let keep = |k: &usize| shown[*k];
+    let (q, pw) = (l.heats(), l.powers.values());
+    row.extend((0..LEDGER.len()).filter(keep).map(|k| q[k]));
+    row.push(l.e_tot());
+    row.extend((0..LEDGER.len()).filter(keep).map(|k| pw[k]));
+    Ok(row)
 }
 
 /// Which of the ledger's entries the outputs of `sim` show ([`Simulation::shows`]).
@@ -880,8 +906,8 @@ fn available_memory() -> Option<f64> {
 }
 
 /// The case ready to run, its neighbour list stored as `neighbour_list` asks (from the first
-/// build on: the preflight's too).
-fn prepare(cfg: &CaseConfig) -> Result<AnyPrepared, SimError> {
+/// build on: the preflight's too, and the step-by-step simulations of the Python package).
+pub fn prepare(cfg: &CaseConfig) -> Result<AnyPrepared, SimError> {
     let mut p = cfg.prepare()?;
     let format = cfg.numerics().neighbour_list.format();
     match &mut p {
@@ -1038,6 +1064,45 @@ pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 /// finishes its step, checkpoints and writes an "interrupted" summary; the process then exits
 /// with 128 + the signal, as shells expect.
 pub static INTERRUPT_SIGNAL: AtomicUsize = AtomicUsize::new(0);
+
+/// Where the run of this process is: its simulated time, end and step, published by the
+/// progress observer after every step (and at its start) for a library caller that shows the
+/// progress itself (the Python package, python/); the terminal's bar shows the same numbers.
+/// A process runs one case at a time through it (the caller's to ensure).
+pub struct LiveProgress {
+    t: AtomicU64,
+    t_end: AtomicU64,
+    step: AtomicU64,
+}
+
+impl LiveProgress {
+    /// (t, t_end, step) of the latest state published (zeros before any run).
+    pub fn get(&self) -> (f64, f64, u64) {
+        (
+            f64::from_bits(self.t.load(Ordering::Relaxed)),
+            f64::from_bits(self.t_end.load(Ordering::Relaxed)),
+            self.step.load(Ordering::Relaxed),
+        )
+    }
+
+    /// Back to zeros (before a run: its state is unknown until it starts).
+    pub fn clear(&self) {
+        self.set(0.0, 0.0, 0);
+    }
+
+    pub(crate) fn set(&self, t: f64, t_end: f64, step: u64) {
+        self.t.store(t.to_bits(), Ordering::Relaxed);
+        self.t_end.store(t_end.to_bits(), Ordering::Relaxed);
+        self.step.store(step, Ordering::Relaxed);
+    }
+}
+
+/// The progress of the run in this process ([`LiveProgress`]).
+pub static LIVE: LiveProgress = LiveProgress {
+    t: AtomicU64::new(0),
+    t_end: AtomicU64::new(0),
+    step: AtomicU64::new(0),
+};
 
 /// True once SIGINT, SIGTERM or SIGHUP arrived (or [`INTERRUPTED`] was set).
 pub fn interrupted() -> bool {

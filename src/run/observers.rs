@@ -11,7 +11,6 @@
 
 use super::energy_header;
 use crate::cases::CaseProbe;
-use crate::energy::LEDGER;
 use crate::io::CsvWriter;
 use crate::io::checkpoint::{Checkpoint, Table};
 use crate::io::vtk::{PointField, PvdCollection, VtuExtras, write_vtu_with};
@@ -184,28 +183,10 @@ impl<const D: usize> Observer<D> for EnergyCsv {
         if !row_due(sim.step, self.every, done) {
             return Ok(());
         }
-        sim.evaluate()?;
-        let l = &sim.ledger;
-        let e = l.energies;
-        let e_tot = l.e_tot();
+        let row = super::energy_row(sim, &self.shown)?;
+        let e_tot = sim.ledger.e_tot();
         self.e_tot0.get_or_insert(e_tot);
         self.track(sim.t, e_tot);
-        // the columns of `energy_header()`
-        let mut row = vec![
-            sim.t,
-            sim.step as f64,
-            sim.last_dt,
-            e.e_k,
-            e.e_p,
-            e.e_c,
-            e.e_m(),
-        ];
-        let shown = self.shown;
-        let keep = |k: &usize| shown[*k];
-        let (q, pw) = (l.heats(), l.powers.values());
-        row.extend((0..LEDGER.len()).filter(keep).map(|k| q[k]));
-        row.push(e_tot);
-        row.extend((0..LEDGER.len()).filter(keep).map(|k| pw[k]));
         self.csv.row(&row).map_err(LoopErr::Io)
     }
 
@@ -624,6 +605,7 @@ impl Progress {
         done_before: u64,
     ) -> Self {
         use std::io::IsTerminal;
+        super::LIVE.set(t, t_end, 0);
         let show = if quiet {
             Show::Quiet
         } else if std::io::stderr().is_terminal() {
@@ -672,6 +654,7 @@ impl Progress {
 impl<const D: usize> Observer<D> for Progress {
     fn after_step(&mut self, sim: &Simulation<D>) -> Result<(), LoopErr> {
         let t_end = self.t_end;
+        super::LIVE.set(sim.t, t_end, sim.step);
         let frac = (sim.t / t_end).clamp(0.0, 1.0);
         let rate = self.rate(sim);
         match &mut self.show {
