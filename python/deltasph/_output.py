@@ -429,6 +429,6 @@ class Run:
         return f"Run({str(self.path)!r}: {what})"
 
 
-def open(path: PathLike) -> Run:  # noqa: A001 (deltasph.open, as the issue names it)
+def open(path: PathLike) -> Run:  # noqa: A001 (deltasph.open shadows the builtin on purpose)
     """The run directory ``path`` (written by ``deltasph run``, ``deltasph.run`` or a study)."""
     return Run(path)

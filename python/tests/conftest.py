@@ -1,4 +1,4 @@
-"""Shared fixtures of the Python package's tests (python/README.md, "Tests")."""
+"""Shared fixtures of the Python package's tests (docs/python.md, "Tests")."""
 
 import os
 import subprocess
