@@ -240,15 +240,23 @@ fn refuse_under_launcher(command: &Command) -> anyhow::Result<()> {
 /// `deltasph cases [--keys] [CASE]`: the built-in cases (or `case`) with what each is, and with
 /// `keys` every key with its default and what it allows.
 fn list_cases(keys: bool, case: Option<&str>) -> anyhow::Result<()> {
+    let tank = <crate::cases::registry::TankConfig as crate::io::config::CaseSettings>::NAME;
     let names: Vec<&str> = match case {
         Some(c) => vec![c],
-        None => builtin_cases().iter().map(|(n, _)| *n).collect(),
+        // (the tank of a case file last: it runs from a file)
+        None => builtin_cases()
+            .iter()
+            .map(|(n, _)| *n)
+            .chain([tank])
+            .collect(),
     };
     for name in names {
         let desc = builtin_cases()
             .iter()
             .find(|(n, _)| *n == name)
-            .map_or("", |(_, d)| *d);
+            .map(|(_, d)| *d)
+            .or((name == tank).then_some(crate::cases::registry::TANK_DESCRIPTION))
+            .unwrap_or("");
         if !keys {
             if desc.is_empty() {
                 describe_keys(name)?; // the error names the case
@@ -277,9 +285,10 @@ fn print_config_of(cfg: &CaseConfig) -> anyhow::Result<()> {
             "# ranks = {n}  (this mpirun's; not a case key: summary.json records it)\n"
         ));
     }
-    // every key, the unset ones as comments
+    // every key, the unset ones as comments (a key the resolved configuration sets is not)
+    let set: toml::Table = toml::from_str(&cfg.to_toml()).unwrap_or_default();
     for (k, default, allowed) in describe_keys(cfg.name())? {
-        if default == "unset" {
+        if default == "unset" && !set.contains_key(&k) {
             text.push_str(&format!("# {k} = …  (unset; allowed: {allowed})\n"));
         }
     }
@@ -346,16 +355,53 @@ fn run_and_plot(cfg: &CaseConfig, out: &Path, quiet: bool, force: bool) -> anyho
     } else {
         Ok(Vec::new())
     };
-    match figures {
-        Ok(files) if !quiet => {
-            for f in files {
-                eprint_line(&format!("wrote {}", f.display()));
+    let figures = match figures {
+        Ok(files) => {
+            if !quiet {
+                for f in files {
+                    eprint_line(&format!("wrote {}", f.display()));
+                }
             }
+            Ok(())
         }
-        Ok(_) => {}
-        Err(e) => eprint_line(&format!("warning: no figures: {e:#}")),
+        Err(e) => Err(e),
+    };
+    finish_with_figures(result, figures, out)
+}
+
+/// How `run` and `resume` end once the run has: a suspect result exits with 3 (any figure
+/// failure is a warning beside it); a figure that could not be written is an error (exit 1:
+/// the results are on disk, the figures are not, and a batch script must not read it as
+/// success).
+fn finish_with_figures(
+    result: anyhow::Result<crate::run::Summary>,
+    figures: anyhow::Result<()>,
+    out: &Path,
+) -> anyhow::Result<()> {
+    let s = match result {
+        Ok(s) => s,
+        // (a run that failed: its error is the one that matters, the figures' a warning)
+        Err(e) => {
+            if let Err(f) = figures {
+                eprint_line(&format!("warning: no figures: {f:#}"));
+            }
+            return Err(e);
+        }
+    };
+    match figures {
+        Err(e) if s.status == "suspect" => {
+            eprint_line(&format!("warning: no figures: {e:#}"));
+            suspect_is_an_error(&s, out)
+        }
+        Err(e) => Err(e.context(format!(
+            "the run in {} ended ({}, summary.json), but its figures could not be written; \
+             redraw them with `deltasph plot {}`",
+            out.display(),
+            s.status,
+            out.display()
+        ))),
+        Ok(()) => suspect_is_an_error(&s, out),
     }
-    suspect_is_an_error(&result?, out)
 }
 
 /// A run (or a resumed run) whose result is `suspect` is an error (the exit code 3), for `run`
@@ -426,10 +472,15 @@ fn validate_cases(
         threads,
     };
     install_interrupt_handler();
-    for f in crate::validate::validate(&opts)? {
+    let (files, failure) = crate::validate::validate(&opts)?;
+    for f in files {
         println_out(&format!("wrote {}", f.display()))?;
     }
-    Ok(())
+    // a failed check is the command's failure (exit code 1), after its files are written
+    match failure {
+        Some(f) => Err(f.into()),
+        None => Ok(()),
+    }
 }
 
 /// `deltasph resume DIR`: continue the run in `dir` (with `overrides` of its duration or
@@ -447,12 +498,12 @@ fn resume_and_plot(
     if !root {
         return result.map(|_| ());
     }
-    if dir.join("summary.json").exists()
-        && let Err(e) = plot_run(dir)
-    {
-        eprint_line(&format!("warning: no figures: {e:#}"));
-    }
-    suspect_is_an_error(&result?, dir)
+    let figures = if dir.join("summary.json").exists() {
+        plot_run(dir).map(|_| ())
+    } else {
+        Ok(())
+    };
+    finish_with_figures(result, figures, dir)
 }
 
 /// `deltasph bench`: the phase timings (or, with `ranks`, N virtual ranks against N threads),

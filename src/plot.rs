@@ -59,6 +59,28 @@ pub const COLORS: [RGBColor; 6] = [
     RGBColor(60, 60, 60),
 ];
 
+/// Write the RGB `canvas` of `size` to `path` as PNG, atomically (a temporary file synced and
+/// renamed over it: a full disk or a signal leaves the previous figure or none, never a
+/// truncated one; the error names the file).
+fn write_png(path: &Path, size: (u32, u32), canvas: &[u8]) -> anyhow::Result<()> {
+    let mut bytes = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut bytes, size.0, size.1);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut w = enc
+            .write_header()
+            .with_context(|| format!("cannot encode {}", path.display()))?;
+        w.write_image_data(canvas)
+            .with_context(|| format!("cannot encode {}", path.display()))?;
+    }
+    crate::io::write_atomic(path, &bytes).map_err(|e| {
+        // (no partial temporary file is left behind)
+        let _ = std::fs::remove_file(path.with_extension("tmp"));
+        anyhow::anyhow!("cannot write {}: {e}", path.display())
+    })
+}
+
 /// A line chart with labelled axes and a legend, written to `path` (PNG).
 pub fn line_chart(
     path: &Path,
@@ -94,75 +116,80 @@ pub fn line_chart(
     // one number format for the whole axis: scientific when the range is tiny or huge
     let big = y0.abs().max(y1.abs());
     let sci = !(2e-2..1e4).contains(&big);
-    let root = BitMapBackend::new(path, (1000, 640)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 24))
-        .margin(18)
-        .x_label_area_size(52)
-        .y_label_area_size(100)
-        .build_cartesian_2d(x0..x1, y0..y1)?;
-    chart
-        .configure_mesh()
-        .x_desc(xlabel)
-        .y_desc(ylabel)
-        .label_style(("sans-serif", 16))
-        .axis_desc_style(("sans-serif", 19))
-        .y_label_formatter(&|v| {
-            // a tick at zero is zero (not -4.24e-22 from the tick arithmetic)
-            let v = if v.abs() < 1e-9 * (y1 - y0) { 0.0 } else { *v };
-            if v == 0.0 {
-                "0".to_string()
-            } else if sci {
-                format!("{v:.2e}")
+    let size = (1000, 640);
+    // drawn in memory, written at once (write_png): never a truncated figure
+    let mut canvas = vec![0u8; size.0 as usize * size.1 as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut canvas, size).into_drawing_area();
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 24))
+            .margin(18)
+            .x_label_area_size(52)
+            .y_label_area_size(100)
+            .build_cartesian_2d(x0..x1, y0..y1)?;
+        chart
+            .configure_mesh()
+            .x_desc(xlabel)
+            .y_desc(ylabel)
+            .label_style(("sans-serif", 16))
+            .axis_desc_style(("sans-serif", 19))
+            .y_label_formatter(&|v| {
+                // a tick at zero is zero (not -4.24e-22 from the tick arithmetic)
+                let v = if v.abs() < 1e-9 * (y1 - y0) { 0.0 } else { *v };
+                if v == 0.0 {
+                    "0".to_string()
+                } else if sci {
+                    format!("{v:.2e}")
+                } else {
+                    format!("{v:.3}")
+                }
+            })
+            .draw()?;
+        for s in series {
+            let pts: Vec<(f64, f64)> =
+                s.x.iter()
+                    .zip(&s.y)
+                    .filter(|(x, y)| x.is_finite() && y.is_finite())
+                    .map(|(&x, &y)| (x, y))
+                    .collect();
+            let style = ShapeStyle::from(&s.color).stroke_width(2);
+            let color = s.color;
+            if s.markers {
+                chart
+                    .draw_series(
+                        pts.iter().map(|&(x, y)| {
+                            Circle::new((x, y), 6, ShapeStyle::from(&color).filled())
+                        }),
+                    )?
+                    .label(s.label.clone())
+                    .legend(move |(x, y)| Circle::new((x + 8, y), 5, color.filled()));
+            } else if s.dashed {
+                chart
+                    .draw_series(DashedLineSeries::new(pts, 10, 6, style))?
+                    .label(s.label.clone())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 8, y)], color.stroke_width(2))
+                    });
             } else {
-                format!("{v:.3}")
+                chart
+                    .draw_series(LineSeries::new(pts, style))?
+                    .label(s.label.clone())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
+                    });
             }
-        })
-        .draw()?;
-    for s in series {
-        let pts: Vec<(f64, f64)> =
-            s.x.iter()
-                .zip(&s.y)
-                .filter(|(x, y)| x.is_finite() && y.is_finite())
-                .map(|(&x, &y)| (x, y))
-                .collect();
-        let style = ShapeStyle::from(&s.color).stroke_width(2);
-        let color = s.color;
-        if s.markers {
-            chart
-                .draw_series(
-                    pts.iter()
-                        .map(|&(x, y)| Circle::new((x, y), 6, ShapeStyle::from(&color).filled())),
-                )?
-                .label(s.label.clone())
-                .legend(move |(x, y)| Circle::new((x + 8, y), 5, color.filled()));
-        } else if s.dashed {
-            chart
-                .draw_series(DashedLineSeries::new(pts, 10, 6, style))?
-                .label(s.label.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 8, y)], color.stroke_width(2))
-                });
-        } else {
-            chart
-                .draw_series(LineSeries::new(pts, style))?
-                .label(s.label.clone())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
         }
+        chart
+            .configure_series_labels()
+            .label_font(("sans-serif", 16))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(legend_corner(series, (x0, x1), (y0, y1)))
+            .draw()?;
+        root.present()?;
     }
-    chart
-        .configure_series_labels()
-        .label_font(("sans-serif", 16))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .position(legend_corner(series, (x0, x1), (y0, y1)))
-        .draw()?;
-    root.present()
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    write_png(path, size, &canvas)
 }
 
 /// The corner of the plot where the legend covers the fewest data points (the legend box is
@@ -688,60 +715,64 @@ pub fn particle_panels(path: &Path, title: &str, panels: &[ParticlePanel]) -> an
         * 1.08;
     let n = panels.len().max(1) as u32;
     let side = 620u32;
-    let root = BitMapBackend::new(path, (side * n, side + 40)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let root = root.titled(title, ("sans-serif", 24))?;
-    let areas = root.split_evenly((1, n as usize));
-    for (area, p) in areas.iter().zip(panels) {
-        let mut chart = ChartBuilder::on(area)
-            .caption(&p.title, ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(-ext..ext, -ext..ext)?;
-        chart
-            .configure_mesh()
-            .x_desc("x / R")
-            .y_desc("y / R")
-            .label_style(("sans-serif", 14))
-            .axis_desc_style(("sans-serif", 16))
-            .disable_mesh()
-            .draw()?;
-        let dot = ShapeStyle::from(&COLORS[0]).filled();
-        chart.draw_series(
-            p.x.iter()
-                .zip(&p.y)
-                .map(|(&x, &y)| Circle::new((x, y), 1, dot)),
-        )?;
-        let (a, b) = p.ellipse;
-        let pts: Vec<(f64, f64)> = (0..=400)
-            .map(|k| {
-                let th = k as f64 / 400.0 * std::f64::consts::TAU;
-                (a * th.cos(), b * th.sin())
-            })
-            .collect();
-        chart
-            .draw_series(DashedLineSeries::new(
-                pts,
-                8,
-                5,
-                ShapeStyle::from(&COLORS[1]).stroke_width(2),
-            ))?
-            .label("analytic free surface")
-            .legend(|(x, y)| {
-                PathElement::new(vec![(x, y), (x + 16, y)], COLORS[1].stroke_width(2))
-            });
-        chart
-            .configure_series_labels()
-            .label_font(("sans-serif", 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()?;
+    let size = (side * n, side + 40);
+    // drawn in memory, written at once (write_png): never a truncated figure
+    let mut canvas = vec![0u8; size.0 as usize * size.1 as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut canvas, size).into_drawing_area();
+        root.fill(&WHITE)?;
+        let root = root.titled(title, ("sans-serif", 24))?;
+        let areas = root.split_evenly((1, n as usize));
+        for (area, p) in areas.iter().zip(panels) {
+            let mut chart = ChartBuilder::on(area)
+                .caption(&p.title, ("sans-serif", 18))
+                .margin(12)
+                .x_label_area_size(40)
+                .y_label_area_size(50)
+                .build_cartesian_2d(-ext..ext, -ext..ext)?;
+            chart
+                .configure_mesh()
+                .x_desc("x / R")
+                .y_desc("y / R")
+                .label_style(("sans-serif", 14))
+                .axis_desc_style(("sans-serif", 16))
+                .disable_mesh()
+                .draw()?;
+            let dot = ShapeStyle::from(&COLORS[0]).filled();
+            chart.draw_series(
+                p.x.iter()
+                    .zip(&p.y)
+                    .map(|(&x, &y)| Circle::new((x, y), 1, dot)),
+            )?;
+            let (a, b) = p.ellipse;
+            let pts: Vec<(f64, f64)> = (0..=400)
+                .map(|k| {
+                    let th = k as f64 / 400.0 * std::f64::consts::TAU;
+                    (a * th.cos(), b * th.sin())
+                })
+                .collect();
+            chart
+                .draw_series(DashedLineSeries::new(
+                    pts,
+                    8,
+                    5,
+                    ShapeStyle::from(&COLORS[1]).stroke_width(2),
+                ))?
+                .label("analytic free surface")
+                .legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 16, y)], COLORS[1].stroke_width(2))
+                });
+            chart
+                .configure_series_labels()
+                .label_font(("sans-serif", 14))
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .position(SeriesLabelPosition::UpperRight)
+                .draw()?;
+        }
+        root.present()?;
     }
-    root.present()
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    write_png(path, size, &canvas)
 }
 
 /// A diverging blue–grey–red colour for v ∈ [−1, 1] (clamped); zero is a mid grey so that
@@ -795,57 +826,60 @@ pub fn field_panels(
     let pw = 560u32;
     let ph = ((pw as f64 - 60.0) * (y1 - y0) / (x1 - x0) + 80.0).clamp(200.0, 900.0) as u32;
     let bar_w = 170u32;
-    let root = BitMapBackend::new(path, (pw * cols as u32 + bar_w, ph * rows as u32 + 50))
-        .into_drawing_area();
-    root.fill(&WHITE)?;
-    let root = root.titled(title, ("sans-serif", 24))?;
-    let (grid, bar) = root.split_horizontally(pw * cols as u32);
-    let areas = grid.split_evenly((rows, cols));
-    for (area, p) in areas.iter().zip(panels) {
-        let mut chart = ChartBuilder::on(area)
-            .caption(&p.title, ("sans-serif", 17))
-            .margin(10)
-            .x_label_area_size(36)
-            .y_label_area_size(46)
-            .build_cartesian_2d(x0..x1, y0..y1)?;
-        chart
-            .configure_mesh()
+    let size = (pw * cols as u32 + bar_w, ph * rows as u32 + 50);
+    // drawn in memory, written at once (write_png): never a truncated figure
+    let mut canvas = vec![0u8; size.0 as usize * size.1 as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut canvas, size).into_drawing_area();
+        root.fill(&WHITE)?;
+        let root = root.titled(title, ("sans-serif", 24))?;
+        let (grid, bar) = root.split_horizontally(pw * cols as u32);
+        let areas = grid.split_evenly((rows, cols));
+        for (area, p) in areas.iter().zip(panels) {
+            let mut chart = ChartBuilder::on(area)
+                .caption(&p.title, ("sans-serif", 17))
+                .margin(10)
+                .x_label_area_size(36)
+                .y_label_area_size(46)
+                .build_cartesian_2d(x0..x1, y0..y1)?;
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_desc("x / L")
+                .y_desc("y / L")
+                .label_style(("sans-serif", 13))
+                .draw()?;
+            chart.draw_series(p.x.iter().zip(&p.y).zip(&p.value).map(|((&x, &y), &v)| {
+                Circle::new((x, y), 2, ShapeStyle::from(&diverging(v / vmax)).filled())
+            }))?;
+        }
+        // the colour bar
+        let mut cb = ChartBuilder::on(&bar)
+            .margin_top(40)
+            .margin_bottom(60)
+            .margin_left(10)
+            .margin_right(10)
+            .y_label_area_size(90)
+            .build_cartesian_2d(0.0..1.0, -vmax..vmax)?;
+        cb.configure_mesh()
             .disable_mesh()
-            .x_desc("x / L")
-            .y_desc("y / L")
+            .disable_x_axis()
+            .y_desc(bar_label)
             .label_style(("sans-serif", 13))
+            .axis_desc_style(("sans-serif", 15))
             .draw()?;
-        chart.draw_series(p.x.iter().zip(&p.y).zip(&p.value).map(|((&x, &y), &v)| {
-            Circle::new((x, y), 2, ShapeStyle::from(&diverging(v / vmax)).filled())
+        let n = 200;
+        cb.draw_series((0..n).map(|k| {
+            let a = -vmax + 2.0 * vmax * k as f64 / n as f64;
+            let b = -vmax + 2.0 * vmax * (k + 1) as f64 / n as f64;
+            Rectangle::new(
+                [(0.0, a), (1.0, b)],
+                diverging(0.5 * (a + b) / vmax).filled(),
+            )
         }))?;
+        root.present()?;
     }
-    // the colour bar
-    let mut cb = ChartBuilder::on(&bar)
-        .margin_top(40)
-        .margin_bottom(60)
-        .margin_left(10)
-        .margin_right(10)
-        .y_label_area_size(90)
-        .build_cartesian_2d(0.0..1.0, -vmax..vmax)?;
-    cb.configure_mesh()
-        .disable_mesh()
-        .disable_x_axis()
-        .y_desc(bar_label)
-        .label_style(("sans-serif", 13))
-        .axis_desc_style(("sans-serif", 15))
-        .draw()?;
-    let n = 200;
-    cb.draw_series((0..n).map(|k| {
-        let a = -vmax + 2.0 * vmax * k as f64 / n as f64;
-        let b = -vmax + 2.0 * vmax * (k + 1) as f64 / n as f64;
-        Rectangle::new(
-            [(0.0, a), (1.0, b)],
-            diverging(0.5 * (a + b) / vmax).filled(),
-        )
-    }))?;
-    root.present()
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(())
+    write_png(path, size, &canvas)
 }
 
 #[cfg(test)]

@@ -81,21 +81,82 @@ fn config(spec: &Spec, threads: usize) -> anyhow::Result<CaseConfig> {
     Ok(load(spec.case, &o)?)
 }
 
-/// Measured against reference: one line of the summary table.
+/// Measured against reference: one line of the summary table, with the check's tolerance and
+/// its verdict (None: a number shown beside the checks, not a check).
 struct Row {
     case: String,
     quantity: String,
     reference: String,
     measured: String,
+    tolerance: String,
+    pass: Option<bool>,
 }
 
+/// A row that is shown, not checked.
 fn row(case: &str, quantity: &str, reference: String, measured: String) -> Row {
     Row {
         case: case.into(),
         quantity: quantity.into(),
         reference,
         measured,
+        tolerance: "—".into(),
+        pass: None,
     }
+}
+
+/// A checked row: `value` must lie in `bounds` (inclusive; NaN fails), the tolerance of
+/// docs/validation.md, "The checks and their tolerances".
+fn checked(
+    case: &str,
+    quantity: &str,
+    reference: String,
+    measured: String,
+    value: f64,
+    (lo, hi): (f64, f64),
+) -> Row {
+    let tolerance = match (lo.is_finite(), hi.is_finite()) {
+        (true, true) if lo == hi => format!("= {}", fmt_bound(lo)),
+        (true, true) => format!("[{}, {}]", fmt_bound(lo), fmt_bound(hi)),
+        (false, true) => format!("≤ {}", fmt_bound(hi)),
+        (true, false) => format!("≥ {}", fmt_bound(lo)),
+        (false, false) => "any".into(),
+    };
+    Row {
+        case: case.into(),
+        quantity: quantity.into(),
+        reference,
+        measured,
+        tolerance,
+        pass: Some(value >= lo && value <= hi),
+    }
+}
+
+/// A tolerance's bound as the table shows it (short: 0.05, 1e-3, 2.6).
+fn fmt_bound(v: f64) -> String {
+    if v != 0.0 && (v.abs() < 1e-2 || v.abs() >= 1e4) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// The bounds of a check: those of the full resolutions, or the looser ones of `--quick`.
+fn bounds(quick: bool, full: (f64, f64), quick_bounds: (f64, f64)) -> (f64, f64) {
+    if quick { quick_bounds } else { full }
+}
+
+/// The checks of a validation that failed (`deltasph validate` exits with 1 when there is
+/// one): the table in `validation_summary.md` and on the terminal names them.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "{failed} of {checks} validation checks failed (the FAIL rows of {summary}; tolerances: \
+     docs/validation.md, \"The checks and their tolerances\"): {names}"
+)]
+pub struct ValidationFailed {
+    pub failed: usize,
+    pub checks: usize,
+    pub summary: String,
+    pub names: String,
 }
 
 fn summary(dir: &Path) -> anyhow::Result<serde_json::Value> {
@@ -121,8 +182,11 @@ fn write_columns(path: &Path, names: &[&str], cols: &[Vec<f64>]) -> anyhow::Resu
     write_atomic(path, s.as_bytes()).with_context(|| format!("cannot write {}", path.display()))
 }
 
-/// Run the validation cases and write figures, CSVs and the summary.
-pub fn validate(opts: &ValidateOptions) -> anyhow::Result<Vec<PathBuf>> {
+/// Run the validation cases and write figures, CSVs and the summary; returns the files written
+/// and, if a check failed, the failure (the CLI prints the files, then exits with 1).
+pub fn validate(
+    opts: &ValidateOptions,
+) -> anyhow::Result<(Vec<PathBuf>, Option<ValidationFailed>)> {
     let cases: Vec<&'static str> = match &opts.case {
         Some(c) => match CASES.iter().find(|n| *n == c) {
             Some(n) => vec![*n],
@@ -166,13 +230,14 @@ pub fn validate(opts: &ValidateOptions) -> anyhow::Result<Vec<PathBuf>> {
         let fig_dir = opts.out.join(case);
         std::fs::create_dir_all(&fig_dir)
             .with_context(|| format!("cannot create {}", fig_dir.display()))?;
+        let q = opts.quick;
         match case {
-            "hydrostatic_tank" => tank(&runs, &fig_dir, &mut files, &mut rows)?,
-            "standing_wave" => wave(&runs, &fig_dir, &mut files, &mut rows)?,
-            "dam_break" => dam(&runs, &fig_dir, &mut files, &mut rows)?,
-            "dam_break_wall" => dam_wall(&runs, &fig_dir, &mut files, &mut rows)?,
-            "dam_break_3d" => dam_3d(&runs, &fig_dir, &mut files, &mut rows)?,
-            "lid_driven_cavity" => cavity(&runs, &fig_dir, &mut files, &mut rows)?,
+            "hydrostatic_tank" => tank(&runs, &fig_dir, &mut files, &mut rows, q)?,
+            "standing_wave" => wave(&runs, &fig_dir, &mut files, &mut rows, q)?,
+            "dam_break" => dam(&runs, &fig_dir, &mut files, &mut rows, q)?,
+            "dam_break_wall" => dam_wall(&runs, &fig_dir, &mut files, &mut rows, q)?,
+            "dam_break_3d" => dam_3d(&runs, &fig_dir, &mut files, &mut rows, q)?,
+            "lid_driven_cavity" => cavity(&runs, &fig_dir, &mut files, &mut rows, q)?,
             _ => unreachable!(),
         }
     }
@@ -182,47 +247,110 @@ pub fn validate(opts: &ValidateOptions) -> anyhow::Result<Vec<PathBuf>> {
     }
     md.push_str(")\n\nMeasured against the reference of each gravity case with walls ");
     md.push_str("(docs/physics.md §10; docs/validation.md discusses the differences) and of the ");
-    md.push_str("lid-driven cavity (Ghia, Ghia & Shin 1982; docs/physics.md §16).\n\n");
-    md.push_str("| case | quantity | reference | measured |\n|---|---|---|---|\n");
+    md.push_str("lid-driven cavity (Ghia, Ghia & Shin 1982; docs/physics.md §16). Each check ");
+    md.push_str("passes when the measured value lies within its tolerance (docs/validation.md, ");
+    md.push_str("\"The checks and their tolerances\"");
+    if opts.quick {
+        md.push_str("; `--quick` has looser bounds at its lower resolutions");
+    }
+    md.push_str("); a row with no tolerance is shown, not checked.\n\n");
+    md.push_str("| case | quantity | reference | measured | tolerance | verdict |\n");
+    md.push_str("|---|---|---|---|---|---|\n");
     for r in &rows {
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} |",
             r.case,
             r.quantity.replace('|', "\\|"),
-            r.reference,
-            r.measured
+            r.reference.replace('|', "\\|"),
+            r.measured,
+            r.tolerance,
+            match r.pass {
+                Some(true) => "pass",
+                Some(false) => "FAIL",
+                None => "—",
+            }
         );
     }
+    let checks = rows.iter().filter(|r| r.pass.is_some()).count();
+    let failed: Vec<&Row> = rows.iter().filter(|r| r.pass == Some(false)).collect();
+    let _ = writeln!(md, "\n{} of {checks} checks passed.", checks - failed.len());
     let p = opts.out.join("validation_summary.md");
     write_atomic(&p, md.as_bytes()).with_context(|| format!("cannot write {}", p.display()))?;
+    for r in &failed {
+        crate::io::eprint_line(&format!(
+            "FAIL {}: {} = {} (tolerance {}; reference {})",
+            r.case, r.quantity, r.measured, r.tolerance, r.reference
+        ));
+    }
+    let failure = (!failed.is_empty()).then(|| ValidationFailed {
+        failed: failed.len(),
+        checks,
+        summary: p.display().to_string(),
+        names: failed
+            .iter()
+            .map(|r| format!("{}: {}", r.case, r.quantity))
+            .collect::<Vec<_>>()
+            .join("; "),
+    });
     files.push(p);
-    Ok(files)
+    Ok((files, failure))
 }
 
-fn common_rows(case: &str, s: &serde_json::Value, rows: &mut Vec<Row>) {
-    rows.push(row(
+/// The checks every case has: the run's status, its budget, its put-back particles (`leak_free`:
+/// the tank and the wave, where none is put back; elsewhere the run's own bound
+/// [`crate::run::SUSPECT_PUT_BACK`] per particle).
+fn common_rows(case: &str, s: &serde_json::Value, rows: &mut Vec<Row>, leak_free: bool) {
+    let status = s["status"].as_str().unwrap_or("missing");
+    rows.push(Row {
+        pass: Some(status == "completed"),
+        tolerance: "completed".into(),
+        ..row(
+            case,
+            "the run's status (summary.json)",
+            "completed".into(),
+            status.into(),
+        )
+    });
+    let drift = s["e_tot_drift_over_e_m0"].as_f64().unwrap_or(f64::NAN);
+    rows.push(checked(
         case,
-        "(E_tot − E_tot0)/E_m0 at the end",
+        "|E_tot − E_tot0|/E_m0 at the end",
         "time-integration error only".into(),
-        format!(
-            "{:.2e}",
-            s["e_tot_drift_over_e_m0"].as_f64().unwrap_or(f64::NAN)
-        ),
+        format!("{drift:.2e}"),
+        drift.abs(),
+        (0.0, VALIDATE_DRIFT),
     ));
-    rows.push(row(
+    let (put_back, n) = (
+        s["wall_reflections"].as_f64().unwrap_or(f64::NAN),
+        s["particles"].as_f64().unwrap_or(f64::NAN),
+    );
+    let bound = if leak_free {
+        0.0
+    } else {
+        crate::run::SUSPECT_PUT_BACK
+    };
+    rows.push(checked(
         case,
-        "particles reflected back from behind a wall",
+        "particles put back from behind a wall, per particle",
         "0".into(),
-        format!("{}", s["wall_reflections"]),
+        format!("{put_back} of {n} ({:.3})", put_back / n),
+        put_back / n,
+        (0.0, bound),
     ));
 }
+
+/// |E_tot − E_tot0|/E_m0 a validation run must keep: the budget closes to time-integration
+/// level (measured ≤ 1e-4 in every validation run, quick or full: docs/validation.md), ten times
+/// tighter than a run's own `suspect` bound.
+pub const VALIDATE_DRIFT: f64 = 1e-3;
 
 fn tank(
     runs: &Path,
     out: &Path,
     files: &mut Vec<PathBuf>,
     rows: &mut Vec<Row>,
+    quick: bool,
 ) -> anyhow::Result<()> {
     let dir = runs.join("hydrostatic_tank");
     let s = summary(&dir)?;
@@ -289,23 +417,29 @@ fn tank(
     let pf = *pr.col("p_floor")?.last().unwrap_or(&f64::NAN) / scale;
     let p0 = hydrostatic_pressure(0.0, hh, g, rho0, c0) / scale;
     let c = "hydrostatic_tank";
-    rows.push(row(
+    rows.push(checked(
         c,
         "max |p − p_exact|/(ρ0gH) below H − 2h",
-        "≤ 0.01".into(),
+        "0".into(),
         format!("{worst:.2e}"),
+        worst,
+        (0.0, 0.01),
     ));
-    rows.push(row(
+    rows.push(checked(
         c,
-        "floor probe p/(ρ0gH) at the end",
+        "floor probe p/(ρ0gH) at the end, relative to the exact",
         format!("{p0:.6}"),
-        format!("{pf:.6}"),
+        format!("{pf:.6} ({:+.2e})", pf / p0 - 1.0),
+        (pf / p0 - 1.0).abs(),
+        (0.0, 2e-3),
     ));
-    rows.push(row(
+    rows.push(checked(
         c,
         "max |u|/√(gH) over the run",
-        "≪ 1 (< 1e-2)".into(),
+        "0 (at rest)".into(),
         format!("{umax:.2e}"),
+        umax,
+        (0.0, 1e-2),
     ));
     // the force on the walls at the end (wall_forces.csv): the floor carries the weight, a
     // side wall ∫p dy of the exact profile
@@ -313,19 +447,26 @@ fn tank(
     let last = |k: &str| -> anyhow::Result<f64> { Ok(*wf.col(k)?.last().unwrap_or(&f64::NAN)) };
     let weight = fin.col("m")?.iter().sum::<f64>() * g;
     let side = hydrostatic_side_force(hh, g, rho0, c0);
-    rows.push(row(
+    let floor = last("y0_Fy")? / weight;
+    rows.push(checked(
         c,
-        "floor force / weight Σm g (wall_forces.csv)",
+        "floor force / weight Σm g (wall_forces.csv), + 1",
         "−1".into(),
-        format!("{:.5}", last("y0_Fy")? / weight),
+        format!("{floor:.5}"),
+        (floor + 1.0).abs(),
+        (0.0, 5e-3),
     ));
-    rows.push(row(
+    let (left, right) = (last("x0_Fx")? / side, last("x1_Fx")? / side);
+    rows.push(checked(
         c,
-        "side-wall forces / ∫p_exact dy (left, right)",
+        "side-wall forces / ∫p_exact dy (left, right), largest |∓1 − F|",
         "−1, +1".into(),
-        format!("{:.5}, {:.5}", last("x0_Fx")? / side, last("x1_Fx")? / side),
+        format!("{left:.5}, {right:.5}"),
+        (left + 1.0).abs().max((right - 1.0).abs()),
+        (0.0, 5e-3),
     ));
-    common_rows(c, &s, rows);
+    let _ = quick; // the tank's tolerances hold at both resolutions
+    common_rows(c, &s, rows, true);
     Ok(())
 }
 
@@ -334,6 +475,7 @@ fn wave(
     out: &Path,
     files: &mut Vec<PathBuf>,
     rows: &mut Vec<Row>,
+    quick: bool,
 ) -> anyhow::Result<()> {
     let omega = standing_wave_omega(1.0, 1.0);
     let period = 2.0 * PI / omega;
@@ -374,14 +516,16 @@ fn wave(
             let qn = e.col("Q_nu")?;
             let n = t.len() - 1;
             let lamb_q = e0 * (1.0 - (-4.0 * nu * k * k * t[n]).exp());
-            rows.push(row(
+            rows.push(checked(
                 "standing_wave",
                 &format!(
                     "Q_ν / (E0(1 − e^(−4νk²t))) at t = {:.1}T, Re = 1000",
                     t[n] / period
                 ),
-                "1 (± 0.1)".into(),
+                "1 (Lamb)".into(),
                 format!("{:.3}", qn[n] / lamb_q),
+                qn[n] / lamb_q,
+                (0.9, 1.1),
             ));
             cols.push(tt.clone());
             cols.push(ew.clone());
@@ -401,22 +545,26 @@ fn wave(
             } else {
                 f64::NAN
             };
-            rows.push(row(
+            rows.push(checked(
                 "standing_wave",
-                "period T√(g/H) (ε = 0.1, from η(0, t) zero crossings)",
+                "period T√(g/H) (ε = 0.1, from η(0, t) zero crossings), relative",
                 format!("{period:.4} (linear theory)"),
                 format!("{measured:.4} ({:+.2}%)", 100.0 * (measured / period - 1.0)),
+                (measured / period - 1.0).abs(),
+                (0.0, 0.01),
             ));
             let s = summary(&dir)?;
             let n = t.len() - 1;
             let q = e.col("Q_delta")?;
-            rows.push(row(
+            rows.push(checked(
                 "standing_wave",
                 &format!("inviscid: Q_δ/E0 after {:.1} periods", t[n] / period),
-                "small (numerical dissipation)".into(),
+                "0 (numerical dissipation only)".into(),
                 format!("{:.2e}", q[n] / e0),
+                q[n] / e0,
+                bounds(quick, (0.0, 0.03), (0.0, 0.1)),
             ));
-            common_rows("standing_wave", &s, rows);
+            common_rows("standing_wave", &s, rows, true);
             cols.insert(0, tt.clone());
             cols.insert(1, ew.clone());
         }
@@ -451,6 +599,7 @@ fn dam(
     out: &Path,
     files: &mut Vec<PathBuf>,
     rows: &mut Vec<Row>,
+    quick: bool,
 ) -> anyhow::Result<()> {
     let dir = runs.join("dam_break");
     let s = summary(&dir)?;
@@ -487,29 +636,44 @@ fn dam(
         .iter()
         .filter(|(tm, _)| [0.84, 1.43, 1.98, 2.51, 2.83].contains(tm))
     {
-        if let Some(zi) = interpolate(&t, &z, tm) {
-            rows.push(row(
-                "dam_break",
-                &format!("front Z at T = {tm}"),
-                format!("{zm} (Martin & Moyce)"),
-                format!("{zi:.3} ({:+.1}%)", 100.0 * (zi / zm - 1.0)),
-            ));
-        }
+        let zi = interpolate(&t, &z, tm).unwrap_or(f64::NAN);
+        rows.push(checked(
+            "dam_break",
+            &format!("front Z at T = {tm}, Z/Z_MM − 1 (the known lead: a start delay)"),
+            format!("{zm} (Martin & Moyce)"),
+            format!("{zi:.3} ({:+.1}%)", 100.0 * (zi / zm - 1.0)),
+            zi / zm - 1.0,
+            (0.0, 0.25),
+        ));
     }
     let (delay, err) = martin_moyce_offset(&t, &z);
-    rows.push(row(
+    rows.push(checked(
         "dam_break",
-        "front with the experiment's start delay ΔT fitted (its gate): ΔT, max |Z/Z_MM − 1| over T ∈ [0.8, 3]",
-        "small (a delay only)".into(),
-        format!("ΔT = {delay:.3}, {:.1}%", 100.0 * err),
+        "the experiment's start delay ΔT fitted (its gate)",
+        "a delay of the gate's opening".into(),
+        format!("ΔT = {delay:.3}"),
+        delay,
+        (0.15, 0.4),
     ));
-    rows.push(row(
+    rows.push(checked(
+        "dam_break",
+        "with ΔT fitted: max |Z/Z_MM − 1| over T ∈ [0.8, 3]",
+        "0".into(),
+        format!("{:.1}%", 100.0 * err),
+        err,
+        (0.0, 0.04),
+    ));
+    let speed = martin_moyce_speed_ratio(&t, &z);
+    rows.push(checked(
         "dam_break",
         "mean front speed from Z = 1.67 to 3.44 over Martin & Moyce's (T = 1.43 → 2.83)",
         "1".into(),
-        format!("{:.3}", martin_moyce_speed_ratio(&t, &z)),
+        format!("{speed:.3}"),
+        speed,
+        (0.95, 1.05),
     ));
-    common_rows("dam_break", &s, rows);
+    let _ = quick; // the dam break's tolerances hold at both resolutions
+    common_rows("dam_break", &s, rows, false);
     Ok(())
 }
 
@@ -518,6 +682,7 @@ fn dam_wall(
     out: &Path,
     files: &mut Vec<PathBuf>,
     rows: &mut Vec<Row>,
+    quick: bool,
 ) -> anyhow::Result<()> {
     let dir = runs.join("dam_break_wall");
     let s = summary(&dir)?;
@@ -547,34 +712,44 @@ fn dam_wall(
     )?;
     files.push(csv);
     let arrival = first_above(&t, &p1, 0.05);
-    let window: Vec<f64> = t
-        .iter()
-        .zip(&p1)
-        .filter(|(t, _)| **t >= arrival && **t <= arrival + 1.0)
-        .map(|(_, p)| *p)
-        .collect();
-    let peak = window.iter().cloned().fold(f64::NAN, f64::max);
+    // the peak of the running median over ±0.05 (the sensor's one-sample impact spikes, tens
+    // of ρ0gH, are not a resolved peak: the raw maximum is shown beside it)
+    let in_window = |v: &[f64]| -> f64 {
+        t.iter()
+            .zip(v)
+            .filter(|(t, _)| **t >= arrival && **t <= arrival + 1.0)
+            .map(|(_, p)| *p)
+            .fold(f64::NAN, f64::max)
+    };
+    let (peak, raw_peak) = (in_window(&running_median(&t, &p1, 0.05)), in_window(&p1));
     let mean = window_mean(&t, &p1, 3.5, 5.5);
     let c = "dam_break_wall";
-    rows.push(row(
+    rows.push(checked(
         c,
         "P1: first arrival t√(g/H) (p > 0.05ρ0gH)",
-        "≈ 2.5".into(),
+        "≈ 2.5 (Zhou et al. 1999)".into(),
         format!("{arrival:.3}"),
+        arrival,
+        (2.4, 2.6),
     ));
-    rows.push(row(
+    rows.push(checked(
         c,
-        "P1: first peak p/(ρ0gH) (within 1 of arrival)",
-        "≈ 0.7".into(),
-        format!("{peak:.3}"),
+        "P1: first peak p/(ρ0gH) within 1 of arrival (running median over ±0.05)",
+        "≈ 0.7 (Zhou et al. 1999)".into(),
+        format!("{peak:.3} (raw samples: {raw_peak:.3})"),
+        peak,
+        (0.35, 1.4),
     ));
-    rows.push(row(
+    rows.push(checked(
         c,
-        "P1: mean p/(ρ0gH) over t√(g/H) ∈ [3.5, 5.5]",
-        "≈ 0.55 (plateau)".into(),
+        "P1: mean p/(ρ0gH) over t√(g/H) ∈ [3.5, 5.5] (the mirror walls' known deficit)",
+        "≈ 0.55 (plateau, Zhou et al. 1999)".into(),
         format!("{mean:.3}"),
+        mean,
+        (0.35, 0.75),
     ));
-    common_rows(c, &s, rows);
+    let _ = quick; // the same tolerances at both resolutions
+    common_rows(c, &s, rows, false);
     Ok(())
 }
 
@@ -588,6 +763,7 @@ fn cavity(
     out: &Path,
     files: &mut Vec<PathBuf>,
     rows: &mut Vec<Row>,
+    quick: bool,
 ) -> anyhow::Result<()> {
     let dir = runs.join("lid_driven_cavity");
     let s = summary(&dir)?;
@@ -656,16 +832,22 @@ fn cavity(
         ("u_dev_max_over_u", "u(0.5, y)"),
         ("v_dev_max_over_u", "v(x, 0.5)"),
     ] {
-        rows.push(row(
+        rows.push(checked(
             "lid_driven_cavity",
             &format!("max |{what} − Ghia| / U over Ghia's 17 points"),
-            "≤ 0.03 at Re = 100, L/Δx = 50".into(),
+            "0 (Ghia, Ghia & Shin 1982)".into(),
             format!("{:.4}", num(&r[key])),
+            num(&r[key]),
+            bounds(quick, (0.0, 0.03), (0.0, CAVITY_QUICK_DEV)),
         ));
     }
-    common_rows("lid_driven_cavity", &s, rows);
+    common_rows("lid_driven_cavity", &s, rows, false);
     Ok(())
 }
+
+/// The cavity's largest centreline deviation from Ghia's points allowed by `--quick` (L/Δx =
+/// 20, where the full run's 0.03 at L/Δx = 50 is not reached; docs/validation.md).
+const CAVITY_QUICK_DEV: f64 = 0.06;
 
 fn running_median(t: &[f64], v: &[f64], half: f64) -> Vec<f64> {
     let (mut lo, mut hi) = (0, 0);
@@ -708,6 +890,7 @@ fn dam_3d(
     out: &Path,
     files: &mut Vec<PathBuf>,
     rows: &mut Vec<Row>,
+    quick: bool,
 ) -> anyhow::Result<()> {
     let dir = runs.join("dam_break_3d");
     let s = summary(&dir)?;
@@ -771,24 +954,35 @@ fn dam_3d(
     files.push(csv);
     let arrival = first_above(&t, &raw[0], 0.05);
     let c = "dam_break_3d";
-    rows.push(row(
+    rows.push(checked(
         c,
         "S1: first arrival t√(g/H) (p > 0.05ρ0gH)",
         "≈ 2.4–2.5 (2D: dam_break_wall's P1)".into(),
         format!("{arrival:.3}"),
+        arrival,
+        (2.3, 2.6),
     ));
-    rows.push(row(
+    let (s1, s4) = (
+        window_mean(&t, &raw[0], 3.5, 5.5),
+        window_mean(&t, &raw[3], 3.5, 5.5),
+    );
+    rows.push(checked(
         c,
-        "S1 (y = 0.01H): mean p/(ρ0gH) over t√(g/H) ∈ [3.5, 5.5]",
+        "S1 (y = 0.01H): mean p/(ρ0gH) over t√(g/H) ∈ [3.5, 5.5] (the known excess)",
         format!("≈ {S1_PLATEAU} (Lobovsky et al. 2014)"),
-        format!("{:.3}", window_mean(&t, &raw[0], 3.5, 5.5)),
+        format!("{s1:.3}"),
+        s1,
+        (0.45, 1.0),
     ));
-    rows.push(row(
+    rows.push(checked(
         c,
-        "S4 (y = 0.2667H): mean p/(ρ0gH) over t√(g/H) ∈ [3.5, 5.5]",
+        "S4 (y = 0.2667H): mean p/(ρ0gH) over t√(g/H) ∈ [3.5, 5.5] (the known deficit)",
         "≈ 0.55 (Zhou et al. 1999's P1, the same height and geometry)".into(),
-        format!("{:.3}", window_mean(&t, &raw[3], 3.5, 5.5)),
+        format!("{s4:.3}"),
+        s4,
+        (0.3, 0.75),
     ));
-    common_rows(c, &s, rows);
+    let _ = quick; // the same tolerances at both resolutions
+    common_rows(c, &s, rows, false);
     Ok(())
 }

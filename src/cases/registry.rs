@@ -253,13 +253,23 @@ pub fn describe_keys(case: &str) -> Result<Vec<(String, String, String)>, Config
         .copied()
         .chain(NUMERICS_KEYS.iter().copied())
         .map(|(k, allowed)| {
-            let default = resolved
-                .get(k)
-                .map_or_else(|| "unset".to_string(), |v| v.to_string());
+            let default = match resolved.get(k) {
+                // (a tank's gravity is resolved with its dimension)
+                Some(toml::Value::Array(a)) if a.is_empty() && k == "gravity" => {
+                    "[0, -1] (3D: [0, -1, 0])".to_string()
+                }
+                Some(v) => v.to_string(),
+                None => "unset".to_string(),
+            };
             (k.to_string(), default, allowed.to_string())
         })
         .collect())
 }
+
+/// What the tank of a case file is (`deltasph cases`; it runs from a file, not by its name).
+pub const TANK_DESCRIPTION: &str = "a tank you describe in a TOML case file (case = \"tank\"): \
+     fluid blocks, walls, solids, probes, gauges, 2D or 3D; run `deltasph run FILE.toml` \
+     (examples: cases/tank.toml, cases/tank_3d.toml, cases/trapezoid.toml)";
 
 /// Resolve a case argument: a built-in name or a path to a TOML file.
 pub fn load(case: &str, overrides: &[(String, toml::Value)]) -> Result<CaseConfig, ConfigError> {
@@ -269,7 +279,8 @@ pub fn load(case: &str, overrides: &[(String, toml::Value)]) -> Result<CaseConfi
         return CaseConfig::from_named(case, t, overrides, None);
     }
     let path = Path::new(case);
-    if path.extension().is_some_and(|e| e == "toml") || path.exists() {
+    // (a link that leads nowhere is a case file the user named: its error says why)
+    if path.extension().is_some_and(|e| e == "toml") || path.symlink_metadata().is_ok() {
         return CaseConfig::from_file(path, overrides);
     }
     err(format!(

@@ -161,7 +161,12 @@ pub(crate) const NUMERICS_KEYS: &[(&str, &str)] = &[
         "neighbour_list",
         "one of \"fast\", \"compact\" (compact: ~0.7 bytes per pair, slower passes)",
     ),
-    ("h_over_dx", "a number in [1, 4]"),
+    (
+        "h_over_dx",
+        "a number in [1, 4] (below 2 costs accuracy: the drop's a(t) error over one period at \
+         R/Δx = 20 is 0.0057 R at 2, 0.032 R at 1.5, 0.074 R at 1; a run far from its analytic \
+         reference ends suspect)",
+    ),
     ("rho0", "a number > 0"),
     (
         "checkpoint_every",
@@ -406,16 +411,26 @@ pub(crate) fn locate(e: ConfigError, path: &Path, text: &str, table: &toml::Tabl
     } else {
         e.map(|m| format!("{prefix} {m}"))
     };
-    let Some(key) = e.key.clone().filter(|k| table.contains_key(k)) else {
+    // a key inside an entry of an array of tables (`fluid[0].z`, from the reader): the entry
+    let (key, entry) = match e.key.as_deref().and_then(|k| {
+        let (name, rest) = k.split_once('[')?;
+        let index: usize = rest.split(']').next()?.parse().ok()?;
+        Some((name.to_string(), index + 1))
+    }) {
+        Some((name, index)) => (Some(name), Some(index)),
+        None => (e.key.clone(), e.entry),
+    };
+    let Some(key) = key.filter(|k| table.contains_key(k)) else {
         return e;
     };
-    let line = match e.entry {
-        // an entry of an array of tables (`[[fluid]]`, `[[wall]]`): its header
+    let line = match entry {
+        // an entry of an array of tables (`[[fluid]]`, `[[wall]]`): its header, a comment after
+        // it or not
         Some(k) => {
             let header = format!("[[{key}]]");
             text.lines()
                 .enumerate()
-                .filter(|(_, l)| l.trim() == header)
+                .filter(|(_, l)| l.split('#').next().unwrap_or("").trim() == header)
                 .nth(k.saturating_sub(1))
                 .map(|(n, _)| n + 1)
         }
@@ -706,11 +721,60 @@ pub const MAX_CASE_FILE: u64 = 1 << 20;
 
 /// Read a case file of at most [`MAX_CASE_FILE`] bytes (also from a device or a pipe, which
 /// report no length: read at most one byte more than allowed).
+/// What is wrong with `path` if it is a symbolic link that leads nowhere: a dangling link (its
+/// target, which does not exist) or a loop of links; None otherwise.
+pub fn broken_link(path: &Path) -> Option<String> {
+    let meta = path.symlink_metadata().ok()?;
+    if !meta.file_type().is_symlink() {
+        return None;
+    }
+    match std::fs::metadata(path) {
+        Ok(_) => None,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            let target = std::fs::read_link(path)
+                .map(|t| t.display().to_string())
+                .unwrap_or_else(|_| "?".into());
+            Some(format!(
+                "a symbolic link to {target}, which does not exist (a dangling link): point it \
+                 at an existing file or remove it"
+            ))
+        }
+        Err(_) => Some(
+            "a loop of symbolic links (the link leads back to itself): point it at an existing \
+             file or remove it"
+                .into(),
+        ),
+    }
+}
+
 pub(crate) fn read_bounded(path: &Path) -> Result<String, ConfigError> {
     use std::io::Read;
     let cannot = |e: std::io::Error| {
         ConfigError::new(format!("cannot read case file {}: {e}", path.display()))
     };
+    if let Some(why) = broken_link(path) {
+        return err(format!("case file {}: {why}", path.display()));
+    }
+    // (opening a FIFO would wait for a writer forever; a device never ends)
+    let meta = std::fs::metadata(path).map_err(cannot)?;
+    if !meta.is_file() {
+        use std::os::unix::fs::FileTypeExt;
+        let t = meta.file_type();
+        let what = if meta.is_dir() {
+            "a directory"
+        } else if t.is_fifo() {
+            "a FIFO (named pipe)"
+        } else if t.is_socket() {
+            "a socket"
+        } else {
+            "a device"
+        };
+        return err(format!(
+            "case file {}: {what}, not a regular file: not a case file (write the case to a \
+             file and pass its path)",
+            path.display()
+        ));
+    }
     let f = std::fs::File::open(path).map_err(cannot)?;
     let mut bytes = Vec::new();
     f.take(MAX_CASE_FILE + 1)

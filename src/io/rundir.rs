@@ -123,6 +123,13 @@ fn is_temporary_of(name: &str, file: &str) -> bool {
 /// a user's `energy.csv`), or anything at all but no manifest, is always refused. Files of
 /// the user inside the run's `figures/` or `particles/` are not deltasph's: they stay.
 pub fn prepare_new(dir: &Path, force: bool) -> anyhow::Result<()> {
+    if let Some(why) = crate::io::config::broken_link(dir) {
+        bail!(
+            "--out {}: {}",
+            dir.display(),
+            why.replace("an existing file", "an existing directory")
+        );
+    }
     if dir.exists() && !dir.is_dir() {
         bail!("--out {}: exists and is not a directory", dir.display());
     }
@@ -131,6 +138,9 @@ pub fn prepare_new(dir: &Path, force: bool) -> anyhow::Result<()> {
             .with_context(|| format!("cannot create output directory {}", dir.display()))?;
         return start_manifest(dir, &[]);
     }
+    // a directory deltasph has locked before: examined under its lock, so that a run writing
+    // it now is reported as such (never as its temporary files or as a previous run to resume)
+    let held = lock_existing(dir)?;
     let listed = read_manifest(dir)?;
     let files: Vec<&str> = listed
         .iter()
@@ -220,7 +230,10 @@ pub fn prepare_new(dir: &Path, force: bool) -> anyhow::Result<()> {
         );
     }
     // (the lock is taken before anything is removed: a running run is never cleared)
-    let _lock = lock(dir)?;
+    let _lock = match held {
+        Some(f) => f,
+        None => lock(dir)?,
+    };
     for p in present.iter().chain(&temporaries) {
         if p.symlink_metadata().is_ok_and(|m| m.is_dir()) {
             bail!(
@@ -245,6 +258,18 @@ pub fn prepare_new(dir: &Path, force: bool) -> anyhow::Result<()> {
     start_manifest(dir, &dirs)
 }
 
+/// The run directory's advisory lock if its lock file exists (a directory deltasph ran in):
+/// taken, or the refusal of [`lock`] when another run holds it; None where there is no lock file
+/// (nothing is created in a directory that may not be deltasph's).
+fn lock_existing(dir: &Path) -> anyhow::Result<Option<File>> {
+    let path = dir.join(LOCK);
+    match std::fs::OpenOptions::new().write(true).open(&path) {
+        Ok(f) => try_lock(dir, &path, f).map(Some),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(e).with_context(|| format!("cannot open {}", path.display())),
+    }
+}
+
 /// Take the run directory's advisory lock (released when the file is dropped); refuse if
 /// another deltasph process holds it.
 pub fn lock(dir: &Path) -> anyhow::Result<File> {
@@ -257,6 +282,11 @@ pub fn lock(dir: &Path) -> anyhow::Result<File> {
         .write(true)
         .open(&path)
         .with_context(|| format!("cannot open {}", path.display()))?;
+    try_lock(dir, &path, f)
+}
+
+/// Lock `f` (the lock file `path` of `dir`), or refuse naming the run that holds it.
+fn try_lock(dir: &Path, path: &Path, f: File) -> anyhow::Result<File> {
     match f.try_lock() {
         Ok(()) => Ok(f),
         Err(std::fs::TryLockError::WouldBlock) => bail!(
@@ -273,6 +303,33 @@ pub fn lock(dir: &Path) -> anyhow::Result<File> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_directory_being_written_is_refused_as_such() {
+        let d = tempfile::tempdir().unwrap();
+        let run = d.path().join("run");
+        prepare_new(&run, false).unwrap();
+        // another run holds the lock and is writing: its files, listed or not yet, and its
+        // temporary files are not a previous run to resume, nor someone else's files
+        let _held = lock(&run).unwrap();
+        record(&run, &["energy.csv", "summary.json"]).unwrap();
+        std::fs::write(run.join("energy.csv"), "t\n").unwrap();
+        for force in [false, true] {
+            let e = prepare_new(&run, force).unwrap_err().to_string();
+            assert!(
+                e.contains("another deltasph run is writing this directory"),
+                "{e}"
+            );
+        }
+        std::fs::write(run.join("config.tmp"), "x").unwrap();
+        std::fs::write(run.join("summary.tmp"), "x").unwrap();
+        let e = prepare_new(&run, false).unwrap_err().to_string();
+        assert!(
+            e.contains("another deltasph run is writing this directory"),
+            "{e}"
+        );
+        assert!(run.join("energy.csv").exists() && run.join("summary.tmp").exists());
+    }
 
     #[test]
     fn refuses_foreign_and_previous_runs() {

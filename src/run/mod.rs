@@ -73,6 +73,19 @@ pub fn shown_entries<const D: usize>(sim: &Simulation<D>) -> [bool; ENTRIES] {
 /// over 12 periods: 0.44; the wall impact at CFL 2: 0.04).
 pub const SUSPECT_DRIFT: f64 = 1e-2;
 
+/// Particles put back from behind a wall or solid (summary.json's `wall_reflections`, the
+/// safety net of docs/physics.md §9 and §17), per fluid particle, above which a completed run is
+/// reported `suspect`: the boundary leaks. The built-in cases at their defaults and the tests'
+/// resolutions stay below it (docs/user-guide.md, "Input checks and what a run reports", gives
+/// the measured fractions); a small no-slip 3D dam break puts every particle back 7 times.
+pub const SUSPECT_PUT_BACK: f64 = 1.0;
+
+/// max |a − a_exact|/R (the drops' `a_error_max`) above which a completed run is reported
+/// `suspect`: the result is far from its analytic reference. The paper's resolutions stay
+/// below it over the 12 periods of its study (0.149, 0.087, 0.056 at R/Δx = 50, 100, 200:
+/// docs/reproduction.md), h/Δx = 1 does not.
+pub const SUSPECT_A_ERROR: f64 = 0.25;
+
 /// Why a completed run's result should not be trusted, if it should not.
 fn suspect_reason(s: &Summary) -> Option<String> {
     let mut figures = vec![
@@ -99,6 +112,27 @@ fn suspect_reason(s: &Summary) -> Option<String> {
             "completed, but the energy budget does not close: (E_tot − E_tot0)/E_m0 = {d:.3e} \
              (a sound run stays below {SUSPECT_DRIFT:e}); the time step is too large for this \
              case (try a smaller cfl) or the scheme is unstable here"
+        ));
+    }
+    let leaks = s.wall_reflections as f64 / s.particles.max(1) as f64;
+    if leaks > SUSPECT_PUT_BACK {
+        return Some(format!(
+            "completed, but the walls leak: {} particles were put back from behind a wall or \
+             solid for {} fluid particles ({leaks:.2} each; a sound run stays below \
+             {SUSPECT_PUT_BACK}, docs/physics.md §9): the boundary does not hold this flow at \
+             this resolution (try a finer resolution, or boundary = \"ghost\" where the case \
+             takes it)",
+            s.wall_reflections, s.particles
+        ));
+    }
+    if let Some(a) = s.a_error_max
+        && a > SUSPECT_A_ERROR
+    {
+        return Some(format!(
+            "completed, but a(t) is far from its analytic reference: max |a − a_exact|/R = \
+             {a:.3} (a sound run stays below {SUSPECT_A_ERROR}); h_over_dx below 2 or a coarse \
+             resolution cost this accuracy (docs/reproduction.md, \"Where the a(t) error comes \
+             from\")"
         ));
     }
     None
@@ -251,7 +285,7 @@ fn run_with(
         .num_threads(threads)
         .build()
         .context("cannot start the thread pool")?;
-    pool.install(|| match prepare(cfg).map_err(|e| anyhow::anyhow!("{e}"))? {
+    pool.install(|| match prepare(cfg).map_err(|e| setup_error(cfg, e))? {
         AnyPrepared::Two(p) => run_inner(cfg, p, out, threads, opts, resume, comm),
         AnyPrepared::Three(p) => run_inner(cfg, p, out, threads, opts, resume, comm),
     })
@@ -879,6 +913,85 @@ fn available_memory() -> Option<f64> {
     Some(kb * 1024.0)
 }
 
+/// A number of bytes in a cgroup or /proc file (`max`, or a value beyond any machine: none).
+fn bytes_in(path: &str) -> Option<f64> {
+    let v: f64 = std::fs::read_to_string(path).ok()?.trim().parse().ok()?;
+    (v < 1e18).then_some(v)
+}
+
+/// The memory left under this process's cgroup limit (a batch job's `--mem`, a container's
+/// limit): cgroup v2 `memory.max` less `memory.current`, or v1 `memory.limit_in_bytes` less
+/// `memory.usage_in_bytes`, at the process's cgroup or (in a cgroup namespace) the mount's root.
+fn cgroup_memory() -> Option<f64> {
+    let groups = std::fs::read_to_string("/proc/self/cgroup").unwrap_or_default();
+    let mut candidates = Vec::new();
+    for line in groups.lines() {
+        let mut f = line.splitn(3, ':');
+        let (_, ctl, path) = (f.next()?, f.next()?, f.next()?);
+        if ctl.is_empty() {
+            candidates.push((
+                format!("/sys/fs/cgroup{path}"),
+                "memory.max",
+                "memory.current",
+            ));
+        } else if ctl.split(',').any(|c| c == "memory") {
+            candidates.push((
+                format!("/sys/fs/cgroup/memory{path}"),
+                "memory.limit_in_bytes",
+                "memory.usage_in_bytes",
+            ));
+        }
+    }
+    candidates.push(("/sys/fs/cgroup".into(), "memory.max", "memory.current"));
+    candidates.push((
+        "/sys/fs/cgroup/memory".into(),
+        "memory.limit_in_bytes",
+        "memory.usage_in_bytes",
+    ));
+    candidates.into_iter().find_map(|(dir, limit, usage)| {
+        let limit = bytes_in(&format!("{}/{limit}", dir.trim_end_matches('/')))?;
+        let used = bytes_in(&format!("{}/{usage}", dir.trim_end_matches('/'))).unwrap_or(0.0);
+        Some((limit - used).max(0.0))
+    })
+}
+
+/// The address space left under `ulimit -v` (RLIMIT_AS: /proc/self/limits' "Max address space"
+/// less this process's VmSize), less the allocator's per-thread arenas and the threads' stacks
+/// the run will map (64 MiB per thread).
+fn address_space_left(threads: usize) -> Option<f64> {
+    let limits = std::fs::read_to_string("/proc/self/limits").ok()?;
+    let line = limits
+        .lines()
+        .find(|l| l.starts_with("Max address space"))?;
+    let soft: f64 = line
+        .trim_start_matches("Max address space")
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()?;
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let size_kb: f64 = status
+        .lines()
+        .find(|l| l.starts_with("VmSize:"))
+        .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
+        .unwrap_or(0.0);
+    Some((soft - size_kb * 1024.0 - 64.0 * 1048576.0 * threads as f64).max(0.0))
+}
+
+/// The memory a run may use and what limits it: the smallest of the machine's available memory,
+/// the cgroup's limit and the address-space limit (`ulimit -v`) of this process.
+pub fn memory_budget(threads: usize) -> Option<(f64, &'static str)> {
+    [
+        available_memory().map(|m| (m, "this machine has")),
+        cgroup_memory().map(|m| (m, "this job's cgroup memory limit leaves")),
+        address_space_left(threads)
+            .map(|m| (m, "this process's address-space limit (ulimit -v) leaves")),
+    ]
+    .into_iter()
+    .flatten()
+    .min_by(|a, b| a.0.total_cmp(&b.0))
+}
+
 /// The case ready to run, its neighbour list stored as `neighbour_list` asks (from the first
 /// build on: the preflight's too).
 fn prepare(cfg: &CaseConfig) -> Result<AnyPrepared, SimError> {
@@ -899,6 +1012,24 @@ pub fn check_memory(
     particles: f64,
     available: f64,
 ) -> anyhow::Result<()> {
+    check_memory_under(
+        case,
+        (dimension, list),
+        particles,
+        (available, "this machine has"),
+        "lower `resolution`",
+    )
+}
+
+/// [`check_memory`] against `available` bytes that `limit` names (the machine's memory, a
+/// cgroup's or the address-space limit), `fewer` saying which key gives fewer particles.
+fn check_memory_under(
+    case: &str,
+    (dimension, list): (usize, ListMode),
+    particles: f64,
+    (available, limit): (f64, &str),
+    fewer: &str,
+) -> anyhow::Result<()> {
     let memory = particles * bytes_per_particle(dimension, list);
     if memory > 0.9 * available {
         let hint = if dimension == 3 && list == ListMode::Fast {
@@ -907,8 +1038,8 @@ pub fn check_memory(
             ""
         };
         anyhow::bail!(
-            "{case}: ~{particles:.3e} particles need ~{:.1} GiB, this machine has {:.1} GiB \
-             available: lower `resolution`{hint}",
+            "{case}: ~{particles:.3e} particles need ~{:.2} GiB, {limit} {:.2} GiB \
+             available: {fewer}{hint}",
             memory / f64::powi(1024.0, 3),
             available / f64::powi(1024.0, 3)
         );
@@ -922,14 +1053,47 @@ pub fn check_memory(
 /// than Δt would shorten every step to land on it).
 pub fn preflight(cfg: &CaseConfig) -> anyhow::Result<Preflight> {
     let est = cfg.estimated_particles();
-    if let Some(avail) = available_memory() {
+    let threads = match cfg.numerics().threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        t => t,
+    };
+    if let Some(budget) = memory_budget(threads) {
         let list = cfg.numerics().neighbour_list;
-        check_memory(cfg.name(), (cfg.dimension(), list), est, avail)?;
+        // (a tank file sets its size by the spacing `dx`, the other cases by `resolution`)
+        let fewer = if matches!(cfg, CaseConfig::UserTank(_)) {
+            "raise `dx`"
+        } else {
+            "lower `resolution`"
+        };
+        check_memory_under(cfg.name(), (cfg.dimension(), list), est, budget, fewer)?;
     }
-    match prepare(cfg).map_err(|e| anyhow::anyhow!("{e}"))? {
+    match prepare(cfg).map_err(|e| setup_error(cfg, e))? {
         AnyPrepared::Two(p) => preflight_of(cfg, p),
         AnyPrepared::Three(p) => preflight_of(cfg, p),
     }
+}
+
+/// The error of a case that could not be set up: a state outside the solver's bounds before any
+/// step is the input's (the keys to change), not a divergence.
+fn setup_error(cfg: &CaseConfig, e: SimError) -> anyhow::Error {
+    match e {
+        SimError::Diverged {
+            step: 0,
+            id,
+            reason,
+            ..
+        } => initial_state_error(cfg, id, &reason),
+        e => anyhow::anyhow!("{e}"),
+    }
+}
+
+fn initial_state_error(cfg: &CaseConfig, id: u32, reason: &str) -> anyhow::Error {
+    anyhow::anyhow!(
+        "{}: the initial state is outside what the solver runs (particle id {id} {reason}, before \
+         any step): {}",
+        cfg.name(),
+        initial_state_hint(cfg)
+    )
 }
 
 fn preflight_of<const D: usize>(cfg: &CaseConfig, p: Prepared<D>) -> anyhow::Result<Preflight> {
@@ -964,7 +1128,13 @@ fn preflight_of<const D: usize>(cfg: &CaseConfig, p: Prepared<D>) -> anyhow::Res
             cfg.name()
         );
     }
-    let dt = sim.next_dt().map_err(|e| anyhow::anyhow!("{e}"))?;
+    // a state outside the solver's bounds before any step is the input's, not a divergence
+    if let Err(SimError::Diverged { id, reason, .. }) = sim.check_state() {
+        return Err(initial_state_error(cfg, id, &reason));
+    }
+    let dt = sim
+        .next_dt()
+        .map_err(|e| anyhow::anyhow!("{}: {e}: {}", cfg.name(), initial_state_hint(cfg)))?;
     if !(dt.is_finite() && dt > 0.0 && p.t_end / dt <= MAX_STEPS) {
         anyhow::bail!(
             "{}: the first time step is {dt:e} for t_end = {:e}: ~{:.1e} steps, more than \
@@ -1010,6 +1180,38 @@ fn preflight_of<const D: usize>(cfg: &CaseConfig, p: Prepared<D>) -> anyhow::Res
         dimension: D,
         wall_s: sim.particles.len() as f64 * steps / (assumed_rate(D) * threads as f64),
     })
+}
+
+/// The keys to change when a case's initial state is outside the solver's bounds (a density
+/// ratio outside (0.5, 2), a non-finite value): weak compressibility needs ρ0c0² far above the
+/// case's pressures and c0 ≥ ~10× its speeds (the choices of c0 in docs/physics.md §6, §7,
+/// §10), so the sound speed is too small for the forces or speeds asked.
+fn initial_state_hint(cfg: &CaseConfig) -> String {
+    let change = match cfg {
+        CaseConfig::Drop(_) | CaseConfig::Drop3d(_) => {
+            "raise `c0_factor` (c0 = c0_factor·A0·R; default 15), or bring `A0` (which scales \
+             c0), `B` and `R` back to the drop's scales (default 1)"
+        }
+        CaseConfig::Impact(_) | CaseConfig::Impact3d(_) => {
+            "lower `mach` (U/c0; default 0.01), or bring `U` back to the case's scale"
+        }
+        CaseConfig::Tank(_)
+        | CaseConfig::Wave(_)
+        | CaseConfig::DamBreak(_)
+        | CaseConfig::DamBreakWall(_)
+        | CaseConfig::DamBreak3d(_) => {
+            "raise `c0_factor` (c0 = c0_factor·√(g·depth); default 10, 20 for the dam breaks)"
+        }
+        CaseConfig::UserTank(_) => {
+            "raise `c0` (or leave it out: 10·√(|g|·depth)), or lower `gravity` or the blocks' \
+             `velocity`"
+        }
+        _ => "raise `c0`, or lower the case's speeds",
+    };
+    format!(
+        "the sound speed is too small for the case's pressures and speeds (weak \
+         compressibility needs ρ0c0² far above them): {change}"
+    )
 }
 
 /// Refuse more than 4 threads per core of this machine (0: all cores): the one check of every

@@ -180,3 +180,422 @@ fn every_key_is_listed_with_its_default() {
         "{s}"
     );
 }
+
+/// Run a built-in `case` with `set` into `out` (quiet); its output and summary.json.
+fn run_case(case: &str, out: &std::path::Path, set: &[&str]) -> (Output, serde_json::Value) {
+    let mut a = vec!["run", case, "-q", "--out"];
+    let o = out.to_str().unwrap();
+    a.push(o);
+    for s in set {
+        a.extend(["--set", s]);
+    }
+    let o = Command::new(BIN).args(&a).output().unwrap();
+    let s = std::fs::read_to_string(out.join("summary.json")).unwrap_or_default();
+    (
+        o,
+        serde_json::from_str(&s).unwrap_or(serde_json::Value::Null),
+    )
+}
+
+#[test]
+fn a_leaking_wall_makes_the_run_suspect() {
+    // a small no-slip 3D dam break: 64 fluid particles, each put back from behind a wall ~7
+    // times (448), reported "completed" before
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("leak");
+    let (o, s) = run_case(
+        "dam_break_3d",
+        &out,
+        &["resolution=4", "slip=no", "threads=1"],
+    );
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{e}");
+    assert_eq!(s["status"], "suspect", "{s}");
+    let per = s["wall_reflections"].as_f64().unwrap() / s["particles"].as_f64().unwrap();
+    assert!(per > deltasph::run::SUSPECT_PUT_BACK, "{per}");
+    assert!(e.contains("warning") && e.contains("put back"), "{e}");
+    let log = std::fs::read_to_string(out.join("run.log")).unwrap();
+    assert!(log.contains("warning") && log.contains("put back"), "{log}");
+    // a dam break whose walls hold stays completed
+    let out = dir.path().join("sound");
+    let (o, s) = run_case("dam_break", &out, &["resolution=10", "threads=1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(s["status"], "completed");
+}
+
+#[test]
+fn a_result_far_from_its_analytic_reference_is_suspect() {
+    // h/Δx = 1 (allowed) puts the drop's a(t) ~0.3 R off the exact ellipse in 3 periods
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("h1");
+    let (o, s) = run_case(
+        "oscillating_drop",
+        &out,
+        &["resolution=20", "periods=3", "h_over_dx=1"],
+    );
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{e}");
+    assert_eq!(s["status"], "suspect", "{s}");
+    assert!(s["a_error_max"].as_f64().unwrap() > deltasph::run::SUSPECT_A_ERROR);
+    assert!(
+        e.contains("analytic reference") && e.contains("h_over_dx"),
+        "{e}"
+    );
+    // h/Δx = 2 on the same drop is not
+    let out = dir.path().join("h2");
+    let (o, s) = run_case("oscillating_drop", &out, &["resolution=20", "periods=3"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(s["a_error_max"].as_f64().unwrap() < deltasph::run::SUSPECT_A_ERROR);
+    // the allowed range says what it costs
+    let o = Command::new(BIN)
+        .args(["cases", "--keys", "oscillating_drop"])
+        .output()
+        .unwrap();
+    let keys = String::from_utf8_lossy(&o.stdout);
+    let line = keys.lines().find(|l| l.contains("h_over_dx")).unwrap();
+    assert!(line.contains("[1, 4]") && line.contains("a(t)"), "{line}");
+}
+
+#[test]
+fn input_errors_name_the_key_not_a_divergence() {
+    // the sound speed too small for the case's pressures: refused before anything is
+    // written, naming the key to change (not "run diverged at step 0", not 200 digits)
+    let dir = tempfile::tempdir().unwrap();
+    // a tank file whose c0 = 20 cannot hold gravity 1e6 (its hydrostatic density overflows)
+    let tank = std::fs::read_to_string("cases/tank.toml")
+        .unwrap()
+        .replace("gravity = [0.0, -1.0]", "gravity = [0.0, -1e6]");
+    let tank_file = dir.path().join("tank.toml");
+    std::fs::write(&tank_file, tank).unwrap();
+    let tank_file = tank_file.to_str().unwrap();
+    for (case, set, key) in [
+        ("oscillating_drop", "c0_factor=0.5", "`c0_factor`"),
+        ("oscillating_drop", "A0=1e-150", "`c0_factor`"),
+        (tank_file, "t_end=1", "`gravity`"),
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("run");
+        let o = Command::new(BIN)
+            .args(["run", case, "-q", "--set", set, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{set}: {e}");
+        assert!(
+            e.contains(key) && e.contains("initial state") && !e.contains("diverged"),
+            "{set}: {e}"
+        );
+        assert!(
+            !e.split(|c: char| !c.is_ascii_digit()).any(|d| d.len() > 20),
+            "{set}: a number of more than 20 digits: {e}"
+        );
+        assert!(!out.exists(), "{set}: something was written");
+    }
+}
+
+#[test]
+fn validate_gives_a_verdict_and_fails_on_a_wrong_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let validate = || {
+        Command::new(BIN)
+            .args([
+                "validate",
+                "--quick",
+                "--case",
+                "hydrostatic_tank",
+                "--threads",
+                "1",
+            ])
+            .arg("--out")
+            .arg(dir.path())
+            .output()
+            .unwrap()
+    };
+    let o = validate();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{e}");
+    let md = std::fs::read_to_string(dir.path().join("validation_summary.md")).unwrap();
+    assert!(
+        md.contains("| tolerance | verdict |") && md.contains("| pass |"),
+        "{md}"
+    );
+    assert!(!md.contains("FAIL"), "{md}");
+    // the floor probe 10% off the exact hydrostatic pressure (the run is reused: "done
+    // already"): its check fails, the command exits with 1 and names it
+    let probes = dir.path().join("runs/hydrostatic_tank/probes.csv");
+    let text = std::fs::read_to_string(&probes).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let last = lines.pop().unwrap();
+    let mut cols: Vec<String> = last.split(',').map(String::from).collect();
+    cols[1] = format!("{:e}", 1.1 * cols[1].parse::<f64>().unwrap());
+    lines.push(cols.join(","));
+    std::fs::write(&probes, lines.join("\n") + "\n").unwrap();
+    let o = validate();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("FAIL hydrostatic_tank") && e.contains("floor probe"),
+        "{e}"
+    );
+    let md = std::fs::read_to_string(dir.path().join("validation_summary.md")).unwrap();
+    assert!(md.contains("| FAIL |"), "{md}");
+}
+
+/// Whether `path` is a whole PNG file: its signature and, last, its IEND chunk.
+fn whole_png(path: &std::path::Path) -> bool {
+    let b = std::fs::read(path).unwrap_or_default();
+    b.starts_with(b"\x89PNG\r\n\x1a\n") && b.ends_with(b"IEND\xae\x42\x60\x82")
+}
+
+#[test]
+fn a_figure_that_cannot_be_written_is_an_error_never_a_truncated_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let (o, _) = run_case("oscillating_drop", &out, &["resolution=10", "periods=0.5"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let figs = out.join("figures");
+    assert!(whole_png(&figs.join("semi_axis.png")));
+    // a full disk for the next figure: writing energy.png, or its temporary file, fails with
+    // ENOSPC (/dev/full)
+    for name in ["energy.png", "energy.tmp"] {
+        let p = figs.join(name);
+        let _ = std::fs::remove_file(&p);
+        std::os::unix::fs::symlink("/dev/full", &p).unwrap();
+    }
+    let o = Command::new(BIN)
+        .args(["resume", "-q", "--set", "periods=1"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("figures could not be written") && e.contains("energy.png"),
+        "{e}"
+    );
+    // the run itself is whole, and every figure on disk is a whole PNG (or none)
+    let s = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(s.contains("\"completed\""), "{s}");
+    for f in std::fs::read_dir(&figs).unwrap() {
+        let p = f.unwrap().path();
+        if p.symlink_metadata().unwrap().file_type().is_file() {
+            assert!(whole_png(&p), "{} is not a whole PNG", p.display());
+        }
+    }
+    // `deltasph plot` once the disk has room again redraws them
+    for name in ["energy.png", "energy.tmp"] {
+        let _ = std::fs::remove_file(figs.join(name));
+    }
+    let o = Command::new(BIN).arg("plot").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(whole_png(&figs.join("energy.png")));
+}
+
+fn o_dir(p: &std::path::Path) -> String {
+    p.display().to_string()
+}
+
+#[test]
+fn a_second_start_into_a_directory_being_written_is_told_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut first = Command::new(BIN)
+        .args([
+            "run",
+            "-q",
+            "--set",
+            "resolution=20",
+            "--set",
+            "periods=2",
+            "--out",
+        ])
+        .arg(&out)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    crate::common::wait_for_rows(&out, 3);
+    for force in [false, true] {
+        let mut a = vec!["run", "-q", "--set", "resolution=10", "--out"];
+        let o = out.to_str().unwrap();
+        a.push(o);
+        if force {
+            a.push("--force");
+        }
+        let o = Command::new(BIN).args(&a).output().unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{e}");
+        // (the message without the directory's own path, which may hold anything)
+        let said = e.replace(o_dir(&out).as_str(), "DIR");
+        assert!(
+            said.contains("another deltasph run is writing this directory")
+                && !said.contains("resume")
+                && !said.contains(".tmp"),
+            "force {force}: {e}"
+        );
+    }
+    let _ = first.kill();
+    let _ = first.wait();
+}
+
+#[test]
+fn memory_limits_other_than_free_ram_are_respected() {
+    // ~3.1e6 particles (~1.9 GB) under `ulimit -v` of 1 GB: refused before allocating, naming
+    // the limit (was: the allocator's abort)
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "ulimit -v 1000000 && exec {BIN} run -q --set resolution=1000 --set periods=0.01 \
+             --out {}",
+            out.display()
+        ))
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("ulimit -v") && e.contains("lower `resolution`") && !e.contains("allocation"),
+        "{e}"
+    );
+    assert!(!out.exists());
+}
+
+#[test]
+fn a_fifo_or_a_broken_link_as_the_case_file_is_refused_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("case.toml");
+    assert!(
+        Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success()
+    );
+    let dangling = dir.path().join("gone.toml");
+    std::os::unix::fs::symlink(dir.path().join("nowhere.toml"), &dangling).unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    std::os::unix::fs::symlink(&b, &a).unwrap();
+    std::os::unix::fs::symlink(&a, &b).unwrap();
+    for (case, needle) in [
+        (&fifo, "FIFO"),
+        (&dangling, "dangling"),
+        (&a, "loop of symbolic links"),
+    ] {
+        let mut child = Command::new(BIN)
+            .arg("run")
+            .arg(case)
+            .arg("--out")
+            .arg(dir.path().join("out"))
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let t0 = std::time::Instant::now();
+        while child.try_wait().unwrap().is_none() {
+            if t0.elapsed() > std::time::Duration::from_secs(20) {
+                let _ = child.kill();
+                panic!("{}: still waiting after 20 s", case.display());
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let o = child.wait_with_output().unwrap();
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{e}");
+        assert!(
+            e.contains(needle) && e.contains(case.to_str().unwrap()),
+            "{needle}: {e}"
+        );
+    }
+    // --out a dangling link: said so (was: "File exists")
+    let out = dir.path().join("out_link");
+    std::os::unix::fs::symlink(dir.path().join("missing_dir"), &out).unwrap();
+    let o = Command::new(BIN)
+        .args([
+            "run",
+            "-q",
+            "--set",
+            "resolution=10",
+            "--set",
+            "periods=0.1",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("dangling") && !e.contains("File exists"), "{e}");
+}
+
+#[test]
+fn tank_file_errors_keep_their_line_and_the_tank_is_listed() {
+    let dir = tempfile::tempdir().unwrap();
+    // the examples' `[[fluid]]` headers carry a comment; a side that is not whole spacings and
+    // a vector of the wrong length (3D) are reported at the block's line
+    let text = std::fs::read_to_string("cases/tank_3d.toml").unwrap();
+    let line = text
+        .lines()
+        .position(|l| l.starts_with("[[fluid]]"))
+        .unwrap()
+        + 1;
+    for (from, to) in [
+        ("x = [0.0, 2.0]", "x = [0.0, 2.01]"),
+        ("z = [0.0, 0.5]", "z = [0.0, 0.5, 1.0]"),
+    ] {
+        let p = dir.path().join("t.toml");
+        std::fs::write(&p, text.replacen(from, to, 1)).unwrap();
+        let e = stderr_of(&["run", p.to_str().unwrap(), "--dry-run"]);
+        assert!(
+            e.contains(&format!("t.toml:{line}:")) && e.contains("fluid"),
+            "{to}: {e}"
+        );
+    }
+    // --print-config does not call a key it sets unset
+    let o = Command::new(BIN)
+        .args(["run", "cases/tank.toml", "--print-config"])
+        .output()
+        .unwrap();
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("cfl = 0.5") && !s.contains("# cfl = "), "{s}");
+    // `deltasph cases` lists the tank of a case file, `cases --keys tank` describes it
+    let o = Command::new(BIN).arg("cases").output().unwrap();
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.lines().any(|l| l.starts_with("tank ")), "{s}");
+    let o = Command::new(BIN)
+        .args(["cases", "--keys", "tank"])
+        .output()
+        .unwrap();
+    let s = String::from_utf8_lossy(&o.stdout);
+    let first = s.lines().next().unwrap();
+    assert!(first.len() > "tank: ".len() + 10, "{first}");
+    let gravity = s
+        .lines()
+        .find(|l| l.trim_start().starts_with("gravity"))
+        .unwrap();
+    assert!(
+        gravity.contains("[0, -1]") && !gravity.contains(" [] "),
+        "{gravity}"
+    );
+}
+
+#[test]
+fn a_tank_too_large_for_memory_names_dx() {
+    use deltasph::io::config::ListMode::Fast;
+    // (the library's check for a built-in case still names `resolution`)
+    let e = deltasph::run::check_memory("x", (2, Fast), 5e7, 16e9)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("`resolution`"), "{e}");
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("big.toml");
+    let text = std::fs::read_to_string("cases/tank.toml")
+        .unwrap()
+        .replace("dx = 0.05", "dx = 0.00005");
+    std::fs::write(&p, text).unwrap();
+    let e = stderr_of(&["run", p.to_str().unwrap(), "--dry-run"]);
+    assert!(
+        e.contains("raise `dx`") && !e.contains("`resolution`"),
+        "{e}"
+    );
+}

@@ -647,7 +647,12 @@ impl<const D: usize> Simulation<D> {
             if !(ratio > 0.5 && ratio < 2.0) {
                 return Some((
                     i,
-                    format!("has density ratio ρ/ρ0 = {ratio:.4} outside (0.5, 2)"),
+                    // (a ratio far from 1 in scientific notation, never hundreds of digits)
+                    if ratio.abs() < 1e4 && ratio.abs() >= 1e-4 {
+                        format!("has density ratio ρ/ρ0 = {ratio:.4} outside (0.5, 2)")
+                    } else {
+                        format!("has density ratio ρ/ρ0 = {ratio:.4e} outside (0.5, 2)")
+                    },
                 ));
             }
             if let Some((lo, hi)) = domain {
