@@ -516,6 +516,10 @@ fn bench_and_print(
     dimension: usize,
     ranks: Option<usize>,
 ) -> anyhow::Result<()> {
+    if steps == 0 {
+        // (0 repetitions would time nothing and print zeros as if measured)
+        anyhow::bail!("--steps 0: allowed an integer ≥ 1 (repetitions of each phase)");
+    }
     let max = if dimension == 3 { 400 } else { 4000 };
     if !(2..=max).contains(&resolution) {
         anyhow::bail!("--resolution {resolution}: allowed an integer in [2, {max}]");

@@ -164,7 +164,7 @@ pub fn reproduce_on(
         return Ok(Vec::new());
     }
     if opts.dry_run {
-        print_plan(&specs, &runs_dir);
+        print_plan(&specs, &runs_dir)?;
         return Ok(Vec::new());
     }
     if root {
@@ -265,8 +265,10 @@ fn planned_runs(plan: &Plan, figs: &[u32], threads: usize) -> anyhow::Result<Vec
 }
 
 /// `reproduce --dry-run`: each run, done or not, with its estimated cost (CSV).
-fn print_plan(specs: &[PlannedRun], runs_dir: &Path) {
-    println!("run,state,particles,steps,particle_steps");
+/// Written through [`crate::io::print_out`]: a reader that goes away (`| head`) ends the listing
+/// quietly (exit 0), never a panic.
+fn print_plan(specs: &[PlannedRun], runs_dir: &Path) -> anyhow::Result<()> {
+    crate::io::println_out("run,state,particles,steps,particle_steps")?;
     for (s, c, p) in specs {
         let dir = runs_dir.join(&s.name);
         let state = if done(&dir, s, c, *p) {
@@ -276,14 +278,15 @@ fn print_plan(specs: &[PlannedRun], runs_dir: &Path) {
         } else {
             "to do"
         };
-        println!(
+        crate::io::println_out(&format!(
             "{},{state},{:.0},{:.0},{:.3e}",
             s.name,
             c.estimated_particles(),
             c.estimated_steps(),
             cost(c)
-        );
+        ))?;
     }
+    Ok(())
 }
 
 /// One run of the study into `dir`: continued from its checkpoint (`resume`, on `threads`

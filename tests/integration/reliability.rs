@@ -599,3 +599,22 @@ fn a_tank_too_large_for_memory_names_dx() {
         "{e}"
     );
 }
+
+#[test]
+fn listings_stop_quietly_when_their_reader_goes_away_and_bench_needs_steps() {
+    // `deltasph reproduce drop --dry-run | head -1`: the reader closes the pipe after one line
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = Command::new(BIN)
+        .args(["reproduce", "drop", "--dry-run", "--out"])
+        .arg(dir.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && !e.contains("panicked"), "{e}");
+    let e = stderr_of(&["bench", "--steps", "0"]);
+    assert!(e.contains("--steps 0") && e.contains("≥ 1"), "{e}");
+}
