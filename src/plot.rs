@@ -68,6 +68,11 @@ fn write_png(path: &Path, size: (u32, u32), canvas: &[u8]) -> anyhow::Result<()>
         let mut enc = png::Encoder::new(&mut bytes, size.0, size.1);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
+        // the settings of the encoder plotters wrote with (image's PngEncoder default: fast
+        // compression, adaptive filtering), so the figures keep their bytes
+        enc.set_compression(png::Compression::Fast);
+        enc.set_filter(png::FilterType::Sub);
+        enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
         let mut w = enc
             .write_header()
             .with_context(|| format!("cannot encode {}", path.display()))?;
