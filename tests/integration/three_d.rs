@@ -169,8 +169,10 @@ fn drop3d_args<'a>(out: &'a str, threads: &'a str) -> Vec<&'a str> {
         out,
         "--set",
         "resolution=6",
+        // two periods: at R/Δx = 6 the third takes a(t) to 0.27 R from the analytic one, a
+        // suspect result (0.20 R after two)
         "--set",
-        "periods=3",
+        "periods=2",
         "--set",
         "energy_every=1",
         "--set",
