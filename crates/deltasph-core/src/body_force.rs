@@ -3,15 +3,19 @@
 
 use crate::math::{Real, Vector};
 
+/// The body force of a run: none, the drop's central force or uniform gravity.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum BodyForce<const D: usize> {
+    /// No body force (f = 0, φ = 0).
     None,
     /// Central force f = −B² r, φ = −B²|r|²/2 (the oscillating drop, Sec. V).
     Central {
+        /// B².
         b2: Real,
     },
     /// Uniform gravity f = g, φ = g·r.
     Gravity {
+        /// The acceleration of gravity.
         g: Vector<D>,
     },
 }

@@ -9,6 +9,8 @@
 use crate::math::{Dim, Real, Vector};
 use std::f64::consts::PI;
 
+/// The Wendland C2 kernel of smoothing length h, support 2h, in D dimensions (docs/physics.md
+/// §2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Wendland<const D: usize> {
     h: Real,

@@ -1,5 +1,5 @@
 //! The time loop of one run: neighbour list, integrator, time step, energy ledger and the
-//! divergence checks. Output is the caller's business (see [`crate::io`]).
+//! divergence checks. Output is the caller's business (the application's `io` module).
 
 use crate::boundary::periodic::Copies;
 use crate::comm::{Comm, Reader, Scope, Writer};
@@ -61,16 +61,24 @@ pub struct RunStats {
     pub wall_reflections: u64,
 }
 
+/// One run: the particles, the physics, the energy ledger and the time loop's state (neighbour
+/// list, integrator, time step, corrections, decomposition).
 pub struct Simulation<const D: usize> {
+    /// The scheme's parameters and terms.
     pub phys: Physics<D>,
+    /// The fluid particles (this rank's owned ones first in a distributed run).
     pub particles: Particles<D>,
+    /// The energies, heats and powers (docs/physics.md §5).
     pub ledger: EnergyLedger,
+    /// The simulated time.
     pub t: Real,
+    /// Steps completed.
     pub step: u64,
     /// Δt of the last completed step (0 before the first).
     pub last_dt: Real,
     /// Δt of the first step (the reference for the collapse check).
     first_dt: Option<Real>,
+    /// Counters of the run (particle steps, pairs, list builds, reflections).
     pub stats: RunStats,
     timestep: TimeStep,
     skin: Real,

@@ -17,8 +17,10 @@
 use crate::math::Real;
 use crate::scheme::{Physics, StageSummary};
 
+/// The time-step rule of a run: the CFL number of the acoustic bound, or a fixed Δt.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TimeStep {
+    /// The CFL number of the acoustic bound.
     pub cfl: Real,
     /// A fixed Δt (no bounds applied).
     pub fixed: Option<Real>,
@@ -27,13 +29,18 @@ pub struct TimeStep {
 /// The four bounds at one state (∞ where a bound is absent).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Bounds {
+    /// 0.44 h/(δc0): the diffusive term's bound.
     pub diffusive: Real,
+    /// 0.125 h²/ν: the viscous bound.
     pub viscous: Real,
+    /// 0.25 min √(h/|a|): the acceleration bound.
     pub acceleration: Real,
+    /// CFL · min h/(c0 + |u| + h max|π|): the acoustic bound.
     pub cfl: Real,
 }
 
 impl Bounds {
+    /// The smallest of the four: the time step.
     pub fn min(&self) -> Real {
         self.diffusive
             .min(self.viscous)
@@ -43,6 +50,7 @@ impl Bounds {
 }
 
 impl TimeStep {
+    /// The four bounds at the state `s` summarises.
     pub fn bounds<const D: usize>(&self, phys: &Physics<D>, s: &StageSummary) -> Bounds {
         let h = phys.h();
         let inf = Real::INFINITY;

@@ -19,8 +19,11 @@ use crate::scheme::{Physics, Rec, StageOut, StageSummary, Workspace};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
+/// The time integrator of a run (docs/physics.md §4).
 pub enum IntegratorKind {
+    /// Classical RK4 with the diffusive term frozen over the step (the paper's).
     Rk4,
+    /// The symplectic scheme of Monaghan (2005), drift–kick–drift with the density in the drift.
     Symplectic,
 }
 

@@ -3,7 +3,7 @@
 //! - [`Alone`]: one process (every collective is the identity);
 //! - [`VirtualWorld`]: ranks on threads of one process, for the tests of decomposition, halos
 //!   and migration without MPI;
-//! - [`mpi_world`] (behind the cargo feature `mpi`): the ranks of an `mpirun`, through the `mpi`
+//! - `mpi_world` (behind the cargo feature `mpi`): the ranks of an `mpirun`, through the `mpi`
 //!   crate (rsmpi) on the system's Open MPI.
 //!
 //! Everything is built on two collectives that every backend provides, [`Comm::allgather`] and
