@@ -11,6 +11,7 @@ pub mod channel;
 pub mod dam_break_3d;
 mod dim;
 pub mod gravity;
+pub mod keys_page;
 pub mod oscillating_drop;
 pub mod oscillating_drop_3d;
 pub mod patch_impact;

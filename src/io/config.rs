@@ -137,10 +137,20 @@ pub enum SchemeKind {
 
 /// The numerics keys every case shares, with the values they allow.
 pub(crate) const NUMERICS_KEYS: &[(&str, &str)] = &[
-    ("scheme", "one of \"standard\", \"delta\", \"alpha\""),
-    ("delta", "a number >= 0"),
-    ("alpha", "a number >= 0"),
-    ("mu", "a number >= 0 (dynamic viscosity)"),
+    (
+        "scheme",
+        "one of \"standard\", \"delta\", \"alpha\" (standard SPH eq 1, δ-SPH eq 3–5, α-SPH: \
+         eq 1 with artificial viscosity; docs/physics.md §3)",
+    ),
+    (
+        "delta",
+        "a number >= 0 (the diffusive coefficient δ of δ-SPH)",
+    ),
+    (
+        "alpha",
+        "a number >= 0 (α of α-SPH's artificial viscosity, μ = αρ0hc0/K)",
+    ),
+    ("mu", "a number >= 0 (physical dynamic viscosity)"),
     (
         "viscous_form",
         "one of \"monaghan\", \"morris\" (the viscous term's form, docs/physics.md §15; default: the case's)",
@@ -149,8 +159,15 @@ pub(crate) const NUMERICS_KEYS: &[(&str, &str)] = &[
         "no_slip_images",
         "one of \"odd\", \"second_order\" (the no-slip walls' image rule, docs/physics.md §14; default: the case's)",
     ),
-    ("integrator", "one of \"rk4\", \"symplectic\""),
-    ("cfl", "a number in (0, 10]"),
+    (
+        "integrator",
+        "one of \"rk4\", \"symplectic\" (RK4 with frozen diffusion, or the symplectic scheme; \
+         docs/physics.md §4)",
+    ),
+    (
+        "cfl",
+        "a number in (0, 10] (the CFL number of the acoustic time-step bound, docs/physics.md §4)",
+    ),
     ("dt", "a number > 0 (fixed time step; overrides the bounds)"),
     ("threads", "an integer >= 0 (0 = all cores)"),
     (
@@ -165,8 +182,12 @@ pub(crate) const NUMERICS_KEYS: &[(&str, &str)] = &[
         "neighbour_list",
         "one of \"fast\", \"compact\" (compact: ~0.7 bytes per pair, slower passes)",
     ),
-    ("h_over_dx", "a number in [1, 4]"),
-    ("rho0", "a number > 0"),
+    (
+        "h_over_dx",
+        "a number in [1, 4] (smoothing length h over the particle spacing Δx; the kernel's \
+         support is 2h)",
+    ),
+    ("rho0", "a number > 0 (reference density ρ0)"),
     (
         "checkpoint_every",
         "a number > 0 (simulated time between checkpoints)",
@@ -543,7 +564,7 @@ pub(crate) fn check_case<T: CaseSettings>(case: &str) -> Result<(), ConfigError>
     }
 }
 
-/// The numerics keys of every case ([`NUMERICS_KEYS`]), declared once: the scheme and its
+/// The numerics keys of every case (`NUMERICS_KEYS`), declared once: the scheme and its
 /// parameters, the integrator and the time step, the density scale and the smoothing length, the
 /// outputs' cadence. A case's configuration holds them in its field `numerics`, in the same TOML
 /// table as its own keys (flattened when written; read by [`from_table`], which gives them to

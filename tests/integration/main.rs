@@ -14,6 +14,7 @@ mod cli;
 mod conservation;
 mod dam_break_3d;
 mod distributed;
+mod docs;
 mod drop;
 mod energy_budget;
 mod gravity;
