@@ -14,6 +14,7 @@ pub use deltasph_core::{
 pub mod bench;
 pub mod cases;
 pub mod cli;
+pub mod gallery;
 pub mod io;
 pub mod plot;
 pub mod reproduce;
