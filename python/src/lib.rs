@@ -77,19 +77,14 @@ fn allowed_in(message: &str) -> Option<String> {
     })
 }
 
-fn case_names() -> String {
-    builtin_cases()
-        .iter()
-        .map(|(n, _)| format!("\"{n}\""))
-        .collect::<Vec<_>>()
-        .join(", ")
-}
-
 /// A configuration error as `deltasph.ConfigError`: the message of the command line, the key,
 /// what it allows, the line of the case file and the entry of an array of tables.
 fn config_error(py: Python<'_>, case: &str, e: &ConfigError) -> PyErr {
     let (key, allowed) = match (&e.key, e.message.starts_with("unknown case")) {
-        (None, true) => (Some("case".to_string()), Some(case_names())),
+        (None, true) => (
+            Some("case".to_string()),
+            Some(deltasph::cases::registry::case_names()),
+        ),
         (key, _) => (key.clone(), allowed_of(case, key.as_deref(), &e.message)),
     };
     py_exception(

@@ -174,7 +174,8 @@ impl CaseConfig {
     }
 }
 
-fn case_names() -> String {
+/// The built-in cases' names, quoted and joined by commas (for messages).
+pub fn case_names() -> String {
     builtin_cases()
         .iter()
         .map(|(n, _)| format!("\"{n}\""))
