@@ -7,6 +7,8 @@ import sys
 import textwrap
 import time
 
+import pytest
+
 import deltasph
 
 # ~2 s of run on 2 threads: long enough to be interrupted in its time loop
@@ -14,8 +16,14 @@ LONG = dict(resolution=24, t_end=3, threads=2)
 
 SCRIPT = textwrap.dedent(
     """
+    import signal
     import sys
     import deltasph
+    # as at an interactive terminal (a background job of a non-interactive shell starts with
+    # SIGINT ignored, and Python then installs no handler of its own: Ctrl-C does nothing)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    # a batch scheduler's SIGTERM as a KeyboardInterrupt (docs/python.md, "Ctrl-C")
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
         deltasph.run("dam_break", out=sys.argv[1], progress=False, **%r)
     except KeyboardInterrupt as e:
@@ -27,7 +35,8 @@ SCRIPT = textwrap.dedent(
 )
 
 
-def test_ctrl_c_checkpoints_and_resume_completes(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_ctrl_c_checkpoints_and_resume_completes(tmp_path, sig):
     d = tmp_path / "stopped"
     p = subprocess.Popen(
         [sys.executable, "-c", SCRIPT, str(d)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
@@ -40,7 +49,7 @@ def test_ctrl_c_checkpoints_and_resume_completes(tmp_path):
             break
         time.sleep(0.02)
     assert p.poll() is None, "the run ended before it could be interrupted: " + p.communicate()[1]
-    p.send_signal(signal.SIGINT)
+    p.send_signal(sig)
     out, err = p.communicate(timeout=60)
     assert p.returncode == 130, (out, err)
     assert "KeyboardInterrupt" in out and "resume()" in out
