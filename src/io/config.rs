@@ -319,8 +319,10 @@ pub fn from_table<T: CaseSettings>(
             numerics.insert(k.to_string(), v);
         }
     }
+    let given: Vec<String> = numerics.keys().cloned().collect();
     let mut cfg: T = deserialize::<T, T>(table, &from_set, file, cases)?;
     *cfg.numerics_mut() = deserialize::<NumericsKeys, T>(numerics, &from_set, file, cases)?;
+    unused_scheme_keys(&given, cfg.numerics_mut())?;
     // a range error of a key given with --set says so
     cfg.validated().map_err(|e| match e.key.clone() {
         Some(key) if from_set.contains(&key.as_str()) && !e.message.starts_with("--set") => {
@@ -328,6 +330,46 @@ pub fn from_table<T: CaseSettings>(
         }
         _ => e,
     })
+}
+
+/// A scheme's parameter given for a scheme that does not use it (δ but for δ-SPH, α but for
+/// α-SPH; docs/physics.md §3) is refused when it differs from its default: it would be ignored
+/// without a word. At its default it is accepted (a run's config.toml lists both).
+fn unused_scheme_keys(given: &[String], n: &NumericsKeys) -> Result<(), ConfigError> {
+    let d = NumericsKeys::default();
+    let scheme = match n.scheme {
+        SchemeKind::Standard => "standard",
+        SchemeKind::Delta => "delta",
+        SchemeKind::Alpha => "alpha",
+    };
+    let unused = [
+        (
+            "delta",
+            n.delta,
+            d.delta,
+            SchemeKind::Delta,
+            "δ-SPH's diffusive term",
+        ),
+        (
+            "alpha",
+            n.alpha,
+            d.alpha,
+            SchemeKind::Alpha,
+            "α-SPH's artificial viscosity",
+        ),
+    ];
+    for (key, v, default, uses, what) in unused {
+        if n.scheme != uses && v != default && given.iter().any(|g| g == key) {
+            return key_err(
+                key,
+                format!(
+                    "`{key}` = {v} has no effect with scheme = \"{scheme}\" (it is the \
+                     coefficient of {what}): remove it, or set scheme = \"{key}\""
+                ),
+            );
+        }
+    }
+    Ok(())
 }
 
 /// Deserialize `table` as a `U` (the keys of case `T`, or its numerics), naming the source
