@@ -244,6 +244,7 @@ pub fn resume_into_on(
         overrides,
     )?;
     check_threads(cfg.numerics().threads)?;
+    edited_config(dir, &ckpt.config_toml, overrides)?;
     // a run continues from its checkpoint: it cannot end before it
     if cfg.t_end() < ckpt.t * (1.0 - 1e-12) {
         let asked: Vec<String> = overrides
@@ -283,6 +284,88 @@ pub fn resume_into_on(
         }
     }
     run_with(&cfg, opts, Some(ckpt), comm)
+}
+
+/// A run directory's config.toml is the configuration its checkpoint holds, which `resume`
+/// continues: an edit of it would be ignored, so it is refused, naming each key that differs
+/// (but the ones `overrides` sets, and `threads`, which does not change the results). A missing
+/// config.toml is written again.
+fn edited_config(
+    dir: &Path,
+    stored: &str,
+    overrides: &[(String, toml::Value)],
+) -> anyhow::Result<()> {
+    let path = dir.join("config.toml");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return Ok(());
+    };
+    let theirs: toml::Table = toml::from_str(&text).map_err(|e| {
+        anyhow::anyhow!(
+            "resume {}: {} is not the run's configuration any more ({}): resume continues the \
+             configuration its checkpoint holds; restore the file, or remove it (resume writes \
+             it again)",
+            dir.display(),
+            path.display(),
+            e.message().trim()
+        )
+    })?;
+    let ours: toml::Table = toml::from_str(stored).context("the checkpoint's configuration")?;
+    let set: Vec<&str> = overrides.iter().map(|(k, _)| k.as_str()).collect();
+    let duration = set.contains(&"t_end") || set.contains(&"periods");
+    let skipped = |k: &str| {
+        k == "threads" || set.contains(&k) || (duration && (k == "t_end" || k == "periods"))
+    };
+    // (an edit that writes 3 for 3.0 changes nothing)
+    let same = |a: Option<&toml::Value>, b: Option<&toml::Value>| match (a, b) {
+        (Some(toml::Value::Integer(i)), Some(toml::Value::Float(f)))
+        | (Some(toml::Value::Float(f)), Some(toml::Value::Integer(i))) => *i as f64 == *f,
+        (a, b) => a == b,
+    };
+    let show = |v: Option<&toml::Value>| v.map_or("absent".to_string(), |v| format!("{v}"));
+    let mut keys: Vec<&String> = theirs.keys().chain(ours.keys()).collect();
+    keys.sort();
+    keys.dedup();
+    let changed: Vec<&String> = keys
+        .into_iter()
+        .filter(|k| !skipped(k) && !same(theirs.get(*k), ours.get(*k)))
+        .collect();
+    if changed.is_empty() {
+        return Ok(());
+    }
+    let what: Vec<String> = changed
+        .iter()
+        .map(|k| {
+            format!(
+                "`{k}` = {} there, {} in the checkpoint",
+                show(theirs.get(*k)),
+                show(ours.get(*k))
+            )
+        })
+        .collect();
+    let advice = if changed.iter().all(|k| *k == "t_end" || *k == "periods") {
+        let sets: Vec<String> = changed
+            .iter()
+            .filter_map(|k| theirs.get(*k).map(|v| format!("--set {k}={v}")))
+            .collect();
+        format!(
+            "to continue to the file's end, say so: deltasph resume {} {}",
+            dir.display(),
+            sets.join(" ")
+        )
+    } else {
+        format!(
+            "a resumed run can change only t_end, periods and threads; to run the edited \
+             configuration, start a new run from it: deltasph run {} --out NEW_DIR",
+            path.display()
+        )
+    };
+    anyhow::bail!(
+        "resume {}: {} was edited after the run started ({}), but resume continues the \
+         configuration its checkpoint holds: undo the edit, or {advice}",
+        dir.display(),
+        path.display(),
+        what.join("; ")
+    )
 }
 
 fn run_with(
@@ -546,7 +629,12 @@ fn start_outputs(run: &RunInfo, new_run: bool) -> anyhow::Result<PathBuf> {
         std::fs::remove_file(&summary_path)
             .with_context(|| format!("cannot remove stale {}", summary_path.display()))?;
     }
-    if new_run && run.root {
+    // (a resumed run writes it again: it may end later, or on more threads)
+    if run.root
+        && (new_run
+            || run.cfg.to_toml().as_bytes()
+                != std::fs::read(run.out.join("config.toml")).unwrap_or_default())
+    {
         let p = run.out.join("config.toml");
         write_atomic(&p, run.cfg.to_toml().as_bytes())
             .with_context(|| format!("cannot write {}", p.display()))?;
@@ -981,9 +1069,16 @@ fn cgroup_memory() -> Option<f64> {
     })
 }
 
+/// The address space a run's threads map beyond its data: the allocator's arena and the stack of
+/// each compute thread and of the three others (signals, output, progress), 64 MiB each.
+/// Measured under `ulimit -v` (dam_break, 2 threads): at H/Δx = 200 (~46 MiB of data) the run
+/// fails below ~300 MiB of address space and completes at ~340 MiB; at 400 (~183 MiB) it fails
+/// at ~410 MiB and completes at ~450 MiB.
+const ADDRESS_SPACE_PER_THREAD: f64 = 64.0 * 1048576.0;
+
 /// The address space left under `ulimit -v` (RLIMIT_AS: /proc/self/limits' "Max address space"
-/// less this process's VmSize), less the allocator's per-thread arenas and the threads' stacks
-/// the run will map (64 MiB per thread).
+/// less this process's VmSize), less what the run's `threads` compute threads and its three
+/// others map ([`ADDRESS_SPACE_PER_THREAD`]).
 fn address_space_left(threads: usize) -> Option<f64> {
     let limits = std::fs::read_to_string("/proc/self/limits").ok()?;
     let line = limits
@@ -1001,7 +1096,7 @@ fn address_space_left(threads: usize) -> Option<f64> {
         .find(|l| l.starts_with("VmSize:"))
         .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
         .unwrap_or(0.0);
-    Some((soft - size_kb * 1024.0 - 64.0 * 1048576.0 * threads as f64).max(0.0))
+    Some((soft - size_kb * 1024.0 - ADDRESS_SPACE_PER_THREAD * (threads + 3) as f64).max(0.0))
 }
 
 /// The memory a run may use and what limits it: the smallest of the machine's available memory,
@@ -1078,11 +1173,21 @@ fn check_memory_under(
 /// overflow and underflow, and the output intervals against the first Δt (an interval shorter
 /// than Δt would shorten every step to land on it).
 pub fn preflight(cfg: &CaseConfig) -> anyhow::Result<Preflight> {
-    let est = cfg.estimated_particles();
     let threads = match cfg.numerics().threads {
         0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
         t => t,
     };
+    check_fits(cfg, threads)?;
+    match prepare(cfg).map_err(|e| setup_error(cfg, e))? {
+        AnyPrepared::Two(p) => preflight_of(cfg, p),
+        AnyPrepared::Three(p) => preflight_of(cfg, p),
+    }
+}
+
+/// Refuse a run of `cfg` on `threads` threads that would not fit in the memory this process
+/// may use ([`memory_budget`]), before anything is allocated.
+pub fn check_fits(cfg: &CaseConfig, threads: usize) -> anyhow::Result<()> {
+    let est = cfg.estimated_particles();
     if let Some(budget) = memory_budget(threads) {
         let list = cfg.numerics().neighbour_list;
         // (a tank file sets its size by the spacing `dx`, the other cases by `resolution`)
@@ -1093,10 +1198,7 @@ pub fn preflight(cfg: &CaseConfig) -> anyhow::Result<Preflight> {
         };
         check_memory_under(cfg.name(), (cfg.dimension(), list), est, budget, fewer)?;
     }
-    match prepare(cfg).map_err(|e| setup_error(cfg, e))? {
-        AnyPrepared::Two(p) => preflight_of(cfg, p),
-        AnyPrepared::Three(p) => preflight_of(cfg, p),
-    }
+    Ok(())
 }
 
 /// The error of a case that could not be set up: a state outside the solver's bounds before any
