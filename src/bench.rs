@@ -78,6 +78,12 @@ pub fn bench(
             .iter()
             .map(|s| parse_override(s))
             .collect::<Result<_, _>>()?;
+        let case = match dimension {
+            2 => "oscillating_drop",
+            3 => "oscillating_drop_3d",
+            d => anyhow::bail!("--dimension {d}: allowed 2 or 3"),
+        };
+        crate::run::check_fits(&load(case, &set)?, threads)?;
         match dimension {
             2 => {
                 let cfg = load_case("oscillating_drop", &set)?;

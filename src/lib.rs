@@ -11,6 +11,7 @@ pub use deltasph_core::{
     particles, scheme, shifting, sim, simd, timestep, walls,
 };
 
+pub mod alloc;
 pub mod bench;
 pub mod cases;
 pub mod cli;

@@ -1,4 +1,7 @@
 use clap::Parser;
+/// deltasph's message for an allocation that fails (src/alloc.rs).
+#[global_allocator]
+static ALLOCATOR: deltasph::alloc::Allocator = deltasph::alloc::Allocator;
 
 fn main() {
     let cli = deltasph::cli::Cli::parse();
