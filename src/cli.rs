@@ -190,7 +190,10 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             quiet,
             set,
             threads,
-        } => resume_and_plot(&dir, quiet, &parse_overrides(&set, threads)?, Signals::Take),
+        } => {
+            crate::io::rundir::check_dir_arg("resume", &dir)?;
+            resume_and_plot(&dir, quiet, &parse_overrides(&set, threads)?, Signals::Take)
+        }
         Command::Bench {
             resolution,
             steps,
@@ -200,6 +203,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             ranks,
         } => bench_and_print(resolution, steps, threads, json, dimension, ranks),
         Command::Plot { dir } => {
+            crate::io::rundir::check_dir_arg("plot", &dir)?;
             for f in plot_run(&dir)? {
                 println_out(&format!("wrote {}", f.display()))?;
             }
@@ -489,6 +493,9 @@ fn reproduce_study(
     dry_run: bool,
 ) -> anyhow::Result<()> {
     let study = Study::parse(study)?;
+    if let Some(o) = &out {
+        crate::io::rundir::check_dir_arg("--out", o)?;
+    }
     let out = out.unwrap_or_else(|| {
         PathBuf::from("results").join(format!(
             "reproduce_{}{}",
@@ -521,6 +528,9 @@ fn validate_cases(
     out: Option<PathBuf>,
     threads: usize,
 ) -> anyhow::Result<()> {
+    if let Some(o) = &out {
+        crate::io::rundir::check_dir_arg("--out", o)?;
+    }
     let out = out.unwrap_or_else(|| {
         PathBuf::from("results").join(if quick { "validate_quick" } else { "validate" })
     });

@@ -312,8 +312,7 @@ pub fn plot_run(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
 /// wrote, and only that).
 fn figure(figs: &Path, name: &str) -> anyhow::Result<PathBuf> {
     let dir = figs.parent().unwrap_or(Path::new("."));
-    crate::io::rundir::record(dir, &[&format!("figures/{name}")])
-        .with_context(|| format!("cannot record figures/{name} in {}", dir.display()))?;
+    crate::io::rundir::claim(dir, &format!("figures/{name}"))?;
     Ok(figs.join(name))
 }
 

@@ -260,7 +260,16 @@ pub fn describe_keys(case: &str) -> Result<Vec<(String, String, String)>, Config
                     "[0, -1] (3D: [0, -1, 0])".to_string()
                 }
                 Some(v) => v.to_string(),
+                // (a tank's is resolved with its integrator)
+                None if k == "cfl" && case == TankConfig::NAME => {
+                    toml::Value::Float(super::tank::TANK_CFL).to_string()
+                }
                 None => "unset".to_string(),
+            };
+            // the symplectic scheme's CFL is at most 1.5 (docs/physics.md §4)
+            let default = match default.parse::<f64>() {
+                Ok(c) if k == "cfl" && c > 1.5 => format!("{default} (symplectic: 1.5)"),
+                _ => default,
             };
             (k.to_string(), default, allowed.to_string())
         })

@@ -16,6 +16,10 @@ use crate::timestep::TimeStep;
 use crate::walls::{Motion, Slip, Walls};
 use serde::{Deserialize, Serialize};
 
+/// A tank's CFL number where its file gives none, for RK4 (the symplectic scheme takes at most
+/// 1.5; docs/physics.md §4).
+pub const TANK_CFL: f64 = 2.0;
+
 /// A tank the user described: its blocks on the lattice with the hydrostatic pressure of the
 /// vertical gravity below each block's surface, its walls, its probes, in `dimension` D.
 pub(crate) fn prepare_user_tank<const D: usize>(c: &TankConfig) -> Result<Prepared<D>, SimError> {
@@ -206,7 +210,7 @@ impl Case for TankConfig {
         let c = self;
         let h = c.numerics.h_over_dx * c.dx;
         let speed = c.c0.unwrap_or(1.0) + (2.0 * c.g() * c.depth()).sqrt();
-        c.t_end / (c.numerics.cfl.unwrap_or(2.0) * h / speed)
+        c.t_end / (c.numerics.cfl.unwrap_or(TANK_CFL) * h / speed)
     }
 
     fn estimated_particles(&self) -> f64 {
@@ -697,7 +701,7 @@ impl CaseSettings for TankConfig {
             10.0 * (g * depth).sqrt().max(1e-12)
         });
         positive::<T>("c0", c0)?;
-        self.numerics.validate::<T>(2.0)?;
+        self.numerics.validate::<T>(TANK_CFL)?;
         Ok(self)
     }
 }
@@ -1219,7 +1223,7 @@ impl TankConfig {
     }
 
     pub fn numerics(&self) -> Numerics {
-        let mut n = self.numerics.resolved(2.0);
+        let mut n = self.numerics.resolved(TANK_CFL);
         n.mu = self.numerics.mu + self.numerics.rho0 * self.nu;
         n
     }

@@ -59,6 +59,29 @@ pub fn record(dir: &Path, entries: &[&str]) -> std::io::Result<()> {
     f.write_all(new.as_bytes())
 }
 
+/// [`record`] the file `entry` of the run directory `dir` before deltasph writes it, refusing a
+/// file already there that the manifest does not list: it is the user's (a picture saved under
+/// one of our figures' names), and deltasph never overwrites a user's file. A directory without
+/// a manifest records nothing and refuses nothing.
+pub fn claim(dir: &Path, entry: &str) -> anyhow::Result<()> {
+    let manifest = dir.join(MANIFEST);
+    let path = dir.join(entry);
+    if manifest.exists() && path.symlink_metadata().is_ok() {
+        let text = std::fs::read_to_string(&manifest)
+            .with_context(|| format!("cannot read {}", manifest.display()))?;
+        if !text.lines().any(|l| l == entry) {
+            bail!(
+                "{} is not a file deltasph wrote (the run's manifest {MANIFEST} does not list \
+                 it), so it is not overwritten: move it away, then draw the figures again with \
+                 deltasph plot {}",
+                path.display(),
+                dir.display()
+            );
+        }
+    }
+    record(dir, &[entry]).with_context(|| format!("cannot record {entry} in {}", dir.display()))
+}
+
 /// Start the manifest of a new run in `dir`: nothing written yet but the directories `dirs`
 /// (deltasph's, kept for the user's files in them).
 fn start_manifest(dir: &Path, dirs: &[&String]) -> anyhow::Result<()> {
@@ -117,22 +140,30 @@ fn is_temporary_of(name: &str, file: &str) -> bool {
         || (name.starts_with(&format!(".{base}.")) && name.ends_with(".tmp"))
 }
 
+/// A directory named on the command line (`what`: the flag or the command) that is a dangling
+/// link, a loop of links or not a directory is refused, saying which (a directory that does not
+/// exist is the command's to judge).
+pub fn check_dir_arg(what: &str, dir: &Path) -> anyhow::Result<()> {
+    if let Some(why) = crate::io::config::broken_link(dir) {
+        bail!(
+            "{what} {}: {}",
+            dir.display(),
+            why.replace("an existing file", "an existing directory")
+        );
+    }
+    if dir.exists() && !dir.is_dir() {
+        bail!("{what} {}: exists and is not a directory", dir.display());
+    }
+    Ok(())
+}
+
 /// Make `dir` ready for a new run: create it, or accept it empty; a previous run's directory is
 /// refused unless `force`, which removes exactly what its manifest lists ([`MANIFEST`]); a
 /// directory that holds anything else at its top level (a home directory, `/`, a source tree,
 /// a user's `energy.csv`), or anything at all but no manifest, is always refused. Files of
 /// the user inside the run's `figures/` or `particles/` are not deltasph's: they stay.
 pub fn prepare_new(dir: &Path, force: bool) -> anyhow::Result<()> {
-    if let Some(why) = crate::io::config::broken_link(dir) {
-        bail!(
-            "--out {}: {}",
-            dir.display(),
-            why.replace("an existing file", "an existing directory")
-        );
-    }
-    if dir.exists() && !dir.is_dir() {
-        bail!("--out {}: exists and is not a directory", dir.display());
-    }
+    check_dir_arg("--out", dir)?;
     if !dir.exists() {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create output directory {}", dir.display()))?;
@@ -303,6 +334,32 @@ fn try_lock(dir: &Path, path: &Path, f: File) -> anyhow::Result<File> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_users_file_under_a_figures_name_is_not_overwritten() {
+        let d = tempfile::tempdir().unwrap();
+        let run = d.path().join("run");
+        prepare_new(&run, false).unwrap();
+        std::fs::create_dir(run.join("figures")).unwrap();
+        // deltasph's own figure: claimed, written, claimed again to be drawn anew
+        claim(&run, "figures/energy.png").unwrap();
+        std::fs::write(run.join("figures/energy.png"), "ours").unwrap();
+        claim(&run, "figures/energy.png").unwrap();
+        // a picture the user saved under the name of a figure not drawn yet is refused
+        std::fs::write(run.join("figures/probes.png"), "theirs").unwrap();
+        let e = claim(&run, "figures/probes.png").unwrap_err().to_string();
+        assert!(
+            e.contains("is not a file deltasph wrote") && e.contains("deltasph plot"),
+            "{e}"
+        );
+        let manifest = std::fs::read_to_string(run.join(MANIFEST)).unwrap();
+        assert!(manifest.contains("figures/energy.png\n") && !manifest.contains("probes"));
+        // outside a run directory (no manifest) nothing is refused
+        let bare = d.path().join("bare");
+        std::fs::create_dir(&bare).unwrap();
+        std::fs::write(bare.join("x.png"), "x").unwrap();
+        claim(&bare, "x.png").unwrap();
+    }
 
     #[test]
     fn a_directory_being_written_is_refused_as_such() {

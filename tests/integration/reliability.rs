@@ -460,6 +460,21 @@ fn memory_limits_other_than_free_ram_are_respected() {
         "{e}"
     );
     assert!(!out.exists());
+    // a run whose data fits but not the address space its threads map: refused as well (was:
+    // an abort in the allocator, measured below ~300 MiB for this run)
+    let o = Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "ulimit -v 300000 && exec {BIN} run dam_break -q --threads 2 --set resolution=200 \
+             --set t_end=0.002 --out {}",
+            out.display()
+        ))
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("ulimit -v") && !e.contains("allocation"), "{e}");
+    assert!(!out.exists());
 }
 
 #[test]
@@ -617,4 +632,134 @@ fn listings_stop_quietly_when_their_reader_goes_away_and_bench_needs_steps() {
     assert!(o.status.success() && !e.contains("panicked"), "{e}");
     let e = stderr_of(&["bench", "--steps", "0"]);
     assert!(e.contains("--steps 0") && e.contains("≥ 1"), "{e}");
+}
+
+#[test]
+fn a_scheme_parameter_the_scheme_ignores_is_refused() {
+    refused(
+        &["alpha=0.05"],
+        "`alpha` = 0.05 has no effect with scheme = \"delta\"",
+    );
+    refused(
+        &["scheme=standard", "delta=0.2"],
+        "`delta` = 0.2 has no effect with scheme = \"standard\"",
+    );
+    refused(&["scheme=alpha", "delta=0.2"], "set scheme = \"delta\"");
+    // at their defaults (as a run's config.toml lists them), or used, they are accepted
+    let dir = tempfile::tempdir().unwrap();
+    for set in [
+        &["scheme=standard", "delta=0.1", "alpha=0.01"][..],
+        &["scheme=alpha", "alpha=0.05"],
+        &["delta=0.2"],
+    ] {
+        let o = run(&dir.path().join("run"), set, &["--dry-run"]);
+        assert!(
+            o.status.success(),
+            "{set:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+    // in a case file, the error names the file's line
+    let p = dir.path().join("t.toml");
+    let text = std::fs::read_to_string("cases/tank.toml").unwrap();
+    std::fs::write(&p, text.replacen("cfl = 0.5", "cfl = 0.5\nalpha = 0.1", 1)).unwrap();
+    let line = 1
+        + text
+            .lines()
+            .position(|l| l.starts_with("cfl = 0.5"))
+            .unwrap()
+        + 1;
+    let e = stderr_of(&["run", p.to_str().unwrap(), "--dry-run"]);
+    assert!(
+        e.contains(&format!("t.toml:{line}:")) && e.contains("`alpha` = 0.1 has no effect"),
+        "{e}"
+    );
+}
+
+#[test]
+fn directories_named_on_the_command_line_that_are_broken_links_are_said_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let dangling = dir.path().join("dangling");
+    std::os::unix::fs::symlink(dir.path().join("missing_dir"), &dangling).unwrap();
+    let looped = dir.path().join("loop");
+    std::os::unix::fs::symlink(&looped, &looped).unwrap();
+    let file = dir.path().join("file");
+    std::fs::write(&file, "x").unwrap();
+    let (d, l, f) = (
+        dangling.to_str().unwrap(),
+        looped.to_str().unwrap(),
+        file.to_str().unwrap(),
+    );
+    for (args, needle) in [
+        (vec!["resume", d], "dangling link"),
+        (vec!["resume", l], "loop of symbolic links"),
+        (vec!["plot", d], "dangling link"),
+        (
+            vec!["validate", "--quick", "--out", l],
+            "loop of symbolic links",
+        ),
+        (
+            vec!["validate", "--quick", "--out", f],
+            "exists and is not a directory",
+        ),
+        (
+            vec!["reproduce", "drop", "--quick", "--out", d],
+            "dangling link",
+        ),
+    ] {
+        let e = stderr_of(&args);
+        assert!(
+            e.contains(needle) && !e.contains("os error"),
+            "{args:?}: {e}"
+        );
+    }
+}
+
+#[test]
+fn an_edited_config_toml_is_not_ignored_by_resume() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let o = run(&out, &["resolution=10", "periods=0.2"], &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cfg = out.join("config.toml");
+    let text = std::fs::read_to_string(&cfg).unwrap();
+    let resume = |set: &[&str]| {
+        let mut a = vec!["resume", out.to_str().unwrap(), "-q"];
+        for s in set {
+            a.extend(["--set", s]);
+        }
+        Command::new(BIN).args(&a).output().unwrap()
+    };
+    // a key a resume cannot change: refused, naming it, with the way to run the edited file
+    std::fs::write(&cfg, text.replace("delta = 0.1", "delta = 0.2")).unwrap();
+    let o = resume(&["periods=0.3"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("`delta` = 0.2 there, 0.1 in the checkpoint") && e.contains("deltasph run "),
+        "{e}"
+    );
+    // the duration: refused without --set (which it names), continued with it
+    let edited = text.replace("periods = 0.2", "periods = 0.3");
+    assert_ne!(edited, text);
+    std::fs::write(&cfg, &edited).unwrap();
+    let e = String::from_utf8_lossy(&resume(&[]).stderr).into_owned();
+    assert!(e.contains("--set periods=0.3"), "{e}");
+    let o = resume(&["periods=0.3"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // config.toml is again the run's configuration: it ends at 0.4 after this resume
+    let o = resume(&["periods=0.4"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let now = std::fs::read_to_string(&cfg).unwrap();
+    assert!(
+        now.contains("periods = 0.4") && now.contains("delta = 0.1"),
+        "{now}"
+    );
+    // an unreadable one is named
+    std::fs::write(&cfg, "periods = [").unwrap();
+    let e = String::from_utf8_lossy(&resume(&["periods=0.5"]).stderr).into_owned();
+    assert!(
+        e.contains("config.toml is not the run's configuration"),
+        "{e}"
+    );
 }
