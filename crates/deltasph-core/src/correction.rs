@@ -18,19 +18,22 @@ use crate::scheme::Physics;
 
 /// What a correction sees after a step.
 pub struct Context<'a, 'n, const D: usize> {
+    /// The run's physics.
     pub phys: &'a Physics<D>,
     /// The state after the step: the owned particles are the first `owned`; the rest (the
     /// halo of a distributed run) hold the values of the step's start, so a correction that
     /// reads its neighbours' state syncs the fields it reads first (`scope.sync_each`).
     pub particles: &'a mut Particles<D>,
+    /// The number of owned particles, the first of `particles`.
     pub owned: usize,
     /// The reductions (exact sums over the owned particles of every rank) and the halo.
     pub scope: Scope<'a>,
     /// The neighbour list of the run: [`Neighbors::ensure`] makes it cover the current
     /// positions before it is used.
     pub nb: &'a mut Neighbors<'n, D>,
-    /// The time at the end of the step, and the step's Δt.
+    /// The time at the end of the step (s).
     pub t: Real,
+    /// The step's Δt (s).
     pub dt: Real,
 }
 

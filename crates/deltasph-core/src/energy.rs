@@ -81,7 +81,12 @@ macro_rules! ledger_entries {
         /// The running budget: heats integrated in time and the energies of the current state.
         #[derive(Clone, Copy, Debug, Default, PartialEq)]
         pub struct EnergyLedger {
-            $( pub $q: Real, )*
+            $(
+                #[doc = concat!("`", $qcol, "` (J), the integral in time of [`Powers::", stringify!($p),
+                    "`] by the integrator's weights: a heat Q_x = −∫P_x dt (with moving walls ",
+                    "Q_s = −∫(P_s − Ẇ_s) dt), or the work W_s = ∫Ẇ_s dt (docs/physics.md §5, §14).")]
+                pub $q: Real,
+            )*
             /// Energies of the current state.
             pub energies: Energies,
             /// Powers at the current state (the last evaluation at it).
@@ -160,6 +165,7 @@ impl Powers {
 pub struct PowerSums(pub [ExactSum; STAGE_ENTRIES]);
 
 impl PowerSums {
+    /// Add the sums of block `o` (exact: the result does not depend on the order of the blocks).
     pub fn merge(&mut self, o: &PowerSums) {
         for (a, b) in self.0.iter_mut().zip(o.0.iter()) {
             a.merge(b);
@@ -191,12 +197,18 @@ pub type Heat = Powers;
 /// The state energies.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Energies {
+    /// E_k = Σ m_i|u_i|²/2, the kinetic energy (J; per unit depth in 2D).
     pub e_k: Real,
+    /// E_p = −Σ m_i φ_i, the potential energy of the body force (J; along a periodic axis at the
+    /// unwrapped positions, docs/physics.md §13).
     pub e_p: Real,
+    /// E_C = Σ m_i c0²[ln(ρ_i/ρ0) + ρ0/ρ_i − 1] (+ the background pressure's p_b(1/ρ0 − 1/ρ_i)
+    /// per unit mass, docs/physics.md §13), the compressible energy (J; eq 14, zero at ρ = ρ0).
     pub e_c: Real,
 }
 
 impl Energies {
+    /// E_m = E_k + E_p, the mechanical energy (J).
     pub fn e_m(&self) -> Real {
         self.e_k + self.e_p
     }

@@ -51,6 +51,7 @@ fn pow2(e: i32) -> f64 {
 }
 
 impl ExactSum {
+    /// An empty sum (zero).
     pub fn new() -> Self {
         Self::default()
     }

@@ -42,6 +42,7 @@ impl<const D: usize> Wendland<D> {
         }
     }
 
+    /// The smoothing length h (m); the support radius is 2h (docs/physics.md §2).
     pub fn h(&self) -> Real {
         self.h
     }

@@ -80,6 +80,8 @@
 //! assert!(drift2 < drift1 / 12.0, "drift {drift1:e} → {drift2:e} for Δt/2");
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod body_force;
 pub mod boundary;
 pub mod correction;

@@ -35,8 +35,10 @@ impl<const D: usize> Default for Vector<D> {
 }
 
 impl<const D: usize> Vector<D> {
+    /// The zero vector.
     pub const ZERO: Self = Self([0.0; D]);
 
+    /// The scalar product Σ_k a_k b_k, summed in axis order.
     #[inline(always)]
     pub fn dot(self, o: Self) -> Real {
         let mut s = 0.0;
@@ -46,11 +48,13 @@ impl<const D: usize> Vector<D> {
         s
     }
 
+    /// The squared length |a|².
     #[inline(always)]
     pub fn norm2(self) -> Real {
         self.dot(self)
     }
 
+    /// The length |a|.
     #[inline(always)]
     pub fn norm(self) -> Real {
         self.norm2().sqrt()
@@ -68,6 +72,7 @@ impl<const D: usize> Vector<D> {
         m
     }
 
+    /// True if every component is finite (neither NaN nor ±∞).
     pub fn is_finite(self) -> bool {
         self.0.iter().all(|x| x.is_finite())
     }
@@ -158,8 +163,10 @@ impl<const D: usize> Default for Matrix<D> {
 }
 
 impl<const D: usize> Matrix<D> {
+    /// The zero matrix.
     pub const ZERO: Self = Self([[0.0; D]; D]);
 
+    /// The identity matrix I.
     pub fn identity() -> Self {
         let mut m = Self::ZERO;
         for a in 0..D {
@@ -168,6 +175,7 @@ impl<const D: usize> Matrix<D> {
         m
     }
 
+    /// The product M v.
     #[inline(always)]
     pub fn mul_vec(&self, v: Vector<D>) -> Vector<D> {
         let mut r = Vector::<D>::ZERO;
@@ -179,6 +187,7 @@ impl<const D: usize> Matrix<D> {
         r
     }
 
+    /// self += s·o, entry by entry.
     #[inline(always)]
     pub fn add_scaled(&mut self, o: &Self, s: Real) {
         for a in 0..D {
@@ -188,6 +197,7 @@ impl<const D: usize> Matrix<D> {
         }
     }
 
+    /// The determinant (the rule of Sarrus in 3D).
     pub fn determinant(&self) -> Real {
         let m = &self.0;
         if Dim::<D>::IS_3D {

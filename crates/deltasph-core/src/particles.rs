@@ -10,10 +10,16 @@ pub const PERMUTE_IN_PLACE_FROM: usize = 1 << 18;
 /// global id that survives the re-sorting by cell.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Particles<const D: usize> {
+    /// Positions r_i (m).
     pub pos: Vec<Vector<D>>,
+    /// Velocities u_i (m/s).
     pub vel: Vec<Vector<D>>,
+    /// Densities ρ_i (kg/m³).
     pub rho: Vec<Real>,
+    /// Masses m_i (kg; per unit depth in 2D), constant in time.
     pub mass: Vec<Real>,
+    /// The particle's index at creation, kept through re-sorts and migrations (the snapshots and
+    /// checkpoints write it).
     pub id: Vec<u32>,
     /// The signed crossing counts n_ia of the periodic seams per particle and axis
     /// (docs/physics.md §13: the unwrapped position is r_i + Σ_a n_ia L_a e_a); empty in a
@@ -22,10 +28,12 @@ pub struct Particles<const D: usize> {
 }
 
 impl<const D: usize> Particles<D> {
+    /// The number of particles.
     pub fn len(&self) -> usize {
         self.pos.len()
     }
 
+    /// True if there is no particle.
     pub fn is_empty(&self) -> bool {
         self.pos.is_empty()
     }

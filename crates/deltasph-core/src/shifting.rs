@@ -85,6 +85,7 @@ impl Shifting {
 /// The δ⁺ shift for the lattice spacing Δx (W(Δx) of the anti-clumping term).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DeltaPlus {
+    /// The lattice spacing Δx (m) of the anti-clumping term's W(Δx) (docs/physics.md §16).
     pub dx: Real,
     /// β over h U_max Δt (default [`COEFFICIENT`]).
     pub coefficient: Real,
@@ -93,6 +94,8 @@ pub struct DeltaPlus {
 }
 
 impl DeltaPlus {
+    /// The δ⁺ shift for the lattice spacing `dx` (m) with the default coefficient
+    /// [`COEFFICIENT`] and no Taylor correction.
     pub fn new(dx: Real) -> Self {
         DeltaPlus {
             dx,

@@ -31,18 +31,32 @@ pub enum SimError {
     /// outside the domain bound.
     #[error("run diverged at step {step}, t = {t:.6e}: particle id {id} (index {index}) {reason}")]
     Diverged {
+        /// The number of steps completed when the state was found diverged.
         step: u64,
+        /// The simulated time (s) then.
         t: Real,
+        /// The first bad particle's index in the one-process order (0 when no single particle is at
+        /// fault: a correction's or a re-sort's failure).
         index: usize,
+        /// Its id ([`crate::particles::Particles::id`]; 0 when no single particle is at fault).
         id: u32,
+        /// What is wrong, in words.
         reason: String,
     },
-    /// The time step became zero, negative or non-finite.
+    /// The time step became zero, negative or non-finite, or (before the step that lands on
+    /// the end time) below 1e-6 of the first step.
     #[error(
         "run diverged at step {step}, t = {t:.6e}: the time step collapsed to {dt:e} \
          (non-positive, non-finite, or below 1e-6 of the first step)"
     )]
-    BadTimeStep { step: u64, t: Real, dt: Real },
+    BadTimeStep {
+        /// The number of steps completed.
+        step: u64,
+        /// The simulated time (s).
+        t: Real,
+        /// The time step (s) the bounds gave.
+        dt: Real,
+    },
     /// The run cannot be set up as asked (a combination of features that does not work).
     #[error("{0}")]
     Setup(String),
@@ -51,10 +65,15 @@ pub enum SimError {
 /// Running counters for the performance figures.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct RunStats {
+    /// Steps completed.
     pub steps: u64,
+    /// The owned particle count summed over the steps (and over the ranks).
     pub particle_steps: u64,
+    /// Particle pairs evaluated, summed over every pass of every evaluation and step.
     pub pair_interactions: u64,
+    /// Neighbour lists built at the start of a step (the first one included).
     pub list_builds: u64,
+    /// Neighbour lists rebuilt inside a step because the skin no longer covered the motion.
     pub mid_step_rebuilds: u64,
     /// Fluid particles found behind a wall after a step and reflected back (docs/physics.md
     /// §9: the safety net; 0 in the tank and the standing wave, not in the dam breaks).
@@ -117,6 +136,13 @@ fn scope_of<'a, const D: usize>(
 }
 
 impl<const D: usize> Simulation<D> {
+    /// A run at its start: `particles` under `phys`, stepped by `integrator` with the time step
+    /// `timestep` (docs/physics.md §4), a neighbour-list skin of `skin_over_h`·h and, if `domain`
+    /// is given, the box (lo, hi) (m) no particle may leave (leaving it stops the run as
+    /// [`SimError::Diverged`]). Refuses with [`SimError::Setup`] a combination of boundaries and
+    /// options that does not work (docs/physics.md §13, §14), and with [`SimError::Diverged`] a
+    /// start that is already unphysical; the ledger starts with the energies of this state and zero
+    /// heats.
     pub fn new(
         phys: Physics<D>,
         particles: Particles<D>,

@@ -42,6 +42,8 @@ impl Level {
         v
     }
 
+    /// The level's name (`baseline`, `avx2`; `DELTASPH_SIMD=baseline` selects the first), as the
+    /// benchmark reports write it.
     pub fn name(self) -> &'static str {
         match self {
             Level::Baseline => "baseline",

@@ -55,8 +55,12 @@ pub enum Shape {
 /// One solid: a shape, its slip condition and the point its moment is taken about.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Solid {
+    /// The solid's name: the prefix of its columns in wall_forces.csv (`{name}_fx`, …) and the
+    /// name its refusals give.
     pub name: String,
+    /// Its shape (docs/physics.md §17, "Shape and orientation").
     pub shape: Shape,
+    /// The slip condition of its ghosts' viscous velocity (free: u_g, no slip: −u*).
     pub slip: Slip,
     /// The reference point of its moment (padded to 3 components).
     pub reference: [Real; 3],
@@ -298,9 +302,14 @@ pub type SolidLoad = ([Real; 3], [Real; 3]);
 /// surface point, its depth, and its solid.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Site<const D: usize> {
+    /// The lattice site r_g (m): a point (i + ½)Δx of the world lattice in the solid.
     pub x: Vector<D>,
+    /// The unit normal n_g = (r_g − q)/d_g, pointing into the solid (at depth 0 the normal of the
+    /// face, or the bisector at a vertex).
     pub n: Vector<D>,
+    /// The depth d_g = |r_g − q| (m) below the nearest surface point q, 0 ≤ d_g ≤ 2h.
     pub d: Real,
+    /// The index of its solid in [`Ghosts::solids`].
     pub solid: u32,
 }
 
@@ -448,7 +457,10 @@ impl<const D: usize> Grid<D> {
 /// The ghost boundary of a run: its solids and their lattice sites (docs/physics.md §17).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Ghosts<const D: usize> {
+    /// The solids, in the order of their columns.
     pub solids: Vec<Solid>,
+    /// Every lattice site within 2h of a surface inside a solid (active or not: a site with no
+    /// fluid within 2h of its interpolation point is not a candidate), solid by solid.
     pub sites: Vec<Site<D>>,
     /// The lattice spacing Δx (V_g = Δx^D).
     pub dx: Real,

@@ -67,11 +67,14 @@ pub struct Wall {
     pub position: Real,
     /// True if the fluid is on the side of larger coordinates (a floor, a left wall).
     pub fluid_above: bool,
+    /// The slip condition of its viscous images (docs/physics.md §9).
     pub slip: Slip,
-    /// The wall's velocity u_W and acceleration a_W (padded to 3 components; zero at rest) and
-    /// whether it moves at all (the images of a wall at rest are computed as in §9, bit for bit).
+    /// The wall's velocity u_W (m/s, padded to 3 components; zero at rest).
     pub u: [Real; 3],
+    /// The wall's acceleration a_W (m/s², padded to 3 components; zero at rest).
     pub a: [Real; 3],
+    /// Whether the wall moves at all: the images of a wall at rest are computed as in
+    /// docs/physics.md §9, bit for bit.
     pub moving: bool,
 }
 
@@ -85,20 +88,30 @@ pub enum Motion {
     #[default]
     Rest,
     /// s = v t.
-    Constant { velocity: [Real; 3] },
+    Constant {
+        /// The velocity v (m/s), one component per axis.
+        velocity: [Real; 3],
+    },
     /// s = A r(t) sin(ωt + φ), with the ramp r(t) = (1 − cos(πt/T_r))/2 for t < T_r, then 1
     /// (no ramp for T_r = 0).
     Sine {
+        /// The amplitude A (m), one component per axis.
         amplitude: [Real; 3],
+        /// The angular frequency ω (rad/s).
         omega: Real,
+        /// The phase φ (rad).
         phase: Real,
+        /// The ramp time T_r (s).
         ramp: Real,
     },
     /// s(t) along `direction` (a unit vector) by a table of (t, x) points, interpolated by the
     /// cubic Hermite spline with Catmull–Rom slopes (one-sided at the ends): a continuous
     /// velocity; before the first point and after the last the wall holds the end's position.
     Table {
+        /// The unit direction of the displacement.
         direction: [Real; 3],
+        /// The (t (s), x (m)) points, strictly increasing in t: the displacement x along `direction`
+        /// at time t.
         points: std::sync::Arc<[(Real, Real)]>,
     },
 }
@@ -251,6 +264,7 @@ impl Wall {
 /// The image of one fluid particle through a set of walls (see the module doc).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Image<const D: usize> {
+    /// The image's position r_k (m): the parent's reflected through every wall of the set.
     pub x: Vector<D>,
     /// Free-slip velocity (continuity, pressure, diffusion).
     pub u: Vector<D>,
@@ -265,6 +279,7 @@ pub struct Image<const D: usize> {
 /// The walls of a run. Empty for the free-surface cases.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Walls {
+    /// The walls (at most [`MAX_WALLS`]: an image's set of walls is a bit mask of their indices).
     pub walls: Vec<Wall>,
     /// Each wall's motion (empty: all at rest; else one per wall).
     pub motions: Vec<Motion>,
@@ -276,6 +291,8 @@ pub struct Walls {
 pub const MAX_WALLS: usize = 16;
 
 impl Walls {
+    /// Walls at rest, with the odd image rule for the no-slip ones. Panics with more than
+    /// [`MAX_WALLS`] walls.
     pub fn new(walls: Vec<Wall>) -> Self {
         assert!(walls.len() <= MAX_WALLS, "at most {MAX_WALLS} walls");
         Walls {
@@ -365,6 +382,7 @@ impl Walls {
         u
     }
 
+    /// True if there is no wall.
     pub fn is_empty(&self) -> bool {
         self.walls.is_empty()
     }

@@ -97,7 +97,10 @@ impl<const D: usize> Boundaries<D> {
 pub struct ImageParams<const D: usize> {
     /// Gravity (for the hydrostatic shift; zero for other body forces).
     pub g: Vector<D>,
+    /// The density at zero pressure ρ0 (kg/m³), for the images' pressure and density
+    /// (docs/physics.md §9).
     pub rho0: Real,
+    /// The speed of sound c0 (m/s) of the equation of state p = c0²(ρ − ρ0) (+ p_b).
     pub c0: Real,
     /// The kernel support 2h (candidates are made for targets closer than this).
     pub support: Real,

@@ -32,6 +32,7 @@ pub struct Periodic<const D: usize> {
     pub axes: [bool; D],
     /// The box [lo, hi) (used along the periodic axes only).
     pub lo: Vector<D>,
+    /// The box's upper corner (m); the period of axis a is hi_a − lo_a.
     pub hi: Vector<D>,
 }
 
@@ -49,8 +50,11 @@ impl<const D: usize> Default for Periodic<D> {
 /// copy of particle `src[k]` shifted by `shift[k]` (padded to 3 components).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Copies {
+    /// The number of owned particles: copy k is particle `owned + k`.
     pub owned: usize,
+    /// The original of each copy (an owned index).
     pub src: Vec<u32>,
+    /// The shift of each copy from its original (m), ±L_a along each wrapped axis.
     pub shift: Vec<[Real; 3]>,
 }
 
@@ -208,10 +212,12 @@ impl<const D: usize> Periodic<D> {
 }
 
 impl Copies {
+    /// The number of copies.
     pub fn len(&self) -> usize {
         self.src.len()
     }
 
+    /// True if there is no copy.
     pub fn is_empty(&self) -> bool {
         self.src.is_empty()
     }

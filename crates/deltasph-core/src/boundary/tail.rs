@@ -54,6 +54,7 @@ impl<const D: usize> Tail<D> {
         self.recs.len()
     }
 
+    /// True if the tail holds no candidate.
     pub fn is_empty(&self) -> bool {
         self.recs.is_empty()
     }
@@ -94,6 +95,7 @@ impl<const D: usize> Tail<D> {
         self.recs.iter().map(|r| Vector(r.x)).collect()
     }
 
+    /// The heap memory held by the tail's arrays, in bytes (their capacities, not their lengths).
     pub fn heap_bytes(&self) -> usize {
         self.recs.capacity() * std::mem::size_of::<Rec<D>>()
             + (self.mass.capacity()) * 8

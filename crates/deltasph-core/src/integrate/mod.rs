@@ -30,12 +30,14 @@ pub enum IntegratorKind {
 /// The result of the evaluation at the start of a step.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Evaluation {
+    /// The reductions of the evaluation's stage pass at yⁿ.
     pub summary: StageSummary,
     /// Pairs evaluated (all passes of the evaluation).
     pub pairs: u64,
 }
 
 impl Evaluation {
+    /// The ledger's powers at yⁿ.
     pub fn powers(&self) -> Powers {
         self.summary.powers
     }
@@ -44,6 +46,8 @@ impl Evaluation {
 /// What a completed step reports.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct StepReport {
+    /// The heat increments of the step, by the integrator's quadrature (Q_x += −∫P_x dt,
+    /// docs/physics.md §5).
     pub heat: Heat,
     /// Pairs evaluated in the passes of `complete`.
     pub pairs: u64,
@@ -53,7 +57,10 @@ pub struct StepReport {
 
 /// Neighbour-list context shared by the integrators.
 pub struct Neighbors<'a, const D: usize> {
+    /// The neighbour list the passes use (fluid particles only).
     pub list: &'a mut NeighborList<D>,
+    /// The skin (m) added to the support 2h when the list is built: it is reused while the motion
+    /// since its build stays within what the skin covers (docs/physics.md §4).
     pub skin: Real,
     /// The global sort keys of the local particles (a distributed run: the order of the
     /// candidates within a cell; None: the index order).
@@ -164,6 +171,8 @@ pub struct Integrator<const D: usize> {
 }
 
 impl<const D: usize> Integrator<D> {
+    /// An integrator of kind `kind` with empty scratch memory (sized to the particles by each
+    /// step).
     pub fn new(kind: IntegratorKind) -> Self {
         Self {
             kind,
@@ -171,6 +180,7 @@ impl<const D: usize> Integrator<D> {
         }
     }
 
+    /// Its kind.
     pub fn kind(&self) -> IntegratorKind {
         self.kind
     }

@@ -117,23 +117,32 @@ impl<'a> GapStream<'a> {
 pub enum Neighbours<'a> {
     /// Index = `base` + offset.
     Narrow {
+        /// The smallest index of the particle's candidates.
         base: u32,
+        /// The candidates' offsets from `base`, in list order.
         list: &'a [u16],
     },
     /// Index = `bases[e >> 12]` + `e & 0xfff` ([`ListFormat::Rows`]).
     Rows {
+        /// The smallest index of each of the particle's 3^(D−1) rows of cells.
         bases: &'a [u32],
+        /// The entries, in list order: the row in the top 4 bits, the offset from its base in the
+        /// low 12.
         list: &'a [u16],
     },
+    /// Absolute indices, in list order ([`ListFormat::Wide`]).
     Wide(&'a [u32]),
     /// `len` indices coded as steps ([`ListFormat::Gaps`]): read in order.
     Gaps {
+        /// The coded steps, positioned at the particle's first entry.
         stream: GapStream<'a>,
+        /// The number of neighbours.
         len: usize,
     },
 }
 
 impl<'a> Neighbours<'a> {
+    /// The number of neighbours.
     pub fn len(&self) -> usize {
         match self {
             Neighbours::Narrow { list, .. } | Neighbours::Rows { list, .. } => list.len(),
@@ -142,6 +151,7 @@ impl<'a> Neighbours<'a> {
         }
     }
 
+    /// True if there is no neighbour.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -165,10 +175,12 @@ impl<'a> Neighbours<'a> {
         }
     }
 
+    /// True if `j` is a neighbour (a linear search).
     pub fn contains(&self, j: u32) -> bool {
         self.into_iter().any(|x| x == j)
     }
 
+    /// The neighbours' indices in list order.
     pub fn to_vec(&self) -> Vec<u32> {
         self.into_iter().collect()
     }

@@ -19,13 +19,24 @@ pub struct CellGrid<const D: usize> {
 /// Error when the particle cloud cannot be binned (non-finite coordinates or an absurd extent).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GridError {
+    /// A position is NaN or infinite.
     #[error("particle {index} has a non-finite position")]
-    NonFinite { index: usize },
+    NonFinite {
+        /// The index of the first such particle in the arrays binned.
+        index: usize,
+    },
+    /// The cloud needs more than 16 cells per particle (plus 4096), even binned over its bulk
+    /// with the outliers clamped into the edge cells: particles have escaped.
     #[error(
         "the particle cloud spans {cells:.3e} cells for {particles} particles: particles have \
          escaped far from the fluid"
     )]
-    TooManyCells { cells: f64, particles: usize },
+    TooManyCells {
+        /// The number of cells the bounding box would need.
+        cells: f64,
+        /// The number of particles binned.
+        particles: usize,
+    },
     /// A collective build failed on another rank (which reports the particle).
     #[error("another rank found a non-finite position")]
     Elsewhere,
@@ -36,9 +47,13 @@ pub enum GridError {
 /// on every rank ([`Frame::global`]), so that a particle is in the same cell on every rank.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Frame<const D: usize> {
+    /// The lower corner of cell 0 (m).
     pub origin: Vector<D>,
+    /// The inverse of the cells' edge (1/m).
     pub inv_cell: Real,
+    /// The number of cells along each axis.
     pub dims: [usize; D],
+    /// The total number of cells, the product of `dims`.
     pub cells: usize,
 }
 
@@ -370,10 +385,12 @@ impl<const D: usize> CellGrid<D> {
         self.dims
     }
 
+    /// The lower corner of cell 0 (m).
     pub fn origin(&self) -> Vector<D> {
         self.origin
     }
 
+    /// The cells' edge (m).
     pub fn cell_size(&self) -> Real {
         1.0 / self.inv_cell
     }

@@ -76,6 +76,7 @@ impl ListFormat {
         })
     }
 
+    /// The format's name, as `DELTASPH_LIST` and the reports write it.
     pub fn name(self) -> &'static str {
         match self {
             ListFormat::Narrow => "narrow",
@@ -339,10 +340,12 @@ impl<const D: usize> NeighborList<D> {
         self.forced
     }
 
+    /// The number of particles the list was built for.
     pub fn len(&self) -> usize {
         self.offsets.len().saturating_sub(1)
     }
 
+    /// True if the list was built for no particle (or not built).
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }
@@ -587,13 +590,17 @@ pub enum BuildPositions<'a, const D: usize> {
     /// The build's copy in cell order (axis by axis), with the slot of each particle in it
     /// (None: particle i in slot i).
     Sorted {
+        /// The coordinates axis by axis: axis k of slot m at `k·n + m` (m).
         sorted: &'a [Real],
+        /// The number of particles.
         n: usize,
+        /// The slot of each particle in `sorted` (None: particle i in slot i).
         slot: Option<Vec<u32>>,
     },
 }
 
 impl<const D: usize> BuildPositions<'_, D> {
+    /// The number of particles.
     pub fn len(&self) -> usize {
         match self {
             BuildPositions::Owned(v) => v.len(),
@@ -601,6 +608,7 @@ impl<const D: usize> BuildPositions<'_, D> {
         }
     }
 
+    /// True if there is no particle.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }

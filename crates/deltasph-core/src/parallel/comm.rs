@@ -19,7 +19,9 @@ use std::sync::{Arc, Barrier, Mutex};
 /// The collectives of a distributed run. Every method is collective: all ranks call it, in the
 /// same order.
 pub trait Comm: Send + Sync {
+    /// This process's rank, 0 ≤ rank < [`Self::size`].
     fn rank(&self) -> usize;
+    /// The number of ranks.
     fn size(&self) -> usize;
     /// Every rank's buffer, in rank order.
     fn allgather(&self, bytes: Vec<u8>) -> Vec<Vec<u8>>;
@@ -220,7 +222,9 @@ static ALONE: Alone = Alone;
 /// rest is the halo of a distributed run), combined over the ranks of `comm`.
 #[derive(Clone, Copy)]
 pub struct Scope<'a> {
+    /// The number of owned particles: the first entries of the local arrays.
     pub owned: usize,
+    /// The communicator the reductions combine over.
     pub comm: &'a dyn Comm,
     /// The prefixes of the local arrays by halo depth (`crate::dist::Domain`'s; empty: every
     /// particle is a target of every pass).
@@ -251,6 +255,7 @@ pub struct HaloLinks {
 }
 
 impl HaloLinks {
+    /// Links for `ranks` ranks that send and receive nothing.
     pub fn new(ranks: usize) -> Self {
         HaloLinks {
             send: vec![Vec::new(); ranks],
@@ -579,12 +584,15 @@ pub fn launcher_rank() -> usize {
 pub struct Writer(pub Vec<u8>);
 
 impl Writer {
+    /// Append `x`'s 8 bytes.
     pub fn f64(&mut self, x: f64) {
         self.0.extend_from_slice(&x.to_le_bytes());
     }
+    /// Append `x`'s 8 bytes.
     pub fn u64(&mut self, x: u64) {
         self.0.extend_from_slice(&x.to_le_bytes());
     }
+    /// Append `x`'s 4 bytes.
     pub fn u32(&mut self, x: u32) {
         self.0.extend_from_slice(&x.to_le_bytes());
     }
@@ -597,12 +605,15 @@ pub struct Reader<'a> {
 }
 
 impl<'a> Reader<'a> {
+    /// A reader at the start of `b`.
     pub fn new(b: &'a [u8]) -> Self {
         Self { b, at: 0 }
     }
+    /// A reader at byte `at` of `b`.
     pub fn at(b: &'a [u8], at: usize) -> Self {
         Self { b, at }
     }
+    /// True once every byte has been read.
     pub fn done(&self) -> bool {
         self.at >= self.b.len()
     }
@@ -613,15 +624,19 @@ impl<'a> Reader<'a> {
         self.at += N;
         v
     }
+    /// Read the next 8 bytes as an `f64` (panics past the end of the message).
     pub fn f64(&mut self) -> f64 {
         f64::from_le_bytes(self.take())
     }
+    /// Read the next 8 bytes as an `i64` (panics past the end of the message).
     pub fn i64(&mut self) -> i64 {
         i64::from_le_bytes(self.take())
     }
+    /// Read the next 8 bytes as a `u64` (panics past the end of the message).
     pub fn u64(&mut self) -> u64 {
         u64::from_le_bytes(self.take())
     }
+    /// Read the next 4 bytes as a `u32` (panics past the end of the message).
     pub fn u32(&mut self) -> u32 {
         u32::from_le_bytes(self.take())
     }

@@ -80,6 +80,7 @@ impl HaloMode {
         }
     }
 
+    /// The mode's name (`deep`, `shallow`), as `DELTASPH_HALO` and the reports write it.
     pub fn name(self) -> &'static str {
         match self {
             HaloMode::Deep => "deep",
@@ -126,6 +127,7 @@ impl Decomposition {
         }
     }
 
+    /// The decomposition's name, as [`Self::parse`] reads it.
     pub fn name(self) -> &'static str {
         match self {
             Decomposition::Auto => "auto",
@@ -615,10 +617,13 @@ impl<const D: usize> Domain<D> {
         }
     }
 
+    /// The communicator of the run's ranks.
     pub fn comm(&self) -> &dyn Comm {
         self.comm.as_ref()
     }
 
+    /// The scope of this rank's reductions and passes: its owned particles, the halo's depths and,
+    /// with the shallow halo, its links (docs/physics.md §12).
     pub fn scope(&self) -> Scope<'_> {
         Scope {
             owned: self.owned,

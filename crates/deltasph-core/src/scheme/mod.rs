@@ -111,9 +111,14 @@ pub const fn viscous_k(d: usize) -> Real {
 /// Physical model of one run.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Physics<const D: usize> {
+    /// The discretisation of continuity and momentum: standard SPH (eq 1) or δ-SPH (eq 3–5),
+    /// docs/physics.md §3.
     pub form: Form,
+    /// The Wendland C2 kernel, with the smoothing length h (docs/physics.md §2).
     pub kernel: Wendland<D>,
+    /// The speed of sound c0 (m/s) of the equation of state p = c0²(ρ − ρ0) (docs/physics.md §1).
     pub c0: Real,
+    /// The density at zero pressure ρ0 (kg/m³): a free surface's (docs/physics.md §1).
     pub rho0: Real,
     /// δ of the diffusive term (only used with [`Form::Delta`]; 0 switches it off).
     pub delta: Real,
@@ -125,6 +130,7 @@ pub struct Physics<const D: usize> {
     /// The background pressure p_b of p = c0²(ρ − ρ0) + p_b (docs/physics.md §13; 0 but in
     /// confined flows).
     pub p_b: Real,
+    /// The conservative body force f = ∇φ (docs/physics.md §3).
     pub body: BodyForce<D>,
     /// The boundaries (mirror-image walls, docs/physics.md §9; [`crate::boundary`]); none for
     /// free-surface flows.
@@ -134,9 +140,13 @@ pub struct Physics<const D: usize> {
 /// Read-only view of the evolved state at one stage.
 #[derive(Clone, Copy)]
 pub struct State<'a, const D: usize> {
+    /// Positions r_i (m).
     pub pos: &'a [Vector<D>],
+    /// Velocities u_i (m/s).
     pub vel: &'a [Vector<D>],
+    /// Densities ρ_i (kg/m³).
     pub rho: &'a [Real],
+    /// Masses m_i (kg; per unit depth in 2D).
     pub mass: &'a [Real],
 }
 
@@ -190,8 +200,8 @@ pub enum Diffusion<'a, const D: usize> {
     Frozen(&'a [Real]),
 }
 
-/// Global reductions of one stage pass (fixed blocks summed in order: the same bits for any
-/// thread count).
+/// Global reductions of one stage pass (exact sums and maxima: the same bits for any thread
+/// count, partition and rank count, docs/physics.md §12).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct StageSummary {
     /// The powers of the ledger's entries (P_δ, P_ν; the boundary powers
@@ -201,6 +211,8 @@ pub struct StageSummary {
     pub wall_force: [Real; 3],
     /// Force power Σ m_i u_i·f_i (= −dE_p/dt for a conservative force).
     pub p_body: Real,
+    /// max_i |du_i/dt| (m/s²) over the owned particles of every rank, all terms: the acceleration
+    /// bound of the time step 0.25 √(h/max|a|) (docs/physics.md §4).
     pub max_acc: Real,
     /// min_i h/(c0 + |u_i| + h max_j|π_ij|), the CFL bound without the CFL factor (the π_ij
     /// term only when μ > 0).
@@ -220,6 +232,7 @@ impl<const D: usize> Physics<D> {
         if self.p_b == 0.0 { p } else { p + self.p_b }
     }
 
+    /// The smoothing length h (m) of the kernel.
     pub fn h(&self) -> Real {
         self.kernel.h()
     }

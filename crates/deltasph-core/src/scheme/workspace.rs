@@ -52,10 +52,12 @@ impl<const D: usize> Workspace<D> {
         }
     }
 
+    /// The SIMD level its passes run at.
     pub fn level(&self) -> Level {
         self.level
     }
 
+    /// The heap memory held by its packed records and tails, in bytes (capacities).
     pub fn heap_bytes(&self) -> usize {
         self.pack.capacity() * std::mem::size_of::<Rec<D>>()
             + self.tails.iter().map(Tail::heap_bytes).sum::<usize>()
