@@ -243,8 +243,11 @@ pub fn describe_keys(case: &str) -> Result<Vec<(String, String, String)>, Config
         ));
     };
     let text = if case == TankConfig::NAME {
-        // (a tank needs its fluid blocks: show the defaults of the other keys)
-        toml::to_string(&TankConfig::default()).expect("a config always serializes")
+        // (a tank needs its fluid blocks: show the defaults of the other keys, the CFL number
+        // it resolves without `cfl` included)
+        let mut tank = TankConfig::default();
+        tank.numerics.cfl = Some(super::tank::DEFAULT_CFL);
+        toml::to_string(&tank).expect("a config always serializes")
     } else {
         load(case, &[])?.to_toml()
     };

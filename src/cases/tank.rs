@@ -231,7 +231,7 @@ pub(crate) const TANK_KEYS: &[(&str, &str)] = &[
     ),
     (
         "c0",
-        "a number > 0 (sound speed; default 10·√(|g|·depth), depth = the highest surface)",
+        "a number > 0 (sound speed; default 10·√(|g|·depth), depth = the deepest block below its surface)",
     ),
     ("nu", "a number >= 0 (kinematic viscosity; μ = mu + ρ0ν)"),
     ("t_end", "a number > 0"),
@@ -608,6 +608,10 @@ pub struct TankConfig {
     pub numerics: NumericsKeys,
 }
 
+/// The CFL number of a tank file without `cfl` (with RK4; the symplectic scheme caps it at 1.5,
+/// docs/physics.md §4).
+pub const DEFAULT_CFL: f64 = 2.0;
+
 impl Default for TankConfig {
     fn default() -> Self {
         Self {
@@ -697,7 +701,7 @@ impl CaseSettings for TankConfig {
             10.0 * (g * depth).sqrt().max(1e-12)
         });
         positive::<T>("c0", c0)?;
-        self.numerics.validate::<T>(2.0)?;
+        self.numerics.validate::<T>(DEFAULT_CFL)?;
         Ok(self)
     }
 }
