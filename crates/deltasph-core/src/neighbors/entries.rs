@@ -117,14 +117,15 @@ impl<'a> GapStream<'a> {
 pub enum Neighbours<'a> {
     /// Index = `base` + offset.
     Narrow {
-        /// The smallest index of the particle's candidates.
+        /// The smallest index in the cells scanned for the particle (every neighbour's index is
+        /// at least this).
         base: u32,
         /// The candidates' offsets from `base`, in list order.
         list: &'a [u16],
     },
     /// Index = `bases[e >> 12]` + `e & 0xfff` ([`ListFormat::Rows`]).
     Rows {
-        /// The smallest index of each of the particle's 3^(D−1) rows of cells.
+        /// The smallest index in each of the 3^(D−1) rows of cells scanned for the particle.
         bases: &'a [u32],
         /// The entries, in list order: the row in the top 4 bits, the offset from its base in the
         /// low 12.
