@@ -243,8 +243,11 @@ pub fn describe_keys(case: &str) -> Result<Vec<(String, String, String)>, Config
         ));
     };
     let text = if case == TankConfig::NAME {
-        // (a tank needs its fluid blocks: show the defaults of the other keys)
-        toml::to_string(&TankConfig::default()).expect("a config always serializes")
+        // (a tank needs its fluid blocks: show the defaults of the other keys, the CFL number
+        // it resolves without `cfl` included)
+        let mut tank = TankConfig::default();
+        tank.numerics.cfl = Some(super::tank::TANK_CFL);
+        toml::to_string(&tank).expect("a config always serializes")
     } else {
         load(case, &[])?.to_toml()
     };
@@ -260,10 +263,6 @@ pub fn describe_keys(case: &str) -> Result<Vec<(String, String, String)>, Config
                     "[0, -1] (3D: [0, -1, 0])".to_string()
                 }
                 Some(v) => v.to_string(),
-                // (a tank's is resolved with its integrator)
-                None if k == "cfl" && case == TankConfig::NAME => {
-                    toml::Value::Float(super::tank::TANK_CFL).to_string()
-                }
                 None => "unset".to_string(),
             };
             // the symplectic scheme's CFL is at most 1.5 (docs/physics.md §4)

@@ -235,7 +235,7 @@ pub(crate) const TANK_KEYS: &[(&str, &str)] = &[
     ),
     (
         "c0",
-        "a number > 0 (sound speed; default 10·√(|g|·depth), depth = the highest surface)",
+        "a number > 0 (sound speed; default 10·√(|g|·depth), depth = the deepest block below its surface)",
     ),
     ("nu", "a number >= 0 (kinematic viscosity; μ = mu + ρ0ν)"),
     ("t_end", "a number > 0"),
