@@ -6,6 +6,7 @@ use crate::io::read_csv;
 use anyhow::{Context, bail};
 use plotters::prelude::*;
 use plotters::style::FontStyle;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
@@ -29,6 +30,9 @@ pub struct Series {
     /// Draw the points as markers (no line).
     pub markers: bool,
     pub color: RGBColor,
+    /// The line's width in pixels (2; 1 for a raw signal behind its filtered one; markers of
+    /// width 1 are small).
+    pub width: u32,
 }
 
 impl Series {
@@ -40,11 +44,24 @@ impl Series {
             dashed: false,
             markers: false,
             color,
+            width: 2,
         }
     }
 
     pub fn dashed(mut self) -> Self {
         self.dashed = true;
+        self
+    }
+
+    /// Drawn as markers at the points.
+    pub fn markers(mut self) -> Self {
+        self.markers = true;
+        self
+    }
+
+    /// A one-pixel line (small markers).
+    pub fn thin(mut self) -> Self {
+        self.width = 1;
         self
     }
 }
@@ -86,6 +103,18 @@ fn write_png(path: &Path, size: (u32, u32), canvas: &[u8]) -> anyhow::Result<()>
     })
 }
 
+/// The ranges of a line chart where the caller chooses them (None: the data's extent, the y
+/// range padded by 6%). Values outside are clipped at the frame, never drawn across the title or
+/// the axis labels.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ChartOptions {
+    pub x_range: Option<(f64, f64)>,
+    pub y_range: Option<(f64, f64)>,
+}
+
+/// The frame of a chart's plot area in pixels (x0, y0, x1, y1), inclusive.
+pub type PixelRect = (i32, i32, i32, i32);
+
 /// A line chart with labelled axes and a legend, written to `path` (PNG).
 pub fn line_chart(
     path: &Path,
@@ -94,7 +123,44 @@ pub fn line_chart(
     ylabel: &str,
     series: &[Series],
 ) -> anyhow::Result<()> {
-    register_font();
+    line_chart_with(
+        path,
+        title,
+        xlabel,
+        ylabel,
+        series,
+        &ChartOptions::default(),
+    )
+}
+
+/// [`line_chart`] with the ranges of `opts`.
+pub fn line_chart_with(
+    path: &Path,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    series: &[Series],
+    opts: &ChartOptions,
+) -> anyhow::Result<()> {
+    let (canvas, size, _) = render_line_chart(title, xlabel, ylabel, series, opts)
+        .with_context(|| format!("cannot draw {}", path.display()))?;
+    write_png(path, size, &canvas)
+}
+
+/// The width of every line chart (pixels); its height grows with the title's lines and the
+/// legend's rows, the plot area keeps its size.
+const CHART_WIDTH: u32 = 1000;
+const TITLE_FONT: u32 = 22;
+const LEGEND_FONT: u32 = 16;
+const LEGEND_ROW: u32 = 24;
+/// The legend's sample of a line, in pixels.
+const LEGEND_SAMPLE: u32 = 30;
+/// The most ticks of an axis.
+const X_TICKS: usize = 10;
+const Y_TICKS: usize = 9;
+
+/// The data's extent: the finite (x, y) of every series.
+fn extent(series: &[Series]) -> Option<((f64, f64), (f64, f64))> {
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for s in series {
         for (&x, &y) in s.x.iter().zip(&s.y) {
@@ -106,128 +172,416 @@ pub fn line_chart(
             }
         }
     }
-    if x0 > x1 {
-        bail!("nothing to plot in {}", path.display());
-    }
-    if x1 == x0 {
+    (x0 <= x1).then_some(((x0, x1), (y0, y1)))
+}
+
+/// A line chart drawn in memory: the RGB canvas, its size, and the plot area's frame.
+pub fn render_line_chart(
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    series: &[Series],
+    opts: &ChartOptions,
+) -> anyhow::Result<(Vec<u8>, (u32, u32), PixelRect)> {
+    register_font();
+    let Some(((dx0, dx1), (dy0, dy1))) = extent(series) else {
+        bail!("nothing to plot");
+    };
+    let (mut x0, mut x1) = opts.x_range.unwrap_or((dx0, dx1));
+    if x1 <= x0 {
         x1 = x0 + 1.0;
     }
-    let pad = if y1 > y0 {
-        0.06 * (y1 - y0)
-    } else {
-        0.5 * y0.abs().max(1e-12)
+    let (y0, y1) = match opts.y_range {
+        Some((a, b)) if b > a => (a, b),
+        _ => {
+            let pad = if dy1 > dy0 {
+                0.06 * (dy1 - dy0)
+            } else {
+                0.5 * dy0.abs().max(1e-12)
+            };
+            (dy0 - pad, dy1 + pad)
+        }
     };
-    let (y0, y1) = (y0 - pad, y1 + pad);
-    // one number format for the whole axis: scientific when the range is tiny or huge
-    let big = y0.abs().max(y1.abs());
-    let sci = !(2e-2..1e4).contains(&big);
-    let size = (1000, 640);
+    if !(x0.is_finite() && x1.is_finite()) {
+        (x0, x1) = (dx0, dx0 + 1.0);
+    }
+    let (xt, xstep) = ticks(x0, x1, X_TICKS);
+    let (yt, ystep) = ticks(y0, y1, Y_TICKS);
+    let xlab = tick_labels(&xt, xstep);
+    let ylab = tick_labels(&yt, ystep);
+    // the title on as many lines as it needs, the legend below the plot area (never over the
+    // data), as many rows as its entries need
+    let measure = |text: &str, size: u32| -> u32 { text_width(text, size) };
+    let title_lines = wrap(title, CHART_WIDTH - 40, |t| measure(t, TITLE_FONT));
+    let title_h = 14 + title_lines.len() as u32 * (TITLE_FONT + 8);
+    let entry_w: Vec<u32> = series
+        .iter()
+        .map(|s| LEGEND_SAMPLE + 8 + measure(&s.label, LEGEND_FONT) + 24)
+        .collect();
+    let ylab_w = ylab
+        .iter()
+        .map(|l| measure(l, 16))
+        .max()
+        .unwrap_or(0)
+        .max(30);
+    let y_area = ylab_w + 46;
+    let legend_left = 18 + y_area;
+    let (cols, rows) = legend_grid(&entry_w, CHART_WIDTH - legend_left - 18, series.len());
+    let legend_h = if series.is_empty() {
+        0
+    } else {
+        rows * LEGEND_ROW + 16
+    };
+    let chart_h = 580u32;
+    let size = (CHART_WIDTH, title_h + chart_h + legend_h);
     // drawn in memory, written at once (write_png): never a truncated figure
     let mut canvas = vec![0u8; size.0 as usize * size.1 as usize * 3];
+    let frame;
     {
         let root = BitMapBackend::with_buffer(&mut canvas, size).into_drawing_area();
         root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 24))
-            .margin(18)
-            .x_label_area_size(52)
-            .y_label_area_size(100)
+        let (top, rest) = root.split_vertically(title_h);
+        let (plot_area, legend_area) = rest.split_vertically(chart_h);
+        let tstyle = TextStyle::from(("sans-serif", TITLE_FONT).into_font())
+            .pos(Pos::new(HPos::Center, VPos::Top));
+        for (k, line) in title_lines.iter().enumerate() {
+            draw_marked_text(
+                &top,
+                line,
+                &tstyle,
+                TITLE_FONT,
+                (
+                    CHART_WIDTH as i32 / 2,
+                    10 + k as i32 * (TITLE_FONT as i32 + 8),
+                ),
+            )?;
+        }
+        let mut chart = ChartBuilder::on(&plot_area)
+            .margin_left(18)
+            .margin_right(28)
+            .margin_top(8)
+            .margin_bottom(4)
+            .x_label_area_size(56)
+            .y_label_area_size(y_area)
             .build_cartesian_2d(x0..x1, y0..y1)?;
+        let xfmt = |v: &f64| label_of(*v, &xt, &xlab);
+        let yfmt = |v: &f64| label_of(*v, &yt, &ylab);
         chart
             .configure_mesh()
-            .x_desc(xlabel)
-            .y_desc(ylabel)
+            .x_desc(plain_text(xlabel))
+            .y_desc(plain_text(ylabel))
             .label_style(("sans-serif", 16))
             .axis_desc_style(("sans-serif", 19))
-            .y_label_formatter(&|v| {
-                // a tick at zero is zero (not -4.24e-22 from the tick arithmetic)
-                let v = if v.abs() < 1e-9 * (y1 - y0) { 0.0 } else { *v };
-                if v == 0.0 {
-                    "0".to_string()
-                } else if sci {
-                    format!("{v:.2e}")
-                } else {
-                    format!("{v:.3}")
-                }
-            })
+            .x_labels(X_TICKS)
+            .y_labels(Y_TICKS)
+            .x_label_formatter(&xfmt)
+            .y_label_formatter(&yfmt)
             .draw()?;
+        let (px, py) = chart.plotting_area().get_pixel_range();
+        frame = (px.start, py.start, px.end - 1, py.end - 1);
+        let bounds = ((x0, x1), (y0, y1));
         for s in series {
-            let pts: Vec<(f64, f64)> =
-                s.x.iter()
-                    .zip(&s.y)
-                    .filter(|(x, y)| x.is_finite() && y.is_finite())
-                    .map(|(&x, &y)| (x, y))
-                    .collect();
-            let style = ShapeStyle::from(&s.color).stroke_width(2);
             let color = s.color;
             if s.markers {
-                chart
-                    .draw_series(
-                        pts.iter().map(|&(x, y)| {
-                            Circle::new((x, y), 6, ShapeStyle::from(&color).filled())
-                        }),
-                    )?
-                    .label(s.label.clone())
-                    .legend(move |(x, y)| Circle::new((x + 8, y), 5, color.filled()));
-            } else if s.dashed {
-                chart
-                    .draw_series(DashedLineSeries::new(pts, 10, 6, style))?
-                    .label(s.label.clone())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 8, y)], color.stroke_width(2))
-                    });
-            } else {
-                chart
-                    .draw_series(LineSeries::new(pts, style))?
-                    .label(s.label.clone())
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                    });
+                let r = if s.width <= 1 { 3 } else { 6 };
+                chart.draw_series(
+                    s.x.iter()
+                        .zip(&s.y)
+                        .filter(|&(&x, &y)| inside((x, y), bounds))
+                        .map(|(&x, &y)| Circle::new((x, y), r, color.filled())),
+                )?;
+                continue;
+            }
+            let style = ShapeStyle::from(&color).stroke_width(s.width.max(1));
+            for piece in clip_polyline(&s.x, &s.y, bounds) {
+                if s.dashed {
+                    chart.draw_series(DashedLineSeries::new(piece, 10, 6, style))?;
+                } else {
+                    // one path per segment: a wide polyline's miter joins at a spike's sharp
+                    // turn reach far beyond the point (out of the frame); separate segments
+                    // have no joins
+                    chart.draw_series(
+                        piece
+                            .windows(2)
+                            .map(|w| PathElement::new(w.to_vec(), style)),
+                    )?;
+                }
             }
         }
-        chart
-            .configure_series_labels()
-            .label_font(("sans-serif", 16))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(legend_corner(series, (x0, x1), (y0, y1)))
-            .draw()?;
+        // the legend, below the plot area
+        let lstyle = TextStyle::from(("sans-serif", LEGEND_FONT).into_font())
+            .pos(Pos::new(HPos::Left, VPos::Center));
+        let col_w = entry_w.iter().copied().max().unwrap_or(0);
+        for (k, s) in series.iter().enumerate() {
+            let (c, r) = (k as u32 % cols, k as u32 / cols);
+            let x = (legend_left + c * col_w) as i32;
+            let y = (10 + r * LEGEND_ROW + LEGEND_ROW / 2) as i32;
+            let color = s.color;
+            let w = LEGEND_SAMPLE as i32;
+            if s.markers {
+                legend_area.draw(&Circle::new((x + w / 2, y), 5, color.filled()))?;
+            } else if s.dashed {
+                let st = ShapeStyle::from(&color).stroke_width(2);
+                legend_area.draw(&PathElement::new(vec![(x, y), (x + 11, y)], st))?;
+                legend_area.draw(&PathElement::new(vec![(x + 19, y), (x + w, y)], st))?;
+            } else {
+                let st = ShapeStyle::from(&color).stroke_width(s.width.clamp(1, 3));
+                legend_area.draw(&PathElement::new(vec![(x, y), (x + w, y)], st))?;
+            }
+            draw_marked_text(&legend_area, &s.label, &lstyle, LEGEND_FONT, (x + w + 8, y))?;
+        }
         root.present()?;
     }
-    write_png(path, size, &canvas)
+    Ok((canvas, size, frame))
 }
 
-/// The corner of the plot where the legend covers the fewest data points (the legend box is
-/// taken as 40% of the width and 35% of the height).
-fn legend_corner(
-    series: &[Series],
-    (x0, x1): (f64, f64),
-    (y0, y1): (f64, f64),
-) -> SeriesLabelPosition {
-    let corners = [
-        (SeriesLabelPosition::UpperRight, true, true),
-        (SeriesLabelPosition::UpperLeft, false, true),
-        (SeriesLabelPosition::LowerRight, true, false),
-        (SeriesLabelPosition::LowerLeft, false, false),
-    ];
-    let (w, h) = ((x1 - x0).max(1e-300), (y1 - y0).max(1e-300));
-    let mut best = (usize::MAX, SeriesLabelPosition::UpperRight);
-    for (pos, right, upper) in corners {
-        let n = series
-            .iter()
-            .flat_map(|s| s.x.iter().zip(&s.y))
-            .filter(|&(&x, &y)| {
-                let (u, v) = ((x - x0) / w, (y - y0) / h);
-                let inx = if right { u > 0.6 } else { u < 0.4 };
-                let iny = if upper { v > 0.65 } else { v < 0.35 };
-                inx && iny
-            })
-            .count();
-        if n < best.0 {
-            best = (n, pos);
+/// Whether (x, y) lies in the ranges (inclusive).
+fn inside((x, y): (f64, f64), ((x0, x1), (y0, y1)): ((f64, f64), (f64, f64))) -> bool {
+    x >= x0 && x <= x1 && y >= y0 && y <= y1
+}
+
+/// The polyline (x, y) cut to the box: the runs of it inside, each crossing of the frame
+/// replaced by the point on the frame (Liang–Barsky), a non-finite value ending a run.
+pub fn clip_polyline(
+    x: &[f64],
+    y: &[f64],
+    ((x0, x1), (y0, y1)): ((f64, f64), (f64, f64)),
+) -> Vec<Vec<(f64, f64)>> {
+    let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut cur: Vec<(f64, f64)> = Vec::new();
+    let pts: Vec<(f64, f64)> = x.iter().copied().zip(y.iter().copied()).collect();
+    let lone = |p: (f64, f64)| p.0.is_finite() && p.1.is_finite();
+    for (k, &(ax, ay)) in pts.iter().enumerate() {
+        let next = pts.get(k + 1).copied();
+        if !lone((ax, ay)) {
+            if cur.len() > 1 {
+                out.push(std::mem::take(&mut cur));
+            }
+            cur.clear();
+            continue;
+        }
+        // a point with no finite neighbour: drawn alone if inside
+        let Some((bx, by)) = next.filter(|&p| lone(p)) else {
+            if cur.is_empty() && inside((ax, ay), ((x0, x1), (y0, y1))) {
+                cur.push((ax, ay));
+            }
+            continue;
+        };
+        // the part of the segment a–b inside the box: a + t (b − a), t ∈ [t0, t1]
+        let (dx, dy) = (bx - ax, by - ay);
+        let (mut t0, mut t1) = (0.0f64, 1.0f64);
+        let mut keep = true;
+        for (p, q) in [(-dx, ax - x0), (dx, x1 - ax), (-dy, ay - y0), (dy, y1 - ay)] {
+            if p == 0.0 {
+                if q < 0.0 {
+                    keep = false;
+                }
+            } else {
+                let r = q / p;
+                if p < 0.0 {
+                    t0 = t0.max(r);
+                } else {
+                    t1 = t1.min(r);
+                }
+            }
+        }
+        if !keep || t0 > t1 {
+            if cur.len() > 1 {
+                out.push(std::mem::take(&mut cur));
+            }
+            cur.clear();
+            continue;
+        }
+        let a = (ax + t0 * dx, ay + t0 * dy);
+        let b = (ax + t1 * dx, ay + t1 * dy);
+        if cur.is_empty() || t0 > 0.0 {
+            if cur.len() > 1 {
+                out.push(std::mem::take(&mut cur));
+            }
+            cur = vec![a];
+        }
+        cur.push(b);
+        if t1 < 1.0 {
+            out.push(std::mem::take(&mut cur));
         }
     }
-    best.1
+    if !cur.is_empty() {
+        out.push(cur);
+    }
+    // (a single point, a lone sample inside, is kept as a run of one)
+    out
+}
+
+/// Tick positions in [lo, hi], at most `max` of them: plotters' own key points for the axis
+/// (the multiples of 1, 2 or 5 × 10^k it labels), and their step.
+pub fn ticks(lo: f64, hi: f64, max: usize) -> (Vec<f64>, f64) {
+    use plotters::coord::ranged1d::Ranged;
+    use plotters::coord::types::RangedCoordf64;
+    if !(hi > lo) || !(hi - lo).is_finite() {
+        return (vec![lo], 1.0);
+    }
+    let t = RangedCoordf64::from(lo..hi).key_points(max);
+    let step = t
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(f64::INFINITY, f64::min);
+    let step = if step.is_finite() && step > 0.0 {
+        step
+    } else {
+        hi - lo
+    };
+    (t, step)
+}
+
+/// The labels of ticks `step` apart: one format for the axis, with enough decimals (or, for
+/// tiny or huge values, mantissa digits) that adjacent labels differ; a tick at zero is "0".
+pub fn tick_labels(ticks: &[f64], step: f64) -> Vec<String> {
+    let big = ticks.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let zero = |v: f64| v.abs() < 1e-9 * step;
+    // decimals that resolve the step (2.5e-4 → 4: 1.00025 − 1.0002 shows as 1.0003 − 1.0002)
+    let decimals = (-(step.log10()) - 1e-6).ceil().max(0.0) as usize;
+    let sci = big >= 1e5 || (big < 1e-2 && big > 0.0) || decimals > 5;
+    ticks
+        .iter()
+        .map(|&v| {
+            if zero(v) {
+                "0".to_string()
+            } else if sci {
+                // one exponent for the axis, the largest value's; mantissa digits to the
+                // step's place (−0.2e-7 … −1.4e-7)
+                let e = big.log10().floor() as i32;
+                let digits = (e as f64 - (step.log10() + 1e-6).floor()).max(0.0) as usize;
+                let m = v / 10f64.powi(e);
+                format!("{m:.digits$}e{e}")
+            } else {
+                format!("{v:.decimals$}")
+            }
+        })
+        .collect()
+}
+
+/// The label of the tick at `v` (plotters asks with the key points given).
+fn label_of(v: f64, ticks: &[f64], labels: &[String]) -> String {
+    ticks
+        .iter()
+        .zip(labels)
+        .min_by(|a, b| (a.0 - v).abs().total_cmp(&(b.0 - v).abs()))
+        .map_or_else(String::new, |(_, l)| l.clone())
+}
+
+/// The legend's grid: columns of the widest entry that fit in `avail` pixels (at least one),
+/// and the rows they need for `n` entries.
+pub fn legend_grid(widths: &[u32], avail: u32, n: usize) -> (u32, u32) {
+    let w = widths.iter().copied().max().unwrap_or(1).max(1);
+    let cols = (avail / w).clamp(1, n.max(1) as u32);
+    (cols, (n as u32).div_ceil(cols))
+}
+
+/// `text` split at spaces into lines of at most `max` pixels as `width` measures them (a word
+/// longer than a line stays whole); the split prefers " — " and "; " where one fits.
+pub fn wrap(text: &str, max: u32, width: impl Fn(&str) -> u32) -> Vec<String> {
+    if width(text) <= max {
+        return vec![text.to_string()];
+    }
+    for sep in [" — ", "; ", ": "] {
+        if let Some(k) = text.find(sep) {
+            let (a, b) = (
+                &text[..k + sep.trim_end().len()],
+                text[k + sep.len()..].trim(),
+            );
+            if width(a) <= max && width(b) <= max {
+                return vec![a.trim().to_string(), b.to_string()];
+            }
+        }
+    }
+    let mut lines: Vec<String> = Vec::new();
+    let mut cur = String::new();
+    for word in text.split(' ') {
+        let cand = if cur.is_empty() {
+            word.to_string()
+        } else {
+            format!("{cur} {word}")
+        };
+        if width(&cand) > max && !cur.is_empty() {
+            lines.push(std::mem::take(&mut cur));
+            cur = word.to_string();
+        } else {
+            cur = cand;
+        }
+    }
+    if !cur.is_empty() {
+        lines.push(cur);
+    }
+    lines
+}
+
+/// The combining circumflex (Q̂_s): the font's glyph for it has an advance of its own, so a
+/// label drawn as one string shows "Q^_s"; [`draw_marked_text`] draws it over its letter.
+const COMBINING_HAT: char = '\u{302}';
+
+/// The width in pixels of `text` at `size` in the chart font (a combining mark takes none).
+fn text_width(text: &str, size: u32) -> u32 {
+    let plain: String = text.chars().filter(|c| *c != COMBINING_HAT).collect();
+    let font = ("sans-serif", size).into_font();
+    match font.box_size(&plain) {
+        Ok((w, _)) => w,
+        Err(_) => (plain.chars().count() as u32) * size * 6 / 10,
+    }
+}
+
+/// `text` for a label plotters draws itself (an axis title): a letter with a combining
+/// circumflex written "Q̂" becomes "Q-hat" there (never a stray "^").
+pub fn plain_text(text: &str) -> String {
+    text.replace(COMBINING_HAT, "-hat")
+}
+
+/// Draw `text` with `style` at `pos`, a combining circumflex centred over the letter before it.
+/// The style's horizontal anchor is honoured for the whole text (left, centre); vertically
+/// as given.
+fn draw_marked_text<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    text: &str,
+    style: &TextStyle,
+    size: u32,
+    pos: (i32, i32),
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    if !text.contains(COMBINING_HAT) {
+        area.draw_text(text, style, pos)?;
+        return Ok(());
+    }
+    // draw from the left: the whole text's width decides where it starts
+    let total = text_width(text, size) as i32;
+    let x0 = match style.pos.h_pos {
+        HPos::Center => pos.0 - total / 2,
+        HPos::Right => pos.0 - total,
+        HPos::Left => pos.0,
+    };
+    let left = style.pos(Pos::new(HPos::Left, style.pos.v_pos));
+    let plain: String = text.chars().filter(|c| *c != COMBINING_HAT).collect();
+    area.draw_text(&plain, &left, (x0, pos.1))?;
+    // each mark over the letter before it, raised to clear a capital
+    let chars: Vec<char> = text.chars().collect();
+    let mut before = String::new();
+    for (k, &c) in chars.iter().enumerate() {
+        if c == COMBINING_HAT {
+            continue;
+        }
+        if chars.get(k + 1) == Some(&COMBINING_HAT) {
+            let (a, w) = (
+                text_width(&before, size) as i32,
+                text_width(&c.to_string(), size) as i32,
+            );
+            let hat = "\u{2c6}";
+            let hw = text_width(hat, size) as i32;
+            let lift = (size as i32 * 3) / 10;
+            area.draw_text(hat, &left, (x0 + a + (w - hw) / 2, pos.1 - lift))?;
+        }
+        before.push(c);
+    }
+    Ok(())
 }
 
 /// A CSV table with named columns.
@@ -670,10 +1024,7 @@ fn probe_figures(pr: &Table, figs: &Path, labels: &RunLabels) -> anyhow::Result<
     let tp = labels.times(pr)?;
     let names: Vec<String> = pr.header().iter().skip(1).cloned().collect();
     let mut written = Vec::new();
-    for (pressure, file, ylabel) in [
-        (true, "pressure_probes.png", "p"),
-        (false, "probes.png", "value"),
-    ] {
+    for (pressure, file) in [(true, "pressure_probes.png"), (false, "probes.png")] {
         let series: Vec<Series> = names
             .iter()
             .filter(|n| n.starts_with("p_") == pressure)
@@ -688,17 +1039,77 @@ fn probe_figures(pr: &Table, figs: &Path, labels: &RunLabels) -> anyhow::Result<
         if series.is_empty() {
             continue;
         }
+        let shown: Vec<&str> = series.iter().map(|s| s.label.as_str()).collect();
+        let ylabel = if pressure {
+            "p (the run's units)".to_string()
+        } else {
+            probe_axis_label(&shown)
+        };
         let p = figure(figs, file)?;
         line_chart(
             &p,
             &format!("Probes{}", labels.about),
             &labels.tlabel,
-            ylabel,
+            &ylabel,
             &series,
         )?;
         written.push(p);
     }
     Ok(written)
+}
+
+/// What a probe column measures, from its name (the cases' probe headers): a length, a speed,
+/// an energy, a power, a ratio; None where the name does not say.
+fn probe_quantity(name: &str) -> Option<&'static str> {
+    let n = name.to_ascii_lowercase();
+    if n.contains("_over_") || n.contains("rel_err") || n.contains("ratio") || n == "exact" {
+        Some("ratio")
+    } else if n.starts_with("eta")
+        || n.starts_with("front")
+        || n.starts_with("surface")
+        || n.contains("height")
+        || n.starts_with("y_")
+        || n.starts_with("x_")
+    {
+        Some("length")
+    } else if n.contains("speed") || n.starts_with("u_") || n.starts_with("v_") || n.contains("vel")
+    {
+        Some("speed")
+    } else if n.starts_with("e_") {
+        Some("energy")
+    } else if n.contains("power") {
+        Some("power")
+    } else {
+        None
+    }
+}
+
+/// The y label of a figure of probe columns that may measure different things: the columns
+/// with what each measures, in the run's units (never a bare "value"); when that is longer
+/// than the axis, the kinds alone.
+fn probe_axis_label(names: &[&str]) -> String {
+    let kinds: Vec<Option<&str>> = names.iter().map(|n| probe_quantity(n)).collect();
+    let same = kinds.windows(2).all(|w| w[0] == w[1]);
+    let full = match (same, kinds.first().copied().flatten()) {
+        (true, Some(k)) => format!("{} ({k}, the run's units)", names.join(", ")),
+        _ => {
+            let parts: Vec<String> = names
+                .iter()
+                .zip(&kinds)
+                .map(|(n, k)| match k {
+                    Some(k) => format!("{n} ({k})"),
+                    None => n.to_string(),
+                })
+                .collect();
+            format!("{}; the run's units", parts.join(", "))
+        }
+    };
+    if full.chars().count() <= 60 {
+        return full;
+    }
+    let mut ks: Vec<&str> = kinds.iter().map(|k| k.unwrap_or("other")).collect();
+    ks.dedup();
+    format!("the legend's probes: {} (the run's units)", ks.join(", "))
 }
 
 /// One panel of a particle plot: positions and the analytic free surface (ellipse a, b).
@@ -888,16 +1299,203 @@ pub fn field_panels(
 }
 
 #[cfg(test)]
-mod legend_tests {
+mod chart_tests {
     use super::*;
 
     #[test]
-    fn the_legend_avoids_the_data() {
-        // data rising to the upper right: the legend goes elsewhere
-        let x: Vec<f64> = (0..100).map(|i| i as f64).collect();
-        let y: Vec<f64> = x.iter().map(|v| v * v).collect();
-        let s = [Series::new("rising", x, y, COLORS[0])];
-        let pos = legend_corner(&s, (0.0, 99.0), (0.0, 9801.0));
-        assert!(!matches!(pos, SeriesLabelPosition::UpperRight));
+    fn tick_labels_of_a_narrow_range_differ() {
+        // (the old format, three decimals, wrote 1.004 under every tick of these)
+        for (lo, hi) in [
+            (1.0040, 1.0049),
+            (1.00449, 1.00467),
+            (0.0, 1e-7),
+            (-2.5e-9, 3e-9),
+            (1e5, 1e5 + 3.0),
+            (-0.99956, -0.99933),
+            (0.0, 12.0),
+            (-3.0, 2.1),
+            (1e-4, 3e-4),
+        ] {
+            let (t, step) = ticks(lo, hi, 9);
+            assert!(t.len() >= 2, "{lo}..{hi}: {t:?}");
+            let tol = 1e-9 * step;
+            assert!(
+                t.iter().all(|v| *v >= lo - tol && *v <= hi + tol),
+                "{lo}..{hi}: {t:?}"
+            );
+            let l = tick_labels(&t, step);
+            for w in l.windows(2) {
+                assert_ne!(w[0], w[1], "{lo}..{hi}: {l:?}");
+            }
+            // and each label reads back as its tick, to within a tenth of the step
+            for (v, s) in t.iter().zip(&l) {
+                let back: f64 = s.parse().unwrap();
+                assert!((back - v).abs() < 0.1 * step, "{lo}..{hi}: {s} for {v}");
+            }
+        }
+        let (t, step) = ticks(1.0040, 1.0049, 9);
+        assert_eq!(tick_labels(&t, step)[..2], ["1.0040", "1.0041"]);
+        let (t, step) = ticks(-3.0, 2.1, 9);
+        assert!(tick_labels(&t, step).contains(&"0".to_string()));
+        // a tiny range: one exponent for the axis (not −2e-8 beside −1.0e-7)
+        let (t, step) = ticks(-1.45e-7, 0.1e-7, 9);
+        let l = tick_labels(&t, step);
+        assert!(l.iter().all(|s| s == "0" || s.ends_with("e-7")), "{l:?}");
+    }
+
+    #[test]
+    fn a_value_outside_the_range_is_clipped_at_the_frame() {
+        let bounds = ((0.0, 10.0), (-1.0, 1.0));
+        // a spike to −2.7 between two samples inside
+        let x = [0.0, 1.0, 2.0, 3.0];
+        let y = [0.0, 0.5, -2.7, 0.5];
+        let runs = clip_polyline(&x, &y, bounds);
+        assert_eq!(runs.len(), 2, "{runs:?}");
+        for r in &runs {
+            for &(a, b) in r {
+                assert!(
+                    (0.0..=10.0).contains(&a) && (-1.0..=1.0).contains(&b),
+                    "{runs:?}"
+                );
+            }
+        }
+        // the first run leaves at y = −1 on the segment (1, 0.5)–(2, −2.7), the second enters
+        // on (2, −2.7)–(3, 0.5)
+        let leave = *runs[0].last().unwrap();
+        let enter = runs[1][0];
+        assert!((leave.1 + 1.0).abs() < 1e-12 && (leave.0 - (1.0 + 1.5 / 3.2)).abs() < 1e-12);
+        assert!((enter.1 + 1.0).abs() < 1e-12 && (enter.0 - (2.0 + 1.7 / 3.2)).abs() < 1e-12);
+        // inside the box, nothing changes; a NaN ends a run
+        let runs = clip_polyline(
+            &[0.0, 1.0, 2.0, 3.0, 4.0],
+            &[0.0, 0.1, f64::NAN, 0.2, 0.3],
+            bounds,
+        );
+        assert_eq!(
+            runs,
+            vec![vec![(0.0, 0.0), (1.0, 0.1)], vec![(3.0, 0.2), (4.0, 0.3)]]
+        );
+    }
+
+    /// Whether the pixel (x, y) of an RGB canvas `w` wide has the colour `c`.
+    fn pixel_is(canvas: &[u8], w: u32, (x, y): (i32, i32), c: RGBColor) -> bool {
+        let k = 3 * (y as usize * w as usize + x as usize);
+        canvas[k..k + 3] == [c.0, c.1, c.2]
+    }
+
+    #[test]
+    fn a_spike_stays_inside_the_plot_area() {
+        // the impact's one-sample spikes (samples 0.6 px apart, ±2.7): a wide polyline's
+        // miter joins drew them across the title and the axis labels; and a range chosen below
+        // the spike clips it at the frame
+        let x: Vec<f64> = (0..1400).map(|k| k as f64 * 0.0057).collect();
+        let y: Vec<f64> = x
+            .iter()
+            .enumerate()
+            .map(|(k, _)| match k % 97 {
+                0 => -2.7,
+                1 => 1.9,
+                2 => -1.6,
+                _ => 0.4,
+            })
+            .collect();
+        let color = RGBColor(1, 2, 250);
+        let s = [Series::new("spiky", x, y, color)];
+        for opts in [
+            ChartOptions::default(),
+            ChartOptions {
+                y_range: Some((-0.5, 1.0)),
+                ..ChartOptions::default()
+            },
+        ] {
+            let (canvas, (w, h), (fx0, fy0, fx1, fy1)) =
+                render_line_chart("spikes", "t", "p", &s, &opts).unwrap();
+            let mut drawn = 0;
+            for py in 0..h as i32 {
+                for px in 0..w as i32 {
+                    if !pixel_is(&canvas, w, (px, py), color) {
+                        continue;
+                    }
+                    // the legend's sample is the one place outside the frame it may be
+                    let in_frame = px >= fx0 - 1 && px <= fx1 + 1 && py >= fy0 - 1 && py <= fy1 + 1;
+                    let in_legend = py > fy1 + 56;
+                    assert!(
+                        in_frame || in_legend,
+                        "({px}, {py}) outside {:?}",
+                        (fx0, fy0, fx1, fy1)
+                    );
+                    drawn += in_frame as usize;
+                }
+            }
+            assert!(drawn > 1000, "{drawn}");
+        }
+    }
+
+    #[test]
+    fn the_legend_is_below_the_data_and_its_entries_fit() {
+        let (cols, rows) = legend_grid(&[200, 300, 250], 800, 3);
+        assert_eq!((cols, rows), (2, 2));
+        assert_eq!(legend_grid(&[900], 800, 1), (1, 1));
+        assert_eq!(legend_grid(&[100; 7], 800, 7), (7, 1));
+        // a chart with data in every corner: the legend takes rows of its own below the frame
+        let x: Vec<f64> = (0..=100).map(|k| k as f64).collect();
+        let up: Vec<f64> = x.iter().map(|v| (v / 10.0).sin()).collect();
+        let down: Vec<f64> = up.iter().map(|v| -v).collect();
+        let a = RGBColor(3, 200, 4);
+        let s = [
+            Series::new("a long label for the first curve", x.clone(), up, a),
+            Series::new("the second curve", x, down, COLORS[1]),
+        ];
+        let (canvas, (w, h), (_, _, _, fy1)) =
+            render_line_chart("t", "x", "y", &s, &ChartOptions::default()).unwrap();
+        let sample = (fy1 + 57..h as i32)
+            .flat_map(|py| (0..w as i32).map(move |px| (px, py)))
+            .filter(|&p| pixel_is(&canvas, w, p, a))
+            .count();
+        assert!(sample >= 30, "no legend sample below the frame: {sample}");
+    }
+
+    #[test]
+    fn long_titles_wrap_and_the_hat_is_drawn_over_its_letter() {
+        let width = |t: &str| text_width(t, TITLE_FONT);
+        let t = "Energy budget — oscillating_drop, resolution 50, δ-SPH RK4, N = 7845; T = 1.2345 (the period) and more words to make it long";
+        let lines = wrap(t, 900, width);
+        assert!(
+            lines.len() >= 2 && lines.iter().all(|l| width(l) <= 900),
+            "{lines:?}"
+        );
+        assert_eq!(lines.join(" "), t);
+        // Q̂_s takes the width of Q_s: the mark has no advance of its own
+        assert_eq!(
+            text_width("Q\u{302}_s/E_M0", 16),
+            text_width("Q_s/E_M0", 16)
+        );
+        assert_eq!(plain_text("Q\u{302}_s"), "Q-hat_s");
+    }
+}
+
+#[cfg(test)]
+mod probe_label_tests {
+    use super::*;
+
+    #[test]
+    fn a_probe_axis_names_its_quantities_not_value() {
+        let l = probe_axis_label(&["front_x", "column_height_now"]);
+        assert_eq!(l, "front_x, column_height_now (length, the run's units)");
+        let l = probe_axis_label(&["surface_y", "max_speed"]);
+        assert_eq!(l, "surface_y (length), max_speed (speed); the run's units");
+        let many = [
+            "eta_x2",
+            "eta_x3",
+            "eta_x4",
+            "piston_power",
+            "a_long_column_name",
+        ];
+        let l = probe_axis_label(&many);
+        assert!(
+            l.chars().count() <= 70 && l.contains("length") && l.contains("power"),
+            "{l}"
+        );
+        assert!(!l.contains("value"));
     }
 }
