@@ -5,6 +5,7 @@
 //! completed runs with the same configuration are not recomputed.
 
 use crate::cases::dam_break_3d::{S1_PLATEAU, SENSORS};
+use crate::cases::gravity::DAM_WALL_SENSORS;
 use crate::cases::gravity::{
     MARTIN_MOYCE, hydrostatic_pressure, hydrostatic_side_force, interpolate, martin_moyce_offset,
     martin_moyce_speed_ratio, standing_wave_omega,
@@ -12,9 +13,10 @@ use crate::cases::gravity::{
 use crate::cases::registry::{CaseConfig, load};
 use crate::io::config::parse_overrides;
 use crate::io::write_atomic;
-use crate::plot::{COLORS, Series, Table, line_chart};
+use crate::plot::{COLORS, ChartOptions, Series, Table, line_chart, line_chart_with};
 use crate::run::{RunOptions, run_case};
 use anyhow::{Context, bail};
+use plotters::style::{BLACK, RGBColor};
 use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -610,8 +612,24 @@ fn dam(
     let ritter: Vec<f64> = t.iter().map(|t| 1.0 + 2.0 * t).collect();
     let png = out.join("front.png");
     let res = s["parameters"]["resolution"].as_f64().unwrap_or(0.0);
-    let mut mm = Series::new("Martin & Moyce (1952), n² = 2", mt, mz, COLORS[1]);
-    mm.markers = true;
+    // the references of the checks: Martin & Moyce's points, the same points at T − ΔT with
+    // the fitted start delay, the Ritter bound
+    let (delay, err) = martin_moyce_offset(&t, &z);
+    let mm = Series::new(
+        "Martin & Moyce (1952), n² = 2",
+        mt.clone(),
+        mz.clone(),
+        COLORS[1],
+    )
+    .markers();
+    let shifted = Series::new(
+        &format!("Martin & Moyce at T − ΔT, the fitted start delay ΔT = {delay:.3}"),
+        mt.iter().map(|t| t - delay).collect(),
+        mz,
+        COLORS[4],
+    )
+    .markers()
+    .thin();
     line_chart(
         &png,
         &format!("dam break, a/Δx = {res}, column a × 2a: front Z = x/a against T = t√(2g/a)"),
@@ -625,6 +643,7 @@ fn dam(
                 COLORS[0],
             ),
             mm,
+            shifted,
             Series::new("Ritter bound Z = 1 + 2T", t.clone(), ritter, COLORS[5]).dashed(),
         ],
     )?;
@@ -646,7 +665,6 @@ fn dam(
             (0.0, 0.25),
         ));
     }
-    let (delay, err) = martin_moyce_offset(&t, &z);
     rows.push(checked(
         "dam_break",
         "the experiment's start delay ΔT fitted (its gate)",
@@ -691,17 +709,54 @@ fn dam_wall(
     let (p1, p2) = (pr.col("p_P1")?, pr.col("p_P2")?);
     let res = s["parameters"]["resolution"].as_f64().unwrap_or(0.0);
     let png = out.join("pressure_P1.png");
-    line_chart(
+    let (m1, m2) = (
+        running_median(&t, &p1, MEDIAN_HALF),
+        running_median(&t, &p2, MEDIAN_HALF),
+    );
+    let (et, ep) = buchner_p1()?;
+    let [h1, h2] = DAM_WALL_SENSORS;
+    let refs = zhou_p1_references();
+    // the frame holds the filtered signals and the references; the raw samples' impact spikes
+    // are clipped at it (their extremes in the legend)
+    let range = frame_of(&[&m1, &m2], &[&ep, &[ZHOU_P1_PEAK]]);
+    let mut series = vec![
+        raw_series(
+            &format!("P1 (y = {h1}H), raw samples"),
+            &t,
+            &p1,
+            LIGHT_BLUE,
+            range,
+        ),
+        filtered_series(
+            &format!("P1 (y = {h1}H), {MEDIAN_LABEL}"),
+            &t,
+            &m1,
+            COLORS[0],
+            range,
+        ),
+        filtered_series(
+            &format!("P2 (y = {h2}H), {MEDIAN_LABEL}"),
+            &t,
+            &m2,
+            COLORS[2],
+            range,
+        ),
+        Series::new(BUCHNER_LABEL, et, ep, COLORS[1]),
+    ];
+    series.extend(refs);
+    line_chart_with(
         &png,
         &format!(
-            "dam break against a wall (Zhou et al. 1999), H/Δx = {res}: wall pressure sensors"
+            "dam break against a wall (Zhou et al. 1999), H/Δx = {res}: wall pressure at P1 and \
+             P2 against the measured P1"
         ),
         "t √(g/H)",
         "p / (ρ0 g H)",
-        &[
-            Series::new("P1 (y = 0.2667H)", t.clone(), p1.clone(), COLORS[0]),
-            Series::new("P2 (y = 0.5H)", t.clone(), p2.clone(), COLORS[2]),
-        ],
+        &series,
+        &ChartOptions {
+            x_range: Some((t[0], t[t.len() - 1])),
+            y_range: Some(range),
+        },
     )?;
     files.push(png);
     let csv = out.join("pressure.csv");
@@ -721,13 +776,16 @@ fn dam_wall(
             .map(|(_, p)| *p)
             .fold(f64::NAN, f64::max)
     };
-    let (peak, raw_peak) = (in_window(&running_median(&t, &p1, 0.05)), in_window(&p1));
+    let (peak, raw_peak) = (
+        in_window(&running_median(&t, &p1, MEDIAN_HALF)),
+        in_window(&p1),
+    );
     let mean = window_mean(&t, &p1, 3.5, 5.5);
     let c = "dam_break_wall";
     rows.push(checked(
         c,
         "P1: first arrival t√(g/H) (p > 0.05ρ0gH)",
-        "≈ 2.5 (Zhou et al. 1999)".into(),
+        format!("≈ {ZHOU_P1_ARRIVAL} (Zhou et al. 1999)"),
         format!("{arrival:.3}"),
         arrival,
         (2.4, 2.6),
@@ -735,7 +793,7 @@ fn dam_wall(
     rows.push(checked(
         c,
         "P1: first peak p/(ρ0gH) within 1 of arrival (running median over ±0.05)",
-        "≈ 0.7 (Zhou et al. 1999)".into(),
+        format!("≈ {ZHOU_P1_PEAK} (Zhou et al. 1999)"),
         format!("{peak:.3} (raw samples: {raw_peak:.3})"),
         peak,
         (0.35, 1.4),
@@ -743,7 +801,7 @@ fn dam_wall(
     rows.push(checked(
         c,
         "P1: mean p/(ρ0gH) over t√(g/H) ∈ [3.5, 5.5] (the mirror walls' known deficit)",
-        "≈ 0.55 (plateau, Zhou et al. 1999)".into(),
+        format!("≈ {ZHOU_P1_PLATEAU} (plateau, Zhou et al. 1999)"),
         format!("{mean:.3}"),
         mean,
         (0.35, 0.75),
@@ -866,6 +924,135 @@ fn running_median(t: &[f64], v: &[f64], half: f64) -> Vec<f64> {
     out
 }
 
+/// The half-width in t√(g/H) of the running median of the wall sensors (the window ±0.05).
+const MEDIAN_HALF: f64 = 0.05;
+/// How the figures' legends name that filter.
+const MEDIAN_LABEL: &str = "running median over t√(g/H) ± 0.05";
+
+/// Zhou et al. 1999's P1, the numbers the checks compare against (docs/validation.md): the
+/// arrival t√(g/H), the first peak and the plateau p/(ρ0gH).
+const ZHOU_P1_ARRIVAL: f64 = 2.5;
+const ZHOU_P1_PEAK: f64 = 0.7;
+const ZHOU_P1_PLATEAU: f64 = 0.55;
+
+/// Buchner 2002's measured P1, digitised by the TrixiParticles.jl authors (source, license and
+/// columns: data/experiments/README.md).
+const BUCHNER_P1_CSV: &str = include_str!("../data/experiments/buchner2002_P1.csv");
+const BUCHNER_LABEL: &str = "P1 measured (Buchner 2002, digitised)";
+
+/// The light colours of raw samples drawn behind their filtered signal.
+const LIGHT_BLUE: RGBColor = RGBColor(160, 190, 230);
+const LIGHT_ORANGE: RGBColor = RGBColor(245, 200, 140);
+
+/// The measured P1 of the dam break against a wall: (t√(g/H), p/(ρ0gH)), 98 samples.
+pub fn buchner_p1() -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
+    let mut lines = BUCHNER_P1_CSV.lines();
+    if lines.next().map(str::trim) != Some("time,P1") {
+        bail!("data/experiments/buchner2002_P1.csv: the header is not `time,P1`");
+    }
+    let (mut t, mut p) = (vec![], vec![]);
+    for (k, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+        let v: Vec<f64> = line
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .with_context(|| format!("buchner2002_P1.csv line {}: `{line}`", k + 2))?;
+        let [a, b] = v[..] else {
+            bail!("buchner2002_P1.csv line {}: two values expected", k + 2);
+        };
+        t.push(a);
+        p.push(b);
+    }
+    Ok((t, p))
+}
+
+/// Zhou et al.'s P1 numbers as the figure draws them: the arrival (a marker at p = 0), the
+/// first peak (over the second after the arrival the check looks at) and the plateau (over the
+/// window the check averages).
+fn zhou_p1_references() -> Vec<Series> {
+    vec![
+        Series::new(
+            &format!("Zhou et al. (1999): P1 arrival t√(g/H) ≈ {ZHOU_P1_ARRIVAL}"),
+            vec![ZHOU_P1_ARRIVAL],
+            vec![0.0],
+            BLACK,
+        )
+        .markers(),
+        Series::new(
+            &format!("Zhou et al. (1999): first peak ≈ {ZHOU_P1_PEAK} within 1 of the arrival"),
+            vec![ZHOU_P1_ARRIVAL, ZHOU_P1_ARRIVAL + 1.0],
+            vec![ZHOU_P1_PEAK; 2],
+            COLORS[4],
+        )
+        .dashed(),
+        Series::new(
+            &format!("Zhou et al. (1999): plateau ≈ {ZHOU_P1_PLATEAU}, the mean over [3.5, 5.5]"),
+            vec![3.5, 5.5],
+            vec![ZHOU_P1_PLATEAU; 2],
+            BLACK,
+        )
+        .dashed(),
+    ]
+}
+
+/// The y range of a figure: all of `refs` (the references, 0 included), and of each of
+/// `signals` (the filtered sensors) the values between its 2% and 98% quantiles (a median
+/// keeps an impact's extremes where the spikes outnumber the window's samples, at coarse
+/// resolution: those are clipped, and the legend says so); padded by 8%.
+fn frame_of(signals: &[&[f64]], refs: &[&[f64]]) -> (f64, f64) {
+    let (mut lo, mut hi) = (0.0f64, 0.0f64);
+    for r in refs.iter().flat_map(|c| c.iter()).filter(|v| v.is_finite()) {
+        (lo, hi) = (lo.min(*r), hi.max(*r));
+    }
+    for s in signals {
+        let mut v: Vec<f64> = s.iter().copied().filter(|v| v.is_finite()).collect();
+        if v.is_empty() {
+            continue;
+        }
+        v.sort_by(f64::total_cmp);
+        let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+        (lo, hi) = (lo.min(q(0.02)), hi.max(q(0.98)));
+    }
+    let pad = 0.08 * (hi - lo).max(1e-12);
+    (lo - pad, hi + pad)
+}
+
+/// `v` with at most four decimals and no trailing zeros (0.01, 0.2667).
+fn short(v: f64) -> String {
+    let s = format!("{v:.4}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// A filtered signal drawn in `range`: where it leaves the frame too, its label says so.
+fn filtered_series(
+    label: &str,
+    t: &[f64],
+    v: &[f64],
+    color: RGBColor,
+    range: (f64, f64),
+) -> Series {
+    let mut s = raw_series(label, t, v, color, range);
+    s.width = 2;
+    s
+}
+
+/// Raw samples drawn thin behind their filtered signal; where they leave the frame `range` (the
+/// impact spikes) the legend says so and gives their extremes.
+fn raw_series(label: &str, t: &[f64], v: &[f64], color: RGBColor, range: (f64, f64)) -> Series {
+    let (lo, hi) = v
+        .iter()
+        .filter(|x| x.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    let label = if lo < range.0 || hi > range.1 {
+        format!("{label} (clipped at the frame; from {lo:.2} to {hi:.2})")
+    } else {
+        label.to_string()
+    };
+    Series::new(&label, t.to_vec(), v.to_vec(), color).thin()
+}
+
 /// The first time at which `v` exceeds `level` (NaN if it never does).
 fn first_above(t: &[f64], v: &[f64], level: f64) -> f64 {
     t.iter()
@@ -902,37 +1089,86 @@ fn dam_3d(
         raw.push(pr.col(n)?);
     }
     let res = s["parameters"]["resolution"].as_f64().unwrap_or(0.0);
-    let mut series = vec![];
+    let mut medians = vec![];
     let mut cols = vec![t.clone()];
-    for (k, (n, p)) in names.iter().zip(&raw).enumerate() {
-        let smooth = running_median(&t, p, 0.05);
-        series.push(Series::new(
-            &format!("{} (y = {:.3}H)", &n[2..], SENSORS[k]),
-            t.clone(),
-            smooth.clone(),
-            COLORS[[0, 2, 3, 4][k]],
-        ));
+    for p in &raw {
+        let smooth = running_median(&t, p, MEDIAN_HALF);
         cols.push(p.clone());
-        cols.push(smooth);
+        cols.push(smooth.clone());
+        medians.push(smooth);
+    }
+    let (et, ep) = buchner_p1()?;
+    let range = frame_of(
+        &[&medians[0], &medians[1], &medians[2], &medians[3]],
+        &[&ep, &[S1_PLATEAU]],
+    );
+    let sensor = |k: usize| format!("{} (y = {}H)", &names[k][2..], short(SENSORS[k]));
+    // the raw samples of the lowest sensor and of the one at P1's height behind their medians
+    let mut series = vec![
+        raw_series(
+            &format!("{}, raw samples", sensor(0)),
+            &t,
+            &raw[0],
+            LIGHT_BLUE,
+            range,
+        ),
+        raw_series(
+            &format!("{}, raw samples", sensor(3)),
+            &t,
+            &raw[3],
+            LIGHT_ORANGE,
+            range,
+        ),
+    ];
+    for (k, m) in medians.iter().enumerate() {
+        series.push(filtered_series(
+            &format!("{}, {MEDIAN_LABEL}", sensor(k)),
+            &t,
+            m,
+            COLORS[[0, 2, 3, 4][k]],
+            range,
+        ));
     }
     series.push(
         Series::new(
-            "Lobovsky et al. (2014): S1 mean over [3.5, 5.5]",
+            &format!(
+                "Zhou et al. (1999): P1 plateau ≈ {ZHOU_P1_PLATEAU} over [3.5, 5.5], S4's reference"
+            ),
+            vec![3.5, 5.5],
+            vec![ZHOU_P1_PLATEAU; 2],
+            BLACK,
+        )
+        .dashed(),
+    );
+    series.push(
+        Series::new(
+            &format!("Lobovsky et al. (2014): S1 mean ≈ {S1_PLATEAU} over t√(g/H) ∈ [3.5, 5.5]"),
             vec![3.5, 5.5],
             vec![S1_PLATEAU; 2],
             COLORS[1],
         )
         .dashed(),
     );
+    series.push(Series::new(
+        &format!("{BUCHNER_LABEL}, at S4's height"),
+        et,
+        ep,
+        COLORS[5],
+    ));
     let png = out.join("pressure_sensors.png");
-    line_chart(
+    line_chart_with(
         &png,
         &format!(
-            "3D dam break (Lobovsky et al. 2014), H/Δx = {res}: wall pressures (running median, 0.1)"
+            "3D dam break (Lobovsky et al. 2014), H/Δx = {res}: wall pressures S1–S4 against \
+             Lobovsky's S1 and the 2D experiment's P1"
         ),
         "t √(g/H)",
         "p / (ρ0 g H)",
         &series,
+        &ChartOptions {
+            x_range: Some((t[0], t[t.len() - 1])),
+            y_range: Some(range),
+        },
     )?;
     files.push(png);
     let csv = out.join("pressure_sensors.csv");
@@ -977,7 +1213,7 @@ fn dam_3d(
     rows.push(checked(
         c,
         "S4 (y = 0.2667H): mean p/(ρ0gH) over t√(g/H) ∈ [3.5, 5.5] (the known deficit)",
-        "≈ 0.55 (Zhou et al. 1999's P1, the same height and geometry)".into(),
+        format!("≈ {ZHOU_P1_PLATEAU} (Zhou et al. 1999's P1, the same height and geometry)"),
         format!("{s4:.3}"),
         s4,
         (0.3, 0.75),
@@ -985,4 +1221,50 @@ fn dam_3d(
     let _ = quick; // the same tolerances at both resolutions
     common_rows(c, &s, rows, false);
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_measured_p1_parses_with_its_rows_and_times() {
+        let (t, p) = buchner_p1().unwrap();
+        assert_eq!((t.len(), p.len()), (98, 98));
+        assert_eq!((t[0], t[97]), (2.02512, 7.29946));
+        assert!(t.windows(2).all(|w| w[1] > w[0]), "times not increasing");
+        assert!(p.iter().all(|v| (-0.05..0.9).contains(v)), "{p:?}");
+        // the curve is the reference the checks' numbers come from: its arrival (the first
+        // sample above 0.05ρ0gH), its first peak and its plateau mean agree with them
+        let arrival = first_above(&t, &p, 0.05);
+        assert!((arrival - ZHOU_P1_ARRIVAL).abs() < 0.1, "{arrival}");
+        let peak = t
+            .iter()
+            .zip(&p)
+            .filter(|(x, _)| **x <= arrival + 1.0)
+            .fold(0.0f64, |m, (_, v)| m.max(*v));
+        assert!((peak - ZHOU_P1_PEAK).abs() < 0.05, "{peak}");
+        let plateau = window_mean(&t, &p, 3.5, 5.5);
+        assert!((plateau - ZHOU_P1_PLATEAU).abs() < 0.03, "{plateau}");
+    }
+
+    #[test]
+    fn raw_samples_beyond_the_frame_say_so() {
+        let t = [0.0, 1.0, 2.0];
+        let s = raw_series("P1, raw", &t, &[0.1, 6.09, 0.2], LIGHT_BLUE, (-0.1, 1.0));
+        assert!(
+            s.label.contains("clipped") && s.label.contains("6.09"),
+            "{}",
+            s.label
+        );
+        let s = raw_series("P1, raw", &t, &[0.1, 0.5, 0.2], LIGHT_BLUE, (-0.1, 1.0));
+        assert_eq!(s.label, "P1, raw");
+        let (lo, hi) = frame_of(&[&[0.2, 0.6]], &[&[0.7]]);
+        assert!(lo < 0.0 && hi > 0.7 && hi < 0.8, "{lo} {hi}");
+        // one sample in a thousand far out does not set the frame
+        let mut sig = vec![0.5; 1000];
+        sig[10] = -5.0;
+        let (lo, _) = frame_of(&[&sig], &[&[0.7]]);
+        assert!(lo > -0.1, "{lo}");
+    }
 }
