@@ -417,7 +417,8 @@ pub fn clip_polyline(
 pub fn ticks(lo: f64, hi: f64, max: usize) -> (Vec<f64>, f64) {
     use plotters::coord::ranged1d::Ranged;
     use plotters::coord::types::RangedCoordf64;
-    if !(hi > lo) || !(hi - lo).is_finite() {
+    let span = hi - lo;
+    if !span.is_finite() || span <= 0.0 {
         return (vec![lo], 1.0);
     }
     let t = RangedCoordf64::from(lo..hi).key_points(max);
@@ -467,6 +468,14 @@ fn label_of(v: f64, ticks: &[f64], labels: &[String]) -> String {
         .zip(labels)
         .min_by(|a, b| (a.0 - v).abs().total_cmp(&(b.0 - v).abs()))
         .map_or_else(String::new, |(_, l)| l.clone())
+}
+
+/// The label of a tick plotters asks for on an axis of [lo, hi] with at most `n` ticks: the
+/// format of [`tick_labels`] (for the panels drawn with plotters' own mesh).
+fn axis_formatter(lo: f64, hi: f64, n: usize) -> impl Fn(&f64) -> String {
+    let (t, step) = ticks(lo, hi, n);
+    let l = tick_labels(&t, step);
+    move |v| label_of(*v, &t, &l)
 }
 
 /// The legend's grid: columns of the widest entry that fit in `avail` pixels (at least one),
@@ -1139,6 +1148,7 @@ pub fn particle_panels(path: &Path, title: &str, panels: &[ParticlePanel]) -> an
         root.fill(&WHITE)?;
         let root = root.titled(title, ("sans-serif", 24))?;
         let areas = root.split_evenly((1, n as usize));
+        let fmt = axis_formatter(-ext, ext, X_TICKS);
         for (area, p) in areas.iter().zip(panels) {
             let mut chart = ChartBuilder::on(area)
                 .caption(&p.title, ("sans-serif", 18))
@@ -1152,6 +1162,10 @@ pub fn particle_panels(path: &Path, title: &str, panels: &[ParticlePanel]) -> an
                 .y_desc("y / R")
                 .label_style(("sans-serif", 14))
                 .axis_desc_style(("sans-serif", 16))
+                .x_labels(X_TICKS)
+                .y_labels(X_TICKS)
+                .x_label_formatter(&fmt)
+                .y_label_formatter(&fmt)
                 .disable_mesh()
                 .draw()?;
             let dot = ShapeStyle::from(&COLORS[0]).filled();
@@ -1250,6 +1264,11 @@ pub fn field_panels(
         root.fill(&WHITE)?;
         let root = root.titled(title, ("sans-serif", 24))?;
         let (grid, bar) = root.split_horizontally(pw * cols as u32);
+        let (xf, yf) = (
+            axis_formatter(x0, x1, X_TICKS),
+            axis_formatter(y0, y1, X_TICKS),
+        );
+        let bf = axis_formatter(-vmax, vmax, X_TICKS);
         let areas = grid.split_evenly((rows, cols));
         for (area, p) in areas.iter().zip(panels) {
             let mut chart = ChartBuilder::on(area)
@@ -1264,6 +1283,10 @@ pub fn field_panels(
                 .x_desc("x / L")
                 .y_desc("y / L")
                 .label_style(("sans-serif", 13))
+                .x_labels(X_TICKS)
+                .y_labels(X_TICKS)
+                .x_label_formatter(&xf)
+                .y_label_formatter(&yf)
                 .draw()?;
             chart.draw_series(p.x.iter().zip(&p.y).zip(&p.value).map(|((&x, &y), &v)| {
                 Circle::new((x, y), 2, ShapeStyle::from(&diverging(v / vmax)).filled())
@@ -1283,6 +1306,8 @@ pub fn field_panels(
             .y_desc(bar_label)
             .label_style(("sans-serif", 13))
             .axis_desc_style(("sans-serif", 15))
+            .y_labels(X_TICKS)
+            .y_label_formatter(&bf)
             .draw()?;
         let n = 200;
         cb.draw_series((0..n).map(|k| {
