@@ -347,6 +347,81 @@ fn common_rows(case: &str, s: &serde_json::Value, rows: &mut Vec<Row>, leak_free
 /// tighter than a run's own `suspect` bound.
 pub const VALIDATE_DRIFT: f64 = 1e-3;
 
+/// The tank's `pressure_profile.png` from its columns (pressure_profile.csv: y/H, the row means
+/// and the exact profile over ρ0gH).
+pub fn tank_figure(png: &Path, res: f64, ys: &[f64], ps: &[f64], ex: &[f64]) -> anyhow::Result<()> {
+    line_chart(
+        png,
+        &format!(
+            "hydrostatic tank, H/Δx = {res}, t√(g/H) = 20: p(y) (rows of Δx) against the exact profile"
+        ),
+        "y / H",
+        "p / (ρ0 g H)",
+        &[
+            Series::new("deltasph (row mean)", ys.to_vec(), ps.to_vec(), COLORS[0]),
+            Series::new(
+                "exact: ρ0c0²[exp(g(H−y)/c0²) − 1]",
+                ys.to_vec(),
+                ex.to_vec(),
+                COLORS[1],
+            )
+            .dashed(),
+        ],
+    )
+}
+
+/// Redraw the figures of a validation output directory `out` from the CSVs beside them (as
+/// committed in docs/validation/, whose runs are not kept): the tank's, the dam break's, the
+/// wall impact's and the 3D sensors' figures of the cases in `res`, each titled with its
+/// resolution there. The CSVs are read, never written. Returns the figures written.
+pub fn redraw(out: &Path, res: &[(&str, f64)]) -> anyhow::Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    for &(case, r) in res {
+        let dir = out.join(case);
+        let png = match case {
+            "hydrostatic_tank" => {
+                let c = Table::read(&dir.join("pressure_profile.csv"))?;
+                let png = dir.join("pressure_profile.png");
+                tank_figure(
+                    &png,
+                    r,
+                    &c.col("y_over_H")?,
+                    &c.col("p_over_rho0gH")?,
+                    &c.col("p_exact_over_rho0gH")?,
+                )?;
+                png
+            }
+            "dam_break" => {
+                let c = Table::read(&dir.join("front.csv"))?;
+                let png = dir.join("front.png");
+                front_figure(&png, r, &c.col("T")?, &c.col("Z")?)?;
+                png
+            }
+            "dam_break_wall" => {
+                let c = Table::read(&dir.join("pressure.csv"))?;
+                let png = dir.join("pressure_P1.png");
+                let t = c.col("t_sqrt_g_over_H")?;
+                wall_figure(&png, r, &t, &c.col("p_P1")?, &c.col("p_P2")?)?;
+                png
+            }
+            "dam_break_3d" => {
+                let c = Table::read(&dir.join("pressure_sensors.csv"))?;
+                let png = dir.join("pressure_sensors.png");
+                let (mut raw, mut med) = (vec![], vec![]);
+                for k in 1..=4 {
+                    raw.push(c.col(&format!("p_S{k}"))?);
+                    med.push(c.col(&format!("p_S{k}_median"))?);
+                }
+                sensors_figure(&png, r, &c.col("t_sqrt_g_over_H")?, &raw, &med)?;
+                png
+            }
+            _ => bail!("{case}: no figure to redraw from its CSV"),
+        };
+        files.push(png);
+    }
+    Ok(files)
+}
+
 fn tank(
     runs: &Path,
     out: &Path,
@@ -388,24 +463,7 @@ fn tank(
         ex.push(e / scale);
     }
     let png = out.join("pressure_profile.png");
-    line_chart(
-        &png,
-        &format!(
-            "hydrostatic tank, H/Δx = {res}, t√(g/H) = 20: p(y) (rows of Δx) against the exact profile"
-        ),
-        "y / H",
-        "p / (ρ0 g H)",
-        &[
-            Series::new("deltasph (row mean)", ys.clone(), ps.clone(), COLORS[0]),
-            Series::new(
-                "exact: ρ0c0²[exp(g(H−y)/c0²) − 1]",
-                ys.clone(),
-                ex.clone(),
-                COLORS[1],
-            )
-            .dashed(),
-        ],
-    )?;
+    tank_figure(&png, res, &ys, &ps, &ex)?;
     files.push(png);
     let csv = out.join("pressure_profile.csv");
     write_columns(
@@ -596,25 +654,14 @@ fn wave(
     Ok(())
 }
 
-fn dam(
-    runs: &Path,
-    out: &Path,
-    files: &mut Vec<PathBuf>,
-    rows: &mut Vec<Row>,
-    quick: bool,
-) -> anyhow::Result<()> {
-    let dir = runs.join("dam_break");
-    let s = summary(&dir)?;
-    let pr = Table::read(&dir.join("probes.csv"))?;
-    let t: Vec<f64> = pr.col("t")?.iter().map(|t| t * 2f64.sqrt()).collect();
-    let z = pr.col("front_x")?;
+/// The dam break's `front.png` from its columns (front.csv: T, Z): the front against Martin &
+/// Moyce's points, the same points at T − ΔT with the fitted start delay, the Ritter bound.
+pub fn front_figure(png: &Path, res: f64, t: &[f64], z: &[f64]) -> anyhow::Result<()> {
     let (mt, mz): (Vec<f64>, Vec<f64>) = MARTIN_MOYCE.iter().cloned().unzip();
     let ritter: Vec<f64> = t.iter().map(|t| 1.0 + 2.0 * t).collect();
-    let png = out.join("front.png");
-    let res = s["parameters"]["resolution"].as_f64().unwrap_or(0.0);
     // the references of the checks: Martin & Moyce's points, the same points at T − ΔT with
     // the fitted start delay, the Ritter bound
-    let (delay, err) = martin_moyce_offset(&t, &z);
+    let (delay, _) = martin_moyce_offset(t, z);
     let mm = Series::new(
         "Martin & Moyce (1952), n² = 2",
         mt.clone(),
@@ -631,22 +678,40 @@ fn dam(
     .markers()
     .thin();
     line_chart(
-        &png,
+        png,
         &format!("dam break, a/Δx = {res}, column a × 2a: front Z = x/a against T = t√(2g/a)"),
         "T = t √(2g/a)",
         "Z = x_front / a",
         &[
             Series::new(
                 "deltasph (δ-SPH, free slip)",
-                t.clone(),
-                z.clone(),
+                t.to_vec(),
+                z.to_vec(),
                 COLORS[0],
             ),
             mm,
             shifted,
-            Series::new("Ritter bound Z = 1 + 2T", t.clone(), ritter, COLORS[5]).dashed(),
+            Series::new("Ritter bound Z = 1 + 2T", t.to_vec(), ritter, COLORS[5]).dashed(),
         ],
     )?;
+    Ok(())
+}
+
+fn dam(
+    runs: &Path,
+    out: &Path,
+    files: &mut Vec<PathBuf>,
+    rows: &mut Vec<Row>,
+    quick: bool,
+) -> anyhow::Result<()> {
+    let dir = runs.join("dam_break");
+    let s = summary(&dir)?;
+    let pr = Table::read(&dir.join("probes.csv"))?;
+    let t: Vec<f64> = pr.col("t")?.iter().map(|t| t * 2f64.sqrt()).collect();
+    let z = pr.col("front_x")?;
+    let png = out.join("front.png");
+    let res = s["parameters"]["resolution"].as_f64().unwrap_or(0.0);
+    front_figure(&png, res, &t, &z)?;
     files.push(png);
     let csv = out.join("front.csv");
     write_columns(&csv, &["T", "Z"], &[t.clone(), z.clone()])?;
@@ -665,6 +730,7 @@ fn dam(
             (0.0, 0.25),
         ));
     }
+    let (delay, err) = martin_moyce_offset(&t, &z);
     rows.push(checked(
         "dam_break",
         "the experiment's start delay ΔT fitted (its gate)",
@@ -695,6 +761,62 @@ fn dam(
     Ok(())
 }
 
+/// The wall impact's `pressure_P1.png` from its columns (pressure.csv: t√(g/H), P1, P2): the
+/// raw P1 samples behind their running median, P2's median, Buchner's measured P1 and Zhou et
+/// al.'s numbers of the checks.
+pub fn wall_figure(png: &Path, res: f64, t: &[f64], p1: &[f64], p2: &[f64]) -> anyhow::Result<()> {
+    let (m1, m2) = (
+        running_median(t, p1, MEDIAN_HALF),
+        running_median(t, p2, MEDIAN_HALF),
+    );
+    let (et, ep) = buchner_p1()?;
+    let [h1, h2] = DAM_WALL_SENSORS;
+    let refs = zhou_p1_references();
+    // the frame holds the filtered signals and the references; the raw samples' impact spikes
+    // are clipped at it (their extremes in the legend)
+    let range = frame_of(&[&m1, &m2], &[&ep, &[ZHOU_P1_PEAK]]);
+    let mut series = vec![
+        raw_series(
+            &format!("P1 (y = {h1}H), raw samples"),
+            t,
+            p1,
+            LIGHT_BLUE,
+            range,
+        ),
+        filtered_series(
+            &format!("P1 (y = {h1}H), {MEDIAN_LABEL}"),
+            t,
+            &m1,
+            COLORS[0],
+            range,
+        ),
+        filtered_series(
+            &format!("P2 (y = {h2}H), {MEDIAN_LABEL}"),
+            t,
+            &m2,
+            COLORS[2],
+            range,
+        ),
+        Series::new(BUCHNER_LABEL, et, ep, COLORS[1]),
+    ];
+    series.extend(refs);
+    line_chart_with(
+        png,
+        &format!(
+            "dam break against a wall (Zhou et al. 1999), H/Δx = {res}: wall pressure at P1 and \
+             P2 against the measured P1"
+        ),
+        "t √(g/H)",
+        "p / (ρ0 g H)",
+        &series,
+        &ChartOptions {
+            x_range: Some((t[0], t[t.len() - 1])),
+            y_range: Some(range),
+        },
+    )?;
+    Ok(())
+}
+
 fn dam_wall(
     runs: &Path,
     out: &Path,
@@ -709,55 +831,7 @@ fn dam_wall(
     let (p1, p2) = (pr.col("p_P1")?, pr.col("p_P2")?);
     let res = s["parameters"]["resolution"].as_f64().unwrap_or(0.0);
     let png = out.join("pressure_P1.png");
-    let (m1, m2) = (
-        running_median(&t, &p1, MEDIAN_HALF),
-        running_median(&t, &p2, MEDIAN_HALF),
-    );
-    let (et, ep) = buchner_p1()?;
-    let [h1, h2] = DAM_WALL_SENSORS;
-    let refs = zhou_p1_references();
-    // the frame holds the filtered signals and the references; the raw samples' impact spikes
-    // are clipped at it (their extremes in the legend)
-    let range = frame_of(&[&m1, &m2], &[&ep, &[ZHOU_P1_PEAK]]);
-    let mut series = vec![
-        raw_series(
-            &format!("P1 (y = {h1}H), raw samples"),
-            &t,
-            &p1,
-            LIGHT_BLUE,
-            range,
-        ),
-        filtered_series(
-            &format!("P1 (y = {h1}H), {MEDIAN_LABEL}"),
-            &t,
-            &m1,
-            COLORS[0],
-            range,
-        ),
-        filtered_series(
-            &format!("P2 (y = {h2}H), {MEDIAN_LABEL}"),
-            &t,
-            &m2,
-            COLORS[2],
-            range,
-        ),
-        Series::new(BUCHNER_LABEL, et, ep, COLORS[1]),
-    ];
-    series.extend(refs);
-    line_chart_with(
-        &png,
-        &format!(
-            "dam break against a wall (Zhou et al. 1999), H/Δx = {res}: wall pressure at P1 and \
-             P2 against the measured P1"
-        ),
-        "t √(g/H)",
-        "p / (ρ0 g H)",
-        &series,
-        &ChartOptions {
-            x_range: Some((t[0], t[t.len() - 1])),
-            y_range: Some(range),
-        },
-    )?;
+    wall_figure(&png, res, &t, &p1, &p2)?;
     files.push(png);
     let csv = out.join("pressure.csv");
     write_columns(
@@ -1072,31 +1146,17 @@ fn window_mean(t: &[f64], v: &[f64], a: f64, b: f64) -> f64 {
     w.iter().sum::<f64>() / w.len().max(1) as f64
 }
 
-fn dam_3d(
-    runs: &Path,
-    out: &Path,
-    files: &mut Vec<PathBuf>,
-    rows: &mut Vec<Row>,
-    quick: bool,
+/// The 3D dam break's `pressure_sensors.png` from its columns (pressure_sensors.csv: t√(g/H),
+/// each sensor raw and its running median): S1 and S4 raw behind the medians, Lobovsky et al.'s
+/// S1 mean, Zhou et al.'s P1 plateau and Buchner's measured P1 at S4's height.
+pub fn sensors_figure(
+    png: &Path,
+    res: f64,
+    t: &[f64],
+    raw: &[Vec<f64>],
+    medians: &[Vec<f64>],
 ) -> anyhow::Result<()> {
-    let dir = runs.join("dam_break_3d");
-    let s = summary(&dir)?;
-    let pr = Table::read(&dir.join("probes.csv"))?;
-    let t = pr.col("t")?;
     let names = ["p_S1", "p_S2", "p_S3", "p_S4"];
-    let mut raw = vec![];
-    for n in names {
-        raw.push(pr.col(n)?);
-    }
-    let res = s["parameters"]["resolution"].as_f64().unwrap_or(0.0);
-    let mut medians = vec![];
-    let mut cols = vec![t.clone()];
-    for p in &raw {
-        let smooth = running_median(&t, p, MEDIAN_HALF);
-        cols.push(p.clone());
-        cols.push(smooth.clone());
-        medians.push(smooth);
-    }
     let (et, ep) = buchner_p1()?;
     let range = frame_of(
         &[&medians[0], &medians[1], &medians[2], &medians[3]],
@@ -1107,14 +1167,14 @@ fn dam_3d(
     let mut series = vec![
         raw_series(
             &format!("{}, raw samples", sensor(0)),
-            &t,
+            t,
             &raw[0],
             LIGHT_BLUE,
             range,
         ),
         raw_series(
             &format!("{}, raw samples", sensor(3)),
-            &t,
+            t,
             &raw[3],
             LIGHT_ORANGE,
             range,
@@ -1123,7 +1183,7 @@ fn dam_3d(
     for (k, m) in medians.iter().enumerate() {
         series.push(filtered_series(
             &format!("{}, {MEDIAN_LABEL}", sensor(k)),
-            &t,
+            t,
             m,
             COLORS[[0, 2, 3, 4][k]],
             range,
@@ -1155,9 +1215,8 @@ fn dam_3d(
         ep,
         COLORS[5],
     ));
-    let png = out.join("pressure_sensors.png");
     line_chart_with(
-        &png,
+        png,
         &format!(
             "3D dam break (Lobovsky et al. 2014), H/Δx = {res}: wall pressures S1–S4 against \
              Lobovsky's S1 and the 2D experiment's P1"
@@ -1170,6 +1229,36 @@ fn dam_3d(
             y_range: Some(range),
         },
     )?;
+    Ok(())
+}
+
+fn dam_3d(
+    runs: &Path,
+    out: &Path,
+    files: &mut Vec<PathBuf>,
+    rows: &mut Vec<Row>,
+    quick: bool,
+) -> anyhow::Result<()> {
+    let dir = runs.join("dam_break_3d");
+    let s = summary(&dir)?;
+    let pr = Table::read(&dir.join("probes.csv"))?;
+    let t = pr.col("t")?;
+    let names = ["p_S1", "p_S2", "p_S3", "p_S4"];
+    let mut raw = vec![];
+    for n in names {
+        raw.push(pr.col(n)?);
+    }
+    let res = s["parameters"]["resolution"].as_f64().unwrap_or(0.0);
+    let mut medians = vec![];
+    let mut cols = vec![t.clone()];
+    for p in &raw {
+        let smooth = running_median(&t, p, MEDIAN_HALF);
+        cols.push(p.clone());
+        cols.push(smooth.clone());
+        medians.push(smooth);
+    }
+    let png = out.join("pressure_sensors.png");
+    sensors_figure(&png, res, &t, &raw, &medians)?;
     files.push(png);
     let csv = out.join("pressure_sensors.csv");
     write_columns(
