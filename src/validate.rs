@@ -401,7 +401,16 @@ pub fn redraw(out: &Path, res: &[(&str, f64)]) -> anyhow::Result<Vec<PathBuf>> {
                 let c = Table::read(&dir.join("pressure.csv"))?;
                 let png = dir.join("pressure_P1.png");
                 let t = c.col("t_sqrt_g_over_H")?;
-                wall_figure(&png, r, &t, &c.col("p_P1")?, &c.col("p_P2")?)?;
+                // (a table of before the sensor at 0.2H has none)
+                let low = c.col("p_P1_at_0.2H").ok();
+                wall_figure(
+                    &png,
+                    r,
+                    &t,
+                    &c.col("p_P1")?,
+                    &c.col("p_P2")?,
+                    low.as_deref(),
+                )?;
                 png
             }
             "dam_break_3d" => {
@@ -761,20 +770,33 @@ fn dam(
     Ok(())
 }
 
-/// The wall impact's `pressure_P1.png` from its columns (pressure.csv: t√(g/H), P1, P2): the
-/// raw P1 samples behind their running median, P2's median, Buchner's measured P1 and Zhou et
-/// al.'s numbers of the checks.
-pub fn wall_figure(png: &Path, res: f64, t: &[f64], p1: &[f64], p2: &[f64]) -> anyhow::Result<()> {
+/// The wall impact's `pressure_P1.png` from its columns (pressure.csv: t√(g/H), P1, P2 and,
+/// `low`, P1 read at 0.2H): the raw P1 samples behind their running median, P2's median, P1 at
+/// 0.2H with Buchner's measured P1 and Zhou et al.'s numbers of the checks, the 2D peers' band
+/// at 0.2667H (docs/physics.md §10).
+pub fn wall_figure(
+    png: &Path,
+    res: f64,
+    t: &[f64],
+    p1: &[f64],
+    p2: &[f64],
+    low: Option<&[f64]>,
+) -> anyhow::Result<()> {
     let (m1, m2) = (
         running_median(t, p1, MEDIAN_HALF),
         running_median(t, p2, MEDIAN_HALF),
     );
+    let m0 = low.map(|p| running_median(t, p, MEDIAN_HALF));
     let (et, ep) = buchner_p1()?;
-    let [h1, h2] = DAM_WALL_SENSORS;
+    let [h1, h2, h0] = DAM_WALL_SENSORS;
     let refs = zhou_p1_references();
     // the frame holds the filtered signals and the references; the raw samples' impact spikes
     // are clipped at it (their extremes in the legend)
-    let range = frame_of(&[&m1, &m2], &[&ep, &[ZHOU_P1_PEAK]]);
+    let mut filtered: Vec<&[f64]> = vec![&m1, &m2];
+    if let Some(m0) = &m0 {
+        filtered.push(m0);
+    }
+    let range = frame_of(&filtered, &[&ep, &[ZHOU_P1_PEAK]]);
     let mut series = vec![
         raw_series(
             &format!("P1 (y = {h1}H), raw samples"),
@@ -798,7 +820,26 @@ pub fn wall_figure(png: &Path, res: f64, t: &[f64], p1: &[f64], p2: &[f64]) -> a
             range,
         ),
         Series::new(BUCHNER_LABEL, et, ep, COLORS[1]),
+        Series::new(
+            &format!(
+                "2D codes at y = {h1}H: {:.2}–{:.2} over [{}, {}] (TrixiParticles, De Courcy et al. 2024)",
+                PEERS_P1_PLATEAU.0, PEERS_P1_PLATEAU.1, PEERS_P1_WINDOW.0, PEERS_P1_WINDOW.1
+            ),
+            vec![PEERS_P1_WINDOW.0, PEERS_P1_WINDOW.1],
+            vec![0.5 * (PEERS_P1_PLATEAU.0 + PEERS_P1_PLATEAU.1); 2],
+            COLORS[0],
+        )
+        .dashed(),
     ];
+    if let Some(m0) = &m0 {
+        series.push(filtered_series(
+            &format!("P1 read at y = {h0}H (against the experiment), {MEDIAN_LABEL}"),
+            t,
+            m0,
+            COLORS[3],
+            range,
+        ));
+    }
     series.extend(refs);
     line_chart_with(
         png,
@@ -828,16 +869,16 @@ fn dam_wall(
     let s = summary(&dir)?;
     let pr = Table::read(&dir.join("probes.csv"))?;
     let t = pr.col("t")?;
-    let (p1, p2) = (pr.col("p_P1")?, pr.col("p_P2")?);
+    let (p1, p2, p0) = (pr.col("p_P1")?, pr.col("p_P2")?, pr.col("p_P1_at_0.2H")?);
     let res = s["parameters"]["resolution"].as_f64().unwrap_or(0.0);
     let png = out.join("pressure_P1.png");
-    wall_figure(&png, res, &t, &p1, &p2)?;
+    wall_figure(&png, res, &t, &p1, &p2, Some(&p0))?;
     files.push(png);
     let csv = out.join("pressure.csv");
     write_columns(
         &csv,
-        &["t_sqrt_g_over_H", "p_P1", "p_P2"],
-        &[t.clone(), p1.clone(), p2.clone()],
+        &["t_sqrt_g_over_H", "p_P1", "p_P2", "p_P1_at_0.2H"],
+        &[t.clone(), p1.clone(), p2.clone(), p0.clone()],
     )?;
     files.push(csv);
     let arrival = first_above(&t, &p1, 0.05);
@@ -850,11 +891,14 @@ fn dam_wall(
             .map(|(_, p)| *p)
             .fold(f64::NAN, f64::max)
     };
+    // the experiment's peak and plateau are compared at 0.2H, where 2D codes meet them; at
+    // the experiment's 0.2667H with the 2D codes (docs/physics.md §10)
     let (peak, raw_peak) = (
-        in_window(&running_median(&t, &p1, MEDIAN_HALF)),
-        in_window(&p1),
+        in_window(&running_median(&t, &p0, MEDIAN_HALF)),
+        in_window(&p0),
     );
-    let mean = window_mean(&t, &p1, 3.5, 5.5);
+    let mean = window_mean(&t, &p0, 3.5, 5.5);
+    let peers = window_mean(&t, &p1, PEERS_P1_WINDOW.0, PEERS_P1_WINDOW.1);
     let c = "dam_break_wall";
     rows.push(checked(
         c,
@@ -866,7 +910,7 @@ fn dam_wall(
     ));
     rows.push(checked(
         c,
-        "P1: first peak p/(ρ0gH) within 1 of arrival (running median over ±0.05)",
+        "P1 read at 0.2H: first peak p/(ρ0gH) within 1 of arrival (running median over ±0.05)",
         format!("≈ {ZHOU_P1_PEAK} (Zhou et al. 1999)"),
         format!("{peak:.3} (raw samples: {raw_peak:.3})"),
         peak,
@@ -874,11 +918,25 @@ fn dam_wall(
     ));
     rows.push(checked(
         c,
-        "P1: mean p/(ρ0gH) over t√(g/H) ∈ [3.5, 5.5] (the mirror walls' known deficit)",
+        "P1 read at 0.2H: mean p/(ρ0gH) over t√(g/H) ∈ [3.5, 5.5]",
         format!("≈ {ZHOU_P1_PLATEAU} (plateau, Zhou et al. 1999)"),
         format!("{mean:.3}"),
         mean,
-        (0.35, 0.75),
+        (0.5, 0.6),
+    ));
+    rows.push(checked(
+        c,
+        &format!(
+            "P1 at 0.2667H: mean p/(ρ0gH) over t√(g/H) ∈ [{}, {}]",
+            PEERS_P1_WINDOW.0, PEERS_P1_WINDOW.1
+        ),
+        format!(
+            "{:.2}–{:.2} (2D codes: TrixiParticles, De Courcy et al. 2024)",
+            PEERS_P1_PLATEAU.0, PEERS_P1_PLATEAU.1
+        ),
+        format!("{peers:.3}"),
+        peers,
+        (0.32, 0.42),
     ));
     let _ = quick; // the same tolerances at both resolutions
     common_rows(c, &s, rows, false);
@@ -1008,6 +1066,12 @@ const MEDIAN_LABEL: &str = "running median over t√(g/H) ± 0.05";
 const ZHOU_P1_ARRIVAL: f64 = 2.5;
 const ZHOU_P1_PEAK: f64 = 0.7;
 const ZHOU_P1_PLATEAU: f64 = 0.55;
+/// What 2D weakly compressible SPH codes read at a point probe at the experiment's P1 height
+/// 0.2667H over the plateau window (TrixiParticles WCSPH at H/Δx = 40, 80, 400: 0.360, 0.367,
+/// 0.376; De Courcy et al. 2024, δ-SPH: 0.378): the plateau falls with height at ≈ 2.6ρ0g
+/// near t√(g/H) ≈ 4, and 2D codes meet the experiment's 0.55 near 0.2H (docs/physics.md §10).
+const PEERS_P1_PLATEAU: (f64, f64) = (0.36, 0.38);
+const PEERS_P1_WINDOW: (f64, f64) = (3.5, 5.0);
 
 /// Buchner 2002's measured P1, digitised by the TrixiParticles.jl authors (source, license and
 /// columns: data/experiments/README.md).

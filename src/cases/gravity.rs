@@ -124,9 +124,11 @@ pub fn martin_moyce_speed_ratio(t: &[Real], z: &[Real]) -> Real {
     ours / ((b.1 - a.1) / (b.0 - a.0))
 }
 
-/// The P1 and P2 pressure sensors of the wall-impact dam break (heights over H on the
-/// downstream wall; each averaged over a sensor of height 0.03H).
-pub const DAM_WALL_SENSORS: [Real; 2] = [0.2667, 0.5];
+/// The pressure sensors of the wall-impact dam break (heights over H on the downstream wall;
+/// each averaged over a sensor of height 0.03H): P1 at the experiment's 0.2667H (0.16 m of
+/// 0.6 m), P2 at 0.5H, and P1 read at 0.2H, where 2D codes meet the experiment's P1 (2D codes
+/// read 0.36–0.38 at 0.2667H over its plateau; docs/physics.md §10).
+pub const DAM_WALL_SENSORS: [Real; 3] = [0.2667, 0.5, 0.2];
 pub const DAM_WALL_SENSOR_HEIGHT: Real = 0.03;
 
 impl GravityGeometry {
@@ -412,7 +414,7 @@ pub fn gravity_simulation<K: GravityKind>(
 pub const TANK_PROBE_HEADER: &[&str] = &["t", "p_floor", "surface_y", "max_speed"];
 pub const WAVE_PROBE_HEADER: &[&str] = &["t", "eta_left", "E_k"];
 pub const DAM_PROBE_HEADER: &[&str] = &["t", "front_x", "column_height_now"];
-pub const DAM_WALL_PROBE_HEADER: &[&str] = &["t", "p_P1", "p_P2"];
+pub const DAM_WALL_PROBE_HEADER: &[&str] = &["t", "p_P1", "p_P2", "p_P1_at_0.2H"];
 
 /// The probes of a gravity case at the current state.
 fn gravity_row(geo: &GravityGeometry, sim: &Simulation<2>, p: &Particles<2>) -> Vec<f64> {
