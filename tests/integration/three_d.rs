@@ -365,10 +365,10 @@ fn one_box_against_a_wall_is_the_two_box_impact() {
 }
 
 /// The z-periodic 3D impact (`periodic_z`, W = `w`) and the 2D impact at L/Δx = `resolution`,
-/// stepped to each of `times` (L = U = 1): |ΔQ_δ|/E_m0 at each time, then the departure of the 3D
-/// run from z-invariance at the last (the largest |Δx|, |Δu| in the plane between a particle and
-/// the particle of the first layer it was extruded from, and |u_z|).
-fn z_periodic_against_2d(resolution: u32, w: f64, times: &[f64]) -> (Vec<f64>, f64, f64) {
+/// stepped to each of `times` (L = U = 1): |ΔQ_δ|/E_m0 and ΔE_m/E_m0 (3D − 2D) at each time, then
+/// the departure of the 3D run from z-invariance at the last (the largest |Δx|, |Δu| in the plane
+/// between a particle and the particle of the first layer it was extruded from, and |u_z|).
+fn z_periodic_against_2d(resolution: u32, w: f64, times: &[f64]) -> (Vec<f64>, Vec<f64>, f64, f64) {
     use deltasph::cases::patch_impact::impact_simulation;
     use deltasph::cases::patch_impact_3d::impact3d_simulation;
     let t_end = format!("t_end={}", times[times.len() - 1]);
@@ -388,7 +388,7 @@ fn z_periodic_against_2d(resolution: u32, w: f64, times: &[f64]) -> (Vec<f64>, f
     s2.evaluate().unwrap();
     s3.evaluate().unwrap();
     let (e2, e3) = (s2.ledger.energies.e_m(), s3.ledger.energies.e_m());
-    let mut dq = Vec::new();
+    let (mut dq, mut dem) = (Vec::new(), Vec::new());
     for &t in times {
         while s2.t < t * (1.0 - 1e-12) {
             s2.step(Some(t)).unwrap();
@@ -399,6 +399,7 @@ fn z_periodic_against_2d(resolution: u32, w: f64, times: &[f64]) -> (Vec<f64>, f
         s2.evaluate().unwrap();
         s3.evaluate().unwrap();
         dq.push((s3.ledger.q_delta / e3 - s2.ledger.q_delta / e2).abs());
+        dem.push(s3.ledger.energies.e_m() / e3 - s2.ledger.energies.e_m() / e2);
     }
     // z-invariance: particle id = ((side·L/Δx + i)·H/Δx + j)·W/Δx + k, k the layer
     let p = s3.gathered();
@@ -418,7 +419,7 @@ fn z_periodic_against_2d(resolution: u32, w: f64, times: &[f64]) -> (Vec<f64>, f
         }
         du = du.max(p.vel[k][2].abs());
     }
-    (dq, dx, du)
+    (dq, dem, dx, du)
 }
 
 #[test]
@@ -437,7 +438,7 @@ fn the_z_periodic_3d_impact_is_the_2d_impact() {
     // phase difference of the two runs moves it by 7e-3. Later on, in the jets, the runs part
     // further at this resolution: 0.020 in E_m/E_m0 at tU/L = 1, 0.059 at 1.5, against 0.016
     // and 0.017 at L/Δx = 20; docs/reproduction.md.)
-    let (dq, dx, du) = z_periodic_against_2d(10, 1.0, &[0.01, 0.02, 0.03, 0.04, 0.05]);
+    let (dq, _, dx, du) = z_periodic_against_2d(10, 1.0, &[0.01, 0.02, 0.03, 0.04, 0.05]);
     for (q, t) in dq.iter().zip([0.01, 0.02, 0.03, 0.04, 0.05]) {
         assert!(*q < 1.5e-3, "t = {t}: |ΔQ_δ|/E_m0 = {q:e}");
     }
@@ -454,6 +455,32 @@ fn the_z_periodic_3d_impact_is_the_2d_impact() {
 }
 
 #[test]
+fn the_z_periodic_3d_impact_keeps_the_2d_energy_through_the_jets() {
+    // After the acoustic phase, in the jets (docs/physics.md §11; docs/reproduction.md, "The 3D
+    // impact against the 2D code"): at L/Δx = 10 the z-periodic 3D run's E_m/E_m0 follows the 2D
+    // run's within the two kernels' difference. Measured ΔE_m/E_m0 (3D − 2D): −0.0032, −0.0256,
+    // −0.0203 at tU/L = 0.5, 0.75, 1 (the runs stepped onto these times; ~13 s for this test).
+    // The bound 0.035 leaves room for the few 1e-3 by which any change of the late jets moves
+    // E_m; it fails on a gross departure of the 3D code from the 2D one (the cubes sit 0.15 below
+    // the 2D patches at tU/L = 1, and δ doubled in the 3D run alone gives −0.037 there, from
+    // energy.csv), while the test above sees δ ± 20% in the acoustic phase.
+    let times = [0.5, 0.75, 1.0];
+    let (_, dem, dx, du) = z_periodic_against_2d(10, 1.0, &times);
+    let shown: Vec<String> = dem.iter().map(|d| format!("{d:.4}")).collect();
+    println!(
+        "ΔE_m/E_m0 (3D − 2D) {}, z-invariance {dx:.1e} (r), {du:.1e} (u)",
+        shown.join(", ")
+    );
+    for (d, t) in dem.iter().zip(times) {
+        assert!(d.abs() < 0.035, "tU/L = {t}: ΔE_m/E_m0 = {d:.4}");
+    }
+    assert!(
+        dx < 1e-12 && du < 1e-10,
+        "departure from z-invariance: {dx:e} (r), {du:e} (u)"
+    );
+}
+
+#[test]
 #[ignore = "slow tier: the z-periodic 3D impact at L/Δx = 20 against the 2D one (~1 min)"]
 fn the_z_periodic_3d_impact_is_the_2d_impact_at_20() {
     // As above at L/Δx = 20 (W = 10Δx, the narrowest period allowed), through the impact's
@@ -464,7 +491,7 @@ fn the_z_periodic_3d_impact_is_the_2d_impact_at_20() {
     // the 2D run at tU/L ≤ 0.05 (both seen by 1.5e-3); at 0.1–0.2 −20% puts it 7.0e-3 to
     // 7.6e-3 away (seen by 4e-3) while +20% (1.5e-3 to 1.9e-3) hides in the kernels' difference.
     let times = [0.01, 0.02, 0.03, 0.04, 0.05, 0.1, 0.15, 0.2];
-    let (dq, dx, du) = z_periodic_against_2d(20, 0.5, &times);
+    let (dq, _, dx, du) = z_periodic_against_2d(20, 0.5, &times);
     for (q, t) in dq.iter().zip(times) {
         let tol = if t <= 0.05 { 1.5e-3 } else { 4e-3 };
         assert!(*q < tol, "t = {t}: |ΔQ_δ|/E_m0 = {q:e}");
