@@ -127,8 +127,8 @@ fn the_dam_break_against_a_wall_of_ghosts_closes_its_budget() {
 fn the_dam_break_against_a_wall_of_ghosts_keeps_its_p1_reading() {
     // a regression guard, not an agreement: the ghosts read 0.547ρ0gH at P1 (0.2667H) over
     // 3.5 ≤ t√(g/H) ≤ 5.5, the mirror walls 0.387; 2D codes read 0.36–0.38 there and meet the
-    // experiment's ≈ 0.55 near 0.2H (docs/physics.md §10), so the ghosts' reading at 0.2667H
-    // is a difference from the 2D codes, open in docs/validation.md
+    // experiment's ≈ 0.55 near 0.2H (docs/physics.md §10), where the ghosts read 0.781: their
+    // wall pressure is ~0.2ρ0gH above the 2D codes' at both heights, open in docs/validation.md
     let dir = tempfile::tempdir().unwrap();
     let set = ["resolution=40", "boundary=\"ghost\"", "t_end=6"];
     let s = run("dam_break_wall", &set, dir.path());
