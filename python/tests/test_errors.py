@@ -83,5 +83,12 @@ def test_keys_and_cases():
     k = deltasph.keys("dam_break")
     assert k["resolution"].default == 40 and "[2, 4000]" in k["resolution"].allowed
     assert k["snapshot_every"].default is None and k["snapshot_every"].default_toml == "unset"
+    # every case's defaults are values, the tank's too (its CFL and 2D gravity)
+    for case in list(c) + ["tank"]:
+        for name, key in deltasph.keys(case).items():
+            assert key.default is not None or key.default_toml == "unset", (case, name)
+    t = deltasph.keys("tank")
+    assert t["cfl"].default == 2.0 and "symplectic" in t["cfl"].allowed
+    assert t["gravity"].default == [0.0, -1.0]
     cfg = deltasph.config("dam_break", resolution=8)
     assert cfg["resolution"] == 8 and cfg["case"] == "dam_break"

@@ -257,18 +257,15 @@ pub fn describe_keys(case: &str) -> Result<Vec<(String, String, String)>, Config
         .copied()
         .chain(NUMERICS_KEYS.iter().copied())
         .map(|(k, allowed)| {
+            // (each default a TOML value: the Python package parses it)
             let default = match resolved.get(k) {
-                // (a tank's gravity is resolved with its dimension)
+                // (a tank's gravity is resolved with its dimension: the 2D one shown, the
+                // allowed text says the 3D one)
                 Some(toml::Value::Array(a)) if a.is_empty() && k == "gravity" => {
-                    "[0, -1] (3D: [0, -1, 0])".to_string()
+                    "[0.0, -1.0]".to_string()
                 }
                 Some(v) => v.to_string(),
                 None => "unset".to_string(),
-            };
-            // the symplectic scheme's CFL is at most 1.5 (docs/physics.md §4)
-            let default = match default.parse::<f64>() {
-                Ok(c) if k == "cfl" && c > 1.5 => format!("{default} (symplectic: 1.5)"),
-                _ => default,
             };
             (k.to_string(), default, allowed.to_string())
         })

@@ -166,7 +166,8 @@ pub(crate) const NUMERICS_KEYS: &[(&str, &str)] = &[
     ),
     (
         "cfl",
-        "a number in (0, 10] (the CFL number of the acoustic time-step bound, docs/physics.md §4)",
+        "a number in (0, 10] (the CFL number of the acoustic time-step bound, docs/physics.md §4; \
+         with the symplectic scheme the default is at most 1.5)",
     ),
     ("dt", "a number > 0 (fixed time step; overrides the bounds)"),
     ("threads", "an integer >= 0 (0 = all cores)"),

@@ -589,7 +589,7 @@ fn tank_file_errors_keep_their_line_and_the_tank_is_listed() {
         .find(|l| l.trim_start().starts_with("gravity"))
         .unwrap();
     assert!(
-        gravity.contains("[0, -1]") && !gravity.contains(" [] "),
+        gravity.contains("[0.0, -1.0]") && !gravity.contains(" [] "),
         "{gravity}"
     );
 }
