@@ -7,7 +7,7 @@ import json
 import os
 import sys
 from pathlib import Path
-from typing import Any, Dict, NamedTuple, Optional
+from typing import Any, Callable, Dict, NamedTuple, Optional
 
 from . import _deltasph
 from ._errors import DivergedError, RunError
@@ -61,6 +61,22 @@ def _finish(path: Path, progress: Any) -> Run:
     return r
 
 
+def _drive(call: Callable[[], Any], out: Path, bar: Any, stopped: str) -> Any:
+    """``call()`` (a run or a resume into ``out``) with its progress ``bar`` closed at the end: a
+    KeyboardInterrupt gets a note naming the checkpoint and what continues it (``stopped``), a
+    diverged run's RunError becomes a DivergedError."""
+    try:
+        return call()
+    except KeyboardInterrupt as e:
+        _note(e, f"deltasph: the run stopped with a checkpoint in {out}; {stopped}")
+        raise
+    except RunError as e:
+        raise _diverged(e) from None
+    finally:
+        if hasattr(bar, "close"):
+            bar.close()
+
+
 def _diverged(e: RunError) -> RunError:
     """A run error whose run diverged (its summary says so) as a DivergedError."""
     if e.path is not None:
@@ -102,16 +118,8 @@ def run(
         out = os.path.join("results", name)
     out = Path(out)
     bar = make_progress(progress, f"{Path(case).stem}")
-    try:
-        path = _deltasph.run(case, out=str(out), force=force, progress=bar, **keys)
-    except KeyboardInterrupt as e:
-        _note(e, f"deltasph: the run stopped with a checkpoint in {out}; deltasph.open({str(out)!r}).resume() continues it")
-        raise
-    except RunError as e:
-        raise _diverged(e) from None
-    finally:
-        if hasattr(bar, "close"):
-            bar.close()
+    stopped = f"deltasph.open({str(out)!r}).resume() continues it"
+    path = _drive(lambda: _deltasph.run(case, out=str(out), force=force, progress=bar, **keys), out, bar, stopped)
     return _finish(Path(path), progress)
 
 
@@ -133,14 +141,5 @@ def resume(
             keys[k] = v
     path = Path(path)
     bar = make_progress(progress, path.name)
-    try:
-        _deltasph.resume(str(path), progress=bar, **keys)
-    except KeyboardInterrupt as e:
-        _note(e, f"deltasph: the run stopped with a checkpoint in {path}; resume it again to continue")
-        raise
-    except RunError as e:
-        raise _diverged(e) from None
-    finally:
-        if hasattr(bar, "close"):
-            bar.close()
+    _drive(lambda: _deltasph.resume(str(path), progress=bar, **keys), path, bar, "resume it again to continue")
     return _finish(path, progress)

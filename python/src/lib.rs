@@ -726,26 +726,14 @@ impl Simulation {
     /// Positions, shape (N, dimension); a read-only copy.
     #[getter]
     fn positions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let (v, d) = with_sim!(&self.sim, |s| (
-            s.particles.pos[..s.owned()]
-                .iter()
-                .flat_map(|p| p.0)
-                .collect::<Vec<f64>>(),
-            p_dim(s)
-        ));
+        let (v, d) = with_sim!(&self.sim, |s| flat(&s.particles.pos[..s.owned()]));
         readonly(py, v, d)
     }
 
     /// Velocities, shape (N, dimension); a read-only copy.
     #[getter]
     fn velocity<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let (v, d) = with_sim!(&self.sim, |s| (
-            s.particles.vel[..s.owned()]
-                .iter()
-                .flat_map(|p| p.0)
-                .collect::<Vec<f64>>(),
-            p_dim(s)
-        ));
+        let (v, d) = with_sim!(&self.sim, |s| flat(&s.particles.vel[..s.owned()]));
         readonly(py, v, d)
     }
 
@@ -797,8 +785,9 @@ impl Simulation {
     }
 }
 
-fn p_dim<const D: usize>(_: &CoreSim<D>) -> usize {
-    D
+/// Vectors as one flat array with their dimension (the rows of an (N, D) array).
+fn flat<const D: usize>(v: &[deltasph::Vector<D>]) -> (Vec<f64>, usize) {
+    (v.iter().flat_map(|p| p.0).collect(), D)
 }
 
 /// deltasph's extension module (the package `deltasph` wraps it: docs/python.md).
